@@ -1,0 +1,31 @@
+# make run   : create .venv if missing, install tracksim into it, run the main job headless
+# make test  : same set-up, then the test suite
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: run test lint bench clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+
+$(STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+run: $(STAMP)
+	MUJOCO_GL=disable $(BIN)/tracksim reproduce table3
+
+test: $(STAMP)
+	MUJOCO_GL=disable $(BIN)/python -m pytest
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+bench: $(STAMP)
+	$(BIN)/python bench/realtime.py
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

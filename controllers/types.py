@@ -1,0 +1,89 @@
+"""What controllers see and what they return.
+
+Controllers see only :class:`Observation` (simulated navigation measurements and, optionally, measured belt
+speeds), never the plant's true state. They return a :class:`Command` (v, ω), which the closed loop distributes
+to the tracks with :func:`controllers.conventions.unicycle_to_tracks`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+import numpy.typing as npt
+
+from controllers.conventions import PAPER_GAUGE_M, unicycle_to_tracks
+
+
+class InvalidParameter(ValueError):
+    """A controller or estimator parameter is outside its valid range."""
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """One control step's measurements.
+
+    Attributes:
+        time_s: Controller time [s].
+        pose: Latest navigation pose (x [m], y [m], yaw [rad]), held between samples. Shape (3,).
+        pose_is_new: True when ``pose`` arrived since the previous control step (EKFs update only then).
+        yaw_rate_radps: Latest measured yaw rate [rad/s].
+        track_speeds_mps: Measured belt speeds (v_L, v_R) [m/s], or None if the vehicle has no encoders.
+    """
+
+    time_s: float
+    pose: npt.NDArray[np.float64]
+    pose_is_new: bool
+    yaw_rate_radps: float
+    track_speeds_mps: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """Unicycle command: speed v [m/s] and yaw rate ω [rad/s]."""
+
+    speed_mps: float
+    yaw_rate_radps: float
+
+    def track_speeds(self, gauge_m: float = PAPER_GAUGE_M) -> tuple[float, float]:
+        """(v_L, v_R) [m/s] with the paper's ideal split (§2.1)."""
+        return unicycle_to_tracks(self.speed_mps, self.yaw_rate_radps, gauge_m)
+
+
+@runtime_checkable
+class PathLike(Protocol):
+    """A reference path parameterised by arc length s [m] (implemented by :class:`tracksim.paths.Path`)."""
+
+    @property
+    def length_m(self) -> float: ...
+
+    def pose_at(self, s_m: float) -> tuple[float, float, float]:
+        """(x [m], y [m], tangent angle [rad]) at arc length ``s_m`` (clamped to [0, length])."""
+        ...
+
+    def curvature_at(self, s_m: float) -> float:
+        """Signed curvature [1/m] at arc length ``s_m`` (> 0 turns left; paper eq. 11)."""
+        ...
+
+    def project(self, x_m: float, y_m: float, s_hint_m: float, window_m: float) -> float:
+        """Arc length of the closest path point searched in [s_hint − window/4, s_hint + window] [m]."""
+        ...
+
+
+class Controller(Protocol):
+    """A path-following controller: ``reset()`` then ``compute()`` once per control step."""
+
+    name: str
+
+    def reset(self) -> None:
+        """Forget all internal state (reference point, filters); the next ``compute`` starts afresh."""
+        ...
+
+    def compute(self, observation: Observation, path: PathLike, dt_s: float) -> Command:
+        """Command for this control step from the measurements and the path; ``dt_s`` is the control period [s]."""
+        ...
+
+    def diagnostics(self) -> dict[str, float]:
+        """Internal signals for logging (reference arc length, EKF estimates, nominal command...). SI units."""
+        ...
