@@ -1,0 +1,132 @@
+"""Path-following metrics over repeated runs (paper eq. 72).
+
+For k runs and n points along the path,
+
+    mRMS = (1/n) Σ_j sqrt((1/k) Σ_i e(i, j)²),   ē(j) = (1/k) Σ_i e(i, j),
+    mSTD = (1/n) Σ_j sqrt((1/k) Σ_i (e(i, j) − ē(j))²)      (population standard deviation),
+
+for e = y_e (cross-track [m]) or θ_e (heading [rad]). Runs are aligned on the arc length of the closest path
+point: every run is resampled on a common grid of path points, so runs of different speed or duration compare
+point by point. y_e is always measured to the closest path point, for every controller (HBZ's own reference is
+its virtual vehicle, which is not where the error is). For identical deterministic runs mRMS is the mean |e|
+along the path and mSTD is 0.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from controllers.types import PathLike
+from tracksim.trajectory import RunResult, Trajectory
+
+
+def mrms_mstd(errors: npt.ArrayLike) -> tuple[float, float]:
+    """eq. 72 on errors already aligned point by point: shape (k runs, n points). Returns (mRMS, mSTD)."""
+    e = np.asarray(errors, dtype=float)
+    if e.ndim != 2 or e.size == 0:
+        raise ValueError(f"errors must have shape (k, n) with k, n >= 1, got {e.shape}")
+    rms = np.sqrt(np.mean(e**2, axis=0))
+    std = np.sqrt(np.mean((e - e.mean(axis=0)) ** 2, axis=0))
+    return float(rms.mean()), float(std.mean())
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MetricWindow:
+    """Part of the path the metrics cover: path points with x in [x_min_m, x_max_m] and s in [s_min_m, s_max_m].
+
+    ``None`` leaves a bound open. The paper's Table 5 uses x ≥ −20 m (``x_min_m=-20``).
+    """
+
+    x_min_m: float | None = None
+    x_max_m: float | None = None
+    s_min_m: float | None = None
+    s_max_m: float | None = None
+
+
+def _monotone(trajectory: Trajectory) -> npt.NDArray[np.bool_]:
+    """Mask of samples where the closest-point arc length reaches a new maximum (drops back-and-forth)."""
+    s = trajectory["s_m"]
+    if len(s) == 0:
+        return np.zeros(0, dtype=bool)
+    prev_max = np.maximum.accumulate(np.concatenate([[-np.inf], s[:-1]]))
+    return s > prev_max
+
+
+def arc_length_grid(
+    trajectories: Sequence[Trajectory], path: PathLike, window: MetricWindow | None = None, spacing_m: float = 0.05
+) -> npt.NDArray[np.float64]:
+    """Common arc-length grid [m]: where every run has data, inside ``window``, every ``spacing_m``."""
+    if not trajectories or any(len(t) < 2 for t in trajectories):
+        return np.zeros(0)
+    lo = max(float(t["s_m"][_monotone(t)][0]) for t in trajectories)
+    hi = min(float(t["s_m"][_monotone(t)][-1]) for t in trajectories)
+    w = window or MetricWindow()
+    if w.s_min_m is not None:
+        lo = max(lo, w.s_min_m)
+    if w.s_max_m is not None:
+        hi = min(hi, w.s_max_m)
+    if hi <= lo:
+        return np.zeros(0)
+    grid = np.arange(lo, hi, spacing_m)
+    if w.x_min_m is not None or w.x_max_m is not None:
+        x = np.array([path.pose_at(s)[0] for s in grid])
+        keep = np.ones(len(grid), dtype=bool)
+        if w.x_min_m is not None:
+            keep &= x >= w.x_min_m
+        if w.x_max_m is not None:
+            keep &= x <= w.x_max_m
+        grid = grid[keep]
+    return grid
+
+
+def aligned(trajectories: Sequence[Trajectory], column: str, grid: npt.NDArray[np.float64]) -> np.ndarray:
+    """``column`` of every run resampled on the arc-length ``grid``: shape (k, len(grid))."""
+    out = np.empty((len(trajectories), len(grid)))
+    for i, t in enumerate(trajectories):
+        m = _monotone(t)
+        out[i] = np.interp(grid, t["s_m"][m], t[column][m])
+    return out
+
+
+def summarize(
+    results: Sequence[RunResult], path: PathLike, window: MetricWindow | None = None
+) -> dict[str, float | int | str]:
+    """Metrics of one controller's runs: the row of ``summary.csv``.
+
+    mRMS/mSTD use the finished runs (all runs if none finished); max |y_e| and the run counts use every run.
+    """
+    if not results:
+        raise ValueError("no runs to summarize")
+    used = [r for r in results if r.ok] or list(results)
+    trajs = [r.trajectory for r in used]
+    grid = arc_length_grid(trajs, path, window)
+    nan = math.nan
+    row: dict[str, float | int | str] = {
+        "controller": results[0].controller,
+        "runs": len(results),
+        "finished": sum(r.ok for r in results),
+        "cross_track_mrms_m": nan, "cross_track_mstd_m": nan, "heading_mrms_rad": nan, "heading_mstd_rad": nan,
+    }
+    if len(grid):
+        row["cross_track_mrms_m"], row["cross_track_mstd_m"] = mrms_mstd(aligned(trajs, "cross_track_error_m", grid))
+        row["heading_mrms_rad"], row["heading_mstd_rad"] = mrms_mstd(aligned(trajs, "heading_error_rad", grid))
+    in_window = []
+    for r in results:
+        t = r.trajectory
+        if len(t) == 0:
+            continue
+        mask = np.ones(len(t), dtype=bool)
+        if window is not None and len(grid):
+            mask = (t["s_m"] >= grid[0]) & (t["s_m"] <= grid[-1])
+        if mask.any():
+            in_window.append(float(np.max(np.abs(t["cross_track_error_m"][mask]))))
+    row["max_abs_cross_track_m"] = max(in_window) if in_window else nan
+    finish = [r.time_to_finish_s for r in results if r.time_to_finish_s is not None]
+    row["mean_time_to_finish_s"] = float(np.mean(finish)) if finish else nan
+    row["status"] = ", ".join(sorted({r.status for r in results}))
+    return row

@@ -1,0 +1,301 @@
+"""Reference paths parameterised by arc length, and the errors of a pose relative to them.
+
+A :class:`Path` is stored as dense samples at uniform arc-length spacing: position (x, y) [m], tangent angle θ_p
+[rad] and signed curvature c [1/m] (paper eq. 11, with derivatives along the path parameter:
+c = (x'y'' − y'x'')/(x'² + y'²)^{3/2}; c > 0 turns left). Paths come from straight/arc segments (exact
+geometry), from waypoints through a cubic spline in chord length (smooth), or from waypoints as a polyline with
+corners (curvature zero between corners, the heading jumps at them).
+
+Closest-point projection is searched in a forward window around a hint, so that a path which comes back near
+itself (a figure eight, a return leg) is followed in order rather than jumping to the nearer leg. Errors use the
+sign conventions of :mod:`controllers.conventions` (y_e > 0: vehicle left of the path).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.interpolate import CubicSpline
+
+from controllers.conventions import path_frame_errors, wrap_angle
+
+
+class PathError(ValueError):
+    """The path cannot be built from the given geometry."""
+
+
+@dataclass(frozen=True, slots=True)
+class Straight:
+    """A straight segment of ``length_m`` [m]."""
+
+    length_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class Arc:
+    """A circular arc of ``radius_m`` [m] turning by ``angle_rad`` [rad] (> 0 left, < 0 right)."""
+
+    radius_m: float
+    angle_rad: float
+
+
+class Path:
+    """Arc-length parameterised planar path (implements :class:`controllers.types.PathLike`).
+
+    Args:
+        s_m: Arc length of each sample [m], uniform spacing, starting at 0. Shape (N,).
+        xy_m: Sample positions [m]. Shape (N, 2).
+        tangent_rad: Tangent angle of each sample, unwrapped [rad]. Shape (N,).
+        curvature_per_m: Signed curvature of each sample [1/m]. Shape (N,).
+    """
+
+    def __init__(
+        self,
+        s_m: npt.NDArray[np.float64],
+        xy_m: npt.NDArray[np.float64],
+        tangent_rad: npt.NDArray[np.float64],
+        curvature_per_m: npt.NDArray[np.float64],
+    ) -> None:
+        if len(s_m) < 2:
+            raise PathError("a path needs at least two distinct points")
+        self._s = np.asarray(s_m, dtype=float)
+        self._xy = np.asarray(xy_m, dtype=float)
+        self._theta = np.asarray(tangent_rad, dtype=float)
+        self._c = np.asarray(curvature_per_m, dtype=float)
+        self._ds = float(self._s[1] - self._s[0])
+        for arr in (self._s, self._xy, self._theta, self._c):
+            arr.setflags(write=False)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_segments(
+        cls, segments: Sequence[Straight | Arc], start: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        spacing_m: float = 0.02,
+    ) -> Path:
+        """Exact geometry of consecutive straights and arcs from ``start`` = (x [m], y [m], heading [rad])."""
+        if not segments:
+            raise PathError("a path needs at least one segment")
+        total = 0.0
+        for seg in segments:
+            if isinstance(seg, Straight):
+                if seg.length_m <= 0:
+                    raise PathError(f"straight length must be > 0, got {seg.length_m}")
+                total += seg.length_m
+            else:
+                if seg.radius_m <= 0 or seg.angle_rad == 0:
+                    raise PathError(f"arc needs radius > 0 and angle != 0, got {seg}")
+                total += seg.radius_m * abs(seg.angle_rad)
+        n = max(2, int(math.ceil(total / spacing_m)) + 1)
+        s = np.linspace(0.0, total, n)
+        xy = np.empty((n, 2))
+        theta = np.empty(n)
+        curv = np.empty(n)
+        x0, y0, th0 = start
+        s0 = 0.0
+        assigned = np.zeros(n, dtype=bool)
+        for i, seg in enumerate(segments):
+            length = seg.length_m if isinstance(seg, Straight) else seg.radius_m * abs(seg.angle_rad)
+            last = i == len(segments) - 1
+            mask = (s >= s0) & ((s <= s0 + length) if last else (s < s0 + length)) & ~assigned
+            u = s[mask] - s0
+            if isinstance(seg, Straight):
+                xy[mask, 0] = x0 + u * math.cos(th0)
+                xy[mask, 1] = y0 + u * math.sin(th0)
+                theta[mask] = th0
+                curv[mask] = 0.0
+                x1, y1, th1 = x0 + length * math.cos(th0), y0 + length * math.sin(th0), th0
+            else:
+                k = math.copysign(1.0 / seg.radius_m, seg.angle_rad)
+                th = th0 + k * u
+                xy[mask, 0] = x0 + (np.sin(th) - math.sin(th0)) / k
+                xy[mask, 1] = y0 - (np.cos(th) - math.cos(th0)) / k
+                theta[mask] = th
+                curv[mask] = k
+                th1 = th0 + seg.angle_rad
+                x1 = x0 + (math.sin(th1) - math.sin(th0)) / k
+                y1 = y0 - (math.cos(th1) - math.cos(th0)) / k
+            assigned |= mask
+            x0, y0, th0, s0 = x1, y1, th1, s0 + length
+        return cls(s, xy, theta, curv)
+
+    @classmethod
+    def from_waypoints(
+        cls, points_xy: npt.ArrayLike, *, smooth: bool = True, spacing_m: float = 0.02, corner_radius_m: float = 0.0
+    ) -> Path:
+        """Path through waypoints [m]: a cubic spline in chord length (``smooth``) or a polyline with corners.
+
+        With ``smooth=False`` and ``corner_radius_m`` > 0 each corner is rounded by a tangent arc of that radius
+        (reduced where a leg is too short for it), so the path is straights and arcs.
+
+        Raises:
+            PathError: fewer than two distinct points.
+        """
+        pts = np.asarray(points_xy, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise PathError(f"waypoints must have shape (N, 2), got {pts.shape}")
+        keep = np.ones(len(pts), dtype=bool)
+        keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9
+        pts = pts[keep]
+        if len(pts) < 2:
+            raise PathError("a path needs at least two distinct points")
+        chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        if not smooth and corner_radius_m > 0 and len(pts) > 2:
+            return cls._filleted(pts, corner_radius_m, spacing_m)
+        if not smooth or len(pts) == 2:
+            n = max(2, int(math.ceil(chord[-1] / spacing_m)) + 1)
+            s = np.linspace(0.0, chord[-1], n)
+            xy = np.column_stack([np.interp(s, chord, pts[:, 0]), np.interp(s, chord, pts[:, 1])])
+            seg_heading = np.unwrap(np.arctan2(np.diff(pts[:, 1]), np.diff(pts[:, 0])))
+            idx = np.clip(np.searchsorted(chord, s, side="right") - 1, 0, len(seg_heading) - 1)
+            return cls(s, xy, seg_heading[idx], np.zeros(n))
+        spline = CubicSpline(chord, pts, bc_type="not-a-knot")
+        # Resample at uniform arc length: integrate |spline'| on a fine grid of the chord parameter.
+        u_fine = np.linspace(0.0, chord[-1], max(2000, 20 * len(pts)))
+        speed = np.linalg.norm(spline(u_fine, 1), axis=1)
+        arc = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(u_fine))])
+        n = max(2, int(math.ceil(arc[-1] / spacing_m)) + 1)
+        s = np.linspace(0.0, arc[-1], n)
+        u = np.interp(s, arc, u_fine)
+        d1, d2 = spline(u, 1), spline(u, 2)
+        curvature = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.linalg.norm(d1, axis=1) ** 3  # eq. 11
+        tangent = np.unwrap(np.arctan2(d1[:, 1], d1[:, 0]))
+        return cls(s, spline(u), tangent, curvature)
+
+    @classmethod
+    def _filleted(cls, pts: npt.NDArray[np.float64], radius_m: float, spacing_m: float) -> Path:
+        legs = np.diff(pts, axis=0)
+        lengths = np.linalg.norm(legs, axis=1)
+        headings = np.arctan2(legs[:, 1], legs[:, 0])
+        turns = [wrap_angle(float(b - a)) for a, b in zip(headings[:-1], headings[1:], strict=True)]
+        # Tangent length r·tan(|φ|/2) at each corner, limited to half of each adjacent leg.
+        tangents = []
+        for i, phi in enumerate(turns):
+            limit = 0.5 * min(lengths[i], lengths[i + 1])
+            tangents.append(min(radius_m * math.tan(abs(phi) / 2), limit))
+        segments: list[Straight | Arc] = []
+        for i, length in enumerate(lengths):
+            cut = (tangents[i - 1] if i > 0 else 0.0) + (tangents[i] if i < len(turns) else 0.0)
+            if length - cut > 1e-9:
+                segments.append(Straight(float(length - cut)))
+            if i < len(turns) and abs(turns[i]) > 1e-9:
+                segments.append(Arc(tangents[i] / math.tan(abs(turns[i]) / 2), turns[i]))
+        return cls.from_segments(segments, (float(pts[0, 0]), float(pts[0, 1]), float(headings[0])), spacing_m)
+
+    @classmethod
+    def straight(cls, length_m: float, start: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Path:
+        """A straight of ``length_m`` [m] from ``start``."""
+        return cls.from_segments([Straight(length_m)], start)
+
+    @classmethod
+    def circle(
+        cls, radius_m: float, start: tuple[float, float, float] = (0.0, 0.0, 0.0), turns: float = 1.0,
+        left: bool = True,
+    ) -> Path:
+        """A circle of ``radius_m`` [m] starting tangent to ``start``, ``turns`` times round."""
+        angle = 2.0 * math.pi * turns * (1.0 if left else -1.0)
+        return cls.from_segments([Arc(radius_m, angle)], start)
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def length_m(self) -> float:
+        """Total arc length [m]."""
+        return float(self._s[-1])
+
+    @property
+    def points_xy(self) -> npt.NDArray[np.float64]:
+        """Dense samples (N, 2) [m], read-only."""
+        return self._xy
+
+    @property
+    def s_m(self) -> npt.NDArray[np.float64]:
+        """Arc length of each sample (N,) [m], read-only."""
+        return self._s
+
+    @property
+    def curvatures_per_m(self) -> npt.NDArray[np.float64]:
+        """Signed curvature of each sample (N,) [1/m], read-only."""
+        return self._c
+
+    def _locate(self, s_m: float) -> tuple[int, float]:
+        s = min(max(s_m, 0.0), self.length_m)
+        i = min(int(s / self._ds), len(self._s) - 2)
+        return i, (s - self._s[i]) / self._ds
+
+    def pose_at(self, s_m: float) -> tuple[float, float, float]:
+        """(x [m], y [m], tangent angle [rad] wrapped) at arc length ``s_m`` (clamped to the path)."""
+        i, f = self._locate(s_m)
+        x = self._xy[i, 0] + f * (self._xy[i + 1, 0] - self._xy[i, 0])
+        y = self._xy[i, 1] + f * (self._xy[i + 1, 1] - self._xy[i, 1])
+        # Polylines hold the heading of the segment a sample starts; do not blend across a corner.
+        theta = self._theta[i] if self._c[i] == 0.0 and self._c[i + 1] == 0.0 else (
+            self._theta[i] + f * (self._theta[i + 1] - self._theta[i]))
+        return float(x), float(y), wrap_angle(float(theta))
+
+    def curvature_at(self, s_m: float) -> float:
+        """Signed curvature [1/m] at ``s_m`` (nearest sample, so arc ends stay sharp)."""
+        i, f = self._locate(s_m)
+        return float(self._c[i + 1] if f > 0.5 else self._c[i])
+
+    def project(self, x_m: float, y_m: float, s_hint_m: float, window_m: float = 5.0) -> float:
+        """Arc length [m] of the closest point, searched in [s_hint − window/4, s_hint + window]."""
+        lo = max(0, int((s_hint_m - 0.25 * window_m) / self._ds))
+        hi = min(len(self._s), int((s_hint_m + window_m) / self._ds) + 2)
+        if hi - lo < 2:
+            lo, hi = max(0, hi - 2), max(hi, 2)
+        seg = self._xy[lo:hi]
+        d2 = (seg[:, 0] - x_m) ** 2 + (seg[:, 1] - y_m) ** 2
+        k = int(np.argmin(d2)) + lo
+        # Refine on the neighbouring sample intervals by orthogonal projection.
+        best_s, best_d2 = float(self._s[k]), float(d2[k - lo])
+        for a in (k - 1, k):
+            if a < 0 or a + 1 >= len(self._s):
+                continue
+            p, q = self._xy[a], self._xy[a + 1]
+            dq = q - p
+            t = min(max(((x_m - p[0]) * dq[0] + (y_m - p[1]) * dq[1]) / (dq @ dq), 0.0), 1.0)
+            px, py = p[0] + t * dq[0], p[1] + t * dq[1]
+            dd = (px - x_m) ** 2 + (py - y_m) ** 2
+            if dd < best_d2:
+                best_s, best_d2 = float(self._s[a] + t * self._ds), dd
+        return best_s
+
+    def project_global(self, x_m: float, y_m: float) -> float:
+        """Arc length [m] of the globally closest sample (for initialisation only)."""
+        d2 = (self._xy[:, 0] - x_m) ** 2 + (self._xy[:, 1] - y_m) ** 2
+        k = int(np.argmin(d2))
+        return self.project(x_m, y_m, float(self._s[k]), window_m=4 * self._ds)
+
+    def errors(
+        self, x_m: float, y_m: float, yaw_rad: float, s_hint_m: float, window_m: float = 5.0
+    ) -> tuple[float, float, float, float]:
+        """(s [m], x_e [m], y_e [m], θ_e [rad]) of a pose relative to the closest path point."""
+        s = self.project(x_m, y_m, s_hint_m, window_m)
+        xr, yr, thr = self.pose_at(s)
+        x_e, y_e, th_e = path_frame_errors(x_m, y_m, yaw_rad, xr, yr, thr)
+        return s, x_e, y_e, th_e
+
+
+# ---------------------------------------------------------------------- built-in courses
+def figure3_path(kind: str = "arcs") -> Path:
+    """The chosen reconstruction of the paper's Figure 3 simulation course (see :mod:`tracksim.reproduce`)."""
+    from tracksim.reproduce import FIGURE3_PATHS
+
+    if kind not in FIGURE3_PATHS:
+        raise PathError(f"unknown Figure-3 path {kind!r}; choose one of {sorted(FIGURE3_PATHS)}")
+    return FIGURE3_PATHS[kind]()
+
+
+def curved_course() -> Path:
+    """A curved field course like the paper's Fig. 9: a long approach ending near x = 0, sharp corners, ~80 m.
+
+    Starts at x = −40 m heading +x, so the paper's metric window x ≥ −20 m skips the first 20 m of approach.
+    """
+    waypoints = np.array([
+        [-40.0, 0.0], [-20.0, 0.0], [-8.0, 0.0], [-2.0, 3.0], [0.0, 9.0], [-3.0, 15.0], [-10.0, 17.0],
+        [-16.0, 14.0], [-18.0, 8.0],
+    ])
+    return Path.from_waypoints(waypoints, smooth=True)
