@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tracksim.paths import Arc, Path, PathError, Straight, curved_course
+from tracksim.paths import PIVOT_LENGTH_M, Arc, Path, PathError, Straight, curved_course
 
 
 def test_circle_length_curvature_and_pose():
@@ -71,10 +71,20 @@ def test_projection_refines_between_samples():
 
 def test_polyline_has_corners():
     p = Path.from_waypoints([[0, 0], [10, 0], [10, 10]], smooth=False)
-    assert p.length_m == pytest.approx(20.0)
+    assert p.length_m == pytest.approx(20.0 + PIVOT_LENGTH_M)
     assert p.pose_at(9.9)[2] == pytest.approx(0.0)
     assert p.pose_at(10.1)[2] == pytest.approx(math.pi / 2)
     assert np.all(p.curvatures_per_m == 0)
+
+
+@pytest.mark.parametrize("xy,y_e", [((12.0, 0.0), -2.0), ((11.5, -1.5), -math.hypot(1.5, 1.5)), ((10.0, -3.0), -3.0)])
+def test_outside_a_polyline_corner_the_error_is_the_distance_to_the_vertex(xy, y_e):
+    """Outside a left corner every point projects on the vertex; its frame turns so the vehicle is abeam."""
+    p = Path.from_waypoints([[0, 0], [10, 0], [10, 10]], smooth=False)
+    s, x_e, err, _ = p.errors(*xy, 0.0, s_hint_m=8.0)
+    assert s == pytest.approx(10.0, abs=2 * PIVOT_LENGTH_M)
+    assert x_e == pytest.approx(0.0, abs=1e-9)
+    assert err == pytest.approx(y_e)
 
 
 @pytest.mark.parametrize("pts", [[[0, 0]], [[1, 1], [1, 1], [1, 1]], np.zeros((0, 2))])

@@ -4,7 +4,7 @@ A :class:`Path` is stored as dense samples at uniform arc-length spacing: positi
 [rad] and signed curvature c [1/m] (paper eq. 11, with derivatives along the path parameter:
 c = (x'y'' − y'x'')/(x'² + y'²)^{3/2}; c > 0 turns left). Paths come from straight/arc segments (exact
 geometry), from waypoints through a cubic spline in chord length (smooth), or from waypoints as a polyline with
-corners (curvature zero between corners, the heading jumps at them).
+corners (curvature zero; at each corner the tangent turns in place over a tiny pivot of arc length).
 
 Closest-point projection is searched in a forward window around a hint, so that a path which comes back near
 itself (a figure eight, a return leg) is followed in order rather than jumping to the nearer leg. Errors use the
@@ -22,6 +22,9 @@ import numpy.typing as npt
 from scipy.interpolate import CubicSpline
 
 from controllers.conventions import path_frame_errors, wrap_angle
+
+#: Arc length given to each polyline corner, in which the tangent turns in place [m].
+PIVOT_LENGTH_M = 1e-3
 
 
 class PathError(ValueError):
@@ -47,7 +50,7 @@ class Path:
     """Arc-length parameterised planar path (implements :class:`controllers.types.PathLike`).
 
     Args:
-        s_m: Arc length of each sample [m], uniform spacing, starting at 0. Shape (N,).
+        s_m: Arc length of each sample [m], strictly increasing from 0. Shape (N,).
         xy_m: Sample positions [m]. Shape (N, 2).
         tangent_rad: Tangent angle of each sample, unwrapped [rad]. Shape (N,).
         curvature_per_m: Signed curvature of each sample [1/m]. Shape (N,).
@@ -66,7 +69,8 @@ class Path:
         self._xy = np.asarray(xy_m, dtype=float)
         self._theta = np.asarray(tangent_rad, dtype=float)
         self._c = np.asarray(curvature_per_m, dtype=float)
-        self._ds = float(self._s[1] - self._s[0])
+        if np.any(np.diff(self._s) <= 0):
+            raise PathError("arc length must increase strictly")
         for arr in (self._s, self._xy, self._theta, self._c):
             arr.setflags(write=False)
 
@@ -146,12 +150,7 @@ class Path:
         if not smooth and corner_radius_m > 0 and len(pts) > 2:
             return cls._filleted(pts, corner_radius_m, spacing_m)
         if not smooth or len(pts) == 2:
-            n = max(2, int(math.ceil(chord[-1] / spacing_m)) + 1)
-            s = np.linspace(0.0, chord[-1], n)
-            xy = np.column_stack([np.interp(s, chord, pts[:, 0]), np.interp(s, chord, pts[:, 1])])
-            seg_heading = np.unwrap(np.arctan2(np.diff(pts[:, 1]), np.diff(pts[:, 0])))
-            idx = np.clip(np.searchsorted(chord, s, side="right") - 1, 0, len(seg_heading) - 1)
-            return cls(s, xy, seg_heading[idx], np.zeros(n))
+            return cls._polyline(pts, spacing_m)
         spline = CubicSpline(chord, pts, bc_type="not-a-knot")
         # Resample at uniform arc length: integrate |spline'| on a fine grid of the chord parameter.
         u_fine = np.linspace(0.0, chord[-1], max(2000, 20 * len(pts)))
@@ -164,6 +163,33 @@ class Path:
         curvature = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.linalg.norm(d1, axis=1) ** 3  # eq. 11
         tangent = np.unwrap(np.arctan2(d1[:, 1], d1[:, 0]))
         return cls(s, spline(u), tangent, curvature)
+
+    @classmethod
+    def _polyline(cls, pts: npt.NDArray[np.float64], spacing_m: float) -> Path:
+        """Straight legs joined at corners; each corner is a pivot of arc length ``PIVOT_LENGTH_M`` in which the
+        tangent turns in place, so the closest point outside a corner gets the tangent whose normal points at the
+        vehicle (the limit of a rounded corner) instead of the incoming leg's."""
+        legs = np.diff(pts, axis=0)
+        lengths = np.linalg.norm(legs, axis=1)
+        headings = np.unwrap(np.arctan2(legs[:, 1], legs[:, 0]))
+        s_parts, xy_parts, th_parts = [], [], []
+        s0 = 0.0
+        for i, (length, heading) in enumerate(zip(lengths, headings, strict=True)):
+            n = max(1, int(math.ceil(length / spacing_m)))
+            u = np.linspace(0.0, length, n + 1)
+            if i > 0:
+                u = u[1:]  # the leg's first point is the end of the previous pivot
+                s0 += PIVOT_LENGTH_M
+            s_parts.append(s0 + u)
+            xy_parts.append(pts[i] + np.outer(u, legs[i] / length))
+            th_parts.append(np.full(len(u), heading))
+            s0 += length
+            if i + 1 < len(lengths):  # pivot end: same point, outgoing heading
+                s_parts.append([s0 + PIVOT_LENGTH_M])
+                xy_parts.append(pts[i + 1][None, :])
+                th_parts.append([headings[i + 1]])
+        s_all = np.concatenate(s_parts)
+        return cls(s_all, np.concatenate(xy_parts), np.concatenate(th_parts), np.zeros(len(s_all)))
 
     @classmethod
     def _filleted(cls, pts: npt.NDArray[np.float64], radius_m: float, spacing_m: float) -> Path:
@@ -222,17 +248,15 @@ class Path:
 
     def _locate(self, s_m: float) -> tuple[int, float]:
         s = min(max(s_m, 0.0), self.length_m)
-        i = min(int(s / self._ds), len(self._s) - 2)
-        return i, (s - self._s[i]) / self._ds
+        i = min(max(int(np.searchsorted(self._s, s, side="right")) - 1, 0), len(self._s) - 2)
+        return i, (s - self._s[i]) / (self._s[i + 1] - self._s[i])
 
     def pose_at(self, s_m: float) -> tuple[float, float, float]:
         """(x [m], y [m], tangent angle [rad] wrapped) at arc length ``s_m`` (clamped to the path)."""
         i, f = self._locate(s_m)
         x = self._xy[i, 0] + f * (self._xy[i + 1, 0] - self._xy[i, 0])
         y = self._xy[i, 1] + f * (self._xy[i + 1, 1] - self._xy[i, 1])
-        # Polylines hold the heading of the segment a sample starts; do not blend across a corner.
-        theta = self._theta[i] if self._c[i] == 0.0 and self._c[i + 1] == 0.0 else (
-            self._theta[i] + f * (self._theta[i + 1] - self._theta[i]))
+        theta = self._theta[i] + f * (self._theta[i + 1] - self._theta[i])
         return float(x), float(y), wrap_angle(float(theta))
 
     def curvature_at(self, s_m: float) -> float:
@@ -242,10 +266,10 @@ class Path:
 
     def project(self, x_m: float, y_m: float, s_hint_m: float, window_m: float = 5.0) -> float:
         """Arc length [m] of the closest point, searched in [s_hint − window/4, s_hint + window]."""
-        lo = max(0, int((s_hint_m - 0.25 * window_m) / self._ds))
-        hi = min(len(self._s), int((s_hint_m + window_m) / self._ds) + 2)
+        lo = max(0, int(np.searchsorted(self._s, s_hint_m - 0.25 * window_m)) - 1)
+        hi = min(len(self._s), int(np.searchsorted(self._s, s_hint_m + window_m)) + 1)
         if hi - lo < 2:
-            lo, hi = max(0, hi - 2), max(hi, 2)
+            lo, hi = max(0, min(lo, len(self._s) - 2)), max(hi, min(lo, len(self._s) - 2) + 2)
         seg = self._xy[lo:hi]
         d2 = (seg[:, 0] - x_m) ** 2 + (seg[:, 1] - y_m) ** 2
         k = int(np.argmin(d2)) + lo
@@ -256,18 +280,29 @@ class Path:
                 continue
             p, q = self._xy[a], self._xy[a + 1]
             dq = q - p
+            ds = self._s[a + 1] - self._s[a]
+            if dq @ dq < 1e-18:
+                # A polyline corner (pivot): take the tangent whose normal points at the vehicle, within the turn.
+                th_in, th_out = self._theta[a], self._theta[a + 1]
+                normal_side = math.copysign(math.pi / 2, th_out - th_in)
+                th = th_in + wrap_angle(math.atan2(y_m - p[1], x_m - p[0]) + normal_side - th_in)
+                t = min(max((th - th_in) / (th_out - th_in), 0.0), 1.0)
+                dd = (p[0] - x_m) ** 2 + (p[1] - y_m) ** 2
+                if dd <= best_d2 + 1e-12:
+                    best_s, best_d2 = float(self._s[a] + t * ds), dd
+                continue
             t = min(max(((x_m - p[0]) * dq[0] + (y_m - p[1]) * dq[1]) / (dq @ dq), 0.0), 1.0)
             px, py = p[0] + t * dq[0], p[1] + t * dq[1]
             dd = (px - x_m) ** 2 + (py - y_m) ** 2
             if dd < best_d2:
-                best_s, best_d2 = float(self._s[a] + t * self._ds), dd
+                best_s, best_d2 = float(self._s[a] + t * ds), dd
         return best_s
 
     def project_global(self, x_m: float, y_m: float) -> float:
         """Arc length [m] of the globally closest sample (for initialisation only)."""
         d2 = (self._xy[:, 0] - x_m) ** 2 + (self._xy[:, 1] - y_m) ** 2
         k = int(np.argmin(d2))
-        return self.project(x_m, y_m, float(self._s[k]), window_m=4 * self._ds)
+        return self.project(x_m, y_m, float(self._s[k]), window_m=4 * float(self._s[1] - self._s[0]))
 
     def errors(
         self, x_m: float, y_m: float, yaw_rad: float, s_hint_m: float, window_m: float = 5.0
@@ -280,9 +315,11 @@ class Path:
 
 
 # ---------------------------------------------------------------------- built-in courses
-def figure3_path(kind: str = "arcs") -> Path:
-    """The chosen reconstruction of the paper's Figure 3 simulation course (see :mod:`tracksim.reproduce`)."""
-    from tracksim.reproduce import FIGURE3_PATHS
+def figure3_path(kind: str | None = None) -> Path:
+    """A reconstruction of the paper's Figure 3 course; by default the chosen one (see :mod:`tracksim.reproduce`)."""
+    from tracksim.reproduce import DEFAULT_RECONSTRUCTION, FIGURE3_PATHS, RECONSTRUCTIONS
+
+    kind = kind or RECONSTRUCTIONS[DEFAULT_RECONSTRUCTION].path
 
     if kind not in FIGURE3_PATHS:
         raise PathError(f"unknown Figure-3 path {kind!r}; choose one of {sorted(FIGURE3_PATHS)}")

@@ -51,22 +51,32 @@ def _s_course(radius_m: float) -> Path:
     ])
 
 
-def _corner_waypoints() -> np.ndarray:
-    """A zig-zag of straight legs with 90–135° corners both ways."""
-    return np.array([
-        [0.0, 0.0], [12.0, 0.0], [18.0, 6.0], [12.0, 12.0], [4.0, 12.0], [0.0, 18.0], [6.0, 24.0], [18.0, 24.0],
-        [24.0, 18.0], [30.0, 24.0], [40.0, 24.0],
-    ])
+def _sine_course(amplitude_m: float = 2.0, wavelength_m: float = 10.0, periods: int = 3) -> Path:
+    """y = A sin(2πx/λ): always turning, curvature varying continuously (R_min = λ²/(4π²A))."""
+    x = np.linspace(0.0, periods * wavelength_m, int(periods * wavelength_m / 0.5) + 1)
+    return Path.from_waypoints(np.column_stack([x, amplitude_m * np.sin(2 * np.pi * x / wavelength_m)]))
 
+
+#: Zig-zag: straight legs with 45–135° corners both ways.
+ZIGZAG_WAYPOINTS_M = np.array([
+    [0.0, 0.0], [12.0, 0.0], [18.0, 6.0], [12.0, 12.0], [4.0, 12.0], [0.0, 18.0], [6.0, 24.0], [18.0, 24.0],
+    [24.0, 18.0], [30.0, 24.0], [40.0, 24.0],
+])
+#: The chosen Figure-3 course: 10 m legs with right-angle and 120–130° corners, left and right, and a U-turn.
+FIG3_WAYPOINTS_M = np.array([
+    [0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [20.0, 10.0], [20.0, 0.0], [30.0, 0.0], [35.0, 8.0], [45.0, 8.0],
+    [40.0, 16.0], [30.0, 16.0], [25.0, 24.0], [40.0, 24.0],
+])
 
 FIGURE3_PATHS: dict[str, Callable[[], Path]] = {
-    "arcs-r2": lambda: _s_course(2.0),
     "arcs-r3": lambda: _s_course(3.0),
-    "arcs-r6": lambda: _s_course(6.0),
-    "spline": lambda: Path.from_waypoints(_corner_waypoints(), smooth=True),
-    "polyline": lambda: Path.from_waypoints(_corner_waypoints(), smooth=False),
-    "polyline-r1": lambda: Path.from_waypoints(_corner_waypoints(), smooth=False, corner_radius_m=1.0),
-    "polyline-r2": lambda: Path.from_waypoints(_corner_waypoints(), smooth=False, corner_radius_m=2.0),
+    "arcs-r2": lambda: _s_course(2.0),
+    "sine": _sine_course,
+    "zigzag": lambda: Path.from_waypoints(ZIGZAG_WAYPOINTS_M, smooth=False),
+    "zigzag-r0.3": lambda: Path.from_waypoints(ZIGZAG_WAYPOINTS_M, smooth=False, corner_radius_m=0.3),
+    "fig3": lambda: Path.from_waypoints(FIG3_WAYPOINTS_M, smooth=False),
+    "fig3-r0.3": lambda: Path.from_waypoints(FIG3_WAYPOINTS_M, smooth=False, corner_radius_m=0.3),
+    "fig3-r0.6": lambda: Path.from_waypoints(FIG3_WAYPOINTS_M, smooth=False, corner_radius_m=0.6),
 }
 
 
@@ -91,20 +101,29 @@ class Reconstruction:
     description: str = ""
 
 
-RECONSTRUCTIONS: dict[str, Reconstruction] = {r.name: r for r in (
-    Reconstruction("arcs-r3", "arcs-r3", description="smooth arcs R = 3 m, closest point, v_r = 5 m/s"),
-    Reconstruction("arcs-r2", "arcs-r2", description="smooth arcs R = 2 m, closest point, v_r = 5 m/s"),
-    Reconstruction("arcs-r6", "arcs-r6", description="smooth arcs R = 6 m, closest point, v_r = 5 m/s"),
-    Reconstruction("arcs-r3-vehicle", "arcs-r3", morin_reference="vehicle",
-                   description="smooth arcs R = 3 m, reference vehicle for Morin"),
-    Reconstruction("spline", "spline", description="cubic spline through corner waypoints, closest point"),
-    Reconstruction("polyline", "polyline", description="waypoint polyline with corners, closest point"),
-    Reconstruction("polyline-vehicle", "polyline", morin_reference="vehicle",
-                   description="waypoint polyline with corners, reference vehicle for Morin"),
-    Reconstruction("polyline-r1", "polyline-r1", description="same waypoints, corners rounded with R = 1 m arcs"),
-    Reconstruction("polyline-r2", "polyline-r2", description="same waypoints, corners rounded with R = 2 m arcs"),
-)}
-DEFAULT_RECONSTRUCTION = "arcs-r3"
+def _reconstructions() -> dict[str, Reconstruction]:
+    described = {
+        "arcs-r3": "smooth S-course, arcs R = 3 m",
+        "arcs-r2": "smooth S-course, arcs R = 2 m",
+        "sine": "sine y = 2 sin(2πx/10) m, always turning (R_min 1.3 m)",
+        "zigzag": "zig-zag waypoint polyline, sharp 45–135° corners",
+        "zigzag-r0.3": "zig-zag polyline, corners rounded R = 0.3 m",
+        "fig3": "right-angle waypoint course, sharp corners",
+        "fig3-r0.3": "right-angle waypoint course, corners rounded R = 0.3 m",
+        "fig3-r0.6": "right-angle waypoint course, corners rounded R = 0.6 m",
+    }
+    out: dict[str, Reconstruction] = {}
+    for path, text in described.items():
+        out[path] = Reconstruction(path, path, description=f"{text}; Morin at the closest point")
+        if path.startswith(("zigzag", "fig3")):
+            out[f"{path}-vehicle"] = Reconstruction(
+                f"{path}-vehicle", path, morin_reference="vehicle",
+                description=f"{text}; Morin tracks a reference vehicle at v_r")
+    return out
+
+
+RECONSTRUCTIONS: dict[str, Reconstruction] = _reconstructions()
+DEFAULT_RECONSTRUCTION = "fig3-r0.3-vehicle"
 
 
 @dataclass
@@ -228,8 +247,8 @@ def compare_reconstructions(
         out.append("")
     keys = list(summary[0][1])
     out.append("Findings per reconstruction (yes = holds):")
-    out.append(f"{'':18}" + " | ".join(f"{i + 1}" for i in range(len(keys))))
+    out.append(f"{'':20}" + " | ".join(f"{i + 1}" for i in range(len(keys))))
     for name, f in summary:
-        out.append(f"{name:18}" + " | ".join("y" if f[k] else "n" for k in keys))
+        out.append(f"{name:20}" + " | ".join("y" if f[k] else "n" for k in keys))
     out.extend(f"  {i + 1}: {k}" for i, k in enumerate(keys))
     return "\n".join(out)

@@ -1,0 +1,179 @@
+"""ADRC: Morin's law on the ideal unicycle plus compensation of estimated disturbances (paper §2.2.4, eq. 45–49).
+
+Model Ẋ = Â C U + B̂ with C = [[cos θ, 0], [sin θ, 0], [0, 1]] (eq. 48). The nominal U = (v, ω) comes from
+:class:`controllers.morin.MorinController`; the applied command solves Â C U′ + B̂ = C U with the pseudo-inverse
+C⁺ = Cᵀ (CᵀC = I)::
+
+    v′ = cos θ (v cos θ − β1)/α1 + sin θ (v sin θ − β2)/α2
+    ω′ = (ω − β3)/α3
+
+α̂, β̂ come from the 15-state disturbance EKF (:mod:`controllers.disturbance_ekf`).
+
+Guards and choices:
+
+* α̂_i are clamped to [``alpha_min``, ``alpha_max``] before any division (α is unobservable without excitation and
+  may random-walk to 0 or below; the real α3 ≈ 0.2, so alpha_min must stay below that, default 0.1). The EKF state
+  itself is not clamped.
+* θ in C is the measured heading (the same pose the errors use); v′ and ω′ are clipped to ±``max_speed_mps`` and
+  ±``max_yaw_rate_radps`` (as are Morin's inner v, ω).
+* The EKF input is the applied U′ (``ekf_input = "commanded"``) or the measured belt speeds converted with the ideal
+  split, (v′, ω′) = ``tracks_to_unicycle(v_L, v_R)`` (``"measured"``). It predicts every control step with the previous
+  interval's input and updates only when ``observation.pose_is_new``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from controllers.conventions import PAPER_GAUGE_M, tracks_to_unicycle
+from controllers.disturbance_ekf import DisturbanceEkf, DisturbanceEkfParams
+from controllers.morin import REFERENCES, MorinController, MorinParams
+from controllers.presets import check_choice, check_real
+from controllers.types import Command, Observation, PathLike
+
+EKF_INPUTS = ("commanded", "measured")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class AdrcParams:
+    """Inner Morin gains, compensation limits and EKF tuning (paper Tables 6, 9; defaults = simulation column).
+
+    Attributes:
+        k1, k2, k3, reference_speed_mps, reference, max_heading_error_rad, projection_window_m: As
+            :class:`controllers.morin.MorinParams`.
+        max_speed_mps: |v| and |v′| limit [m/s].
+        max_yaw_rate_radps: |ω| and |ω′| limit [rad/s].
+        alpha_min: Lower clamp of α̂_i before division [-], in (0, 1).
+        alpha_max: Upper clamp of α̂_i [-] (> alpha_min).
+        ekf_input: ``"commanded"`` (applied U′) or ``"measured"`` (belt speeds) for the EKF prediction.
+        ekf: Disturbance EKF tuning (flat keys ``ekf_<field>``).
+    """
+
+    k1: float = 1.0
+    k2: float = 5.0
+    k3: float = 4.0
+    reference_speed_mps: float = 5.0
+    reference: str = "closest"
+    max_heading_error_rad: float = math.radians(80.0)
+    max_speed_mps: float = 50.0
+    max_yaw_rate_radps: float = 50.0
+    projection_window_m: float = 3.0
+    alpha_min: float = 0.1
+    alpha_max: float = 5.0
+    ekf_input: str = "commanded"
+    ekf: DisturbanceEkfParams = field(default_factory=DisturbanceEkfParams)
+
+    def __post_init__(self) -> None:
+        self.morin_params()  # validates the shared fields
+        check_choice("reference", self.reference, REFERENCES)
+        check_real("alpha_min", self.alpha_min, 0.0, 1.0, low_open=True, high_open=True)
+        check_real("alpha_max", self.alpha_max, self.alpha_min, 1000.0, low_open=True)
+        check_choice("ekf_input", self.ekf_input, EKF_INPUTS)
+        if not isinstance(self.ekf, DisturbanceEkfParams):
+            raise TypeError(f"ekf={self.ekf!r} must be a DisturbanceEkfParams")
+
+    def morin_params(self) -> MorinParams:
+        """Parameters of the inner Morin law."""
+        return MorinParams(
+            k1=self.k1, k2=self.k2, k3=self.k3, reference_speed_mps=self.reference_speed_mps,
+            reference=self.reference, max_heading_error_rad=self.max_heading_error_rad,
+            max_speed_mps=self.max_speed_mps, max_yaw_rate_radps=self.max_yaw_rate_radps,
+            projection_window_m=self.projection_window_m,
+        )
+
+
+def compensate(
+    speed_mps: float,
+    yaw_rate_radps: float,
+    heading_rad: float,
+    alpha: tuple[float, float, float],
+    beta: tuple[float, float, float],
+) -> tuple[float, float]:
+    """U′ = Cᵀ Â⁻¹ (C U − B̂) (paper §2.2.4): (v′ [m/s], ω′ [rad/s]); α must already be clamped away from 0."""
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    v_prime = c * (speed_mps * c - beta[0]) / alpha[0] + s * (speed_mps * s - beta[1]) / alpha[1]
+    omega_prime = (yaw_rate_radps - beta[2]) / alpha[2]
+    return v_prime, omega_prime
+
+
+class AdrcController:
+    """ADRC path follower: inner Morin law, disturbance EKF, compensation (paper §2.2.4–2.2.5)."""
+
+    name = "adrc"
+
+    def __init__(self, params: AdrcParams | None = None, gauge_m: float = PAPER_GAUGE_M) -> None:
+        """
+        Args:
+            params: Gains, limits, EKF tuning; default = Tables 6, 9 simulation column.
+            gauge_m: Track gauge [m], to convert measured belt speeds to (v′, ω′).
+        """
+        check_real("gauge_m", gauge_m, 0.0, None, low_open=True)
+        self.params = params if params is not None else AdrcParams()
+        self.gauge_m = float(gauge_m)
+        self.inner = MorinController(self.params.morin_params())
+        self.ekf = DisturbanceEkf(self.params.ekf)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the reference point and the EKF state."""
+        self.inner.reset()
+        self.ekf.initialize((0.0, 0.0, 0.0))
+        self._started = False
+        self._last_command = (0.0, 0.0)
+        self._diag: dict[str, float] = {}
+
+    def _run_ekf(self, observation: Observation, dt_s: float) -> None:
+        if not self._started:
+            self.ekf.initialize(observation.pose)
+            self._started = True
+            return
+        if self.params.ekf_input == "measured":
+            if observation.track_speeds_mps is None:
+                raise ValueError("adrc: ekf_input='measured' needs observation.track_speeds_mps (sensor has none)")
+            u = tracks_to_unicycle(*observation.track_speeds_mps, gauge_m=self.gauge_m)
+        else:
+            u = self._last_command
+        self.ekf.predict_step(u, dt_s)
+        if observation.pose_is_new:
+            self.ekf.update_pose(observation.pose)
+
+    def compute(self, observation: Observation, path: PathLike, dt_s: float) -> Command:
+        """Compensated command U′ for one control step.
+
+        Args:
+            observation: Measurements; errors and C use ``observation.pose``.
+            path: Reference path.
+            dt_s: Control period [s].
+        """
+        p = self.params
+        self._run_ekf(observation, dt_s)
+        nominal = self.inner.compute(observation, path, dt_s)
+        alpha_raw = self.ekf.alpha
+        beta = self.ekf.beta
+        alpha = tuple(min(max(a, p.alpha_min), p.alpha_max) for a in alpha_raw)
+        v_prime, omega_prime = compensate(nominal.speed_mps, nominal.yaw_rate_radps, float(observation.pose[2]),
+                                          alpha, beta)  # type: ignore[arg-type]
+        v_prime = min(max(v_prime, -p.max_speed_mps), p.max_speed_mps)
+        omega_prime = min(max(omega_prime, -p.max_yaw_rate_radps), p.max_yaw_rate_radps)
+        self._last_command = (v_prime, omega_prime)
+
+        self._diag = dict(self.inner.diagnostics())
+        self._diag.update({
+            "uncompensated_speed_mps": nominal.speed_mps,
+            "uncompensated_yaw_rate_radps": nominal.yaw_rate_radps,
+            "alpha_1": alpha_raw[0],
+            "alpha_2": alpha_raw[1],
+            "alpha_3": alpha_raw[2],
+            "beta_1": beta[0],
+            "beta_2": beta[1],
+            "beta_3": beta[2],
+            "alpha_1_clamped": alpha[0],
+            "alpha_2_clamped": alpha[1],
+            "alpha_3_clamped": alpha[2],
+        })
+        return Command(speed_mps=v_prime, yaw_rate_radps=omega_prime)
+
+    def diagnostics(self) -> dict[str, float]:
+        """Inner Morin diagnostics plus Morin's U and the EKF's α̂ (raw and clamped) and β̂ of the last step."""
+        return dict(self._diag)

@@ -1,0 +1,211 @@
+"""Fifteen-state EKF estimating the ADRC disturbances (paper §2.2.5, eq. 45–71; Sebastian & Ben-Tzvi 2019).
+
+State x = [x, y, θ, α1, α2, α3, β1, β2, β3, α̇1, α̇2, α̇3, β̇1, β̇2, β̇3] (SI: m, rad, m/s, rad/s and their rates),
+input u = (v′ [m/s], ω′ [rad/s]), the command actually applied after compensation (``design/controllers.md`` §6:
+feeding the nominal U makes α̂ converge to √α). Measurement z = (x, y, θ), H = [I₃ 0].
+
+Process model (eq. 45–47, 50–56): ẋ = α1 v cos θ + β1, ẏ = α2 v sin θ + β2, θ̇ = α3 ω + β3, disturbances with
+constant rates, rates as random walks. The paper is inconsistent on the heading used in ẋ, ẏ: eq. 50–51 use a
+midpoint θ_r (eq. 57, with the bare ω) while eq. 61 and the Jacobian eq. 66 use θ_{k−1}. Choice (``integrator``):
+
+* ``"midpoint"`` (default): θ_r = θ + (α3 ω + β3)Δt/2, the consistent RK2 midpoint of the disturbed model; the
+  Jacobian is exact, i.e. eq. 66's a, b, c, d at θ_r plus the O(Δt²) ∂θ_r/∂(α3, β3) terms.
+* ``"euler"``: eq. 61 exactly; the Jacobian is eq. 66 (Φ(3,9) = Δt, the garbled entry).
+
+Q: Γ = Δt·I (eq. 62), so the covariance increment is ``Δt² · diag(q²)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from filterpy.kalman import ExtendedKalmanFilter
+
+from controllers.conventions import wrap_angle
+from controllers.icr_ekf import heading_residual
+from controllers.presets import check_choice, check_real
+
+DIM_X = 15
+DIM_Z = 3
+ALPHA = slice(3, 6)
+BETA = slice(6, 9)
+MEASUREMENT_MATRIX = np.hstack([np.eye(DIM_Z), np.zeros((DIM_Z, DIM_X - DIM_Z))])
+INTEGRATORS = ("midpoint", "euler")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class DisturbanceEkfParams:
+    """Tuning of the disturbance EKF (paper Table 9; defaults = simulation column).
+
+    Attributes:
+        r_position_std_m: Measurement noise σ of x, y [m].
+        r_yaw_std_rad: Measurement noise σ of θ [rad].
+        p0_position_std_m: Initial σ of x, y [m].
+        p0_yaw_std_rad: Initial σ of θ [rad].
+        p0_alpha_xy_std: Initial σ of α1, α2 [-].
+        p0_alpha_yaw_std: Initial σ of α3 [-].
+        p0_beta_std: Initial σ of β1, β2 [m/s] and β3 [rad/s].
+        p0_rate_std: Initial σ of the six rates α̇, β̇ [1/s, m/s², rad/s²].
+        q_position_std_m: Process noise σ on ẋ, ẏ [m/s].
+        q_yaw_std_rad: Process noise σ on θ̇ [rad/s].
+        q_alpha_xy_std: Process noise σ on α̇1, α̇2 [1/s].
+        q_alpha_yaw_std: Process noise σ on α̇3 [1/s].
+        q_beta_std: Process noise σ on β̇ [m/s², rad/s²].
+        q_rate_std: Process noise σ on the rates' derivatives.
+        integrator: ``"midpoint"`` (RK2, eq. 50–51) or ``"euler"`` (eq. 61).
+    """
+
+    r_position_std_m: float = 0.01
+    r_yaw_std_rad: float = math.pi / 180.0
+    p0_position_std_m: float = 0.01
+    p0_yaw_std_rad: float = math.pi / 180.0
+    p0_alpha_xy_std: float = 0.1
+    p0_alpha_yaw_std: float = 0.1
+    p0_beta_std: float = 0.1
+    p0_rate_std: float = 0.1
+    q_position_std_m: float = 0.1
+    q_yaw_std_rad: float = 5.0 * math.pi / 180.0
+    q_alpha_xy_std: float = 0.1
+    q_alpha_yaw_std: float = 0.1
+    q_beta_std: float = 0.1
+    q_rate_std: float = 0.1
+    integrator: str = "midpoint"
+
+    def __post_init__(self) -> None:
+        for name in ("r_position_std_m", "r_yaw_std_rad"):
+            check_real(name, getattr(self, name), 0.0, None, low_open=True)
+        for name in ("p0_position_std_m", "p0_yaw_std_rad", "p0_alpha_xy_std", "p0_alpha_yaw_std", "p0_beta_std",
+                     "p0_rate_std", "q_position_std_m", "q_yaw_std_rad", "q_alpha_xy_std", "q_alpha_yaw_std",
+                     "q_beta_std", "q_rate_std"):
+            check_real(name, getattr(self, name), 0.0, None)
+        check_choice("integrator", self.integrator, INTEGRATORS)
+
+
+def _heading_for_translation(state: np.ndarray, omega: float, dt_s: float, integrator: str) -> float:
+    theta, alpha_3, beta_3 = state[2], state[5], state[8]
+    if integrator == "euler":
+        return float(theta)
+    return float(theta + 0.5 * (alpha_3 * omega + beta_3) * dt_s)
+
+
+def process_model(state: npt.NDArray[np.float64], command: npt.ArrayLike, dt_s: float,
+                  integrator: str = "midpoint") -> np.ndarray:
+    """f(x, u) of eq. 50–56 / 61 for u = (v′ [m/s], ω′ [rad/s]); returns shape (15, 1), heading wrapped."""
+    state = np.asarray(state, dtype=float).reshape(DIM_X)
+    v, omega = np.asarray(command, dtype=float).reshape(2)
+    alpha = state[ALPHA]
+    beta = state[BETA]
+    theta_r = _heading_for_translation(state, omega, dt_s, integrator)
+    out = state.copy()
+    out[0] += (alpha[0] * v * math.cos(theta_r) + beta[0]) * dt_s
+    out[1] += (alpha[1] * v * math.sin(theta_r) + beta[1]) * dt_s
+    out[2] = wrap_angle(state[2] + (alpha[2] * omega + beta[2]) * dt_s)
+    out[3:9] += state[9:15] * dt_s
+    return out.reshape(DIM_X, 1)
+
+
+def process_jacobian(state: npt.NDArray[np.float64], command: npt.ArrayLike, dt_s: float,
+                     integrator: str = "midpoint") -> np.ndarray:
+    """Φ = ∂f/∂xᵀ of :func:`process_model` (eq. 66), shape (15, 15)."""
+    state = np.asarray(state, dtype=float).reshape(DIM_X)
+    v, omega = np.asarray(command, dtype=float).reshape(2)
+    alpha_1, alpha_2 = state[3], state[4]
+    theta_r = _heading_for_translation(state, omega, dt_s, integrator)
+    c, s = math.cos(theta_r), math.sin(theta_r)
+    jac = np.eye(DIM_X)
+    a = -alpha_1 * v * s * dt_s  # ∂x⁺/∂θ_r
+    c_entry = alpha_2 * v * c * dt_s  # ∂y⁺/∂θ_r
+    jac[0, 2] = a
+    jac[0, 3] = v * c * dt_s  # b
+    jac[0, 6] = dt_s
+    jac[1, 2] = c_entry
+    jac[1, 4] = v * s * dt_s  # d
+    jac[1, 7] = dt_s
+    jac[2, 5] = omega * dt_s
+    jac[2, 8] = dt_s
+    jac[3:9, 9:15] = np.eye(6) * dt_s
+    if integrator == "midpoint":
+        # θ_r depends on α3 and β3 through the half step.
+        jac[0, 5] = a * 0.5 * omega * dt_s
+        jac[0, 8] = a * 0.5 * dt_s
+        jac[1, 5] = c_entry * 0.5 * omega * dt_s
+        jac[1, 8] = c_entry * 0.5 * dt_s
+    return jac
+
+
+def _measurement_jacobian(_state: np.ndarray) -> np.ndarray:
+    return MEASUREMENT_MATRIX
+
+
+def _measurement_function(state: np.ndarray) -> np.ndarray:
+    return state[:DIM_Z]
+
+
+class DisturbanceEkf(ExtendedKalmanFilter):
+    """The paper's disturbance EKF on filterpy; :meth:`initialize`, then :meth:`predict_step` / :meth:`update_pose`."""
+
+    def __init__(self, params: DisturbanceEkfParams | None = None) -> None:
+        """
+        Args:
+            params: Tuning (Table 9); default = simulation column.
+        """
+        super().__init__(dim_x=DIM_X, dim_z=DIM_Z, dim_u=2)
+        self.params = params if params is not None else DisturbanceEkfParams()
+        p = self.params
+        self.R = np.diag([p.r_position_std_m**2, p.r_position_std_m**2, p.r_yaw_std_rad**2])
+        self.q_table = np.diag(
+            [p.q_position_std_m**2, p.q_position_std_m**2, p.q_yaw_std_rad**2]
+            + [p.q_alpha_xy_std**2] * 2 + [p.q_alpha_yaw_std**2]
+            + [p.q_beta_std**2] * 3 + [p.q_rate_std**2] * 6
+        )
+        self._dt_s = 0.0
+        self.initialize(np.zeros(3))
+
+    def initialize(self, pose: npt.ArrayLike) -> None:
+        """Reset to x̂₀ = [pose, α = 1, β = 0, rates 0] and P₀ from the tuning."""
+        pose = np.asarray(pose, dtype=float).reshape(3)
+        p = self.params
+        x = np.zeros(DIM_X)
+        x[:3] = (pose[0], pose[1], wrap_angle(pose[2]))
+        x[ALPHA] = 1.0
+        self.x = x.reshape(DIM_X, 1)
+        self.P = np.diag(
+            [p.p0_position_std_m**2, p.p0_position_std_m**2, p.p0_yaw_std_rad**2]
+            + [p.p0_alpha_xy_std**2] * 2 + [p.p0_alpha_yaw_std**2]
+            + [p.p0_beta_std**2] * 3 + [p.p0_rate_std**2] * 6
+        )
+        self.F = np.eye(DIM_X)
+        self.Q = np.zeros((DIM_X, DIM_X))
+        assert self.x.shape == (DIM_X, 1) and self.P.shape == (DIM_X, DIM_X)
+
+    def predict_x(self, u: npt.ArrayLike = 0) -> None:
+        """filterpy hook: Φ at (x̂_{k−1}, u_{k−1}) into ``self.F``, then x̂ ← f(x̂, u)."""
+        self.F = process_jacobian(self.x, u, self._dt_s, self.params.integrator)
+        self.x = process_model(self.x, u, self._dt_s, self.params.integrator)
+
+    def predict_step(self, command: tuple[float, float], dt_s: float) -> None:
+        """Propagate over ``dt_s`` [s] with the applied (v′ [m/s], ω′ [rad/s]) of that interval."""
+        self._dt_s = float(dt_s)
+        self.Q = dt_s**2 * self.q_table
+        self.predict(u=np.asarray(command, dtype=float).reshape(2))
+        assert self.x.shape == (DIM_X, 1) and self.P.shape == (DIM_X, DIM_X)
+
+    def update_pose(self, pose: npt.ArrayLike) -> None:
+        """Measurement update with a navigation pose (x [m], y [m], θ [rad])."""
+        z = np.asarray(pose, dtype=float).reshape(DIM_Z, 1)
+        self.update(z, HJacobian=_measurement_jacobian, Hx=_measurement_function, residual=heading_residual)
+        self.x[2, 0] = wrap_angle(float(self.x[2, 0]))
+        assert self.x.shape == (DIM_X, 1) and self.P.shape == (DIM_X, DIM_X)
+
+    @property
+    def alpha(self) -> tuple[float, float, float]:
+        """Estimates (α̂1, α̂2, α̂3) [-], unclamped."""
+        return tuple(float(a) for a in self.x[ALPHA, 0])  # type: ignore[return-value]
+
+    @property
+    def beta(self) -> tuple[float, float, float]:
+        """Estimates (β̂1 [m/s], β̂2 [m/s], β̂3 [rad/s])."""
+        return tuple(float(b) for b in self.x[BETA, 0])  # type: ignore[return-value]

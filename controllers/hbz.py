@@ -1,0 +1,228 @@
+"""HBZ: Lyapunov path following with the ICR kinematic model (Huskić, Buck, Zell 2017; paper eq. 8–16).
+
+Per control step, with ICR estimates (ŷ_L, ŷ_R, x̂_c) from the 6-state ICR EKF (:mod:`controllers.icr_ekf`) and the
+measured yaw rate ω_m (``design/controllers.md`` §5, after the authors' gerona code)::
+
+    x_e, y_e, θ_e = errors w.r.t. the virtual vehicle at arc length s
+    ψ   = −θ_a tanh(y_e)                                       (eq. 14, forward driving: sgn(v) dropped)
+    ψ̇   = (ψ − ψ_prev)/Δt,  d = wrap(θ_e − ψ)
+    V   = ½(x_e² + y_e² + |sin d|/σ)                            (speed-law deviation measure)
+    v   = eq. 15 (ω_m ≥ 0) or eq. 16 (ω_m < 0)
+    ṡ   = max(0, v cos θ_e + x̂_c ω_m sin θ_e + k1 x_e)          (eq. 12)
+    θ̇_e = ψ̇ + sign(sin d)/cos d · (−σ y_e v sin θ_e + σ y_e x̂_c ω_m cos θ_e − k2 d²)   (eq. 13)
+    ω   = θ̇_e + ṡ c(s);   s ← s + ṡ Δt
+
+Guards and choices:
+
+* eq. 13's |sin d|/(sin d cos d) is written sign(sin d)/cos d and set to 0 when |sin d| < 1e-9 (no NaN at d = 0,
+  e.g. starting exactly on the path); d is clipped to ±``max_heading_error_rad`` (< π/2) inside that term, so a
+  vehicle facing away from the path still turns the right way instead of hitting cos d = 0.
+* ω on the right-hand side of eq. 12, 13, 15, 16 is the **measured** yaw rate ``observation.yaw_rate_radps``.
+* s is the integrated virtual vehicle of eq. 12 (not the closest point), s₀ = projection of the first pose,
+  clamped ≥ 0; beyond the path's end the reference continues on the end tangent.
+* ψ_prev starts at ψ(y_e0), so the first ψ̇ is 0.
+* ω is distributed to the tracks with the ideal L/2 (paper §2.1), not with the ICR estimates: HBZ uses the ICRs only
+  through x̂_c and the speed law. v is clipped to [0, ``max_speed_mps``] and ω to ±``max_yaw_rate_radps``.
+* Errors use the measured pose ``observation.pose``.
+* EKF: predicts every step with the previous interval's belt speeds (``ekf_input = "commanded"``: the ideal split of
+  this controller's last command; ``"measured"``: ``observation.track_speeds_mps``), updates only when
+  ``observation.pose_is_new``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from controllers.conventions import PAPER_GAUGE_M, path_frame_errors, unicycle_to_tracks, wrap_angle
+from controllers.icr_ekf import IcrEkf, IcrEkfParams, guarded_spread
+from controllers.morin import initial_projection, reference_pose
+from controllers.presets import check_choice, check_real
+from controllers.types import Command, Observation, PathLike
+
+EKF_INPUTS = ("commanded", "measured")
+
+#: |sin d| below which eq. 13's sign(sin d)/cos d factor is taken as 0.
+_TINY_SIN = 1e-9
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class HbzParams:
+    """Gains, limits and EKF tuning of HBZ (paper Tables 7, 8; defaults = simulation column).
+
+    Attributes:
+        k1: Along-track gain of the virtual vehicle (eq. 12) [1/s] (≥ 0).
+        k2: Heading gain (eq. 13) [1/s] (> 0).
+        sigma: Weight σ of the heading term (eq. 13, V) [-] (> 0).
+        theta_a_rad: Approach angle θ_a of eq. 14 [rad], in (0, π/2).
+        max_track_speed_mps: V_m, maximum track speed of the speed law (eq. 15–16) [m/s].
+        epsilon: Deviation threshold ε of the speed law [-] (> 0).
+        alpha_left: Track-speed factor α_l (eq. 16) [-] (> 0).
+        alpha_right: Track-speed factor α_r (eq. 15) [-] (> 0).
+        max_heading_error_rad: |d| clip inside eq. 13's 1/cos d [rad], in (0, π/2).
+        max_speed_mps: Upper limit of v [m/s].
+        max_yaw_rate_radps: |ω| limit [rad/s].
+        ekf_input: ``"commanded"`` or ``"measured"`` belt speeds for the EKF prediction.
+        ekf: ICR EKF tuning (flat keys ``ekf_<field>``).
+    """
+
+    k1: float = 1.0
+    k2: float = 100.0
+    sigma: float = 1.0
+    theta_a_rad: float = math.pi / 4.0
+    max_track_speed_mps: float = 5.0
+    epsilon: float = 0.15
+    alpha_left: float = 1.0
+    alpha_right: float = 1.0
+    max_heading_error_rad: float = math.radians(80.0)
+    max_speed_mps: float = 50.0
+    max_yaw_rate_radps: float = 50.0
+    ekf_input: str = "commanded"
+    ekf: IcrEkfParams = field(default_factory=IcrEkfParams)
+
+    def __post_init__(self) -> None:
+        check_real("k1", self.k1, 0.0, None)
+        check_real("k2", self.k2, 0.0, None, low_open=True)
+        check_real("sigma", self.sigma, 0.0, None, low_open=True)
+        check_real("theta_a_rad", self.theta_a_rad, 0.0, math.pi / 2.0, low_open=True, high_open=True)
+        check_real("max_track_speed_mps", self.max_track_speed_mps, 0.0, None, low_open=True)
+        check_real("epsilon", self.epsilon, 0.0, None, low_open=True)
+        check_real("alpha_left", self.alpha_left, 0.0, None, low_open=True)
+        check_real("alpha_right", self.alpha_right, 0.0, None, low_open=True)
+        check_real("max_heading_error_rad", self.max_heading_error_rad, 0.0, math.pi / 2.0,
+                   low_open=True, high_open=True)
+        check_real("max_speed_mps", self.max_speed_mps, 0.0, None, low_open=True, allow_inf=True)
+        check_real("max_yaw_rate_radps", self.max_yaw_rate_radps, 0.0, None, low_open=True, allow_inf=True)
+        check_choice("ekf_input", self.ekf_input, EKF_INPUTS)
+        if not isinstance(self.ekf, IcrEkfParams):
+            raise TypeError(f"ekf={self.ekf!r} must be an IcrEkfParams")
+
+
+def hbz_speed(
+    lyapunov_value: float,
+    measured_yaw_rate_radps: float,
+    y_left_m: float,
+    y_right_m: float,
+    curvature_1pm: float,
+    params: HbzParams,
+) -> float:
+    """Speed law eq. 15–16 [m/s] (the spread y_R − y_L is guarded away from 0)."""
+    spread_rl = -guarded_spread(y_left_m, y_right_m)  # y_R − y_L
+    v_max = params.max_track_speed_mps
+    if measured_yaw_rate_radps >= 0.0:
+        if lyapunov_value >= params.epsilon:
+            return -params.alpha_right * y_left_m * v_max / spread_rl
+        return params.alpha_right * v_max / (1.0 + abs(y_right_m * curvature_1pm))
+    if lyapunov_value >= params.epsilon:
+        return params.alpha_left * y_right_m * v_max / spread_rl
+    return params.alpha_left * v_max / (1.0 + abs(y_left_m * curvature_1pm))
+
+
+class HbzController:
+    """HBZ path follower with its own ICR EKF (paper §2.2.2–2.2.3)."""
+
+    name = "hbz"
+
+    def __init__(self, params: HbzParams | None = None, gauge_m: float = PAPER_GAUGE_M) -> None:
+        """
+        Args:
+            params: Gains, limits, EKF tuning; default = Tables 7–8 simulation column.
+            gauge_m: Track gauge [m]: ideal split of ω and the EKF's default initial ICRs (±gauge/2).
+        """
+        check_real("gauge_m", gauge_m, 0.0, None, low_open=True)
+        self.params = params if params is not None else HbzParams()
+        self.gauge_m = float(gauge_m)
+        self.ekf = IcrEkf(self.params.ekf, gauge_m=self.gauge_m)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the virtual vehicle, ψ history and the EKF state."""
+        self._s_m: float | None = None
+        self._psi_prev_rad: float | None = None
+        self._last_track_speeds_mps = (0.0, 0.0)
+        self.ekf.initialize((0.0, 0.0, 0.0))
+        self._diag: dict[str, float] = {}
+
+    def _run_ekf(self, observation: Observation, first: bool, dt_s: float) -> None:
+        if first:
+            self.ekf.initialize(observation.pose)
+            return
+        if self.params.ekf_input == "measured":
+            if observation.track_speeds_mps is None:
+                raise ValueError("hbz: ekf_input='measured' needs observation.track_speeds_mps (sensor has none)")
+            u = observation.track_speeds_mps
+        else:
+            u = self._last_track_speeds_mps
+        self.ekf.predict_step(u, dt_s)
+        if observation.pose_is_new:
+            self.ekf.update_pose(observation.pose)
+
+    def compute(self, observation: Observation, path: PathLike, dt_s: float) -> Command:
+        """Command for one control step.
+
+        Args:
+            observation: Measurements: pose for the errors and the EKF, yaw rate for eq. 12–16.
+            path: Reference path.
+            dt_s: Control period [s].
+        """
+        p = self.params
+        x, y, yaw = (float(v) for v in observation.pose)
+        first = self._s_m is None
+        self._run_ekf(observation, first, dt_s)
+        if self._s_m is None:
+            self._s_m = max(0.0, initial_projection(path, x, y))
+        y_left, y_right, x_c = self.ekf.icr
+        omega_m = float(observation.yaw_rate_radps)
+
+        x_r, y_r, yaw_r, curvature = reference_pose(path, self._s_m)
+        x_e, y_e, theta_e = path_frame_errors(x, y, yaw, x_r, y_r, yaw_r)
+        psi = -p.theta_a_rad * math.tanh(y_e)
+        if self._psi_prev_rad is None:
+            self._psi_prev_rad = psi
+        psi_dot = (psi - self._psi_prev_rad) / dt_s
+        d = wrap_angle(theta_e - psi)
+        lyapunov = 0.5 * (x_e**2 + y_e**2 + abs(math.sin(d)) / p.sigma)
+
+        v = hbz_speed(lyapunov, omega_m, y_left, y_right, curvature, p)
+        v = min(max(v, 0.0), p.max_speed_mps)
+        s_dot = max(0.0, v * math.cos(theta_e) + x_c * omega_m * math.sin(theta_e) + p.k1 * x_e)
+
+        d_clipped = min(max(d, -p.max_heading_error_rad), p.max_heading_error_rad)
+        sin_d = math.sin(d_clipped)
+        tr = 0.0 if abs(sin_d) < _TINY_SIN else math.copysign(1.0, sin_d) / math.cos(d_clipped)
+        theta_e_dot = psi_dot + tr * (
+            -p.sigma * y_e * v * math.sin(theta_e)
+            + p.sigma * y_e * x_c * omega_m * math.cos(theta_e)
+            - p.k2 * d_clipped**2
+        )
+        omega = theta_e_dot + s_dot * curvature
+        omega = min(max(omega, -p.max_yaw_rate_radps), p.max_yaw_rate_radps)
+
+        self._diag = {
+            "ref_s_m": self._s_m,
+            "ref_x_m": x_r,
+            "ref_y_m": y_r,
+            "ref_yaw_rad": yaw_r,
+            "ref_curvature_1pm": curvature,
+            "along_track_error_m": x_e,
+            "cross_track_error_m": y_e,
+            "heading_error_rad": theta_e,
+            "nominal_speed_mps": s_dot,
+            "nominal_yaw_rate_radps": s_dot * curvature,
+            "icr_y_left_m": y_left,
+            "icr_y_right_m": y_right,
+            "icr_x_c_m": x_c,
+            "approach_angle_rad": psi,
+            "lyapunov_value": lyapunov,
+        }
+        self._s_m = max(0.0, self._s_m + s_dot * dt_s)
+        self._psi_prev_rad = psi
+        self._last_track_speeds_mps = unicycle_to_tracks(v, omega, self.gauge_m)
+        return Command(speed_mps=v, yaw_rate_radps=omega)
+
+    def diagnostics(self) -> dict[str, float]:
+        """Virtual-vehicle reference, errors, ICR estimates, ψ and V of the last step.
+
+        ``nominal_speed_mps`` is the virtual vehicle's ṡ and ``nominal_yaw_rate_radps`` = ṡ c(s).
+        """
+        return dict(self._diag)

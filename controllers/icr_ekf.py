@@ -1,0 +1,237 @@
+"""Six-state EKF estimating the pose and the track ICRs (paper §2.2.3, eq. 17–44; Pentzer et al. 2014).
+
+State x = [x [m], y [m], θ [rad], y_L [m], y_R [m], x_c [m]], input u = (v_L, v_R) [m/s], measurement
+z = (x, y, θ) with H = [I₃ 0] (eq. 27, 29).
+
+Process model (eq. 20–26): the ICR twist (eq. 20–22) with D = y_L − y_R, the configuration integrated by the
+2nd-order Runge–Kutta midpoint rule θ_r = θ + ωΔt/2 (eq. 24–26), the ICRs as random walks (eq. 23).
+
+Jacobian Φ (eq. 31–39): the paper's Φ14, Φ15, Φ24, Φ25 (eq. 33, 34, 36, 37) are wrong in their first term
+(``design/controllers.md`` §7.1); this module uses the exact derivative of its own midpoint model, i.e. the corrected
+entries evaluated at θ_r plus the O(Δt²) terms from ∂θ_r/∂(y_L, y_R).
+
+Choices where the paper is silent:
+
+* **Singular spread.** D is never used below ``conventions.MIN_ICR_SPREAD_M``: |D| is raised to that value with
+  D's sign kept (D = 0 counts as positive, the paper's orientation y_L > y_R). In that region Φ is the Jacobian with
+  D frozen.
+* **Unobservable ICRs.** With |v_L − v_R| below ``min_excitation_mps`` (a straight line) y_L, y_R, x_c do not affect
+  the motion; their random-walk noise is then not added, so P does not grow without bound on long straights.
+* **Q.** Γ = Δt·I (eq. 28), so the covariance increment is ``Δt² · diag(q²)`` (filterpy adds Q as is).
+
+Uses :class:`filterpy.kalman.ExtendedKalmanFilter`: :meth:`predict_x` sets ``self.F`` then overwrites ``self.x``;
+``update`` uses a heading-wrapping residual and (3, 1) measurements.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from filterpy.kalman import ExtendedKalmanFilter
+
+from controllers.conventions import MIN_ICR_SPREAD_M, PAPER_GAUGE_M, wrap_angle
+from controllers.presets import check_real
+
+DIM_X = 6
+DIM_Z = 3
+MEASUREMENT_MATRIX = np.hstack([np.eye(DIM_Z), np.zeros((DIM_Z, DIM_X - DIM_Z))])
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class IcrEkfParams:
+    """Tuning of the ICR EKF (paper Table 8; defaults = simulation column).
+
+    Attributes:
+        r_position_std_m: Measurement noise σ of x and y [m].
+        r_yaw_std_rad: Measurement noise σ of θ [rad].
+        p0_position_std_m: Initial σ of x and y [m].
+        p0_yaw_std_rad: Initial σ of θ [rad].
+        p0_icr_std_m: Initial σ of y_L, y_R and x_c [m].
+        q_position_std_m: Process noise σ of ẋ, ẏ [m/s] (Γ = Δt·I).
+        q_yaw_std_rad: Process noise σ of θ̇ [rad/s].
+        q_icr_std_m: Random-walk σ of the ICR rates [m/s].
+        initial_y_left_m: Initial y_L [m]; None = +gauge/2 (the ideal ICR).
+        initial_y_right_m: Initial y_R [m]; None = −gauge/2.
+        initial_x_c_m: Initial x_c [m].
+        min_excitation_mps: Below this |v_L − v_R| [m/s] the ICR random walk is not added (unobservable ICRs).
+    """
+
+    r_position_std_m: float = 0.01
+    r_yaw_std_rad: float = math.pi / 180.0
+    p0_position_std_m: float = 0.01
+    p0_yaw_std_rad: float = math.pi / 180.0
+    p0_icr_std_m: float = 0.01
+    q_position_std_m: float = 0.1
+    q_yaw_std_rad: float = 5.0 * math.pi / 180.0
+    q_icr_std_m: float = 0.1
+    initial_y_left_m: float | None = None
+    initial_y_right_m: float | None = None
+    initial_x_c_m: float = 0.0
+    min_excitation_mps: float = 1e-3
+
+    def __post_init__(self) -> None:
+        for name in ("r_position_std_m", "r_yaw_std_rad"):
+            check_real(name, getattr(self, name), 0.0, None, low_open=True)
+        for name in ("p0_position_std_m", "p0_yaw_std_rad", "p0_icr_std_m", "q_position_std_m", "q_yaw_std_rad",
+                     "q_icr_std_m", "min_excitation_mps"):
+            check_real(name, getattr(self, name), 0.0, None)
+        check_real("initial_x_c_m", self.initial_x_c_m, -20.0, 20.0)
+        if self.initial_y_left_m is not None:
+            check_real("initial_y_left_m", self.initial_y_left_m, -50.0, 50.0)
+        if self.initial_y_right_m is not None:
+            check_real("initial_y_right_m", self.initial_y_right_m, -50.0, 50.0)
+
+
+def guarded_spread(y_left_m: float, y_right_m: float) -> float:
+    """y_L − y_R [m] with |·| ≥ MIN_ICR_SPREAD_M, keeping its sign (0 counts as positive)."""
+    spread = y_left_m - y_right_m
+    if abs(spread) < MIN_ICR_SPREAD_M:
+        return MIN_ICR_SPREAD_M if spread >= 0.0 else -MIN_ICR_SPREAD_M
+    return spread
+
+
+def process_model(state: npt.NDArray[np.float64], track_speeds_mps: npt.ArrayLike, dt_s: float) -> np.ndarray:
+    """f(x, u): one RK2-midpoint step of the ICR kinematics (eq. 23–26).
+
+    Args:
+        state: Shape (6,) or (6, 1).
+        track_speeds_mps: (v_L, v_R) [m/s].
+        dt_s: Step [s].
+
+    Returns:
+        The predicted state, shape (6, 1), heading wrapped to (−π, π].
+    """
+    x, y, theta, y_left, y_right, x_c = np.asarray(state, dtype=float).reshape(DIM_X)
+    v_left, v_right = np.asarray(track_speeds_mps, dtype=float).reshape(2)
+    spread = guarded_spread(y_left, y_right)
+    diff = v_left - v_right
+    v_x = (v_right * y_left - v_left * y_right) / spread
+    v_y = diff * x_c / spread
+    omega = -diff / spread
+    theta_mid = theta + 0.5 * omega * dt_s
+    c, s = math.cos(theta_mid), math.sin(theta_mid)
+    return np.array([
+        [x + (v_x * c - v_y * s) * dt_s],
+        [y + (v_x * s + v_y * c) * dt_s],
+        [wrap_angle(theta + omega * dt_s)],
+        [y_left],
+        [y_right],
+        [x_c],
+    ])
+
+
+def process_jacobian(state: npt.NDArray[np.float64], track_speeds_mps: npt.ArrayLike, dt_s: float) -> np.ndarray:
+    """Φ = ∂f/∂xᵀ of :func:`process_model` (eq. 31 with the corrected eq. 33–37), shape (6, 6)."""
+    _, _, theta, y_left, y_right, x_c = np.asarray(state, dtype=float).reshape(DIM_X)
+    v_left, v_right = np.asarray(track_speeds_mps, dtype=float).reshape(2)
+    spread = guarded_spread(y_left, y_right)
+    frozen = abs(y_left - y_right) < MIN_ICR_SPREAD_M
+    diff = v_left - v_right
+    v_x = (v_right * y_left - v_left * y_right) / spread
+    v_y = diff * x_c / spread
+    omega = -diff / spread
+    theta_mid = theta + 0.5 * omega * dt_s
+    c, s = math.cos(theta_mid), math.sin(theta_mid)
+    sq = spread * spread
+    # Partial derivatives of (v_x, v_y, ω) with respect to (y_L, y_R, x_c).
+    if frozen:
+        d_vx = np.array([v_right / spread, -v_left / spread, 0.0])
+        d_vy = np.array([0.0, 0.0, diff / spread])
+        d_omega = np.zeros(3)
+    else:
+        d_vx = np.array([diff * y_right / sq, -diff * y_left / sq, 0.0])
+        d_vy = np.array([-diff * x_c / sq, diff * x_c / sq, diff / spread])
+        d_omega = np.array([diff / sq, -diff / sq, 0.0])
+    dx_dtheta_mid = (-v_x * s - v_y * c) * dt_s
+    dy_dtheta_mid = (v_x * c - v_y * s) * dt_s
+    jac = np.eye(DIM_X)
+    jac[0, 2] = dx_dtheta_mid
+    jac[1, 2] = dy_dtheta_mid
+    jac[0, 3:] = (d_vx * c - d_vy * s) * dt_s + dx_dtheta_mid * 0.5 * dt_s * d_omega
+    jac[1, 3:] = (d_vx * s + d_vy * c) * dt_s + dy_dtheta_mid * 0.5 * dt_s * d_omega
+    jac[2, 3:] = d_omega * dt_s
+    return jac
+
+
+def heading_residual(z: np.ndarray, hx: np.ndarray) -> np.ndarray:
+    """z − h(x) with the heading component wrapped to (−π, π]."""
+    residual = np.subtract(z, hx)
+    residual[2, 0] = wrap_angle(float(residual[2, 0]))
+    return residual
+
+
+def _measurement_jacobian(_state: np.ndarray) -> np.ndarray:
+    return MEASUREMENT_MATRIX
+
+
+def _measurement_function(state: np.ndarray) -> np.ndarray:
+    return state[:DIM_Z]
+
+
+class IcrEkf(ExtendedKalmanFilter):
+    """The paper's ICR EKF on filterpy; call :meth:`initialize`, then :meth:`predict_step` / :meth:`update_pose`."""
+
+    def __init__(self, params: IcrEkfParams | None = None, gauge_m: float = PAPER_GAUGE_M) -> None:
+        """
+        Args:
+            params: Tuning (Table 8); default = simulation column.
+            gauge_m: Track gauge [m], for the default initial ICRs (±gauge/2).
+        """
+        super().__init__(dim_x=DIM_X, dim_z=DIM_Z, dim_u=2)
+        check_real("gauge_m", gauge_m, 0.0, None, low_open=True)
+        self.params = params if params is not None else IcrEkfParams()
+        self.gauge_m = float(gauge_m)
+        p = self.params
+        self.R = np.diag([p.r_position_std_m**2, p.r_position_std_m**2, p.r_yaw_std_rad**2])
+        self.q_table = np.diag([p.q_position_std_m**2, p.q_position_std_m**2, p.q_yaw_std_rad**2]
+                               + [p.q_icr_std_m**2] * 3)
+        self._dt_s = 0.0
+        self.initialize(np.zeros(3))
+
+    def initial_icr(self) -> tuple[float, float, float]:
+        """(y_L, y_R, x_c) [m] the filter starts from."""
+        p = self.params
+        y_left = p.initial_y_left_m if p.initial_y_left_m is not None else 0.5 * self.gauge_m
+        y_right = p.initial_y_right_m if p.initial_y_right_m is not None else -0.5 * self.gauge_m
+        return y_left, y_right, p.initial_x_c_m
+
+    def initialize(self, pose: npt.ArrayLike) -> None:
+        """Reset to x̂₀ = [pose, initial ICRs], P₀ from the tuning (x₀ ~ N(x̂₀, P₀))."""
+        pose = np.asarray(pose, dtype=float).reshape(3)
+        p = self.params
+        self.x = np.array([[pose[0]], [pose[1]], [wrap_angle(pose[2])], *([v] for v in self.initial_icr())])
+        self.P = np.diag([p.p0_position_std_m**2, p.p0_position_std_m**2, p.p0_yaw_std_rad**2]
+                         + [p.p0_icr_std_m**2] * 3)
+        self.F = np.eye(DIM_X)
+        self.Q = np.zeros((DIM_X, DIM_X))
+        assert self.x.shape == (DIM_X, 1) and self.P.shape == (DIM_X, DIM_X)
+
+    def predict_x(self, u: npt.ArrayLike = 0) -> None:
+        """filterpy hook: Φ at (x̂_{k−1}, u_{k−1}) into ``self.F``, then x̂ ← f(x̂, u)."""
+        self.F = process_jacobian(self.x, u, self._dt_s)
+        self.x = process_model(self.x, u, self._dt_s)
+
+    def predict_step(self, track_speeds_mps: tuple[float, float], dt_s: float) -> None:
+        """Propagate over ``dt_s`` [s] with the belt speeds (v_L, v_R) [m/s] applied during that interval."""
+        u = np.asarray(track_speeds_mps, dtype=float).reshape(2)
+        self._dt_s = float(dt_s)
+        self.Q = dt_s**2 * self.q_table
+        if abs(u[0] - u[1]) < self.params.min_excitation_mps:
+            self.Q[3:, 3:] = 0.0
+        self.predict(u=u)
+        assert self.x.shape == (DIM_X, 1) and self.P.shape == (DIM_X, DIM_X)
+
+    def update_pose(self, pose: npt.ArrayLike) -> None:
+        """Measurement update with a navigation pose (x [m], y [m], θ [rad])."""
+        z = np.asarray(pose, dtype=float).reshape(DIM_Z, 1)
+        self.update(z, HJacobian=_measurement_jacobian, Hx=_measurement_function, residual=heading_residual)
+        self.x[2, 0] = wrap_angle(float(self.x[2, 0]))
+        assert self.x.shape == (DIM_X, 1) and self.P.shape == (DIM_X, DIM_X)
+
+    @property
+    def icr(self) -> tuple[float, float, float]:
+        """Current estimates (ŷ_L, ŷ_R, x̂_c) [m]."""
+        return float(self.x[3, 0]), float(self.x[4, 0]), float(self.x[5, 0])

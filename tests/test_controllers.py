@@ -1,0 +1,380 @@
+"""Tests of the Morin, HBZ and ADRC controllers and their registry: zero-error behaviour, signs, guards, parameter
+validation, and closed-loop convergence on the ideal ICR plant."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import controllers
+from controllers import AdrcController, HbzController, InvalidParameter, MorinController, Observation
+from controllers.morin import MorinParams, morin_law
+
+
+class StraightX:
+    """y = 0, heading 0, from x = 0 to ``length_m`` (exact PathLike for unit tests)."""
+
+    def __init__(self, length_m: float = 100.0) -> None:
+        self._length = length_m
+
+    @property
+    def length_m(self) -> float:
+        return self._length
+
+    def pose_at(self, s_m: float) -> tuple[float, float, float]:
+        return min(max(s_m, 0.0), self._length), 0.0, 0.0
+
+    def curvature_at(self, s_m: float) -> float:
+        return 0.0
+
+    def project(self, x_m: float, y_m: float, s_hint_m: float, window_m: float) -> float:
+        return min(max(x_m, max(0.0, s_hint_m - window_m / 4)), min(self._length, s_hint_m + window_m))
+
+
+class LeftCircle:
+    """Counter-clockwise circle of ``radius_m`` centred at (0, R), starting at the origin heading +x."""
+
+    def __init__(self, radius_m: float = 10.0) -> None:
+        self.radius_m = radius_m
+
+    @property
+    def length_m(self) -> float:
+        return 2 * math.pi * self.radius_m
+
+    def pose_at(self, s_m: float) -> tuple[float, float, float]:
+        phi = min(max(s_m, 0.0), self.length_m) / self.radius_m
+        r = self.radius_m
+        return r * math.sin(phi), r - r * math.cos(phi), controllers.conventions.wrap_angle(phi)
+
+    def curvature_at(self, s_m: float) -> float:
+        return 1.0 / self.radius_m
+
+    def project(self, x_m: float, y_m: float, s_hint_m: float, window_m: float) -> float:
+        phi = math.atan2(x_m, self.radius_m - y_m) % (2 * math.pi)
+        s = phi * self.radius_m
+        lo, hi = s_hint_m - window_m / 4, s_hint_m + window_m
+        while s < lo:
+            s += self.length_m
+        while s > hi and s - self.length_m >= lo:
+            s -= self.length_m
+        return min(max(s, 0.0), self.length_m)
+
+
+def obs(x: float, y: float, yaw: float, yaw_rate: float = 0.0, *, new: bool = True, t: float = 0.0,
+        tracks: tuple[float, float] | None = None) -> Observation:
+    return Observation(time_s=t, pose=np.array([x, y, yaw]), pose_is_new=new, yaw_rate_radps=yaw_rate,
+                       track_speeds_mps=tracks)
+
+
+DT = 0.02
+
+
+# --------------------------------------------------------------------------- zero error, signs
+def test_morin_zero_error_on_straight_gives_reference_speed_and_no_turn() -> None:
+    ctl = controllers.make("morin")
+    cmd = ctl.compute(obs(10.0, 0.0, 0.0), StraightX(), DT)
+    assert cmd.speed_mps == pytest.approx(ctl.params.reference_speed_mps)
+    assert cmd.yaw_rate_radps == pytest.approx(0.0, abs=1e-12)
+
+
+def test_morin_zero_error_on_circle_gives_feed_forward_yaw_rate() -> None:
+    path = LeftCircle(8.0)
+    ctl = controllers.make("morin")
+    x, y, yaw = path.pose_at(5.0)
+    cmd = ctl.compute(obs(x, y, yaw), path, DT)
+    v_r = ctl.params.reference_speed_mps
+    assert cmd.speed_mps == pytest.approx(v_r, rel=1e-9)
+    assert cmd.yaw_rate_radps == pytest.approx(v_r / 8.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("name", controllers.CONTROLLER_NAMES)
+@pytest.mark.parametrize("offset_m", [0.5, -0.5])
+def test_vehicle_left_of_path_turns_right_and_vice_versa(name: str, offset_m: float) -> None:
+    ctl = controllers.make(name)
+    cmd = ctl.compute(obs(10.0, offset_m, 0.0), StraightX(), DT)
+    assert math.copysign(1.0, cmd.yaw_rate_radps) == -math.copysign(1.0, offset_m)
+    assert ctl.diagnostics()["cross_track_error_m"] == pytest.approx(offset_m)
+
+
+@pytest.mark.parametrize("name", controllers.CONTROLLER_NAMES)
+@pytest.mark.parametrize("heading_rad", [0.3, -0.3])
+def test_heading_error_alone_is_corrected(name: str, heading_rad: float) -> None:
+    cmd = controllers.make(name).compute(obs(10.0, 0.0, heading_rad), StraightX(), DT)
+    assert math.copysign(1.0, cmd.yaw_rate_radps) == -math.copysign(1.0, heading_rad)
+
+
+def test_morin_law_matches_handbook_lyapunov_decrease() -> None:
+    """V = ½(x_e² + y_e²) + tan²θ_e/(2k2) decreases along the error dynamics (design §4) at random errors."""
+    rng = np.random.default_rng(0)
+    k1, k2, k3, v_r = 1.0, 5.0, 4.0, 3.0
+    for _ in range(200):
+        x_e, y_e = rng.uniform(-2, 2, size=2)
+        theta_e = rng.uniform(-1.3, 1.3)
+        omega_r = rng.uniform(-1, 1)
+        v, omega = morin_law(x_e, y_e, theta_e, v_r, omega_r, k1, k2, k3, math.radians(85))
+        x_dot = v * math.cos(theta_e) - v_r + omega_r * y_e
+        y_dot = v * math.sin(theta_e) - omega_r * x_e
+        th_dot = omega - omega_r
+        v_dot = x_e * x_dot + y_e * y_dot + math.tan(theta_e) / (k2 * math.cos(theta_e) ** 2) * th_dot
+        expected = -k1 * v_r * (x_e + y_e * math.tan(theta_e)) ** 2 - k3 / k2 * v_r * math.tan(theta_e) ** 2
+        assert v_dot == pytest.approx(expected, abs=1e-9)
+
+
+def test_morin_vehicle_reference_regulates_the_gap() -> None:
+    ctl = controllers.make("morin", overrides={"reference": "vehicle"})
+    path = StraightX()
+    ctl.compute(obs(10.0, 0.0, 0.0), path, DT)
+    for _ in range(10):  # the reference vehicle drives on while the vehicle stays put: it must speed up
+        cmd = ctl.compute(obs(10.0, 0.0, 0.0), path, DT)
+    gap = ctl.diagnostics()["along_track_error_m"]
+    assert gap == pytest.approx(-10 * DT * ctl.params.reference_speed_mps)
+    assert cmd.speed_mps == pytest.approx(ctl.params.reference_speed_mps * (1 - ctl.params.k1 * gap))
+
+
+def test_morin_closest_reference_never_moves_back() -> None:
+    ctl = controllers.make("morin")
+    path = StraightX()
+    ctl.compute(obs(10.0, 0.0, 0.0), path, DT)
+    ctl.compute(obs(9.5, 0.0, 0.0), path, DT)
+    assert ctl.diagnostics()["ref_s_m"] == pytest.approx(10.0)
+
+
+def test_morin_clips_heading_and_saturates() -> None:
+    ctl = MorinController(MorinParams(max_speed_mps=6.0, max_yaw_rate_radps=0.7))
+    cmd = ctl.compute(obs(10.0, 0.0, math.pi / 2), StraightX(), DT)  # tan and 1/cos would be infinite
+    assert math.isfinite(cmd.speed_mps) and abs(cmd.speed_mps) <= 6.0
+    assert cmd.yaw_rate_radps == pytest.approx(-0.7)
+
+
+def test_hbz_on_path_gives_no_nan_and_no_turn() -> None:
+    """Starting exactly on a straight: d = 0, where eq. 13's |sin d|/(sin d cos d) is 0/0."""
+    ctl = controllers.make("hbz")
+    for k in range(5):
+        cmd = ctl.compute(obs(10.0 + k * 0.1, 0.0, 0.0, t=k * DT), StraightX(), DT)
+        assert math.isfinite(cmd.speed_mps) and math.isfinite(cmd.yaw_rate_radps)
+        assert cmd.yaw_rate_radps == 0.0
+    # V = 0 < ε: v = α V_m / (1 + |y c|) = V_m on a straight.
+    assert cmd.speed_mps == pytest.approx(ctl.params.max_track_speed_mps)
+
+
+def test_hbz_speed_law_far_from_path_halves_the_track_speed() -> None:
+    """V ≥ ε with the ideal ICRs: the inner track stops and the outer runs at V_m, so v = V_m/2 (eq. 15–16)."""
+    ctl = controllers.make("hbz")
+    cmd = ctl.compute(obs(10.0, 2.0, 0.0, yaw_rate=0.1), StraightX(), DT)
+    assert cmd.speed_mps == pytest.approx(0.5 * ctl.params.max_track_speed_mps)
+
+
+def test_hbz_facing_backwards_stays_finite() -> None:
+    ctl = controllers.make("hbz")
+    cmd = ctl.compute(obs(10.0, 0.5, math.pi - 1e-3), StraightX(), DT)
+    # Left of the path facing −x: the short way to ψ = −θ_a tanh(0.5) is counter-clockwise (towards −y).
+    assert math.isfinite(cmd.yaw_rate_radps) and cmd.yaw_rate_radps > 0
+
+
+def test_adrc_with_nominal_estimates_equals_morin() -> None:
+    path = LeftCircle(6.0)
+    for pose in [(1.0, 0.3, 0.2), (2.0, -0.4, -0.1), (0.5, 0.0, 0.5)]:
+        adrc, morin = controllers.make("adrc"), controllers.make("morin")
+        a, m = adrc.compute(obs(*pose), path, DT), morin.compute(obs(*pose), path, DT)
+        assert a.speed_mps == pytest.approx(m.speed_mps, rel=1e-12)
+        assert a.yaw_rate_radps == pytest.approx(m.yaw_rate_radps, rel=1e-12)
+        assert adrc.diagnostics()["alpha_3"] == 1.0 and adrc.diagnostics()["beta_3"] == 0.0
+
+
+def test_adrc_compensates_estimated_disturbances() -> None:
+    adrc = controllers.make("adrc")
+    path = StraightX()
+    adrc.compute(obs(10.0, 0.3, 0.1), path, DT)
+    adrc.ekf.x[3:9, 0] = (0.5, 0.8, 0.25, 0.1, -0.2, 0.05)
+    adrc.ekf.x[9:, 0] = 0.0
+    cmd = adrc.compute(obs(10.1, 0.3, 0.1, new=False), path, DT)  # predict only: the estimates stay
+    d = adrc.diagnostics()
+    v, w, th = d["uncompensated_speed_mps"], d["uncompensated_yaw_rate_radps"], 0.1
+    alpha, beta = (d["alpha_1"], d["alpha_2"], d["alpha_3"]), (d["beta_1"], d["beta_2"], d["beta_3"])
+    expected_v = (math.cos(th) * (v * math.cos(th) - beta[0]) / alpha[0]
+                  + math.sin(th) * (v * math.sin(th) - beta[1]) / alpha[1])
+    assert cmd.speed_mps == pytest.approx(expected_v, rel=1e-9)
+    assert cmd.yaw_rate_radps == pytest.approx((w - beta[2]) / alpha[2], rel=1e-9)
+    # The compensated command makes the disturbed model reproduce the nominal yaw rate.
+    assert alpha[2] * cmd.yaw_rate_radps + beta[2] == pytest.approx(w)
+
+
+@pytest.mark.parametrize("alpha_3", [0.0, -0.5, 1e-12])
+def test_adrc_never_divides_by_alpha_below_alpha_min(alpha_3: float) -> None:
+    adrc = controllers.make("adrc", overrides={"alpha_min": 0.1})
+    path = StraightX()
+    adrc.compute(obs(10.0, 0.3, 0.0), path, DT)
+    adrc.ekf.x[5, 0] = alpha_3
+    adrc.ekf.x[8, 0] = 0.0
+    adrc.ekf.x[9:, 0] = 0.0
+    cmd = adrc.compute(obs(10.1, 0.3, 0.0, new=False), path, DT)
+    d = adrc.diagnostics()
+    assert d["alpha_3"] == pytest.approx(alpha_3) and d["alpha_3_clamped"] == 0.1
+    assert math.isfinite(cmd.yaw_rate_radps)
+    expected = min(max(d["uncompensated_yaw_rate_radps"] / 0.1, -50.0), 50.0)
+    assert cmd.yaw_rate_radps == pytest.approx(expected)
+
+
+def test_adrc_measured_input_uses_belt_speeds() -> None:
+    adrc = controllers.make("adrc", overrides={"ekf_input": "measured"})
+    path = StraightX()
+    adrc.compute(obs(10.0, 0.0, 0.0, tracks=(0.0, 0.0)), path, DT)
+    x_before = adrc.ekf.x.copy()
+    adrc.compute(obs(10.0, 0.0, 0.0, new=False, tracks=(1.0, 3.0)), path, DT)  # v′ = 2, ω′ = 1 (L = 2)
+    assert adrc.ekf.x[0, 0] - x_before[0, 0] == pytest.approx(2.0 * math.cos(0.5 * DT) * DT, rel=1e-9)
+    assert adrc.ekf.x[2, 0] - x_before[2, 0] == pytest.approx(1.0 * DT)
+    with pytest.raises(ValueError, match="track_speeds_mps"):
+        adrc.compute(obs(10.0, 0.0, 0.0), path, DT)
+
+
+def test_hbz_ekf_predicts_every_step_updates_only_on_new_pose() -> None:
+    hbz = controllers.make("hbz")
+    path = StraightX()
+    hbz.compute(obs(10.0, 0.0, 0.0), path, DT)
+    p_trace = np.trace(hbz.ekf.P[:3, :3])
+    hbz.compute(obs(10.0, 0.0, 0.0, new=False), path, DT)
+    assert np.trace(hbz.ekf.P[:3, :3]) > p_trace  # predicted, not updated
+    p_trace = np.trace(hbz.ekf.P[:3, :3])
+    hbz.compute(obs(10.1, 0.0, 0.0, new=True), path, DT)
+    assert np.trace(hbz.ekf.P[:3, :3]) < p_trace
+
+
+def test_reset_forgets_state() -> None:
+    for name in controllers.CONTROLLER_NAMES:
+        ctl = controllers.make(name)
+        path = StraightX()
+        first = ctl.compute(obs(10.0, 1.0, 0.2), path, DT)
+        for k in range(20):
+            ctl.compute(obs(12.0 + k, 0.5, 0.1, yaw_rate=0.2), path, DT)
+        ctl.reset()
+        again = ctl.compute(obs(10.0, 1.0, 0.2), path, DT)
+        assert (again.speed_mps, again.yaw_rate_radps) == (first.speed_mps, first.yaw_rate_radps)
+
+
+@pytest.mark.parametrize("name", controllers.CONTROLLER_NAMES)
+def test_diagnostics_have_the_documented_keys(name: str) -> None:
+    ctl = controllers.make(name)
+    ctl.compute(obs(1.0, 0.2, 0.0), StraightX(), DT)
+    keys = {"ref_s_m", "ref_x_m", "ref_y_m", "nominal_speed_mps", "nominal_yaw_rate_radps"}
+    keys |= {"icr_y_left_m", "icr_y_right_m", "icr_x_c_m"} if name == "hbz" else set()
+    keys |= {f"{p}_{i}" for p in ("alpha", "beta") for i in (1, 2, 3)} if name == "adrc" else set()
+    diag = ctl.diagnostics()
+    assert keys <= set(diag)
+    assert all(isinstance(v, float) and math.isfinite(v) for v in diag.values())
+
+
+# --------------------------------------------------------------------------- registry and validation
+def test_registry_names_and_classes() -> None:
+    classes = {"morin": MorinController, "adrc": AdrcController, "hbz": HbzController}
+    for name in controllers.CONTROLLER_NAMES:
+        for preset in controllers.PRESETS:
+            ctl = controllers.make(name, preset)
+            assert isinstance(ctl, classes[name]) and ctl.name == name
+
+
+@pytest.mark.parametrize("name", controllers.CONTROLLER_NAMES)
+def test_every_parameter_name_is_an_accepted_override(name: str) -> None:
+    params = controllers.make_params(name, "paper-real")
+    for key in controllers.parameter_names(name):
+        value = getattr(params, key) if hasattr(params, key) else getattr(params.ekf, key[4:])
+        if value is None:
+            continue
+        assert controllers.make_params(name, "paper-real", {key: value}) == params
+
+
+def test_presets_follow_appendix_a() -> None:
+    sim, real = controllers.make_params("hbz", "paper-sim"), controllers.make_params("hbz", "paper-real")
+    assert (sim.k2, sim.max_track_speed_mps, sim.epsilon) == (100.0, 5.0, 0.15)
+    assert (real.k2, real.max_track_speed_mps, real.epsilon) == (1.2, 1.0, 0.5)
+    assert real.ekf.q_yaw_std_rad == pytest.approx(math.radians(15.0))
+    adrc_real = controllers.make_params("adrc", "paper-real")
+    assert adrc_real.ekf.p0_alpha_yaw_std == 0.2 and adrc_real.ekf.q_alpha_yaw_std == pytest.approx(math.radians(5))
+    assert (adrc_real.k1, adrc_real.k2, adrc_real.k3) == (0.0, 0.1, 0.7)
+
+
+@pytest.mark.parametrize(
+    ("name", "preset", "overrides", "fragments"),
+    [
+        ("pid", "paper-sim", None, ["'pid'", "morin", "adrc", "hbz"]),
+        ("morin", "paper-fast", None, ["'paper-fast'", "paper-sim", "paper-real"]),
+        ("morin", "paper-sim", {"k4": 1.0}, ["'k4'", "1.0", "k1", "reference_speed_mps"]),
+        ("morin", "paper-sim", {"k2": -1.0}, ["k2", "-1.0", "(0.0, inf)"]),
+        ("morin", "paper-sim", {"reference": "nearest"}, ["reference", "'nearest'", "closest", "vehicle"]),
+        ("adrc", "paper-sim", {"alpha_min": 0.0}, ["alpha_min", "0.0", "(0.0, 1.0)"]),
+        ("adrc", "paper-sim", {"ekf_input": "both"}, ["ekf_input", "'both'", "commanded", "measured"]),
+        ("hbz", "paper-sim", {"theta_a_rad": 2.0}, ["theta_a_rad", "2.0"]),
+        ("hbz", "paper-sim", {"ekf_q_icr_std_m": -0.1}, ["ekf_q_icr_std_m", "-0.1", "[0.0, inf)"]),
+        ("hbz", "paper-sim", {"k1": "fast"}, ["k1", "'fast'"]),
+    ],
+)
+def test_invalid_parameters_are_reported(name, preset, overrides, fragments) -> None:
+    with pytest.raises(InvalidParameter) as info:
+        controllers.make(name, preset, overrides)
+    for fragment in fragments:
+        assert fragment in str(info.value)
+
+
+def test_integer_overrides_are_accepted() -> None:
+    assert controllers.make_params("morin", overrides={"k2": 3}).k2 == 3.0
+
+
+# --------------------------------------------------------------------------- closed loop (needs the lead's tracksim)
+def _closed_loop(name: str, path, initial_pose, condition: str = "ideal", overrides=None):
+    sim = pytest.importorskip("tracksim.sim")
+    kinematic = pytest.importorskip("tracksim.kinematic")
+    sensors = pytest.importorskip("tracksim.sensors")
+    plant = kinematic.KinematicPlant.for_condition(condition)
+    sensor = sensors.NavSensor(sensors.NavSensorConfig(noise=False), np.random.default_rng(0))
+    return sim.run_closed_loop(plant, controllers.make(name, overrides=overrides), path, sensor, initial_pose,
+                               sim.LoopConfig(timeout_s=60.0))
+
+
+@pytest.mark.parametrize("name", controllers.CONTROLLER_NAMES)
+@pytest.mark.parametrize("shape", ["straight", "circle"])
+def test_converges_from_two_metre_offset(name: str, shape: str) -> None:
+    paths = pytest.importorskip("tracksim.paths")
+    if shape == "straight":
+        path, start = paths.Path.straight(40.0), (0.0, 2.0, 0.0)
+    else:
+        path, start = paths.Path.circle(10.0, turns=1.0), (0.0, -2.0, 0.0)
+    result = _closed_loop(name, path, start)
+    assert result.status == "finished", result.reason
+    y_e = result.trajectory["cross_track_error_m"]
+    assert abs(y_e[0]) == pytest.approx(2.0, abs=1e-6)
+    assert np.all(np.abs(y_e[-10:]) < 0.01)
+
+
+@pytest.mark.parametrize("name", ["hbz", "adrc"])
+def test_measured_and_commanded_ekf_input_agree_on_the_kinematic_plant(name: str) -> None:
+    """The kinematic plant's belts follow the command exactly, so both EKF inputs give the same run."""
+    paths = pytest.importorskip("tracksim.paths")
+    path = paths.Path.circle(8.0, turns=0.5)
+    runs = [_closed_loop(name, path, (0.0, 1.0, 0.0), "combined", {"ekf_input": mode})
+            for mode in ("commanded", "measured")]
+    assert runs[0].status == runs[1].status == "finished"
+    np.testing.assert_allclose(runs[0].trajectory["cross_track_error_m"], runs[1].trajectory["cross_track_error_m"],
+                               atol=1e-9)
+
+
+def test_adrc_beats_morin_in_outward() -> None:
+    """ADRC's α3 ≈ 0.2 compensation removes most of Morin's steady-state error on a circle (paper §5.1)."""
+    paths = pytest.importorskip("tracksim.paths")
+    path = paths.Path.circle(10.0, turns=1.0)
+    errors = {}
+    for name in ("morin", "adrc"):
+        result = _closed_loop(name, path, (0.0, 0.0, 0.0), "outward")
+        assert result.status == "finished", result.reason
+        errors[name] = float(np.mean(np.abs(result.trajectory["cross_track_error_m"])))
+    assert errors["adrc"] < 0.5 * errors["morin"]
+
+
+def test_adrc_estimates_outward_alpha3_in_closed_loop() -> None:
+    """Fed the applied U′, the EKF finds α3 = 0.2 on Outward (fed the nominal U it would settle near √0.2)."""
+    paths = pytest.importorskip("tracksim.paths")
+    s_course = paths.Path.from_segments([paths.Arc(8.0, math.pi / 2), paths.Arc(8.0, -math.pi / 2)] * 3)
+    result = _closed_loop("adrc", s_course, (0.0, 0.0, 0.0), "outward")
+    assert result.status == "finished", result.reason
+    alpha_3 = result.trajectory.diagnostics()["alpha_3"]
+    np.testing.assert_allclose(alpha_3[len(alpha_3) // 2:], 0.2, atol=0.02)

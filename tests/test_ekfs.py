@@ -1,0 +1,207 @@
+"""Tests of the ICR EKF (paper eq. 17–44) and the disturbance EKF (eq. 50–71): Jacobians, filterpy wiring,
+guards, and convergence to the true parameters on the ICR kinematic plant."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controllers import disturbance_ekf, icr_ekf
+from controllers.conventions import MIN_ICR_SPREAD_M, icr_body_twist, unicycle_to_tracks, wrap_angle
+from controllers.disturbance_ekf import DisturbanceEkf, DisturbanceEkfParams
+from controllers.icr_ekf import IcrEkf, IcrEkfParams
+
+
+def _central_differences(f, x: np.ndarray, step: float = 1e-6) -> np.ndarray:
+    x = x.astype(float)
+    n = x.size
+    jac = np.zeros((n, n))
+    for j in range(n):
+        dx = np.zeros(n)
+        dx[j] = step
+        plus, minus = f(x + dx).ravel(), f(x - dx).ravel()
+        diff = plus - minus
+        diff[2] = wrap_angle(diff[2])  # heading row
+        jac[:, j] = diff / (2 * step)
+    return jac
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_icr_jacobian_matches_finite_differences(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    y_left = rng.uniform(0.5, 5.0)
+    y_right = -rng.uniform(0.5, 5.0)
+    state = np.array([rng.uniform(-10, 10), rng.uniform(-10, 10), rng.uniform(-math.pi, math.pi),
+                      y_left, y_right, rng.uniform(-0.5, 0.5)])
+    u = rng.uniform(-3.0, 5.0, size=2)
+    dt = rng.choice([0.02, 0.1, 0.3])
+    analytic = icr_ekf.process_jacobian(state, u, dt)
+    numeric = _central_differences(lambda s: icr_ekf.process_model(s, u, dt), state)
+    np.testing.assert_allclose(analytic, numeric, rtol=1e-6, atol=1e-8)
+
+
+def test_icr_jacobian_has_the_corrected_paper_entries() -> None:
+    """At small Δt the Φ14, Φ15, Φ24, Φ25 of design §7.1 (not the paper's eq. 33–37) hold to O(Δt²)."""
+    y_left, y_right, x_c, theta = 2.0, -1.5, 0.3, 0.7
+    v_left, v_right = 1.0, 3.0
+    dt = 1e-4
+    jac = icr_ekf.process_jacobian(np.array([0, 0, theta, y_left, y_right, x_c]), (v_left, v_right), dt)
+    d, spread = v_left - v_right, y_left - y_right
+    c, s = math.cos(theta), math.sin(theta)
+    expected = {
+        (0, 3): d * (y_right * c + x_c * s) * dt / spread**2,
+        (0, 4): -d * (y_left * c + x_c * s) * dt / spread**2,
+        (1, 3): d * (y_right * s - x_c * c) * dt / spread**2,
+        (1, 4): -d * (y_left * s - x_c * c) * dt / spread**2,
+    }
+    for (i, j), value in expected.items():
+        assert jac[i, j] == pytest.approx(value, rel=1e-3)
+    paper_phi14 = ((v_left * y_right - v_right * y_left) * c + d * x_c * s) * dt / spread**2
+    assert abs(jac[0, 3] - paper_phi14) > 0.1 * abs(paper_phi14)
+
+
+@pytest.mark.parametrize("integrator", ["midpoint", "euler"])
+@pytest.mark.parametrize("seed", range(6))
+def test_disturbance_jacobian_matches_finite_differences(integrator: str, seed: int) -> None:
+    rng = np.random.default_rng(100 + seed)
+    state = rng.normal(size=15)
+    state[2] = rng.uniform(-math.pi, math.pi)
+    state[3:6] = rng.uniform(0.1, 2.0, size=3)
+    u = np.array([rng.uniform(-2, 6), rng.uniform(-2, 2)])
+    dt = rng.choice([0.02, 0.1, 0.3])
+    analytic = disturbance_ekf.process_jacobian(state, u, dt, integrator)
+    numeric = _central_differences(lambda s: disturbance_ekf.process_model(s, u, dt, integrator), state)
+    np.testing.assert_allclose(analytic, numeric, rtol=1e-6, atol=1e-8)
+
+
+def test_euler_jacobian_is_paper_eq66() -> None:
+    """With the Euler model the Jacobian is eq. 66 as printed (a, b, c, d at θ_{k−1}, Φ(3,9) = Δt)."""
+    state = np.zeros(15)
+    state[2], state[3:6] = 0.4, (0.9, 1.1, 0.5)
+    v, omega, dt = 2.0, 0.3, 0.05
+    jac = disturbance_ekf.process_jacobian(state, (v, omega), dt, "euler")
+    assert jac[0, 2] == pytest.approx(-0.9 * v * math.sin(0.4) * dt)
+    assert jac[0, 3] == pytest.approx(v * math.cos(0.4) * dt)
+    assert jac[1, 2] == pytest.approx(1.1 * v * math.cos(0.4) * dt)
+    assert jac[1, 4] == pytest.approx(v * math.sin(0.4) * dt)
+    assert jac[2, 5] == pytest.approx(omega * dt)
+    assert jac[2, 8] == pytest.approx(dt)
+    assert np.allclose(np.diag(jac[3:9, 9:15]), dt)
+
+
+def test_predict_sets_F_at_prior_state_and_scales_Q() -> None:
+    ekf = IcrEkf()
+    ekf.initialize((1.0, 2.0, 0.3))
+    ekf.x[3:, 0] = (2.0, -1.5, 0.2)
+    prior_x, prior_p = ekf.x.copy(), ekf.P.copy()
+    u, dt = (1.0, 2.5), 0.05
+    ekf.predict_step(u, dt)
+    phi = icr_ekf.process_jacobian(prior_x, u, dt)
+    np.testing.assert_allclose(ekf.F, phi)
+    np.testing.assert_allclose(ekf.x, icr_ekf.process_model(prior_x, u, dt))
+    np.testing.assert_allclose(ekf.P, phi @ prior_p @ phi.T + dt**2 * ekf.q_table)
+    assert ekf.x.shape == (6, 1)
+
+
+def test_icr_random_walk_frozen_on_straights() -> None:
+    ekf = IcrEkf()
+    ekf.initialize((0.0, 0.0, 0.0))
+    p_icr = ekf.P[3:, 3:].copy()
+    ekf.predict_step((2.0, 2.0), 0.02)
+    np.testing.assert_allclose(ekf.P[3:, 3:], p_icr)
+    ekf.predict_step((1.0, 2.0), 0.02)
+    assert np.all(np.diag(ekf.P[3:, 3:]) > np.diag(p_icr))
+
+
+@pytest.mark.parametrize("filter_cls", [IcrEkf, DisturbanceEkf])
+def test_heading_residual_wraps(filter_cls) -> None:
+    ekf = filter_cls()
+    ekf.initialize((0.0, 0.0, math.pi - 0.01))
+    ekf.update_pose(np.array([0.0, 0.0, -math.pi + 0.01]))  # 0.02 rad away across the ±π cut
+    assert ekf.x.shape == (ekf.dim_x, 1)
+    heading = float(ekf.x[2, 0])
+    assert abs(wrap_angle(heading - math.pi)) < 0.02
+    assert abs(heading) <= math.pi
+
+
+@pytest.mark.parametrize("spread", [0.0, 1e-9, -1e-9, 0.05])
+def test_icr_prediction_finite_when_spread_vanishes(spread: float) -> None:
+    ekf = IcrEkf()
+    ekf.initialize((0.0, 0.0, 0.0))
+    ekf.x[3, 0], ekf.x[4, 0] = 0.3 + spread / 2, 0.3 - spread / 2
+    for _ in range(50):
+        ekf.predict_step((0.5, 2.0), 0.02)
+        ekf.update_pose((0.01, 0.0, 0.0))
+    assert np.all(np.isfinite(ekf.x)) and np.all(np.isfinite(ekf.P))
+    assert abs(icr_ekf.guarded_spread(0.3, 0.3)) == MIN_ICR_SPREAD_M
+    assert icr_ekf.guarded_spread(0.3, 0.3 + 1e-6) == -MIN_ICR_SPREAD_M  # sign kept
+
+
+def _varied_track_speeds(t: float) -> tuple[float, float]:
+    """Belt speeds with changing sum and difference (ICRs observable)."""
+    v = 2.0 + 1.0 * math.sin(0.31 * t)
+    omega_cmd = 1.2 * math.sin(0.53 * t) + 0.4 * math.sin(1.7 * t)
+    return unicycle_to_tracks(v, omega_cmd)
+
+
+def _truth_step(pose: np.ndarray, v_left: float, v_right: float, icrs, dt: float, substeps: int = 10) -> np.ndarray:
+    v_x, v_y, omega = icr_body_twist(v_left, v_right, *icrs)
+    h = dt / substeps
+    for _ in range(substeps):
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        pose = pose + h * np.array([v_x * c - v_y * s, v_x * s + v_y * c, omega])
+    return pose
+
+
+@pytest.mark.parametrize("icrs", [(5.0, -5.0, 0.0), (5.0, -3.0, -0.35)], ids=["outward", "combined"])
+def test_icr_ekf_converges_to_true_icrs(icrs) -> None:
+    rng = np.random.default_rng(7)
+    dt = 0.02
+    # Paper-sim Q, but an honest prior on the unknown terrain (paper-sim P0 = 0.01² m² needs ~100 s to get there).
+    ekf = IcrEkf(IcrEkfParams(p0_icr_std_m=2.0))  # starts at the ideal ICRs (1, -1, 0)
+    pose = np.array([0.0, 0.0, 0.0])
+    ekf.initialize(pose)
+    estimates = []
+    for k in range(3000):
+        u = _varied_track_speeds(k * dt)
+        pose = _truth_step(pose, *u, icrs, dt)
+        ekf.predict_step(u, dt)
+        z = pose + np.array([rng.normal(0, 0.01), rng.normal(0, 0.01), rng.normal(0, math.radians(1.0))])
+        ekf.update_pose(z)
+        estimates.append(ekf.icr)
+    final = np.mean(estimates[-500:], axis=0)  # average out the residual measurement-noise wander
+    np.testing.assert_allclose(final, icrs, atol=0.1)
+    assert abs(estimates[-1][0] - estimates[-1][1] - (icrs[0] - icrs[1])) < 0.3
+
+
+def test_disturbance_ekf_alpha3_converges_under_outward() -> None:
+    """Outward (5, −5, 0) with the ideal split turns at ω′/5 and drives at v′: α3 = 0.2, the rest nominal."""
+    rng = np.random.default_rng(3)
+    dt = 0.02
+    ekf = DisturbanceEkf(DisturbanceEkfParams())
+    pose = np.array([0.0, 0.0, 0.0])
+    ekf.initialize(pose)
+    alpha_3 = []
+    for k in range(3000):
+        t = k * dt
+        command = (2.0 + math.sin(0.3 * t), 1.5 * math.sin(0.5 * t) + 0.5 * math.sin(1.3 * t))
+        pose = _truth_step(pose, *unicycle_to_tracks(*command), (5.0, -5.0, 0.0), dt)
+        ekf.predict_step(command, dt)
+        z = pose + np.array([rng.normal(0, 0.01), rng.normal(0, 0.01), rng.normal(0, math.radians(1.0))])
+        ekf.update_pose(z)
+        alpha_3.append(ekf.alpha[2])
+    assert abs(np.mean(alpha_3[-250:]) - 0.2) < 0.03
+    assert np.all(np.isfinite(ekf.x))
+
+
+def test_disturbance_ekf_initial_state_and_shapes() -> None:
+    ekf = DisturbanceEkf()
+    ekf.initialize(np.array([1.0, 2.0, 3.0]))
+    assert ekf.x.shape == (15, 1)
+    assert ekf.alpha == (1.0, 1.0, 1.0) and ekf.beta == (0.0, 0.0, 0.0)
+    ekf.predict_step((1.0, 0.2), 0.02)
+    ekf.update_pose([1.02, 2.0, 3.0])
+    assert ekf.x.shape == (15, 1) and ekf.P.shape == (15, 15)
+    np.testing.assert_allclose(ekf.P, ekf.P.T, atol=1e-15)

@@ -1,0 +1,146 @@
+"""MujocoPlant: the Plant protocol, frames, drive, material map, divergence and a long stability run."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from tracksim import terrain as T
+from tracksim.drive import TrackDrive
+from tracksim.materials import material
+from tracksim.mujoco_plant import MujocoPlant
+from tracksim.plant import PlantDiverged, PlantState
+from tracksim.vehicle import THEMIS
+
+
+@pytest.fixture(scope="module")
+def plane_plant() -> MujocoPlant:
+    return MujocoPlant(None)
+
+
+def test_reset_places_vehicle_at_pose_at_rest(plane_plant):
+    state = plane_plant.reset((3.0, -2.0, 2.5))
+    assert isinstance(state, PlantState)
+    assert state.time_s == 0.0
+    assert np.allclose(state.pose, (3.0, -2.0, 2.5), atol=1e-3)
+    assert np.abs(state.twist).max() < 1e-3
+    assert state.belt_speeds_mps == (0.0, 0.0)
+    assert plane_plant.gauge_m == THEMIS.gauge_m
+
+
+def test_twist_is_in_the_yaw_aligned_frame_and_belt_speeds_follow_the_drive(plane_plant):
+    yaw = 0.5 * math.pi
+    plane_plant.reset((0.0, 0.0, yaw))
+    state = plane_plant.step(1.5, 1.5, 4.0)
+    assert state.twist[0] == pytest.approx(1.5, rel=0.01)
+    assert abs(state.twist[1]) < 0.01 and abs(state.twist[2]) < 0.01
+    assert state.pose[1] > 3.0 and abs(state.pose[0]) < 0.1            # it drove along +y
+    drive = TrackDrive(THEMIS.drive)
+    plane_plant.reset((0.0, 0.0, 0.0))
+    for _ in range(10):
+        state = plane_plant.step(2.0, -1.0, 0.02)
+        expected = drive.update(2.0, -1.0, 0.02)
+    assert state.belt_speeds_mps == pytest.approx(expected, abs=1e-12)
+    assert state.time_s == pytest.approx(0.2)
+
+
+def test_left_turn_for_faster_right_track(plane_plant):
+    plane_plant.reset((0.0, 0.0, 0.0))
+    state = plane_plant.step(0.5, 1.5, 3.0)
+    assert state.twist[2] > 0.2 and state.pose[1] > 0.0
+
+
+def test_material_map_sets_each_station_from_the_material_under_it():
+    ter = T.with_material_regions(T.flat(half_size_m=10.0, resolution=21, material="concrete"),
+                                  [T.HalfPlane(material="loose-sand", point_xy_m=(0.0, 0.0), direction_rad=math.pi)],
+                                  material_resolution=80)
+    plant = MujocoPlant(ter, janosi=False)
+    plant.reset((0.0, 0.0, 0.0))                 # rear half on loose sand (x < 0), front half on concrete
+    fr = plant.pad_motion_resistance
+    rear = np.tile(THEMIS.station_x_m < 0, 2)
+    assert np.allclose(fr[rear], material("loose-sand").motion_resistance)
+    assert np.allclose(fr[~rear], material("concrete").motion_resistance)
+    assert np.all(plant.pad_friction[rear] < plant.pad_friction[~rear])
+
+
+def test_friction_and_resistance_overrides():
+    plant = MujocoPlant(None, material="dry-sand", friction_override=0.4, motion_resistance_override=0.0,
+                        janosi=False)
+    plant.step(1.0, 1.0, 0.1)
+    assert np.allclose(plant.pad_friction, 0.4) and np.allclose(plant.pad_motion_resistance, 0.0)
+    with pytest.raises(ValueError, match="friction_override"):
+        MujocoPlant(None, friction_override=-1.0)
+    with pytest.raises(ValueError, match="mud"):
+        MujocoPlant(T.flat(half_size_m=5.0, resolution=5), materials={"mud": material("grass").replace(name="mud")})
+
+
+def test_contact_diagnostics(plane_plant):
+    plane_plant.reset((1.0, 1.0, 0.0))
+    points = plane_plant.contact_points()
+    assert points.shape == (THEMIS.n_pads, 3)
+    assert np.allclose(points[:, 2], 0.0, atol=0.01)                   # on the ground
+    assert np.allclose(points[: THEMIS.stations_per_track, 1], 1.0 + THEMIS.gauge_m / 2, atol=0.01)
+
+
+def test_divergence_is_reported(plane_plant):
+    plane_plant.reset((0.0, 0.0, 0.0))
+    plane_plant.data.qvel[0] = np.nan
+    with pytest.raises(PlantDiverged, match="non-finite"):
+        plane_plant.step(0.0, 0.0, 0.02)
+    plane_plant.reset((0.0, 0.0, 0.0))
+    quat = np.zeros(4)
+    mujoco.mju_axisAngle2Quat(quat, np.array([1.0, 0.0, 0.0]), math.radians(100.0))
+    plane_plant.data.qpos[3:7] = quat
+    with pytest.raises(PlantDiverged, match="rolled over"):
+        plane_plant.step(0.0, 0.0, 0.02)
+    small = MujocoPlant(T.flat(half_size_m=8.0, resolution=9))
+    with pytest.raises(PlantDiverged, match="off the terrain"):
+        small.step(5.0, 5.0, 10.0)
+
+
+def test_60_s_at_5_mps_over_rough_terrain_and_up_a_15_degree_slope():
+    # 340 m strip, 1 m cells (coarse, cheap), 0.3 m amplitude, a 15° ramp up 5.4 m at x = 0..20 m.
+    ter = T.fractal(np.random.default_rng(1), half_size_m=(170.0, 15.0), resolution=(341, 31), amplitude_m=0.3,
+                    wavelength_m=8.0, material="dry-sand")
+    ter = T.with_flat_pad(ter, (-160.0, 0.0), 4.0, 2.0, height_m=0.0)
+    ter = T.with_slope(ter, math.radians(15.0), 0.0, 20.0)
+    plant = MujocoPlant(ter)
+    state = plant.reset((-160.0, 0.0, 0.0))
+    max_speed, max_tilt = 0.0, 0.0
+    for _ in range(3000):                         # 60 s at 50 Hz; a heading/lateral P loop keeps it on the strip
+        _, y, yaw = state.pose
+        turn = 2.0 * (0.3 * y + 1.0 * yaw)
+        state = plant.step(5.0 + turn, 5.0 - turn, 0.02)
+        max_speed = max(max_speed, float(np.linalg.norm(plant.data.qvel[:3])))
+        max_tilt = max(max_tilt, math.acos(min(1.0, plant.data.xmat[plant.chassis_body_id][8])))
+    assert np.all(np.isfinite(plant.data.qpos))
+    assert state.pose[0] > 60.0 and state.z_m > 5.0          # crossed the rough part and climbed the ramp
+    assert max_speed < 7.0                                    # no explosion: never much above the belt speed
+    assert math.degrees(max_tilt) < 40.0
+
+
+def test_works_in_the_closed_loop():
+    import controllers
+    from tracksim.paths import Path
+    from tracksim.sensors import NavSensor, NavSensorConfig
+    from tracksim.sim import LoopConfig, run_closed_loop
+
+    path = Path.straight(30.0)
+    result = run_closed_loop(MujocoPlant(None), controllers.make("hbz", "paper-real"), path,
+                             NavSensor(NavSensorConfig(noise=False), np.random.default_rng(0)),
+                             np.array([0.0, 0.5, 0.0]), LoopConfig(timeout_s=60.0))
+    assert result.status == "finished", result.reason
+    assert abs(result.trajectory["cross_track_error_m"][-1]) < 0.1
+
+
+def test_climbs_a_step_on_its_driven_rollers():
+    # 0.25 m step (one 0.125 m cell wide): only the front roller, whose surface moves with the belt, can take it.
+    ter = T.with_step(T.flat(half_size_m=(15.0, 6.0), resolution=(121, 49)), 0.25, 3.0)
+    plant = MujocoPlant(ter)
+    plant.reset((-5.0, 0.0, 0.0))
+    state = plant.step(2.0, 2.0, 8.0)
+    assert state.pose[0] > 6.0
+    assert state.z_m == pytest.approx(THEMIS.com_height_m + 0.25, abs=0.02)

@@ -1,0 +1,118 @@
+"""Terrain materials: Coulomb friction, motion resistance and Janosi–Hanamoto shear (``track-model.md`` §7–8).
+
+How the MuJoCo plant uses a material under a contact station (``tracksim/mujoco_plant.py``):
+
+* Coulomb friction: the pad's sliding friction is the material's ``friction`` μ plus a cohesion term
+  c·A_pad/N_nominal (A_pad = station pitch × track width, N_nominal = static station load), i.e. the Mohr–Coulomb
+  shear strength τ_max = c + σ tanφ written as a friction coefficient at the nominal pressure.
+* Janosi–Hanamoto shear (Wong, *Theory of Ground Vehicles*, eq. 2.56): the available friction is modulated by the
+  pad's shear displacement j, μ_pad = μ_eff [f₀ + (1 − f₀)(1 − exp(−j/K))], with K = ``janosi_k_m``.
+* Motion resistance (compaction, bulldozing and the track's internal losses): a force f_r·N opposing each station's
+  longitudinal ground speed (smoothed), with f_r = ``motion_resistance``.
+
+Numbers and sources are in :data:`MATERIALS` (``source``) and ``models/themis/README.md``. The motion resistance
+values are calibrated (README step 13), within the literature ranges where those exist.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Material:
+    """Mechanical properties of one terrain material (SI units).
+
+    Attributes:
+        name: Registry name, e.g. ``"dry-sand"``.
+        friction: Coulomb friction coefficient of track on ground μ [-] (tanφ for soils).
+        motion_resistance: Motion resistance coefficient f_r [-] (resistance force / normal load).
+        janosi_k_m: Janosi–Hanamoto shear deformation modulus K [m].
+        internal_friction_rad: Soil internal friction angle φ [rad] (informative; ``friction`` is what is used).
+        cohesion_pa: Soil cohesion c [Pa].
+        rgb: Display colour (r, g, b) in [0, 1].
+        source: Where the numbers come from.
+    """
+
+    name: str
+    friction: float
+    motion_resistance: float
+    janosi_k_m: float
+    internal_friction_rad: float
+    cohesion_pa: float
+    rgb: tuple[float, float, float] = (0.6, 0.6, 0.6)
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        checks = {
+            "friction": (self.friction, 0.0, 3.0),
+            "motion_resistance": (self.motion_resistance, 0.0, 1.0),
+            "janosi_k_m": (self.janosi_k_m, 1e-5, 1.0),
+            "internal_friction_rad": (self.internal_friction_rad, 0.0, 0.5 * math.pi),
+            "cohesion_pa": (self.cohesion_pa, 0.0, 1e6),
+        }
+        for field_name, (value, lo, hi) in checks.items():
+            if not (math.isfinite(value) and lo <= value <= hi):
+                raise ValueError(f"Material {self.name!r}: {field_name}={value!r} outside [{lo}, {hi}]")
+        if len(self.rgb) != 3 or any(not (0.0 <= c <= 1.0) for c in self.rgb):
+            raise ValueError(f"Material {self.name!r}: rgb={self.rgb!r} must be three values in [0, 1]")
+
+    def replace(self, **changes: object) -> Material:
+        """A copy with some fields changed (validated), e.g. ``m.replace(friction=0.4)``."""
+        return dataclasses.replace(self, **changes)
+
+
+MATERIALS: dict[str, Material] = {
+    m.name: m
+    for m in (
+        Material(
+            name="concrete", friction=0.80, motion_resistance=0.03, janosi_k_m=0.005,
+            internal_friction_rad=math.atan(0.80), cohesion_pa=0.0, rgb=(0.62, 0.62, 0.60),
+            source="μ: rubber on dry concrete 0.7–0.9 (Wong, Theory of Ground Vehicles, Table 1.1 tyre peak values) "
+                   "[unverified transcription]; f_r: rubber-track rolling + internal losses on hard ground 0.02–0.05 "
+                   "(Wong ch. 3 / track-model.md §6) [unverified range]; K: rubber pad shear compliance, estimate.",
+        ),
+        Material(
+            name="packed-dirt", friction=0.70, motion_resistance=0.05, janosi_k_m=0.010,
+            internal_friction_rad=math.atan(0.70), cohesion_pa=2.0e3, rgb=(0.55, 0.42, 0.30),
+            source="φ ≈ 35° and c ≈ 2 kPa for compacted sandy loam/clayey soil (Wong Table 2.3 range, "
+                   "as transcribed in public code tables) [unverified]; K = 0.01 m (Chrono SCM 'Mid'/M113 demo); "
+                   "f_r 0.05 between hard ground and soft soil, estimate.",
+        ),
+        Material(
+            name="grass", friction=0.55, motion_resistance=0.06, janosi_k_m=0.020,
+            internal_friction_rad=math.atan(0.55), cohesion_pa=1.0e3, rgb=(0.30, 0.50, 0.22),
+            source="μ 0.5–0.6 for rubber on dry turf (secondary sources) [unverified]; K ≈ 0.02 m, c ≈ 1 kPa "
+                   "(sod-covered soil, estimate); f_r 0.06 estimate (sod over loam).",
+        ),
+        Material(
+            name="dry-sand", friction=math.tan(math.radians(28.0)), motion_resistance=0.08, janosi_k_m=0.025,
+            internal_friction_rad=math.radians(28.0), cohesion_pa=1.04e3, rgb=(0.80, 0.72, 0.50),
+            source="φ = 28°, c = 1.04 kPa: Land Locomotion Lab dry sand (Wong Table 2.3, as transcribed in public "
+                   "code tables); K ≈ 0.025 m typical for dry sand [unverified]; f_r calibrated so the pivot-turn "
+                   "ICRs match the paper's field estimate |y| ≈ 1.3 m (README step 13); 0.05–0.1 is the realistic "
+                   "range for total track resistance on sand (track-model.md §8) [unverified].",
+        ),
+        Material(
+            name="loose-sand", friction=math.tan(math.radians(25.0)), motion_resistance=0.13, janosi_k_m=0.040,
+            internal_friction_rad=math.radians(25.0), cohesion_pa=0.0, rgb=(0.88, 0.80, 0.58),
+            source="φ ≈ 25°, c = 0 for loose dry sand (lower end of sand φ 25–35°) [unverified]; K ≈ 0.04 m "
+                   "(softer than dry sand, estimate); f_r 0.13 within the 0.08–0.15 loose-sand range "
+                   "(track-model.md §6) [unverified range]: sinkage and bulldozing.",
+        ),
+    )
+}
+
+
+def material(name: str) -> Material:
+    """Look up a material by name.
+
+    Raises:
+        ValueError: unknown name (the message lists the valid names).
+    """
+    try:
+        return MATERIALS[name]
+    except KeyError:
+        raise ValueError(f"unknown material {name!r}; valid names: {', '.join(MATERIALS)}") from None

@@ -1,0 +1,467 @@
+"""MuJoCo plant: the THEMIS-like tracked vehicle on terrain, with slip that emerges from contact physics.
+
+Implements :class:`tracksim.plant.Plant` (same interface as the kinematic plant of paper eq. 1–2), so controllers
+and EKFs run on it unchanged. There is no ICR, steering-efficiency or slip parameter: belt speeds drive the pads'
+``surfacevel``; turning and slip come from the contact constraints, masses, friction and motion resistance.
+
+Per physics step MuJoCo does everything in C (``mj_step`` with ``nstep``). A *terrain layer* runs in numpy every
+``layer_period_s`` (default 10 ms = 5 steps at dt = 2 ms) and holds its outputs over the period:
+
+1. drive model (``tracksim/drive.py``, exact over the period) -> belt speeds -> pad and roller surfacevel;
+2. per-pad material lookup (material map of the terrain) -> Coulomb μ, f_r, Janosi K;
+3. Janosi–Hanamoto shear state j_i per pad (``track-model.md`` §7.2), integrated exactly over the period:
+   dj/dt = |u_i| − j_i |V|/s_i (u_i: belt-ground slip velocity at the pad, s_i: distance behind the patch's leading
+   edge), then μ_i = μ_eff [f₀ + (1 − f₀)(1 − exp(−j_i/K))] written to ``geom_friction``;
+4. motion resistance (``track-model.md`` §7.1): F_i = −f_r N_i tanh(v_i/0.05 m/s) along the chassis x axis at
+   each pad's contact point (v_i its longitudinal ground speed, N_i its measured normal load), summed into the
+   chassis ``xfrc_applied`` (plus an optional drawbar force for experiments).
+
+The explicit parts are stable with a 10 ms hold: the resistance slope f_r N/0.05 gives c·Δt/m ≈ 0.1–0.3.
+
+Reported state (:class:`tracksim.plant.PlantState`): pose = (x, y, yaw) of the chassis origin (= centre of mass),
+yaw of the chassis x axis projected on the ground plane; twist = (v_x, v_y, ω_z) in the **yaw-aligned ground-plane
+frame** (world velocity of the CoM rotated by −yaw; ω_z = world-z angular rate), which is what planar ICR models and
+the EKFs describe; belt speeds = the drive model's actual belt speeds ("measured track speeds").
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+from dm_control import mjcf
+
+from tracksim.drive import TrackDrive
+from tracksim.materials import MATERIALS, Material
+from tracksim.plant import PlantDiverged, PlantState
+from tracksim.vehicle import GRAVITY_MPS2, THEMIS, VEHICLE_NAMESCOPE, BuiltModel, VehicleParams, build_physics
+
+if TYPE_CHECKING:
+    from tracksim.terrain import Terrain
+
+#: Speed scale of the tanh smoothing of the motion resistance [m/s] (track-model.md §7.1).
+RESISTANCE_SMOOTHING_MPS = 0.05
+#: Friction fraction available at zero shear displacement, f₀ (keeps the contact well posed at j = 0).
+JANOSI_FLOOR_FRACTION = 0.1
+#: Roll or pitch beyond this is a rollover [rad].
+MAX_TILT_RAD = math.radians(60.0)
+_INSTABILITY_WARNINGS = ((mujoco.mjtWarning.mjWARN_BADQPOS, "bad qpos"), (mujoco.mjtWarning.mjWARN_BADQVEL, "bad qvel"),
+                         (mujoco.mjtWarning.mjWARN_BADQACC, "bad qacc"))
+
+
+class MujocoPlant:
+    """The 3D tracked vehicle (see module docstring).
+
+    Args:
+        terrain: Heightfield terrain with a material map; None = an infinite flat plane of ``material``.
+        vehicle: Vehicle parameter set.
+        timestep_s: Physics step [s].
+        friction_override: If given, the Coulomb μ of every material (cohesion term dropped) [-].
+        motion_resistance_override: If given, f_r of every material [-] (0 turns the resistance off).
+        material: Material (name or object) of the plane when ``terrain`` is None.
+        materials: Name -> Material registry used to resolve the terrain's material names (default
+            :data:`tracksim.materials.MATERIALS`); use it to tune materials per scenario.
+        layer_period_s: Period of the numpy terrain layer [s], rounded to whole physics steps.
+        settle_s: Settling time at zero belt speed in :meth:`reset` [s].
+        janosi: Enable the Janosi–Hanamoto shear modulation (False: plain Coulomb μ on every pad).
+    """
+
+    def __init__(
+        self,
+        terrain: Terrain | None = None,
+        *,
+        vehicle: VehicleParams = THEMIS,
+        timestep_s: float = 0.002,
+        friction_override: float | None = None,
+        motion_resistance_override: float | None = None,
+        material: str | Material = "concrete",
+        materials: Mapping[str, Material] | None = None,
+        layer_period_s: float = 0.01,
+        settle_s: float = 0.6,
+        janosi: bool = True,
+    ) -> None:
+        if not (timestep_s > 0.0 and math.isfinite(timestep_s)):
+            raise ValueError(f"timestep_s must be > 0, got {timestep_s!r}")
+        if not (layer_period_s > 0.0 and math.isfinite(layer_period_s)):
+            raise ValueError(f"layer_period_s must be > 0, got {layer_period_s!r}")
+        # Rounded to whole physics steps (at least one).
+        self._layer_steps = max(1, round(layer_period_s / timestep_s))
+        if not settle_s >= 0.0:
+            raise ValueError(f"settle_s must be >= 0, got {settle_s!r}")
+        self.params = vehicle
+        self.terrain = terrain
+        self.timestep_s = float(timestep_s)
+        self.layer_period_s = self._layer_steps * self.timestep_s
+        self.settle_s = float(settle_s)
+        self.janosi = bool(janosi)
+        self._built: BuiltModel = build_physics(vehicle, terrain, timestep_s=timestep_s)
+        self._m = self._built.physics.model.ptr
+        self._d = self._built.physics.data.ptr
+        m = self._m
+        ns = VEHICLE_NAMESCOPE
+        n = vehicle.stations_per_track
+        self._pad_ids = np.array([m.geom(f"{ns}/pad_{s}{i}").id for s in "LR" for i in range(n)])
+        self._roller_ids = {s: np.array([m.geom(f"{ns}/roller_{e}{s}").id for e in "fr"]) for s in "LR"}
+        self._chassis_id = m.body(f"{ns}/chassis").id
+        # The free joint sits on the attachment-frame body that carries the chassis (same origin).
+        root_joint = m.body_jntadr[m.body_rootid[self._chassis_id]]
+        if m.jnt_type[root_joint] != mujoco.mjtJoint.mjJNT_FREE:
+            raise RuntimeError("vehicle root body has no free joint")
+        self._root_qpos = m.jnt_qposadr[root_joint]
+        self._root_dof = m.jnt_dofadr[root_joint]
+        self._susp_qpos = np.array([m.jnt_qposadr[m.joint(f"{ns}/susp_{s}{i}").id] for s in "LR" for i in range(n)])
+        self._ground_id = m.geom("ground").id
+        # geom id -> pad index (-1: not a pad), for vectorised contact bookkeeping.
+        self._pad_of_geom = np.full(m.ngeom, -1, dtype=np.int64)
+        self._pad_of_geom[self._pad_ids] = np.arange(len(self._pad_ids))
+        self._pad_side = np.repeat([0, 1], n)                  # 0 = left, 1 = right
+        self._pad_body_xy = np.column_stack([np.tile(vehicle.station_x_m, 2),
+                                             np.repeat([0.5 * vehicle.gauge_m, -0.5 * vehicle.gauge_m], n)])
+
+        # Materials resolved once: per-material arrays indexed by the terrain's material index.
+        registry = dict(MATERIALS if materials is None else materials)
+        if terrain is None:
+            mats = [material if isinstance(material, Material) else _lookup(registry, material)]
+        else:
+            mats = [_lookup(registry, name) for name in terrain.material_names]
+        self.materials: tuple[Material, ...] = tuple(mats)
+        pad_area = vehicle.station_pitch_m * vehicle.track_width_m
+        nominal_load = vehicle.total_mass_kg * GRAVITY_MPS2 / vehicle.n_pads
+        if friction_override is not None:
+            if not (0.0 < friction_override <= 3.0):
+                raise ValueError(f"friction_override must be in (0, 3], got {friction_override!r}")
+            mu = np.full(len(mats), float(friction_override))
+        else:
+            mu = np.array([mt.friction + mt.cohesion_pa * pad_area / nominal_load for mt in mats])
+        if motion_resistance_override is not None:
+            if not (0.0 <= motion_resistance_override <= 1.0):
+                raise ValueError(f"motion_resistance_override must be in [0, 1], got {motion_resistance_override!r}")
+            fr = np.full(len(mats), float(motion_resistance_override))
+        else:
+            fr = np.array([mt.motion_resistance for mt in mats])
+        self._mat_mu = mu
+        self._mat_fr = fr
+        self._mat_k = np.array([mt.janosi_k_m for mt in mats])
+
+        self._single_material = terrain is None or (len(mats) == 1 and not np.any(terrain.material_index))
+        self._zero_index = np.zeros(len(self._pad_ids), dtype=np.int64)
+        self._drive = TrackDrive(vehicle.drive)
+        self._shear_m = np.zeros(len(self._pad_ids))
+        self._drawbar_n = 0.0
+        self._pad_mu = np.zeros(len(self._pad_ids))
+        self._pad_fr = np.zeros(len(self._pad_ids))
+        self._loads = np.zeros(len(self._pad_ids))
+        self._time0 = 0.0
+        self.reset(np.zeros(3))
+
+    # ------------------------------------------------------------------ accessors
+    @property
+    def gauge_m(self) -> float:
+        """Track gauge, centre to centre [m]."""
+        return self.params.gauge_m
+
+    @property
+    def physics(self) -> mjcf.Physics:
+        """The dm_control ``mjcf.Physics`` (for rendering and named access)."""
+        return self._built.physics
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        """Raw ``mujoco.MjModel``."""
+        return self._m
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """Raw ``mujoco.MjData``."""
+        return self._d
+
+    @property
+    def chassis_body_id(self) -> int:
+        """MuJoCo body id of the chassis (its ``xipos`` is the vehicle CoM, ``xmat`` its orientation)."""
+        return int(self._chassis_id)
+
+    @property
+    def material_coefficients(self) -> dict[str, npt.NDArray[np.float64]]:
+        """Coefficients in use per terrain material index, after overrides: ``friction`` (μ incl. the cohesion
+        term), ``motion_resistance`` (f_r) and ``janosi_k_m`` (K [m])."""
+        return {"friction": self._mat_mu.copy(), "motion_resistance": self._mat_fr.copy(),
+                "janosi_k_m": self._mat_k.copy()}
+
+    @property
+    def pad_geom_ids(self) -> npt.NDArray[np.int64]:
+        """Pad geom ids, left track rear to front, then right."""
+        return self._pad_ids.copy()
+
+    @property
+    def pad_friction(self) -> npt.NDArray[np.float64]:
+        """Current per-pad Coulomb μ after material lookup and Janosi modulation [-]."""
+        return self._pad_mu.copy()
+
+    @property
+    def pad_motion_resistance(self) -> npt.NDArray[np.float64]:
+        """Current per-pad motion resistance coefficient f_r [-]."""
+        return self._pad_fr.copy()
+
+    @property
+    def drawbar_force_n(self) -> float:
+        """Rearward pull on the chassis along its x axis, applied at the CoM [N] (experiments; 0 by default)."""
+        return self._drawbar_n
+
+    @drawbar_force_n.setter
+    def drawbar_force_n(self, value: float) -> None:
+        if not math.isfinite(value):
+            raise ValueError(f"drawbar_force_n must be finite, got {value!r}")
+        self._drawbar_n = float(value)
+
+    # ------------------------------------------------------------------ Plant protocol
+    def reset(self, pose: npt.NDArray[np.float64] | tuple[float, float, float]) -> PlantState:
+        """Place the vehicle resting on the terrain at (x [m], y [m], yaw [rad]); time 0.
+
+        The chassis is put on the local ground plane (fitted to the terrain heights under the stations) at its
+        static ride height, then settled for ``settle_s`` of simulated time at zero belt speed; the clock is then
+        reset so that t = 0 starts at rest.
+        """
+        x, y, yaw = (float(v) for v in pose)
+        m, d = self._m, self._d
+        mujoco.mj_resetData(m, d)
+        self._drive.reset()
+        self._shear_m[:] = 0.0
+        self._loads[:] = 0.0
+        self._drawbar_n_saved, self._drawbar_n = self._drawbar_n, 0.0
+        if self.terrain is not None and not bool(np.all(self.terrain.contains(np.array([x]), np.array([y]),
+                                                                              margin_m=self._edge_margin_m))):
+            raise ValueError(f"reset pose ({x:.2f}, {y:.2f}) is not on the terrain (margin {self._edge_margin_m} m)")
+        quat, z = self._ground_pose(x, y, yaw)
+        d.qpos[self._root_qpos:self._root_qpos + 3] = (x, y, z)
+        d.qpos[self._root_qpos + 3:self._root_qpos + 7] = quat
+        mujoco.mj_forward(m, d)
+        self._apply_layer(0.0, 0.0, 0.0)
+        n_settle = round(self.settle_s / self.layer_period_s)
+        for _ in range(n_settle):
+            mujoco.mj_step(m, d, nstep=self._layer_steps)
+            self._apply_layer(0.0, 0.0, self.layer_period_s)
+        self._check_divergence()
+        self._drawbar_n = self._drawbar_n_saved
+        self._time0 = d.time
+        return self.state()
+
+    def step(self, v_left_mps: float, v_right_mps: float, duration_s: float) -> PlantState:
+        """Hold the belt-speed command for ``duration_s`` [s]; return the new state.
+
+        The duration is rounded to whole layer periods (10 ms by default), tracked against absolute time so that
+        rounding does not accumulate.
+
+        Raises:
+            PlantDiverged: NaN/inf state, MuJoCo instability warning, roll or pitch beyond 60°, or off the terrain.
+        """
+        if not (math.isfinite(v_left_mps) and math.isfinite(v_right_mps)):
+            raise ValueError(f"track speed commands must be finite, got ({v_left_mps!r}, {v_right_mps!r})")
+        if not duration_s >= 0.0:
+            raise ValueError(f"duration_s must be >= 0, got {duration_s!r}")
+        d = self._d
+        t_end = (d.time - self._time0) + duration_s
+        n_layers = round(t_end / self.layer_period_s) - round((d.time - self._time0) / self.layer_period_s)
+        for _ in range(max(0, n_layers)):
+            mujoco.mj_step(self._m, d, nstep=self._layer_steps)
+            self._apply_layer(v_left_mps, v_right_mps, self.layer_period_s)
+            self._check_divergence()
+        return self.state()
+
+    def state(self) -> PlantState:
+        """Current true state (see module docstring for the frames)."""
+        d = self._d
+        q = self._root_qpos
+        x, y, z = d.qpos[q:q + 3]
+        rot = d.xmat[self._chassis_id].reshape(3, 3)
+        yaw = math.atan2(rot[1, 0], rot[0, 0])
+        v_world = d.qvel[self._root_dof:self._root_dof + 3]
+        omega_world = rot @ d.qvel[self._root_dof + 3:self._root_dof + 6]
+        c, s = math.cos(yaw), math.sin(yaw)
+        v_x = c * v_world[0] + s * v_world[1]
+        v_y = -s * v_world[0] + c * v_world[1]
+        return PlantState(
+            time_s=float(d.time - self._time0),
+            pose=np.array([x, y, yaw]),
+            twist=np.array([v_x, v_y, omega_world[2]]),
+            belt_speeds_mps=self._drive.speeds_mps,
+            z_m=float(z),
+            quat_wxyz=tuple(float(v) for v in d.qpos[q + 3:q + 7]),
+        )
+
+    # ------------------------------------------------------------------ diagnostics
+    def station_loads_n(self) -> npt.NDArray[np.float64]:
+        """Normal contact load per pad [N] (left rear to front, then right), from the last constraint solve."""
+        return self._measure_loads()
+
+    def contact_points(self) -> npt.NDArray[np.float64]:
+        """Load-weighted contact position per pad in world coordinates (n_pads, 3) [m]; NaN where unloaded."""
+        d = self._d
+        out = np.full((len(self._pad_ids), 3), np.nan)
+        if d.ncon == 0:
+            return out
+        pad, normal = self._pad_contacts()
+        pos = d.contact.pos[: d.ncon]
+        keep = pad >= 0
+        loads = np.bincount(pad[keep], weights=normal[keep], minlength=len(self._pad_ids))
+        for k in range(3):
+            weighted = np.bincount(pad[keep], weights=normal[keep] * pos[keep, k], minlength=len(self._pad_ids))
+            with np.errstate(invalid="ignore", divide="ignore"):
+                out[:, k] = np.where(loads > 1e-6, weighted / np.maximum(loads, 1e-12), np.nan)
+        return out
+
+    def pad_belt_speeds_mps(self) -> npt.NDArray[np.float64]:
+        """Belt speed at each pad [m/s] (the drive's actual speed of its track)."""
+        return np.asarray(self._drive.speeds_mps)[self._pad_side]
+
+    # ------------------------------------------------------------------ internals
+    @property
+    def _edge_margin_m(self) -> float:
+        return 0.5 * math.hypot(2.0 * self.params.roller_x_m, self.params.gauge_m + self.params.track_width_m)
+
+    def _ground_pose(self, x: float, y: float, yaw: float) -> tuple[npt.NDArray[np.float64], float]:
+        """Chassis quaternion and CoM height resting on the plane fitted to the terrain under the stations."""
+        if self.terrain is None:
+            normal = np.array([0.0, 0.0, 1.0])
+            z_ground = 0.0
+        else:
+            c, s = math.cos(yaw), math.sin(yaw)
+            bx, by = self._pad_body_xy[:, 0], self._pad_body_xy[:, 1]
+            px, py = x + c * bx - s * by, y + s * bx + c * by
+            h = np.asarray(self.terrain.height_at(px, py), dtype=float)
+            design = np.column_stack([px - x, py - y, np.ones_like(px)])
+            (gx, gy, z_ground), *_ = np.linalg.lstsq(design, h, rcond=None)
+            normal = np.array([-gx, -gy, 1.0]) / math.sqrt(gx * gx + gy * gy + 1.0)
+        heading = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        x_axis = heading - normal * (heading @ normal)
+        x_axis /= np.linalg.norm(x_axis)
+        y_axis = np.cross(normal, x_axis)
+        rot = np.column_stack([x_axis, y_axis, normal])
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, rot.ravel())
+        z = z_ground + self.params.com_height_m / normal[2] + 0.005
+        return quat, float(z)
+
+    def _pad_contacts(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+        """Pad index (−1: other) and normal force [N] of each active contact."""
+        d = self._d
+        ncon = d.ncon
+        geoms = d.contact.geom[:ncon]
+        pad = np.maximum(self._pad_of_geom[geoms[:, 0]], self._pad_of_geom[geoms[:, 1]])
+        adr = d.contact.efc_address[:ncon]
+        active = adr >= 0
+        # Elliptic cones: the first efc row of a contact is its normal force (as mj_contactForce reads it).
+        normal = np.where(active, d.efc_force[np.where(active, adr, 0)], 0.0)
+        return np.where(active, pad, -1), normal
+
+    def _measure_loads(self) -> npt.NDArray[np.float64]:
+        if self._d.ncon == 0:
+            return np.zeros(len(self._pad_ids))
+        pad, normal = self._pad_contacts()
+        keep = pad >= 0
+        return np.bincount(pad[keep], weights=normal[keep], minlength=len(self._pad_ids))
+
+    def _apply_layer(self, cmd_left: float, cmd_right: float, dt: float) -> None:
+        """The numpy terrain layer (module docstring, items 1–4), held for the next period."""
+        m, d, p = self._m, self._d, self.params
+        v_left, v_right = self._drive.update(cmd_left, cmd_right, dt)
+        pads = self._pad_ids
+        n = p.stations_per_track
+        m.geom_surfacevel[pads[:n], 0] = -v_left
+        m.geom_surfacevel[pads[n:], 0] = -v_right
+        m.geom_surfacevel[self._roller_ids["L"], 5] = -v_left / p.roller_radius_m
+        m.geom_surfacevel[self._roller_ids["R"], 5] = -v_right / p.roller_radius_m
+        m.flg_surfacevel = 1
+
+        # Pad kinematics from the chassis twist (the station slide is along chassis z: no tangential part).
+        rot = d.xmat[self._chassis_id].reshape(3, 3)
+        com = d.xipos[self._chassis_id]
+        pad_pos = d.geom_xpos[pads]
+        contact_pos = pad_pos - p.pad_radius_m * rot[:, 2]
+        v_lin = d.qvel[self._root_dof:self._root_dof + 3]
+        omega = rot @ d.qvel[self._root_dof + 3:self._root_dof + 6]
+        arm = contact_pos - com
+        v_pad = v_lin + _cross(omega, arm)
+        x_axis = rot[:, 0]
+        v_long = v_pad @ x_axis
+
+        # Material under each pad.
+        if self._single_material:
+            idx = self._zero_index
+        else:
+            idx = np.asarray(self.terrain.material_index_at(contact_pos[:, 0], contact_pos[:, 1]), dtype=np.int64)
+        mu_eff = self._mat_mu[idx]
+        self._pad_fr = self._mat_fr[idx]
+
+        if self.janosi:
+            belt = np.where(self._pad_side == 0, v_left, v_right)
+            slip = v_pad - belt[:, None] * x_axis
+            slip -= np.outer(slip @ rot[:, 2], rot[:, 2])
+            slip_speed = np.sqrt(np.einsum("ij,ij->i", slip, slip))
+            station_x = self._pad_body_xy[:, 0] + p.com_x_m
+            behind_edge = 0.5 * p.contact_length_m - np.where(belt >= 0.0, station_x, -station_x)
+            rate = np.abs(belt) / behind_edge
+            if dt > 0.0:
+                decay = np.exp(-rate * dt)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    steady = np.where(rate > 1e-9, slip_speed / np.maximum(rate, 1e-12), 0.0)
+                    grown = np.where(rate > 1e-9, steady + (self._shear_m - steady) * decay,
+                                     self._shear_m + slip_speed * dt)
+                self._shear_m = np.minimum(grown, 50.0 * self._mat_k[idx])
+            f0 = JANOSI_FLOOR_FRACTION
+            self._pad_mu = mu_eff * (f0 + (1.0 - f0) * (1.0 - np.exp(-self._shear_m / self._mat_k[idx])))
+        else:
+            self._pad_mu = mu_eff
+        m.geom_friction[pads, 0] = self._pad_mu
+
+        # Motion resistance and drawbar into the chassis wrench (world frame, at the CoM).
+        self._loads = self._measure_loads()
+        resist = -self._pad_fr * self._loads * np.tanh(v_long / RESISTANCE_SMOOTHING_MPS)
+        forces = np.outer(resist, x_axis)
+        force = forces.sum(axis=0) - self._drawbar_n * x_axis
+        torque = _cross_rows(arm, forces).sum(axis=0)
+        d.xfrc_applied[self._chassis_id, :3] = force
+        d.xfrc_applied[self._chassis_id, 3:] = torque
+
+    def _check_divergence(self) -> None:
+        d = self._d
+        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            raise PlantDiverged(f"non-finite state at t = {d.time - self._time0:.3f} s")
+        # MuJoCo resets mjData itself when it meets NaN/huge qpos, qvel or qacc; its warning counters record it.
+        for warning, what in _INSTABILITY_WARNINGS:
+            if d.warning[warning].number > 0:
+                raise PlantDiverged(f"non-finite or exploding state ({what}; MuJoCo reset the simulation) "
+                                    f"at t = {d.time - self._time0:.3f} s")
+        z_axis_up = d.xmat[self._chassis_id][8]
+        if z_axis_up < math.cos(MAX_TILT_RAD):
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, z_axis_up))))
+            raise PlantDiverged(f"rolled over: tilt {tilt:.0f}° > {math.degrees(MAX_TILT_RAD):.0f}° "
+                                f"at t = {d.time - self._time0:.3f} s")
+        speed = float(np.linalg.norm(d.qvel[self._root_dof:self._root_dof + 3]))
+        if speed > 20.0:
+            raise PlantDiverged(f"exploded: chassis speed {speed:.1f} m/s at t = {d.time - self._time0:.3f} s")
+        if self.terrain is not None:
+            x, y = d.qpos[self._root_qpos], d.qpos[self._root_qpos + 1]
+            if not bool(np.all(self.terrain.contains(np.array([x]), np.array([y]), margin_m=self._edge_margin_m))):
+                raise PlantDiverged(f"off the terrain edge at ({x:.1f}, {y:.1f}) m, t = {d.time - self._time0:.3f} s")
+
+
+def _cross(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """a × b_i for one vector a and rows b_i (np.cross is slow for small arrays)."""
+    return np.column_stack([a[1] * b[:, 2] - a[2] * b[:, 1], a[2] * b[:, 0] - a[0] * b[:, 2],
+                            a[0] * b[:, 1] - a[1] * b[:, 0]])
+
+
+def _cross_rows(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """Row-wise a_i × b_i."""
+    return np.column_stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]])
+
+
+def _lookup(registry: Mapping[str, Material], name: str) -> Material:
+    if name in registry:
+        return registry[name]
+    raise ValueError(f"unknown material {name!r}; valid names: {', '.join(registry)}")

@@ -1,0 +1,248 @@
+"""Result files of a tracksim session: per-run trajectory CSVs, the summary table (paper Table 3–5 metrics, eq. 72
+mRMS/mSTD as computed by :mod:`tracksim.metrics`), JSON, and the aligned summary printed at the end of a CLI run.
+
+This is the only module that writes result files. Every write is atomic: the data goes to a temporary file in the
+target directory, which is then renamed over the target (``os.replace``), so an interrupt (Ctrl-C) or crash leaves
+either the old file or the complete new one, never half a file.
+
+Layout::
+
+    DIR/runs/<controller>_run<k>.csv    all trajectory columns, one header row, units in the names
+    DIR/runs/index.csv                  one row per run: controller, run index, seed, status, reason, ...
+    DIR/summary.csv                     one row per controller (SUMMARY_COLUMNS first, extra keys after)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import io
+import json
+import math
+import os
+import tempfile
+import warnings
+from collections.abc import Iterator, Mapping, Sequence
+from pathlib import Path as FsPath
+from typing import Any
+
+import numpy as np
+
+from tracksim.trajectory import STANDARD_COLUMNS, RunResult
+
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+SUMMARY_COLUMNS: tuple[str, ...] = (
+    "controller", "runs", "finished",
+    "cross_track_mrms_m", "cross_track_mstd_m", "heading_mrms_rad", "heading_mstd_rad",
+    "max_abs_cross_track_m", "mean_time_to_finish_s",
+)
+RUN_INDEX_COLUMNS: tuple[str, ...] = (
+    "controller", "run_index", "seed", "status", "reason", "time_to_finish_s", "samples", "file",
+)
+# Table headers of the printed summary (units in brackets); other keys are shown as they are.
+_PRETTY_HEADERS = {
+    "cross_track_mrms_m": "y_e mRMS [m]",
+    "cross_track_mstd_m": "y_e mSTD [m]",
+    "heading_mrms_rad": "θ_e mRMS [rad]",
+    "heading_mstd_rad": "θ_e mSTD [rad]",
+    "max_abs_cross_track_m": "max|y_e| [m]",
+    "mean_time_to_finish_s": "t_finish [s]",
+}
+
+
+@contextlib.contextmanager
+def atomic_output(path: FsPath | str) -> Iterator[FsPath]:
+    """Yield a temporary path next to ``path``; on success rename it over ``path``, on any exit by exception
+    (including KeyboardInterrupt) delete it and leave ``path`` untouched. Creates the parent directory."""
+    target = FsPath(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    os.close(fd)
+    tmp = FsPath(tmp_name)
+    try:
+        yield tmp
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the permissions open() would
+        os.replace(tmp, target)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_text_atomic(path: FsPath | str, text: str) -> FsPath:
+    """Write ``text`` (UTF-8) to ``path`` atomically (fsync before the rename)."""
+    target = FsPath(path)
+    with atomic_output(target) as tmp:
+        with open(tmp, "w", encoding="utf-8", newline="") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+    return target
+
+
+def run_csv_name(result: RunResult) -> str:
+    """File name of one run's CSV: ``<controller>_run<k>.csv`` (unsafe characters replaced by ``_``)."""
+    safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in result.controller) or "controller"
+    return f"{safe}_run{result.run_index}.csv"
+
+
+def _ordered_columns(names: Sequence[str]) -> list[str]:
+    """Standard columns in their documented order, then the others (diag_*, ...) in insertion order."""
+    standard = [c for c in STANDARD_COLUMNS if c in names]
+    return standard + [c for c in names if c not in STANDARD_COLUMNS]
+
+
+def write_run_csv(directory: FsPath | str, result: RunResult, *, significant_digits: int = 10) -> FsPath:
+    """Write all trajectory columns of one run to ``DIR/runs/<controller>_run<k>.csv``.
+
+    Args:
+        directory: Session output directory.
+        result: The run; an empty trajectory gives a file with the header row only.
+        significant_digits: Digits per value (17 round-trips float64 exactly; 10 keeps files small).
+
+    Returns:
+        The written file.
+    """
+    if not 1 <= significant_digits <= 17:
+        raise ValueError(f"significant_digits: {significant_digits!r} must be in [1, 17]")
+    traj = result.trajectory
+    names = _ordered_columns(traj.names)
+    buf = io.StringIO()
+    buf.write(",".join(names) + "\n")
+    if names and len(traj) > 0:
+        table = np.column_stack([np.asarray(traj[c], dtype=np.float64) for c in names])
+        np.savetxt(buf, table, fmt=f"%.{significant_digits}g", delimiter=",")
+    return write_text_atomic(FsPath(directory) / "runs" / run_csv_name(result), buf.getvalue())
+
+
+def read_run_csv(path: FsPath | str) -> dict[str, np.ndarray]:
+    """Read a file written by :func:`write_run_csv` back into {column: values}."""
+    with open(path, encoding="utf-8") as f:
+        header = f.readline().strip()
+        names = header.split(",") if header else []
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="loadtxt: input contained no data")
+            data = np.loadtxt(f, delimiter=",", ndmin=2, dtype=np.float64)
+    if data.size == 0:
+        return {n: np.zeros(0) for n in names}
+    return {n: data[:, i] for i, n in enumerate(names)}
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float | np.floating):
+        return "" if not math.isfinite(value) else repr(float(value))
+    if isinstance(value, np.integer):
+        return str(int(value))
+    return str(value)
+
+
+def _write_csv_rows(path: FsPath, header: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> FsPath:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(header)
+    for row in rows:
+        writer.writerow([_cell(row.get(k)) for k in header])
+    return write_text_atomic(path, buf.getvalue())
+
+
+def write_runs_index(directory: FsPath | str, results: Sequence[RunResult]) -> FsPath:
+    """Write ``DIR/runs/index.csv``: one row per run (outcome and the name of its trajectory CSV)."""
+    rows = [
+        {
+            "controller": r.controller, "run_index": r.run_index, "seed": r.seed, "status": r.status,
+            "reason": r.reason, "time_to_finish_s": r.time_to_finish_s, "samples": len(r.trajectory),
+            "file": run_csv_name(r),
+        }
+        for r in results
+    ]
+    return _write_csv_rows(FsPath(directory) / "runs" / "index.csv", RUN_INDEX_COLUMNS, rows)
+
+
+def _summary_header(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    extra: list[str] = []
+    for row in rows:
+        extra.extend(k for k in row if k not in SUMMARY_COLUMNS and k not in extra)
+    return list(SUMMARY_COLUMNS) + extra
+
+
+def write_summary(directory: FsPath | str, rows: Sequence[Mapping[str, Any]]) -> FsPath:
+    """Write ``DIR/summary.csv``: one row per controller; missing values and NaN are empty cells.
+
+    Args:
+        directory: Session output directory.
+        rows: Metric dicts with (a subset of) :data:`SUMMARY_COLUMNS` keys; extra keys become extra columns.
+    """
+    return _write_csv_rows(FsPath(directory) / "summary.csv", _summary_header(rows), rows)
+
+
+def read_summary(path: FsPath | str) -> list[dict[str, str]]:
+    """Read a summary CSV back (all values as strings, empty for missing)."""
+    with open(path, encoding="utf-8", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _format_value(key: str, value: Any) -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        if not math.isfinite(value):
+            return "–"
+        return f"{value:.2f}" if key.endswith("_s") else f"{value:.4f}"
+    return str(value)
+
+
+def format_summary_table(rows: Sequence[Mapping[str, Any]]) -> str:
+    """The summary as an aligned text table (text left-aligned, numbers right-aligned, units in the headers).
+
+    Missing or non-finite values show as "–". Returns a single line saying so when ``rows`` is empty.
+    """
+    if not rows:
+        return "(no results)"
+    keys = [k for k in _summary_header(rows) if any(k in row for row in rows)]
+    headers = [_PRETTY_HEADERS.get(k, k) for k in keys]
+    cells = [[_format_value(k, row.get(k)) for k in keys] for row in rows]
+    numeric = [all(isinstance(row.get(k), int | float | np.number) or row.get(k) is None for row in rows)
+               and k != "controller" for k in keys]
+    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(headers)]
+
+    def line(values: Sequence[str]) -> str:
+        return "  ".join(v.rjust(w) if num else v.ljust(w) for v, w, num in zip(values, widths, numeric, strict=True))
+
+    out = [line(headers), "  ".join("-" * w for w in widths)]
+    out.extend(line(c) for c in cells)
+    return "\n".join(s.rstrip() for s in out)
+
+
+def _jsonable(obj: Any) -> Any:
+    """Convert numpy scalars/arrays, paths, dataclasses, tuples and sets; non-finite floats become null."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return _jsonable(dataclasses.asdict(obj))
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, list | tuple | set | frozenset):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, float | np.floating):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    return obj
+
+
+def write_json(path: FsPath | str, obj: Any) -> FsPath:
+    """Write ``obj`` as indented, strict JSON (NaN/inf → null, numpy types converted) atomically."""
+    text = json.dumps(_jsonable(obj), indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+    return write_text_atomic(path, text)

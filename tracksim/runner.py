@@ -1,0 +1,318 @@
+"""Run a loaded scenario: every selected controller × k runs, results written as each run finishes.
+
+Randomness: run i of the scenario gets the seed ``tracksim.seeding.run_seeds(seed, k)[i]`` (children of
+``np.random.SeedSequence(seed)``), the same for every controller, so the controllers of one run see the same
+sensor-noise realisation and the same start perturbation (common random numbers) and a run can be replayed
+from the seed in its results. The terrain is built once per scenario from its own child of the root seed (the
+runs repeat one course, as in the paper's field tests). Same seed → bit-identical results.
+
+Failure isolation: a run whose plant diverges or whose controller raises ends as ``diverged``/``error`` with the
+reason (``tracksim.sim.run_closed_loop``); an exception while building a run is caught here the same way. The
+other runs go on. On KeyboardInterrupt the summary of the finished runs is written, the Rerun recording is
+closed (a readable ``.rrd``) and the interrupt is re-raised.
+
+Output directory::
+
+    meta.json           scenario file, seed, runs, controllers, git hash, versions, per-run status
+    scenario.toml       copy of the scenario file
+    summary.csv         one row per controller (tracksim.metrics.summarize over the metric window, eq. 72)
+    runs/*.csv          time series of each run; runs/index.csv: status and reason of each run
+    recording.rrd       Rerun recording (unless rerun is off)
+    *.png               plots (tracksim.plots)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import platform
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path as FsPath
+from typing import Any
+
+import numpy as np
+
+from tracksim.scenario import Scenario, ScenarioError
+from tracksim.seeding import run_seeds
+from tracksim.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
+
+__all__ = ["run_scenario", "summary_rows", "select_controllers", "TERRAIN_SPAWN_KEY"]
+
+#: Spawn key of the terrain's SeedSequence child; run seeds use keys 0 … k−1.
+TERRAIN_SPAWN_KEY = 2**20
+_INITIAL_SPAWN_KEY = 1
+
+
+def select_controllers(scenario: Scenario, names: Sequence[str] | None) -> list[Any]:
+    """The scenario's controller specs, restricted to ``names`` (in the scenario's order) if given.
+
+    Raises:
+        ScenarioError: a name that the scenario does not configure.
+    """
+    if not names:
+        return list(scenario.controllers)
+    configured = scenario.controller_names
+    for name in names:
+        if name not in configured:
+            raise ScenarioError(scenario.file, "controllers", name,
+                                f"not configured in this scenario; it has {', '.join(configured)}")
+    return [c for c in scenario.controllers if c.name in names]
+
+
+def summary_rows(results: Sequence[RunResult], path: Any, window: Any = None) -> list[dict[str, Any]]:
+    """One :func:`tracksim.metrics.summarize` row per controller, in order of first appearance."""
+    from tracksim.metrics import summarize
+
+    by_controller: dict[str, list[RunResult]] = {}
+    for result in results:
+        by_controller.setdefault(result.controller, []).append(result)
+    rows = []
+    for group in by_controller.values():
+        with_data = [r for r in group if len(r.trajectory) >= 2]
+        if with_data:
+            row = summarize(with_data, path, window)
+            row["runs"] = len(group)
+            row["status"] = ", ".join(sorted({r.status for r in group}))
+        else:
+            row = {"controller": group[0].controller, "runs": len(group), "finished": 0,
+                   "status": ", ".join(sorted({r.status for r in group}))}
+        rows.append(row)
+    return rows
+
+
+def _empty_trajectory() -> Trajectory:
+    return Trajectory({name: np.zeros(0) for name in STANDARD_COLUMNS})
+
+
+def _git_hash() -> str | None:
+    repo = FsPath(__file__).resolve().parent.parent
+    try:
+        out = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True,
+                             timeout=5, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if out.returncode != 0:
+        return None
+    dirty = subprocess.run(["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
+                           capture_output=True, text=True, timeout=5, check=False)
+    return out.stdout.strip() + ("-dirty" if dirty.returncode == 0 and dirty.stdout.strip() else "")
+
+
+def _versions() -> dict[str, str]:
+    from importlib import metadata
+
+    versions = {"python": platform.python_version()}
+    for package in ("tracksim", "numpy", "scipy", "mujoco", "dm-control", "filterpy", "rerun-sdk", "matplotlib"):
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            continue
+    return versions
+
+
+def _jsonable(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, FsPath):
+        return str(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, np.generic):
+        return _jsonable(value.item())
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    return repr(value)
+
+
+def _write_json(path: FsPath, obj: Any) -> None:
+    try:
+        from tracksim.results import write_json
+    except ImportError:
+        path.write_text(json.dumps(_jsonable(obj), indent=2) + "\n", encoding="utf-8")
+        return
+    write_json(path, _jsonable(obj))
+
+
+def _write_run_csv(out_dir: FsPath, result: RunResult) -> None:
+    try:
+        from tracksim.results import write_run_csv
+    except ImportError:
+        runs_dir = out_dir / "runs"
+        runs_dir.mkdir(parents=True, exist_ok=True)
+        traj = result.trajectory
+        data = np.column_stack([traj[n] for n in traj.names]) if len(traj) else np.zeros((0, len(traj.names)))
+        np.savetxt(runs_dir / f"{result.controller}_run{result.run_index:02d}.csv", data, delimiter=",",
+                   header=",".join(traj.names), comments="")
+        return
+    write_run_csv(out_dir, result)
+
+
+def _write_summary(out_dir: FsPath, rows: list[dict[str, Any]]) -> None:
+    try:
+        from tracksim.results import write_summary
+    except ImportError:
+        import csv
+
+        keys = list(dict.fromkeys(k for row in rows for k in row))
+        with (out_dir / "summary.csv").open("w", newline="", encoding="utf-8") as handle:
+            writer = csv.DictWriter(handle, fieldnames=keys)
+            writer.writeheader()
+            writer.writerows(rows)
+        return
+    write_summary(out_dir, rows)
+
+
+def _progress_bar(total: int, enabled: bool) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="run", file=sys.stderr, disable=not (enabled and sys.stderr.isatty()),
+                dynamic_ncols=True, leave=False)
+
+
+def run_scenario(
+    scenario: Scenario,
+    out_dir: str | FsPath,
+    rerun_mode: str = "save",
+    controllers: Sequence[str] | None = None,
+    runs: int | None = None,
+    seed: int | None = None,
+    progress: bool = True,
+    max_time_s: float | None = None,
+    *,
+    rerun_url: str | None = None,
+    plots: bool = True,
+    on_run: Callable[[RunResult], None] | None = None,
+) -> list[RunResult]:
+    """Run every selected controller ``runs`` times on the scenario and write the results to ``out_dir``.
+
+    Args:
+        scenario: A loaded scenario.
+        out_dir: Output directory (created).
+        rerun_mode: ``"save"``, ``"spawn"``, ``"connect"`` or ``"off"`` (see ``tracksim.viz_rerun.RerunLog``).
+        controllers: Subset of the scenario's controllers to run (default: all).
+        runs: Number of runs k (default: the scenario's).
+        seed: Root seed (default: the scenario's).
+        progress: Show a progress bar on stderr (only if it is a terminal).
+        max_time_s: Cap on the simulated time of each run [s] (shortens a scenario for tests).
+        rerun_url: gRPC URL for ``rerun_mode="connect"``.
+        plots: Write the PNG plots at the end.
+        on_run: Called with each result as it finishes.
+
+    Returns:
+        The results in the order run (run-major: run 0 of every controller, then run 1, ...).
+
+    Raises:
+        ScenarioError: ``controllers`` names one the scenario does not configure, or ``runs``/``seed`` invalid.
+        KeyboardInterrupt: after writing what finished.
+    """
+    from tracksim.sim import LoopConfig, run_closed_loop
+    from tracksim.viz_rerun import RerunLog
+
+    specs = select_controllers(scenario, controllers)
+    n_runs = scenario.runs if runs is None else runs
+    root_seed = scenario.seed if seed is None else seed
+    if n_runs < 1:
+        raise ScenarioError(scenario.file, "runs", n_runs, "must be ≥ 1")
+    if root_seed < 0:
+        raise ScenarioError(scenario.file, "seed", root_seed, "must be ≥ 0")
+    if max_time_s is not None and not max_time_s > 0:
+        raise ValueError(f"max_time_s: {max_time_s!r} must be > 0")
+    out = FsPath(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    timeout_s = scenario.stop.timeout_s if max_time_s is None else min(scenario.stop.timeout_s, max_time_s)
+    loop = LoopConfig(control_rate_hz=scenario.control.rate_hz, timeout_s=timeout_s,
+                      finish_tolerance_m=scenario.stop.finish_tolerance_m,
+                      max_cross_track_m=scenario.stop.max_cross_track_m)
+
+    path = scenario.path.build()
+    terrain_rng = np.random.default_rng(np.random.SeedSequence(root_seed, spawn_key=(TERRAIN_SPAWN_KEY,)))
+    terrain = scenario.plant.build_terrain(terrain_rng)
+    seeds = run_seeds(root_seed, n_runs)
+
+    if scenario.file.is_file():
+        shutil.copyfile(scenario.file, out / "scenario.toml")
+    meta: dict[str, Any] = {
+        "scenario": scenario.name, "scenario_file": str(scenario.file), "description": scenario.description,
+        "seed": root_seed, "run_seeds": seeds, "runs": n_runs, "controllers": [s.name for s in specs],
+        "max_time_s": max_time_s, "rerun": rerun_mode, "git": _git_hash(), "versions": _versions(),
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "command": sys.argv, "status": "running",
+        "plant": scenario.plant, "path": dataclasses.replace(scenario.path, points=None),
+        "initial": scenario.initial, "sensors": scenario.sensors.nav, "loop": loop, "metrics": scenario.metrics,
+        "overrides": {s.name: {"preset": s.preset, **s.overrides} for s in specs},
+    }
+    _write_json(out / "meta.json", meta)
+
+    results: list[RunResult] = []
+    wall_start = time.perf_counter()
+    recording_name = f"{scenario.name} (seed {root_seed})"
+    with RerunLog(rerun_mode, out, rerun_url, recording_name=recording_name) as log:  # type: ignore[arg-type]
+        bar = _progress_bar(n_runs * len(specs), progress)
+        try:
+            log.log_scene(path, terrain)
+            for run_index, run_seed in enumerate(seeds):
+                initial_rng = np.random.default_rng(np.random.SeedSequence(run_seed, spawn_key=(_INITIAL_SPAWN_KEY,)))
+                initial_pose = scenario.initial.pose_for(path, initial_rng)
+                for spec in specs:
+                    bar.set_description(f"{spec.name} run {run_index + 1}/{n_runs}")
+                    result = _one_run(scenario, spec, terrain, path, initial_pose, loop, run_index, run_seed,
+                                      run_closed_loop)
+                    results.append(result)
+                    _write_run_csv(out, result)
+                    log.log_run(result)
+                    if on_run is not None:
+                        on_run(result)
+                    bar.update(1)
+        except KeyboardInterrupt:
+            bar.close()
+            _finish(out, meta, results, path, scenario, "interrupted", wall_start)
+            raise
+        bar.close()
+    _finish(out, meta, results, path, scenario, "done", wall_start)
+    if plots and results:
+        from tracksim.plots import plot_all
+
+        plot_all(out, results, path, terrain=terrain)
+    return results
+
+
+def _one_run(scenario: Scenario, spec: Any, terrain: Any, path: Any, initial_pose: np.ndarray, loop: Any,
+             run_index: int, run_seed: int, run_closed_loop: Callable[..., RunResult]) -> RunResult:
+    """One closed-loop run; anything but KeyboardInterrupt ends only this run, as ``error``."""
+    try:
+        plant = scenario.plant.build(terrain)
+        controller = spec.build(plant.gauge_m)
+        sensor = scenario.sensors.build(np.random.default_rng(run_seed))
+        return run_closed_loop(plant, controller, path, sensor, initial_pose, loop, run_index=run_index,
+                               seed=run_seed, controller_name=spec.name)
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # a failure to build or run stops only this run
+        reason = " ".join(f"{type(exc).__name__}: {exc}".split())
+        return RunResult(controller=spec.name, run_index=run_index, seed=run_seed, status="error", reason=reason,
+                         trajectory=_empty_trajectory())
+
+
+def _finish(out: FsPath, meta: dict[str, Any], results: list[RunResult], path: Any, scenario: Scenario,
+            status: str, wall_start: float) -> None:
+    rows = summary_rows(results, path, scenario.metrics) if results else []
+    _write_summary(out, rows)
+    try:
+        from tracksim.results import write_runs_index
+    except ImportError:
+        pass
+    else:
+        write_runs_index(out, results)
+    meta.update(status=status, wall_time_s=round(time.perf_counter() - wall_start, 3),
+                results=[{"controller": r.controller, "run_index": r.run_index, "seed": r.seed, "status": r.status,
+                          "reason": r.reason, "time_to_finish_s": r.time_to_finish_s, "samples": len(r.trajectory)}
+                         for r in results])
+    _write_json(out / "meta.json", meta)

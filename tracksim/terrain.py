@@ -1,0 +1,1339 @@
+"""Seeded heightfield terrain, shape primitives and material maps (pure numpy; no MuJoCo import).
+
+The paper ran its field trials "in an uneven terrain consisting of mostly sand" (Tisland et al. 2022, §3.2, Fig. 4)
+and asks how the controllers "handle transitions between different terrain types" (§6). This module builds such
+ground: a :class:`Terrain` is a height grid plus a material grid over the same rectangle, centred on the world
+origin. It has no equation of the paper; the vehicle (:mod:`tracksim.vehicle`) turns heights into a MuJoCo hfield
+(:func:`hfield_arrays`) and material names into contact properties (:mod:`tracksim.materials`), and the Rerun
+logger draws it (:func:`terrain_mesh`).
+
+Geometry (checked against ``mujoco.mj_ray`` in ``tests/test_terrain.py``):
+
+* ``heights_m[row, col]`` is the vertex at x = −half_size_x_m + col·dx, y = −half_size_y_m + row·dy, with
+  dx = 2·half_size_x_m/(ncol − 1) and dy = 2·half_size_y_m/(nrow − 1): MuJoCo's hfield layout (row → y, row 0 at
+  −y; column → x).
+* Between vertices the surface is MuJoCo's: two triangles per cell split along the diagonal from vertex (row, col) to
+  (row + 1, col + 1) (``engine_ray.c`` and the collision prisms of ``mjc_ConvexHField`` use the same split). So
+  :meth:`Terrain.height_at` is the piecewise-linear interpolant on those triangles, not a bilinear patch: bilinear
+  differs from what the vehicle touches by up to |h00 − h10 − h01 + h11|/4 per cell (centimetres on rough sand).
+* :func:`hfield_arrays` gives the MuJoCo arrays for the MjSpec ``userdata`` route, run-time writes to
+  ``m.hfield_data`` and, with ``xml_row_order=True``, the XML/dm_control.mjcf ``elevation`` attribute, whose rows
+  MuJoCo 4.0.1 reads in the opposite order (first row at +y).
+* ``material_index[row, col]`` is a cell-centred grid over the same rectangle: cell (row, col) covers
+  x ∈ [−half_size_x_m + col·wx, −half_size_x_m + (col + 1)·wx) with wx = 2·half_size_x_m/mcol (same in y), so a
+  region boundary is resolved to half a material cell. Regions are rasterised at cell centres.
+
+Outside the rectangle, heights and materials are those of the nearest edge point (use :meth:`Terrain.contains`).
+Everything is immutable: builders and primitives return new terrains, randomness comes only from a passed
+``numpy.random.Generator``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import importlib
+import math
+import zlib
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = [
+    "DEFAULT_MATERIAL_NAMES",
+    "MATERIAL_COLORS_RGB",
+    "Disc",
+    "FeatureSpec",
+    "HalfPlane",
+    "Rectangle",
+    "Region",
+    "RegionSpec",
+    "Terrain",
+    "TerrainSpec",
+    "build",
+    "flat",
+    "fractal",
+    "hfield_arrays",
+    "known_material_names",
+    "rough_course",
+    "rough_course_spec",
+    "terrain_mesh",
+    "transition",
+    "transition_spec",
+    "uniform",
+    "with_bump",
+    "with_flat_pad",
+    "with_material_regions",
+    "with_slope",
+    "with_step",
+    "with_trench",
+]
+
+FloatArray = npt.NDArray[np.float64]
+ArrayLike = npt.ArrayLike
+
+DEFAULT_MATERIAL_NAMES: tuple[str, ...] = ("concrete", "packed-dirt", "grass", "dry-sand", "loose-sand")
+"""Material names known without :mod:`tracksim.materials` (the names it defines)."""
+
+MATERIAL_COLORS_RGB: dict[str, tuple[int, int, int]] = {
+    "concrete": (150, 150, 148),
+    "packed-dirt": (128, 98, 66),
+    "grass": (84, 132, 58),
+    "dry-sand": (214, 188, 132),
+    "loose-sand": (236, 214, 162),
+}
+"""Fallback display colour per material name (sRGB 0–255) for :func:`terrain_mesh` when neither its ``colors``
+argument nor ``tracksim.materials`` gives one."""
+
+MIN_ELEVATION_M = 1e-6
+"""hfield elevation_z [m] used for a perfectly flat field (MuJoCo needs elevation_z > 0)."""
+
+DEFAULT_BASE_THICKNESS_M = 1.0
+"""hfield base_z [m]: thickness of the solid box under the lowest terrain point."""
+
+_FLAT_RANGE_M = 1e-9  # height ranges below this are treated as perfectly flat
+_MAX_RESOLUTION = 4096
+_MATERIAL_DTYPE = np.int16
+
+
+@functools.cache
+def _material_registry() -> Mapping[str, Any]:
+    """``tracksim.materials.MATERIALS`` (name → Material) if that module defines it, else {}."""
+    try:
+        materials = importlib.import_module("tracksim.materials")
+    except ImportError:
+        return {}
+    registry = getattr(materials, "MATERIALS", None)
+    return registry if isinstance(registry, Mapping) else {}
+
+
+def known_material_names() -> tuple[str, ...]:
+    """Material names that terrains may use.
+
+    The keys of ``tracksim.materials.MATERIALS`` if that module defines such a mapping (looked up once per
+    process), else :data:`DEFAULT_MATERIAL_NAMES`.
+    """
+    registry = _material_registry()
+    return tuple(str(name) for name in registry) if registry else DEFAULT_MATERIAL_NAMES
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Validation helpers: messages read "<key>: <value> is out of range (must be ...)" so that a scenario loader can show
+# them as they are.
+
+
+def _fmt(value: Any) -> str:
+    return repr(value) if isinstance(value, str) else f"{value}"
+
+
+def _number(key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ValueError(f"{key}: {_fmt(value)} is not a number")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{key}: {value} is out of range (must be finite)")
+    return value
+
+
+def _integer(key: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ValueError(f"{key}: {_fmt(value)} is not an integer")
+    return int(value)
+
+
+def _check_range(
+    key: str,
+    value: float,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> None:
+    below = low is not None and (value <= low if low_open else value < low)
+    above = high is not None and (value >= high if high_open else value > high)
+    if not (below or above):
+        return
+    if low is not None and high is not None:
+        rule = f"in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+    elif low is not None:
+        rule = f"{'>' if low_open else '>='} {low:g}"
+    else:
+        rule = f"{'<' if high_open else '<='} {high:g}"
+    raise ValueError(f"{key}: {value:g} is out of range (must be {rule})")
+
+
+def _pair(key: str, value: Any, *, positive: bool = False) -> tuple[float, float]:
+    """A float or a 2-sequence as (x, y); a float means the same value on both axes."""
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        if len(value) != 2:
+            raise ValueError(f"{key}: {list(value)} must be a number or a pair [x, y]")
+        pair = (_number(f"{key}[0]", value[0]), _number(f"{key}[1]", value[1]))
+    elif isinstance(value, np.ndarray) and value.shape == (2,):
+        pair = (_number(f"{key}[0]", value[0].item()), _number(f"{key}[1]", value[1].item()))
+    else:
+        number = _number(key, value)
+        pair = (number, number)
+    if positive:
+        for axis, number in zip("xy", pair, strict=True):
+            _check_range(f"{key} ({axis})", number, low=0.0, low_open=True)
+    return pair
+
+
+def _point(key: str, value: Any) -> tuple[float, float]:
+    if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray) or len(value) != 2:
+        raise ValueError(f"{key}: {_fmt(value)} must be a pair [x, y] in [m]")
+    return (_number(f"{key}[0]", value[0]), _number(f"{key}[1]", value[1]))
+
+
+def _counts(key: str, value: Any) -> tuple[int, int]:
+    """An int or a 2-sequence as (n_x, n_y)."""
+    if isinstance(value, Sequence | np.ndarray) and not isinstance(value, str):
+        if len(value) != 2:
+            raise ValueError(f"{key}: {list(value)} must be an integer or a pair [n_x, n_y]")
+        counts = (_integer(f"{key}[0]", value[0]), _integer(f"{key}[1]", value[1]))
+    else:
+        number = _integer(key, value)
+        counts = (number, number)
+    return counts
+
+
+def _grid_counts(key: str, value: Any) -> tuple[int, int]:
+    counts = _counts(key, value)
+    for axis, number in zip("xy", counts, strict=True):
+        _check_range(f"{key} ({axis})", number, low=2, high=_MAX_RESOLUTION)
+    return counts
+
+
+def _material_counts(key: str, value: Any) -> tuple[int, int]:
+    counts = _counts(key, value)
+    for axis, number in zip("xy", counts, strict=True):
+        _check_range(f"{key} ({axis})", number, low=1, high=4 * _MAX_RESOLUTION)
+    return counts
+
+
+def _material_name(key: str, value: Any) -> str:
+    names = known_material_names()
+    if not isinstance(value, str) or value not in names:
+        raise ValueError(f"{key}: {_fmt(value)} is not a known material (choices: {', '.join(names)})")
+    return value
+
+
+def _choice(key: str, value: Any, choices: Iterable[str]) -> str:
+    choices = tuple(choices)
+    if value not in choices:
+        raise ValueError(f"{key}: {_fmt(value)} is not a valid choice (choices: {', '.join(choices)})")
+    return value
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Terrain
+
+
+@dataclass(frozen=True, eq=False)
+class Terrain:
+    """Heights and materials over the rectangle [−half_size_x_m, half_size_x_m] × [−half_size_y_m, half_size_y_m].
+
+    Attributes:
+        heights_m: (nrow, ncol) vertex heights [m], nrow, ncol >= 2; MuJoCo hfield layout (row → y, row 0 at
+            −half_size_y_m; column → x). Stored read-only as float64.
+        half_size_x_m: Half extent along x [m].
+        half_size_y_m: Half extent along y [m].
+        material_names: Names indexed by ``material_index`` (names of :func:`known_material_names`).
+        material_index: (mrow, mcol) cell-centred indices into ``material_names`` over the same rectangle; its
+            resolution is independent of the heights'. Stored read-only.
+    """
+
+    heights_m: FloatArray
+    half_size_x_m: float
+    half_size_y_m: float
+    material_names: tuple[str, ...]
+    material_index: npt.NDArray[np.integer]
+
+    def __post_init__(self) -> None:
+        heights = np.array(self.heights_m, dtype=np.float64, order="C", copy=True)
+        if heights.ndim != 2 or heights.shape[0] < 2 or heights.shape[1] < 2:
+            raise ValueError(f"heights_m: shape {heights.shape} is invalid (must be (nrow, ncol) with both >= 2)")
+        if not np.all(np.isfinite(heights)):
+            raise ValueError("heights_m: contains non-finite values (must all be finite)")
+        heights.setflags(write=False)
+        object.__setattr__(self, "heights_m", heights)
+        for key in ("half_size_x_m", "half_size_y_m"):
+            value = _number(key, getattr(self, key))
+            _check_range(key, value, low=0.0, low_open=True)
+            object.__setattr__(self, key, value)
+
+        names = tuple(self.material_names)
+        if not names:
+            raise ValueError("material_names: is empty (must name at least one material)")
+        if len(set(names)) != len(names):
+            raise ValueError(f"material_names: {list(names)} has duplicates (must be unique)")
+        for i, name in enumerate(names):
+            _material_name(f"material_names[{i}]", name)
+        object.__setattr__(self, "material_names", names)
+
+        index = np.asarray(self.material_index)
+        if index.ndim != 2 or index.shape[0] < 1 or index.shape[1] < 1:
+            raise ValueError(f"material_index: shape {index.shape} is invalid (must be (mrow, mcol) with both >= 1)")
+        if not np.issubdtype(index.dtype, np.integer):
+            raise ValueError(f"material_index: dtype {index.dtype} is invalid (must be an integer type)")
+        if index.min() < 0 or index.max() >= len(names):
+            raise ValueError(
+                f"material_index: values in [{index.min()}, {index.max()}] are out of range "
+                f"(must be in [0, {len(names) - 1}])"
+            )
+        index = np.array(index, dtype=_MATERIAL_DTYPE, order="C", copy=True)
+        index.setflags(write=False)
+        object.__setattr__(self, "material_index", index)
+
+    # -- geometry ------------------------------------------------------------------------------------------------
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(nrow, ncol) of the height grid."""
+        return self.heights_m.shape  # type: ignore[return-value]
+
+    @property
+    def cell_size_m(self) -> tuple[float, float]:
+        """Height-grid spacing (dx, dy) [m]."""
+        nrow, ncol = self.heights_m.shape
+        return 2.0 * self.half_size_x_m / (ncol - 1), 2.0 * self.half_size_y_m / (nrow - 1)
+
+    @property
+    def material_cell_size_m(self) -> tuple[float, float]:
+        """Material-grid cell size (wx, wy) [m]."""
+        mrow, mcol = self.material_index.shape
+        return 2.0 * self.half_size_x_m / mcol, 2.0 * self.half_size_y_m / mrow
+
+    def grid_xy(self) -> tuple[FloatArray, FloatArray]:
+        """Vertex coordinates: (x (ncol,), y (nrow,)) [m]."""
+        nrow, ncol = self.heights_m.shape
+        return (
+            np.linspace(-self.half_size_x_m, self.half_size_x_m, ncol),
+            np.linspace(-self.half_size_y_m, self.half_size_y_m, nrow),
+        )
+
+    def _locate(self, x: ArrayLike, y: ArrayLike) -> tuple[Any, ...]:
+        """In-cell fractions (u along x, v along y, in [0, 1]; NaN for NaN input) and the cell's corner heights
+        (h00, h10 = +x neighbour, h01 = +y neighbour, h11) of points clamped to the grid."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+        nrow, ncol = self.heights_m.shape
+        dx, dy = self.cell_size_m
+        fx = np.clip((x + self.half_size_x_m) / dx, 0.0, ncol - 1)
+        fy = np.clip((y + self.half_size_y_m) / dy, 0.0, nrow - 1)
+        # NaN points index cell 0 but keep NaN fractions, so results are NaN rather than an IndexError
+        col = np.minimum(np.floor(np.nan_to_num(fx)).astype(np.intp), ncol - 2)
+        row = np.minimum(np.floor(np.nan_to_num(fy)).astype(np.intp), nrow - 2)
+        h = self.heights_m
+        return (
+            fx - col,
+            fy - row,
+            h[row, col],
+            h[row, col + 1],
+            h[row + 1, col],
+            h[row + 1, col + 1],
+        )
+
+    def height_at(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
+        """Surface height [m] at world (x, y) [m], the surface MuJoCo collides with (vectorised, broadcasting).
+
+        Piecewise linear on the two triangles of each cell split along the (row, col)–(row + 1, col + 1) diagonal,
+        as MuJoCo does; exact at vertices. Points outside the rectangle get the height of the nearest edge point.
+        """
+        u, v, h00, h10, h01, h11 = self._locate(x, y)
+        lower = u >= v  # triangle (row, col), (row, col + 1), (row + 1, col + 1)
+        return np.where(
+            lower,
+            h00 + u * (h10 - h00) + v * (h11 - h10),
+            h00 + v * (h01 - h00) + u * (h11 - h01),
+        )
+
+    def gradient_at(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Surface slope (dz/dx, dz/dy) [m/m] at world (x, y) [m] (vectorised).
+
+        The exact derivative of :meth:`height_at`: constant on each triangle (on a shared edge, the triangle that
+        :meth:`height_at` uses). Outside the rectangle it returns the slope of the nearest edge triangle.
+        """
+        u, v, h00, h10, h01, h11 = self._locate(x, y)
+        dx, dy = self.cell_size_m
+        lower = u >= v
+        unknown = np.isnan(u) | np.isnan(v)
+        dzdx = np.where(unknown, np.nan, np.where(lower, h10 - h00, h11 - h01) / dx)
+        dzdy = np.where(unknown, np.nan, np.where(lower, h11 - h10, h01 - h00) / dy)
+        return dzdx, dzdy
+
+    def normal_at(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
+        """Upward unit surface normal (..., 3) at world (x, y) [m]."""
+        dzdx, dzdy = self.gradient_at(x, y)
+        normal = np.stack([-dzdx, -dzdy, np.ones_like(dzdx)], axis=-1)
+        return normal / np.linalg.norm(normal, axis=-1, keepdims=True)
+
+    def material_index_at(self, x: ArrayLike, y: ArrayLike) -> npt.NDArray[np.intp]:
+        """Index into ``material_names`` of the material cell containing world (x, y) [m] (vectorised)."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+        mrow, mcol = self.material_index.shape
+        wx, wy = self.material_cell_size_m
+        fx = np.clip(np.nan_to_num((x + self.half_size_x_m) / wx), 0.0, mcol - 1)
+        fy = np.clip(np.nan_to_num((y + self.half_size_y_m) / wy), 0.0, mrow - 1)
+        col, row = np.floor(fx).astype(np.intp), np.floor(fy).astype(np.intp)
+        return self.material_index[row, col].astype(np.intp)
+
+    def material_name_at(self, x: float, y: float) -> str:
+        """Material name at one world point (x, y) [m]."""
+        return self.material_names[int(self.material_index_at(x, y))]
+
+    def contains(self, x: ArrayLike, y: ArrayLike, margin_m: float = 0.0) -> npt.NDArray[np.bool_]:
+        """Whether world (x, y) [m] lies inside the rectangle shrunk by ``margin_m`` [m] on every side."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+        return (np.abs(x) <= self.half_size_x_m - margin_m) & (np.abs(y) <= self.half_size_y_m - margin_m)
+
+    def with_heights(self, heights_m: ArrayLike) -> Terrain:
+        """A copy with new vertex heights [m] of the same shape (materials kept)."""
+        heights_m = np.asarray(heights_m, dtype=np.float64)
+        if heights_m.shape != self.heights_m.shape:
+            raise ValueError(f"heights_m: shape {heights_m.shape} is invalid (must be {self.heights_m.shape})")
+        return dataclasses.replace(self, heights_m=heights_m)
+
+    def __repr__(self) -> str:
+        nrow, ncol = self.heights_m.shape
+        return (
+            f"Terrain({2 * self.half_size_x_m:g} m x {2 * self.half_size_y_m:g} m, heights {nrow}x{ncol} in "
+            f"[{self.heights_m.min():.3g}, {self.heights_m.max():.3g}] m, materials "
+            f"{self.material_index.shape[0]}x{self.material_index.shape[1]} {list(self.material_names)})"
+        )
+
+
+def _vertex_xy(terrain: Terrain) -> tuple[FloatArray, FloatArray]:
+    """Vertex coordinate grids (X, Y), each (nrow, ncol) [m]."""
+    xs, ys = terrain.grid_xy()
+    return np.meshgrid(xs, ys)
+
+
+def _along(x: FloatArray, y: FloatArray, direction_rad: float) -> FloatArray:
+    """Coordinate [m] along the unit vector at ``direction_rad`` from the world x axis."""
+    return x * math.cos(direction_rad) + y * math.sin(direction_rad)
+
+
+def _raised_cosine(t: FloatArray) -> FloatArray:
+    """1 at t <= 0, 0 at t >= 1, C1-smooth in between."""
+    t = np.clip(t, 0.0, 1.0)
+    return 0.5 * (1.0 + np.cos(np.pi * t))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Base builders
+
+
+def flat(
+    half_size_m: float | tuple[float, float] = 50.0,
+    resolution: int | tuple[int, int] = 64,
+    material: str = "concrete",
+) -> Terrain:
+    """Level terrain at z = 0.
+
+    Args:
+        half_size_m: Half extent [m], a float or (x, y).
+        resolution: Vertices per axis, an int or (n_x, n_y); each in [2, 4096].
+        material: Material of the whole terrain.
+
+    Returns:
+        The terrain, with a 1×1 material grid.
+    """
+    half_x, half_y = _pair("half_size_m", half_size_m, positive=True)
+    n_x, n_y = _grid_counts("resolution", resolution)
+    material = _material_name("material", material)
+    return Terrain(np.zeros((n_y, n_x)), half_x, half_y, (material,), np.zeros((1, 1), dtype=_MATERIAL_DTYPE))
+
+
+def _fractal_wavelength_range(half_x: float, half_y: float, n_x: int, n_y: int) -> tuple[float, float]:
+    """Valid wavelength_m range [m]: from two cells (Nyquist) to the longer side of the grid's FFT period."""
+    dx, dy = 2 * half_x / (n_x - 1), 2 * half_y / (n_y - 1)
+    return 2.0 * max(dx, dy), max(n_x * dx, n_y * dy)
+
+
+def fractal(
+    rng: np.random.Generator,
+    *,
+    half_size_m: float | tuple[float, float] = 50.0,
+    resolution: int | tuple[int, int] = 256,
+    amplitude_m: float,
+    wavelength_m: float,
+    roughness_beta: float = 2.4,
+    material: str = "dry-sand",
+) -> Terrain:
+    """Spectral fractional-Brownian-motion terrain with a dominant feature size.
+
+    White Gaussian noise is filtered in the Fourier domain (``np.fft.rfft2``) by an amplitude spectrum f^(−β/2),
+    i.e. a power spectral density ∝ f^(−β) (f the radial spatial frequency [1/m]), with every component of
+    wavelength longer than ``wavelength_m`` (f < 1/wavelength_m) removed. The radially summed power then falls
+    as f^(1−β) from its maximum at 1/wavelength_m, so ``wavelength_m`` is the dominant feature size (crest to crest)
+    and there are no longer hills. β ≈ 2.2 is rough, 2.6–3.0 rolling (``apis.md`` §4). The field is periodic over the
+    FFT grid (n·cell) and has zero mean.
+
+    **Amplitude meaning:** the heights are scaled so that their RMS (about the zero mean) is exactly
+    ``amplitude_m / √2``, the RMS of a sinusoid of amplitude ``amplitude_m``. The field is Gaussian, so its extremes
+    go further: on a 256² grid (λ = 4 m over 100 m) the highest and lowest points lay 3.8–5.2 × RMS from the mean
+    over 20 seeds.
+
+    Args:
+        rng: Source of randomness (the only one); the same generator state gives the same terrain.
+        half_size_m: Half extent [m], a float or (x, y).
+        resolution: Vertices per axis, an int or (n_x, n_y); each in [2, 4096].
+        amplitude_m: Equivalent sinusoid amplitude [m] (>= 0): RMS height × √2.
+        wavelength_m: Dominant (and longest) wavelength [m], between two cells and the grid's longer side.
+        roughness_beta: Spectral exponent β of the PSD f^(−β), in (1, 6]; larger is smoother.
+        material: Material of the whole terrain.
+
+    Returns:
+        The terrain, with a 1×1 material grid.
+    """
+    half_x, half_y = _pair("half_size_m", half_size_m, positive=True)
+    n_x, n_y = _grid_counts("resolution", resolution)
+    amplitude_m = _number("amplitude_m", amplitude_m)
+    _check_range("amplitude_m", amplitude_m, low=0.0)
+    wavelength_m = _number("wavelength_m", wavelength_m)
+    low, high = _fractal_wavelength_range(half_x, half_y, n_x, n_y)
+    _check_range("wavelength_m", wavelength_m, low=low, high=high)
+    roughness_beta = _number("roughness_beta", roughness_beta)
+    _check_range("roughness_beta", roughness_beta, low=1.0, high=6.0, low_open=True)
+    material = _material_name("material", material)
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng: {type(rng).__name__} is invalid (must be a numpy.random.Generator)")
+
+    dx, dy = 2 * half_x / (n_x - 1), 2 * half_y / (n_y - 1)
+    # Draw the noise even for amplitude 0 so that a generator advances the same way whatever the amplitude.
+    noise = rng.standard_normal((n_y, n_x))
+    freq = np.hypot(np.fft.fftfreq(n_y, d=dy)[:, None], np.fft.rfftfreq(n_x, d=dx)[None, :])
+    passband = freq >= (1.0 - 1e-9) / wavelength_m
+    gain = np.zeros_like(freq)
+    gain[passband] = freq[passband] ** (-0.5 * roughness_beta)
+    heights = np.fft.irfft2(np.fft.rfft2(noise) * gain, s=(n_y, n_x))
+    heights -= heights.mean()
+    rms = float(np.sqrt(np.mean(heights**2)))
+    if amplitude_m == 0.0 or rms == 0.0:
+        heights = np.zeros((n_y, n_x))
+    else:
+        heights *= amplitude_m / math.sqrt(2.0) / rms
+    return Terrain(heights, half_x, half_y, (material,), np.zeros((1, 1), dtype=_MATERIAL_DTYPE))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Shape primitives (added to the heights; the material map is untouched)
+
+
+def with_slope(
+    terrain: Terrain,
+    angle_rad: float,
+    start_x_m: float,
+    end_x_m: float | None = None,
+    direction_rad: float = 0.0,
+) -> Terrain:
+    """Add a ramp rising at ``angle_rad`` along ``direction_rad``.
+
+    With s = x·cos(direction_rad) + y·sin(direction_rad) [m], the added height is 0 for s <= start_x_m,
+    tan(angle_rad)·(s − start_x_m) on the ramp and constant (a plateau) after s = end_x_m.
+
+    Args:
+        terrain: Terrain to add to.
+        angle_rad: Ramp angle [rad] in (−π/2, π/2); negative descends.
+        start_x_m: Start of the ramp along the direction [m].
+        end_x_m: End of the ramp along the direction [m] (> start_x_m), or None for a ramp to the edge.
+        direction_rad: Uphill direction [rad] from the world x axis (0: rising towards +x).
+    """
+    angle_rad = _number("angle_rad", angle_rad)
+    _check_range("angle_rad", angle_rad, low=-math.pi / 2, high=math.pi / 2, low_open=True, high_open=True)
+    start_x_m = _number("start_x_m", start_x_m)
+    if end_x_m is not None:
+        end_x_m = _number("end_x_m", end_x_m)
+        _check_range("end_x_m", end_x_m, low=start_x_m, low_open=True)
+    s = _along(*_vertex_xy(terrain), _number("direction_rad", direction_rad))
+    run = np.clip(s - start_x_m, 0.0, None if end_x_m is None else end_x_m - start_x_m)
+    return terrain.with_heights(terrain.heights_m + math.tan(angle_rad) * run)
+
+
+def with_step(
+    terrain: Terrain,
+    height_m: float,
+    x_m: float,
+    direction_rad: float = 0.0,
+    transition_m: float = 0.0,
+) -> Terrain:
+    """Add a step of ``height_m`` where s = x·cos(direction_rad) + y·sin(direction_rad) >= x_m.
+
+    A heightfield cannot hold a vertical face: with ``transition_m`` = 0 the step rises across the one grid cell
+    containing x_m (slope height/cell), otherwise as a raised-cosine over [x_m − transition_m/2, x_m +
+    transition_m/2].
+
+    Args:
+        terrain: Terrain to add to.
+        height_m: Step height [m]; negative steps down.
+        x_m: Step position along the direction [m].
+        direction_rad: Direction [rad] from the world x axis in which the step is climbed.
+        transition_m: Width of a smooth transition [m] (>= 0).
+    """
+    height_m = _number("height_m", height_m)
+    x_m = _number("x_m", x_m)
+    transition_m = _number("transition_m", transition_m)
+    _check_range("transition_m", transition_m, low=0.0)
+    s = _along(*_vertex_xy(terrain), _number("direction_rad", direction_rad))
+    if transition_m == 0.0:
+        profile = (s >= x_m).astype(np.float64)
+    else:
+        profile = 1.0 - _raised_cosine((s - (x_m - 0.5 * transition_m)) / transition_m)
+    return terrain.with_heights(terrain.heights_m + height_m * profile)
+
+
+def with_bump(
+    terrain: Terrain,
+    height_m: float,
+    center_xy_m: tuple[float, float],
+    radius_m: float,
+) -> Terrain:
+    """Add a smooth round bump: height_m·(1 + cos(π r/radius_m))/2 for r < radius_m (C1, zero slope at the rim).
+
+    Args:
+        terrain: Terrain to add to.
+        height_m: Bump height [m]; negative makes a dip.
+        center_xy_m: Bump centre (x, y) [m].
+        radius_m: Footprint radius [m] (> 0).
+    """
+    height_m = _number("height_m", height_m)
+    cx, cy = _point("center_xy_m", center_xy_m)
+    radius_m = _number("radius_m", radius_m)
+    _check_range("radius_m", radius_m, low=0.0, low_open=True)
+    x, y = _vertex_xy(terrain)
+    return terrain.with_heights(terrain.heights_m + height_m * _raised_cosine(np.hypot(x - cx, y - cy) / radius_m))
+
+
+def with_trench(
+    terrain: Terrain,
+    depth_m: float,
+    x_m: float,
+    width_m: float,
+    direction_rad: float = 0.0,
+) -> Terrain:
+    """Cut a straight ditch with a raised-cosine cross-section, perpendicular to ``direction_rad``.
+
+    The added height is −depth_m·(1 + cos(2π (s − x_m)/width_m))/2 for |s − x_m| < width_m/2, with
+    s = x·cos(direction_rad) + y·sin(direction_rad): a vehicle driving along ``direction_rad`` crosses it.
+
+    Args:
+        terrain: Terrain to add to.
+        depth_m: Depth at the centre line [m] (>= 0).
+        x_m: Centre line position along the direction [m].
+        width_m: Full width at the top [m] (> 0).
+        direction_rad: Crossing direction [rad] from the world x axis.
+    """
+    depth_m = _number("depth_m", depth_m)
+    _check_range("depth_m", depth_m, low=0.0)
+    x_m = _number("x_m", x_m)
+    width_m = _number("width_m", width_m)
+    _check_range("width_m", width_m, low=0.0, low_open=True)
+    s = _along(*_vertex_xy(terrain), _number("direction_rad", direction_rad))
+    return terrain.with_heights(terrain.heights_m - depth_m * _raised_cosine(np.abs(s - x_m) / (0.5 * width_m)))
+
+
+def with_flat_pad(
+    terrain: Terrain,
+    center_xy_m: tuple[float, float],
+    radius_m: float,
+    blend_m: float = 1.0,
+    height_m: float | None = None,
+) -> Terrain:
+    """Level a disc (e.g. a start area), blending back to the terrain over a ring of width ``blend_m``.
+
+    Heights inside ``radius_m`` become ``height_m``; between radius_m and radius_m + blend_m they move from
+    ``height_m`` to the original heights along a raised cosine. Unlike the other primitives this replaces heights.
+
+    Args:
+        terrain: Terrain to edit.
+        center_xy_m: Pad centre (x, y) [m].
+        radius_m: Radius of the level part [m] (> 0).
+        blend_m: Width of the blend ring [m] (>= 0).
+        height_m: Pad height [m]; None uses the terrain height at the centre.
+    """
+    cx, cy = _point("center_xy_m", center_xy_m)
+    radius_m = _number("radius_m", radius_m)
+    _check_range("radius_m", radius_m, low=0.0, low_open=True)
+    blend_m = _number("blend_m", blend_m)
+    _check_range("blend_m", blend_m, low=0.0)
+    level = float(terrain.height_at(cx, cy)) if height_m is None else _number("height_m", height_m)
+    x, y = _vertex_xy(terrain)
+    r = np.hypot(x - cx, y - cy)
+    weight = (r <= radius_m).astype(np.float64) if blend_m == 0.0 else _raised_cosine((r - radius_m) / blend_m)
+    return terrain.with_heights(weight * level + (1.0 - weight) * terrain.heights_m)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Material regions
+
+
+@dataclass(frozen=True)
+class HalfPlane:
+    """Material where (p − point_xy_m)·(cos direction_rad, sin direction_rad) >= 0 (boundary included).
+
+    Attributes:
+        material: Material name.
+        point_xy_m: A point (x, y) [m] on the boundary line.
+        direction_rad: Direction [rad] from the world x axis pointing into the region.
+    """
+
+    material: str
+    point_xy_m: tuple[float, float] = (0.0, 0.0)
+    direction_rad: float = 0.0
+
+    def __post_init__(self) -> None:
+        _material_name("half_plane.material", self.material)
+        object.__setattr__(self, "point_xy_m", _point("half_plane.point_xy_m", self.point_xy_m))
+        object.__setattr__(self, "direction_rad", _number("half_plane.direction_rad", self.direction_rad))
+
+    @classmethod
+    def x_at_least(cls, x_m: float, material: str) -> HalfPlane:
+        """The region x >= x_m [m]."""
+        return cls(material, (x_m, 0.0), 0.0)
+
+    def mask(self, x: FloatArray, y: FloatArray) -> npt.NDArray[np.bool_]:
+        """Whether points (x, y) [m] are inside."""
+        px, py = self.point_xy_m
+        return _along(x - px, y - py, self.direction_rad) >= 0.0
+
+
+@dataclass(frozen=True)
+class Rectangle:
+    """Material in the axis-aligned rectangle min_xy_m <= (x, y) <= max_xy_m [m] (boundary included)."""
+
+    material: str
+    min_xy_m: tuple[float, float]
+    max_xy_m: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        _material_name("rectangle.material", self.material)
+        low, high = _point("rectangle.min_xy_m", self.min_xy_m), _point("rectangle.max_xy_m", self.max_xy_m)
+        if high[0] <= low[0] or high[1] <= low[1]:
+            raise ValueError(
+                f"rectangle.max_xy_m: {list(high)} is out of range (must be > min_xy_m {list(low)} on both axes)"
+            )
+        object.__setattr__(self, "min_xy_m", low)
+        object.__setattr__(self, "max_xy_m", high)
+
+    def mask(self, x: FloatArray, y: FloatArray) -> npt.NDArray[np.bool_]:
+        """Whether points (x, y) [m] are inside."""
+        (x0, y0), (x1, y1) = self.min_xy_m, self.max_xy_m
+        return (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
+
+
+@dataclass(frozen=True)
+class Disc:
+    """Material within ``radius_m`` [m] of ``center_xy_m`` [m] (boundary included)."""
+
+    material: str
+    center_xy_m: tuple[float, float]
+    radius_m: float
+
+    def __post_init__(self) -> None:
+        _material_name("disc.material", self.material)
+        object.__setattr__(self, "center_xy_m", _point("disc.center_xy_m", self.center_xy_m))
+        radius_m = _number("disc.radius_m", self.radius_m)
+        _check_range("disc.radius_m", radius_m, low=0.0, low_open=True)
+        object.__setattr__(self, "radius_m", radius_m)
+
+    def mask(self, x: FloatArray, y: FloatArray) -> npt.NDArray[np.bool_]:
+        """Whether points (x, y) [m] are inside."""
+        cx, cy = self.center_xy_m
+        return np.hypot(x - cx, y - cy) <= self.radius_m
+
+
+Region = HalfPlane | Rectangle | Disc
+
+
+def _resample_materials(
+    terrain: Terrain, material_resolution: int | tuple[int, int] | None
+) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray]:
+    """Material indices on a (possibly new) cell-centred grid, nearest-cell resampled, and the cell centres [m]."""
+    if material_resolution is None:
+        mrow, mcol = terrain.material_index.shape
+        if (mrow, mcol) == (1, 1):  # a uniform map has no resolution worth keeping: use the height grid's
+            mrow, mcol = terrain.heights_m.shape
+    else:
+        mcol, mrow = _material_counts("material_resolution", material_resolution)
+    wx, wy = 2 * terrain.half_size_x_m / mcol, 2 * terrain.half_size_y_m / mrow
+    x = -terrain.half_size_x_m + (np.arange(mcol) + 0.5) * wx
+    y = -terrain.half_size_y_m + (np.arange(mrow) + 0.5) * wy
+    xx, yy = np.meshgrid(x, y)
+    return terrain.material_index_at(xx, yy), xx, yy
+
+
+def uniform(terrain: Terrain, material: str, material_resolution: int | tuple[int, int] | None = None) -> Terrain:
+    """The same heights with one material everywhere.
+
+    Args:
+        terrain: Terrain whose heights are kept.
+        material: Material name.
+        material_resolution: Material cells per axis, an int or (n_x, n_y); None gives a 1×1 grid.
+    """
+    material = _material_name("material", material)
+    mcol, mrow = (1, 1) if material_resolution is None else _material_counts("material_resolution", material_resolution)
+    return dataclasses.replace(
+        terrain, material_names=(material,), material_index=np.zeros((mrow, mcol), dtype=_MATERIAL_DTYPE)
+    )
+
+
+def with_material_regions(
+    terrain: Terrain,
+    regions: Iterable[Region],
+    material_resolution: int | tuple[int, int] | None = None,
+) -> Terrain:
+    """Paint regions onto the material map, in order (later regions win where they overlap).
+
+    Args:
+        terrain: Terrain to paint on (heights kept).
+        regions: :class:`HalfPlane`, :class:`Rectangle` or :class:`Disc` objects.
+        material_resolution: Material cells per axis, an int or (n_x, n_y); None keeps the current grid, or takes
+            the height grid's (ncol, nrow) if the current one is 1×1. A region boundary is placed to within half a
+            material cell (cells are painted by their centres).
+    """
+    index, xx, yy = _resample_materials(terrain, material_resolution)
+    names = list(terrain.material_names)
+    for i, region in enumerate(regions):
+        if not isinstance(region, HalfPlane | Rectangle | Disc):
+            raise ValueError(f"regions[{i}]: {region!r} is not a HalfPlane, Rectangle or Disc")
+        material = _material_name(f"regions[{i}].material", region.material)
+        if material not in names:
+            names.append(material)
+        index = np.where(region.mask(xx, yy), names.index(material), index)
+    return dataclasses.replace(terrain, material_names=tuple(names), material_index=index)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# MuJoCo and Rerun glue
+
+
+def hfield_arrays(
+    terrain: Terrain,
+    base_thickness_m: float = DEFAULT_BASE_THICKNESS_M,
+    *,
+    xml_row_order: bool = False,
+    z_range_m: tuple[float, float] | None = None,
+) -> tuple[npt.NDArray[np.float32], FloatArray, float]:
+    """Arrays for a MuJoCo hfield whose surface equals :meth:`Terrain.height_at`.
+
+    Use with ``nrow, ncol = terrain.heights_m.shape`` and the hfield geom at position (0, 0, geom_z_offset_m) with
+    identity orientation. ``data01`` spans exactly [0, 1], so MuJoCo's compile-time normalisation leaves it
+    unchanged. Three routes, each checked with ``mj_ray`` in ``tests/test_terrain.py``:
+
+    * MjSpec: ``spec.add_hfield(name=..., nrow=nrow, ncol=ncol, size=size4, userdata=data01)``.
+    * Run time, into a compiled model with the same nrow, ncol and half sizes: ``m.hfield_data[adr:adr +
+      nrow*ncol] = data01`` and ``m.hfield_size[id] = size4``. MuJoCo does not normalise run-time writes, and in
+      4.0.1 it ignores run-time changes of a world geom's ``geom_pos`` (``geom_xpos`` keeps the compiled value), so
+      pass the compiled model's fixed ``z_range_m`` = (geom z, geom z + elevation_z) to express the heights
+      relative to it.
+    * XML / dm_control.mjcf: ``asset.add("hfield", ..., size=size4, elevation=data01)`` **with**
+      ``xml_row_order=True``: MuJoCo 4.0.1 reads the ``elevation`` attribute top row first (its first listed row
+      lands at +y, like a PNG), the reverse of ``userdata`` and ``m.hfield_data``. The XML text keeps ~6
+      significant digits (~1e-6·elevation_z).
+
+    Args:
+        terrain: The terrain.
+        base_thickness_m: base_z [m] (> 0): MuJoCo fills a solid box of this depth under the lowest point, i.e.
+            z ∈ [min − base_z, min] in the world; 1 m by default, plenty below any contact.
+        xml_row_order: Return data01 with its rows reversed, for the XML ``elevation`` attribute.
+        z_range_m: World heights (low, high) [m] that data 0 and 1 stand for, instead of the terrain's (min, max);
+            must contain every height. For run-time writes only: at compile time MuJoCo rescales data to [0, 1].
+
+    Returns:
+        (data01, size4, geom_z_offset_m): data01 (nrow·ncol,) float32 heights normalised to [0, 1], row-major (row 0
+        at −y, or at +y with ``xml_row_order``); size4 = [half_size_x_m, half_size_y_m, elevation_z, base_z] [m] with
+        elevation_z = max − min (or :data:`MIN_ELEVATION_M` for a perfectly flat field, whose data01 is then all
+        zero); geom_z_offset_m = min height [m].
+    """
+    base_thickness_m = _number("base_thickness_m", base_thickness_m)
+    _check_range("base_thickness_m", base_thickness_m, low=0.0, low_open=True)
+    heights = terrain.heights_m
+    if z_range_m is None:
+        low = float(heights.min())
+        elevation = float(heights.max()) - low
+    else:
+        low, high = _pair("z_range_m", z_range_m)
+        _check_range("z_range_m[0]", low, high=float(heights.min()))
+        _check_range("z_range_m[1]", high, low=max(float(heights.max()), low + MIN_ELEVATION_M))
+        elevation = high - low
+    if elevation <= _FLAT_RANGE_M:
+        data01 = np.zeros(heights.size, dtype=np.float32)
+        elevation = MIN_ELEVATION_M
+    else:
+        normalised = (heights - low) / elevation
+        data01 = (normalised[::-1] if xml_row_order else normalised).astype(np.float32).ravel()
+    size4 = np.array([terrain.half_size_x_m, terrain.half_size_y_m, elevation, base_thickness_m])
+    return data01, size4, low
+
+
+def _material_rgb(name: str, colors: Mapping[str, Sequence[float]] | None) -> np.ndarray:
+    if colors is not None and name in colors:
+        rgb = np.asarray(colors[name], dtype=np.float64)
+        return rgb * 255.0 if rgb.max() <= 1.0 else rgb  # accept 0–1 floats (MuJoCo style) or 0–255
+    rgb01 = getattr(_material_registry().get(name), "rgb", None)
+    if rgb01 is not None:
+        return np.asarray(rgb01, dtype=np.float64) * 255.0
+    if name in MATERIAL_COLORS_RGB:
+        return np.asarray(MATERIAL_COLORS_RGB[name], dtype=np.float64)
+    hue = zlib.crc32(name.encode()) & 0xFFFFFF  # stable colour for names without one
+    return np.array([(hue >> 16) & 255, (hue >> 8) & 255, hue & 255], dtype=np.float64)
+
+
+def _strided(n: int, stride: int) -> npt.NDArray[np.intp]:
+    idx = np.arange(0, n, stride)
+    return idx if idx[-1] == n - 1 else np.append(idx, n - 1)
+
+
+def terrain_mesh(
+    terrain: Terrain,
+    stride: int = 1,
+    colors: Mapping[str, Sequence[float]] | None = None,
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32], npt.NDArray[np.uint8]]:
+    """Triangle mesh of the terrain in world coordinates, for ``rerun.Mesh3D`` (no transform needed).
+
+    Triangles follow MuJoCo's split of each cell (diagonal (row, col)–(row + 1, col + 1)) and wind counter-clockwise
+    seen from above (normals up). With ``stride`` > 1 every stride-th vertex is kept, plus the last row and column so
+    the mesh covers the whole rectangle. Vertex colours are the material colour (from ``colors``, else
+    ``tracksim.materials.MATERIALS[name].rgb`` in [0, 1], else :data:`MATERIAL_COLORS_RGB`) scaled by 0.85 at the
+    lowest to 1.15 at the highest point.
+
+    Args:
+        terrain: The terrain.
+        stride: Vertex decimation (>= 1).
+        colors: Optional colour per material name, 0–255 or 0–1 RGB, overriding the defaults.
+
+    Returns:
+        (vertices (N, 3) float32 [m], triangles (M, 3) uint32, vertex_colors (N, 3) uint8) with
+        M = 2·(nr − 1)·(nc − 1) for the nr × nc kept vertices.
+    """
+    stride = _integer("stride", stride)
+    _check_range("stride", stride, low=1)
+    nrow, ncol = terrain.heights_m.shape
+    rows, cols = _strided(nrow, stride), _strided(ncol, stride)
+    xs, ys = terrain.grid_xy()
+    xx, yy = np.meshgrid(xs[cols], ys[rows])
+    zz = terrain.heights_m[np.ix_(rows, cols)]
+    vertices = np.stack([xx, yy, zz], axis=-1).reshape(-1, 3).astype(np.float32)
+
+    nr, nc = zz.shape
+    ids = np.arange(nr * nc, dtype=np.uint32).reshape(nr, nc)
+    a, b, c, d = ids[:-1, :-1], ids[:-1, 1:], ids[1:, :-1], ids[1:, 1:]
+    triangles = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
+
+    palette = np.stack([_material_rgb(name, colors) for name in terrain.material_names])
+    base = palette[terrain.material_index_at(xx, yy)].reshape(-1, 3)
+    span = float(zz.max() - zz.min())
+    shade = 0.85 + 0.3 * ((zz - zz.min()) / span if span > 0 else np.full_like(zz, 0.5))
+    vertex_colors = np.clip(base * shade.reshape(-1, 1), 0, 255).round().astype(np.uint8)
+    return vertices, triangles, vertex_colors
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Scenario specs: frozen dataclasses mirroring a TOML [terrain] table
+
+
+_FEATURE_KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    # kind: (required keys, optional keys)
+    "slope": (("angle_rad", "start_x_m"), ("end_x_m", "direction_rad")),
+    "step": (("height_m", "x_m"), ("direction_rad", "transition_m")),
+    "bump": (("height_m", "center_xy_m", "radius_m"), ()),
+    "trench": (("depth_m", "x_m", "width_m"), ("direction_rad",)),
+    "pad": (("center_xy_m", "radius_m"), ("blend_m", "height_m")),
+}
+_FEATURE_PARAMS = (
+    "angle_rad",
+    "start_x_m",
+    "end_x_m",
+    "direction_rad",
+    "height_m",
+    "x_m",
+    "transition_m",
+    "center_xy_m",
+    "radius_m",
+    "depth_m",
+    "width_m",
+    "blend_m",
+)
+
+
+@dataclass(frozen=True)
+class FeatureSpec:
+    """One shape primitive of a scenario's terrain (``[[terrain.features]]``).
+
+    ``kind`` selects the primitive and which keys it takes (others must stay unset):
+    ``"slope"`` → :func:`with_slope` (angle_rad, start_x_m; optional end_x_m, direction_rad),
+    ``"step"`` → :func:`with_step` (height_m, x_m; optional direction_rad, transition_m),
+    ``"bump"`` → :func:`with_bump` (height_m, center_xy_m, radius_m),
+    ``"trench"`` → :func:`with_trench` (depth_m, x_m, width_m; optional direction_rad),
+    ``"pad"`` → :func:`with_flat_pad` (center_xy_m, radius_m; optional blend_m, height_m).
+    Error messages start with ``feature.``; :meth:`TerrainSpec.from_dict` rewrites that to
+    ``terrain.features[i].``.
+    """
+
+    kind: Literal["slope", "step", "bump", "trench", "pad"]
+    angle_rad: float | None = None
+    start_x_m: float | None = None
+    end_x_m: float | None = None
+    direction_rad: float | None = None
+    height_m: float | None = None
+    x_m: float | None = None
+    transition_m: float | None = None
+    center_xy_m: tuple[float, float] | None = None
+    radius_m: float | None = None
+    depth_m: float | None = None
+    width_m: float | None = None
+    blend_m: float | None = None
+
+    def __post_init__(self) -> None:
+        kind = _choice("feature.kind", self.kind, _FEATURE_KEYS)
+        required, optional = _FEATURE_KEYS[kind]
+        for key in _FEATURE_PARAMS:
+            value = getattr(self, key)
+            if value is None:
+                if key in required:
+                    raise ValueError(f"feature.{key}: is required for kind {kind!r} (keys: {', '.join(required)})")
+                continue
+            if key not in required + optional:
+                raise ValueError(
+                    f"feature.{key}: is not used by kind {kind!r} (valid keys: {', '.join(required + optional)})"
+                )
+            value = _point(f"feature.{key}", value) if key == "center_xy_m" else _number(f"feature.{key}", value)
+            object.__setattr__(self, key, value)
+        half_pi = math.pi / 2
+        if self.angle_rad is not None:
+            _check_range("feature.angle_rad", self.angle_rad, low=-half_pi, high=half_pi, low_open=True, high_open=True)
+        if self.end_x_m is not None:
+            _check_range("feature.end_x_m", self.end_x_m, low=self.start_x_m, low_open=True)
+        for key in ("radius_m", "width_m"):
+            if getattr(self, key) is not None:
+                _check_range(f"feature.{key}", getattr(self, key), low=0.0, low_open=True)
+        for key in ("depth_m", "transition_m", "blend_m"):
+            if getattr(self, key) is not None:
+                _check_range(f"feature.{key}", getattr(self, key), low=0.0)
+
+    def apply(self, terrain: Terrain) -> Terrain:
+        """The terrain with this feature added."""
+        given = {key: getattr(self, key) for key in _FEATURE_PARAMS if getattr(self, key) is not None}
+        builder = {
+            "slope": with_slope,
+            "step": with_step,
+            "bump": with_bump,
+            "trench": with_trench,
+            "pad": with_flat_pad,
+        }[self.kind]
+        return builder(terrain, **given)
+
+
+_REGION_KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "half_plane": (("point_xy_m",), ("direction_rad",)),
+    "rectangle": (("min_xy_m", "max_xy_m"), ()),
+    "disc": (("center_xy_m", "radius_m"), ()),
+}
+_REGION_PARAMS = ("point_xy_m", "direction_rad", "min_xy_m", "max_xy_m", "center_xy_m", "radius_m")
+
+
+@dataclass(frozen=True)
+class RegionSpec:
+    """One material region of a scenario's terrain (``[[terrain.regions]]``).
+
+    ``shape`` selects the region and its keys (others must stay unset): ``"half_plane"`` → :class:`HalfPlane`
+    (point_xy_m; optional direction_rad, default 0 = the side towards +x), ``"rectangle"`` → :class:`Rectangle`
+    (min_xy_m, max_xy_m), ``"disc"`` → :class:`Disc` (center_xy_m, radius_m). Error messages start with
+    ``region.``; :meth:`TerrainSpec.from_dict` rewrites that to ``terrain.regions[i].``.
+    """
+
+    shape: Literal["half_plane", "rectangle", "disc"]
+    material: str
+    point_xy_m: tuple[float, float] | None = None
+    direction_rad: float | None = None
+    min_xy_m: tuple[float, float] | None = None
+    max_xy_m: tuple[float, float] | None = None
+    center_xy_m: tuple[float, float] | None = None
+    radius_m: float | None = None
+
+    def __post_init__(self) -> None:
+        shape = _choice("region.shape", self.shape, _REGION_KEYS)
+        _material_name("region.material", self.material)
+        required, optional = _REGION_KEYS[shape]
+        for key in _REGION_PARAMS:
+            value = getattr(self, key)
+            if value is None:
+                if key in required:
+                    raise ValueError(f"region.{key}: is required for shape {shape!r} (keys: {', '.join(required)})")
+                continue
+            if key not in required + optional:
+                raise ValueError(
+                    f"region.{key}: is not used by shape {shape!r} (valid keys: {', '.join(required + optional)})"
+                )
+            value = (
+                _number(f"region.{key}", value)
+                if key in ("direction_rad", "radius_m")
+                else _point(f"region.{key}", value)
+            )
+            object.__setattr__(self, key, value)
+        if shape == "rectangle":
+            for axis in (0, 1):
+                if self.max_xy_m[axis] <= self.min_xy_m[axis]:  # type: ignore[index]
+                    raise ValueError(
+                        f"region.max_xy_m: {list(self.max_xy_m)} is out of range "  # type: ignore[arg-type]
+                        f"(must be > min_xy_m {list(self.min_xy_m)} on both axes)"  # type: ignore[arg-type]
+                    )
+        if shape == "disc":
+            _check_range("region.radius_m", self.radius_m, low=0.0, low_open=True)  # type: ignore[arg-type]
+
+    def to_region(self) -> Region:
+        """The region object."""
+        if self.shape == "half_plane":
+            return HalfPlane(self.material, self.point_xy_m, self.direction_rad or 0.0)  # type: ignore[arg-type]
+        if self.shape == "rectangle":
+            return Rectangle(self.material, self.min_xy_m, self.max_xy_m)  # type: ignore[arg-type]
+        return Disc(self.material, self.center_xy_m, self.radius_m)  # type: ignore[arg-type]
+
+
+_KIND_DEFAULTS: dict[str, dict[str, Any]] = {
+    "flat": {"resolution": 64, "material": "concrete"},
+    "fractal": {"resolution": 256, "material": "dry-sand", "roughness_beta": 2.4},
+}
+_FRACTAL_ONLY = ("amplitude_m", "wavelength_m", "roughness_beta")
+
+
+@dataclass(frozen=True)
+class TerrainSpec:
+    """A scenario's ``[terrain]`` table: base surface, shape features, then material regions.
+
+    :func:`build` makes the base (``kind``), applies ``features`` in order, paints ``material`` everywhere and then
+    ``regions`` in order (later regions win). Unset (None) fields take the kind's default: flat → resolution 64,
+    material "concrete"; fractal → resolution 256, material "dry-sand", roughness_beta 2.4, and amplitude_m,
+    wavelength_m required. Fractal keys must stay unset for kind "flat". ``__post_init__`` raises ValueError
+    naming ``terrain.<key>``, the value and the valid range or choices.
+
+    Attributes:
+        kind: "flat" or "fractal" (:func:`flat`, :func:`fractal`).
+        half_size_m: Half extent [m], a float or (x, y).
+        resolution: Height vertices per axis, an int or (n_x, n_y), in [2, 4096].
+        amplitude_m: Fractal amplitude [m] (RMS × √2), >= 0.
+        wavelength_m: Fractal dominant wavelength [m].
+        roughness_beta: Fractal PSD exponent, in (1, 6].
+        material: Base material everywhere before regions.
+        material_resolution: Material cells per axis, an int or (n_x, n_y); None: 1×1 without regions, else the
+            height resolution.
+        features: Shape primitives, applied in order.
+        regions: Material regions, painted in order.
+    """
+
+    kind: Literal["flat", "fractal"] = "flat"
+    half_size_m: float | tuple[float, float] = 50.0
+    resolution: int | tuple[int, int] | None = None
+    amplitude_m: float | None = None
+    wavelength_m: float | None = None
+    roughness_beta: float | None = None
+    material: str | None = None
+    material_resolution: int | tuple[int, int] | None = None
+    features: tuple[FeatureSpec, ...] = field(default_factory=tuple)
+    regions: tuple[RegionSpec, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        kind = _choice("terrain.kind", self.kind, _KIND_DEFAULTS)
+        defaults = _KIND_DEFAULTS[kind]
+        half = _pair("terrain.half_size_m", self.half_size_m, positive=True)
+        object.__setattr__(self, "half_size_m", half[0] if half[0] == half[1] else half)
+        resolution = defaults["resolution"] if self.resolution is None else self.resolution
+        n_x, n_y = _grid_counts("terrain.resolution", resolution)
+        object.__setattr__(self, "resolution", n_x if n_x == n_y else (n_x, n_y))
+        material = defaults["material"] if self.material is None else self.material
+        object.__setattr__(self, "material", _material_name("terrain.material", material))
+        if self.material_resolution is not None:
+            m_x, m_y = _material_counts("terrain.material_resolution", self.material_resolution)
+            object.__setattr__(self, "material_resolution", m_x if m_x == m_y else (m_x, m_y))
+
+        if kind == "flat":
+            for key in _FRACTAL_ONLY:
+                if getattr(self, key) is not None:
+                    raise ValueError(f"terrain.{key}: is not used by kind 'flat' (set kind = 'fractal' to use it)")
+        else:
+            for key in ("amplitude_m", "wavelength_m"):
+                if getattr(self, key) is None:
+                    raise ValueError(f"terrain.{key}: is required for kind 'fractal'")
+            amplitude = _number("terrain.amplitude_m", self.amplitude_m)
+            _check_range("terrain.amplitude_m", amplitude, low=0.0)
+            wavelength = _number("terrain.wavelength_m", self.wavelength_m)
+            low, high = _fractal_wavelength_range(half[0], half[1], n_x, n_y)
+            _check_range("terrain.wavelength_m", wavelength, low=low, high=high)
+            beta = _number(
+                "terrain.roughness_beta",
+                defaults["roughness_beta"] if self.roughness_beta is None else self.roughness_beta,
+            )
+            _check_range("terrain.roughness_beta", beta, low=1.0, high=6.0, low_open=True)
+            object.__setattr__(self, "amplitude_m", amplitude)
+            object.__setattr__(self, "wavelength_m", wavelength)
+            object.__setattr__(self, "roughness_beta", beta)
+
+        for key in ("features", "regions"):
+            raw = getattr(self, key)
+            if not isinstance(raw, Sequence) or isinstance(raw, str):
+                raise ValueError(f"terrain.{key}: {_fmt(raw)} must be a list of tables")
+            object.__setattr__(self, key, tuple(_nested_spec(key, i, item) for i, item in enumerate(raw)))
+
+    @classmethod
+    def from_dict(cls, table: Mapping[str, Any]) -> TerrainSpec:
+        """Build from a parsed TOML ``[terrain]`` table (nested ``features`` / ``regions`` as lists of tables).
+
+        ``TerrainSpec(**table)`` also accepts nested tables; this adds the check for unknown top-level keys.
+
+        Raises:
+            ValueError: naming ``terrain.<key>`` (or ``terrain.features[i].<key>``) for unknown keys, wrong types
+                and out-of-range values, with the valid keys, range or choices.
+        """
+        _reject_unknown("terrain", table, [f.name for f in dataclasses.fields(cls)])
+        return cls(**table)
+
+
+def _nested_spec(key: str, i: int, entry: Any) -> FeatureSpec | RegionSpec:
+    """A FeatureSpec / RegionSpec from itself or from a table, with errors located as ``terrain.<key>[i].<field>``."""
+    item_cls, prefix = (FeatureSpec, "feature.") if key == "features" else (RegionSpec, "region.")
+    where = f"terrain.{key}[{i}]"
+    if isinstance(entry, item_cls):
+        return entry
+    if not isinstance(entry, Mapping):
+        raise ValueError(f"{where}: {_fmt(entry)} must be a table or a {item_cls.__name__}")
+    fields = dataclasses.fields(item_cls)
+    _reject_unknown(where, entry, [f.name for f in fields])
+    for f in fields:
+        if f.default is dataclasses.MISSING and f.name not in entry:
+            raise ValueError(f"{where}.{f.name}: is required")
+    try:
+        return item_cls(**entry)
+    except ValueError as error:
+        raise ValueError(f"{where}.{str(error).removeprefix(prefix)}") from None
+
+
+def _reject_unknown(where: str, table: Mapping[str, Any], valid: Sequence[str]) -> None:
+    unknown = sorted(set(table) - set(valid))
+    if unknown:
+        raise ValueError(f"{where}.{unknown[0]}: unknown key (valid keys: {', '.join(valid)})")
+
+
+def build(spec: TerrainSpec, rng: np.random.Generator | None = None) -> Terrain:
+    """The terrain a :class:`TerrainSpec` describes.
+
+    Args:
+        spec: The validated spec.
+        rng: Generator for kind "fractal" (required there, unused for "flat").
+    """
+    if spec.kind == "fractal":
+        if rng is None:
+            raise ValueError("rng: None is invalid for kind 'fractal' (must be a numpy.random.Generator)")
+        terrain = fractal(
+            rng,
+            half_size_m=spec.half_size_m,
+            resolution=spec.resolution,  # type: ignore[arg-type]
+            amplitude_m=spec.amplitude_m,  # type: ignore[arg-type]
+            wavelength_m=spec.wavelength_m,  # type: ignore[arg-type]
+            roughness_beta=spec.roughness_beta,  # type: ignore[arg-type]
+            material=spec.material,  # type: ignore[arg-type]
+        )
+    else:
+        terrain = flat(spec.half_size_m, spec.resolution, spec.material)  # type: ignore[arg-type]
+    for feature in spec.features:
+        terrain = feature.apply(terrain)
+    material_resolution = spec.material_resolution
+    if material_resolution is None and spec.regions:
+        nrow, ncol = terrain.heights_m.shape
+        material_resolution = (ncol, nrow)
+    terrain = uniform(terrain, spec.material, material_resolution)  # type: ignore[arg-type]
+    if spec.regions:
+        terrain = with_material_regions(terrain, [region.to_region() for region in spec.regions])
+    return terrain
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Presets used by scenarios
+
+
+def _cells_for(length_m: float, cell_m: float) -> int:
+    return max(1, min(4 * _MAX_RESOLUTION, math.ceil(length_m / cell_m)))
+
+
+def transition_spec(
+    x0_m: float = 0.0,
+    *,
+    half_size_m: float | tuple[float, float] = (50.0, 10.0),
+    resolution: int | tuple[int, int] = (64, 16),
+    before: str = "concrete",
+    after: str = "loose-sand",
+    material_cell_m: float = 0.05,
+) -> TerrainSpec:
+    """Spec of a flat strip: ``before`` for x < x0_m, ``after`` for x >= x0_m (the paper's §6 open question).
+
+    Args:
+        x0_m: Boundary position [m].
+        half_size_m: Half extent [m], a float or (x, y).
+        resolution: Height vertices per axis (the strip is flat, so few are needed).
+        before: Material for x < x0_m.
+        after: Material for x >= x0_m.
+        material_cell_m: Material cell length along x [m] (> 0); the boundary lies within half of it of x0_m.
+    """
+    material_cell_m = _number("material_cell_m", material_cell_m)
+    _check_range("material_cell_m", material_cell_m, low=0.0, low_open=True)
+    half_x, _ = _pair("half_size_m", half_size_m, positive=True)
+    return TerrainSpec(
+        kind="flat",
+        half_size_m=half_size_m,
+        resolution=resolution,
+        material=before,
+        material_resolution=(_cells_for(2 * half_x, material_cell_m), 1),
+        regions=(RegionSpec("half_plane", after, point_xy_m=(x0_m, 0.0)),),
+    )
+
+
+def transition(x0_m: float = 0.0, **kwargs: Any) -> Terrain:
+    """Flat terrain with ``before`` (concrete) for x < x0_m and ``after`` (loose sand) beyond; see
+    :func:`transition_spec` for the keyword arguments."""
+    return build(transition_spec(x0_m, **kwargs))
+
+
+def rough_course_spec(
+    *,
+    half_size_m: float | tuple[float, float] = 50.0,
+    resolution: int | tuple[int, int] = 256,
+    amplitude_m: float = 0.1,
+    wavelength_m: float = 4.0,
+    roughness_beta: float = 2.4,
+    material: str = "dry-sand",
+    start_xy_m: tuple[float, float] = (0.0, 0.0),
+    start_pad_radius_m: float = 3.0,
+) -> TerrainSpec:
+    """Spec of uneven sand like the paper's field trials (§3.2, Fig. 4), levelled around the start.
+
+    Args:
+        half_size_m: Half extent [m], a float or (x, y).
+        resolution: Height vertices per axis (256 over 100 m: 0.39 m cells).
+        amplitude_m: Fractal amplitude [m] (RMS × √2).
+        wavelength_m: Dominant bump wavelength [m].
+        roughness_beta: PSD exponent.
+        material: Material everywhere.
+        start_xy_m: Centre of the level start pad (x, y) [m].
+        start_pad_radius_m: Radius of the level start pad [m] (0 disables it); blends back over 2 m.
+    """
+    features = ()
+    if start_pad_radius_m > 0:
+        features = (FeatureSpec("pad", center_xy_m=start_xy_m, radius_m=start_pad_radius_m, blend_m=2.0),)
+    return TerrainSpec(
+        kind="fractal",
+        half_size_m=half_size_m,
+        resolution=resolution,
+        amplitude_m=amplitude_m,
+        wavelength_m=wavelength_m,
+        roughness_beta=roughness_beta,
+        material=material,
+        features=features,
+    )
+
+
+def rough_course(rng: np.random.Generator, **kwargs: Any) -> Terrain:
+    """Uneven sand levelled around the start; see :func:`rough_course_spec` for the keyword arguments."""
+    return build(rough_course_spec(**kwargs), rng)

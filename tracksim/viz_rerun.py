@@ -1,0 +1,622 @@
+"""Rerun (rerun-sdk 0.41) streaming of the scene, closed-loop runs and events; the only module importing rerun.
+
+What is logged (world frame RIGHT_HAND_Z_UP, one ``sim_time`` duration timeline, all runs starting at 0 s so the
+viewer replays every run of every controller side by side):
+
+==============================================  =============================================================
+``/world/terrain``                              static Mesh3D coloured by material (if a terrain is given)
+``/world/path``                                 static LineStrips3D of the reference path, lifted onto terrain
+``/world/vehicle/<controller>/run<k>``          Transform3D body pose over time; static ``hull``,
+                                                ``track_left``, ``track_right`` Boxes3D children
+``/world/reference/<controller>/run<k>``        Transform3D of the controller's reference point (paper §3,
+                                                ``diag_ref_x_m``/``diag_ref_y_m``) with a static point child
+``/world/trails/<controller>/run<k>``           one LineStrips3D segment per time step; the 3D view shows all
+                                                data up to the time cursor, so the trail grows
+``/plots/<quantity>/<controller>/run<k>``       Scalars: cross_track, heading_error, speed, yaw_rate,
+                                                belt_speed, icr (EKF estimate beside the fit from truth, paper
+                                                eq. 1–2), alpha_beta (ADRC states, eq. 45–47), diag (others)
+``/events[/<controller>]``                      TextLog: run start / end / divergence with reason
+==============================================  =============================================================
+
+Everything per run goes out with ``send_columns`` (a few ms for a 300 s run at 50 Hz), never row by row. The
+blueprint (3D view, time-series views, text log) is the default blueprint of the saved ``.rrd``. Series styles
+(``SeriesLines`` names and colours, one colour per controller) are static.
+
+Transforms are always resolved "latest at" the time cursor, also in a view with a visible time range, which is
+why the vehicles and reference points are transforms with static geometry while the trails are temporal segments.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import sys
+import uuid
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path as FsPath
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from tracksim.plots import controller_color
+from tracksim.trajectory import RunResult, Trajectory
+
+if TYPE_CHECKING:
+    import rerun as rr
+
+logger = logging.getLogger(__name__)
+
+RerunMode = Literal["save", "spawn", "connect", "off"]
+RRD_FILE_NAME = "recording.rrd"
+TIMELINE = "sim_time"
+# Terrain meshes are decimated to at most this many vertices per side (~260k vertices, a few MB in the .rrd).
+MAX_MESH_SIDE = 512
+
+# Lift drawn lines slightly above the ground so the terrain mesh does not hide them [m].
+_LINE_LIFT_M = 0.05
+_PATH_COLOR = (255, 200, 0)
+_TRACK_COLOR = (60, 60, 60)
+_LEVELS = {"trace": "TRACE", "debug": "DEBUG", "info": "INFO", "warn": "WARN", "warning": "WARN",
+           "error": "ERROR", "critical": "CRITICAL"}
+
+# (entity group, [(column, series label)]); a group is logged when any of its columns is present and finite.
+_SERIES_GROUPS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
+    ("cross_track", (("cross_track_error_m", "y_e [m]"),)),
+    ("heading_error", (("heading_error_rad", "θ_e [rad]"),)),
+    ("speed", (("cmd_speed_mps", "v cmd [m/s]"), ("v_x_mps", "v_x true [m/s]"),
+               ("diag_nominal_speed_mps", "v nominal [m/s]"))),
+    ("yaw_rate", (("cmd_yaw_rate_radps", "ω cmd [rad/s]"), ("omega_radps", "ω true [rad/s]"),
+                  ("diag_nominal_yaw_rate_radps", "ω nominal [rad/s]"))),
+    ("belt_speed", (("cmd_v_left_mps", "v_L cmd [m/s]"), ("cmd_v_right_mps", "v_R cmd [m/s]"),
+                    ("belt_v_left_mps", "v_L actual [m/s]"), ("belt_v_right_mps", "v_R actual [m/s]"))),
+    ("icr", (("diag_icr_y_left_m", "y_ICRl EKF [m]"), ("diag_icr_y_right_m", "y_ICRr EKF [m]"),
+             ("diag_icr_x_c_m", "x_ICR EKF [m]"), ("icr_fit_y_left_m", "y_ICRl fit [m]"),
+             ("icr_fit_y_right_m", "y_ICRr fit [m]"), ("icr_fit_x_c_m", "x_ICR fit [m]"))),
+    ("alpha_beta", (("diag_alpha_1", "α1 [-]"), ("diag_alpha_2", "α2 [-]"), ("diag_alpha_3", "α3 [-]"),
+                    ("diag_beta_1", "β1 [m/s]"), ("diag_beta_2", "β2 [m/s]"), ("diag_beta_3", "β3 [rad/s]"))),
+)
+_GROUPED_COLUMNS = {col for _, cols in _SERIES_GROUPS for col, _ in cols}
+# Diagnostics drawn in the 3D view rather than as time series.
+_SPATIAL_DIAGNOSTICS = {"diag_ref_x_m", "diag_ref_y_m"}
+
+
+@dataclass(frozen=True)
+class VehicleGeometry:
+    """Boxes drawn for the vehicle, in the body frame (x forward, y left, z up; origin at the hull centre).
+
+    Attributes:
+        hull_half_size_m: Hull box half extents (x, y, z) [m].
+        track_half_length_m: Half length of each track box [m].
+        track_half_width_m: Half width of each track box [m].
+        gauge_m: Track centre-to-centre distance [m]; tracks are drawn at y = ±gauge/2.
+        track_half_height_m: Half height of each track box [m]. Planar plants (z ≡ 0) are drawn lifted by this
+            so the tracks stand on the ground.
+        track_center_z_m: Height of the track box centres above the body origin [m].
+    """
+
+    hull_half_size_m: tuple[float, float, float] = (1.2, 0.6, 0.3)
+    track_half_length_m: float = 1.1
+    track_half_width_m: float = 0.175
+    gauge_m: float = 2.0
+    track_half_height_m: float = 0.3
+    track_center_z_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if len(self.hull_half_size_m) != 3 or not all(h > 0 for h in self.hull_half_size_m):
+            raise ValueError(f"hull_half_size_m: {self.hull_half_size_m!r} must be three values > 0")
+        for key in ("track_half_length_m", "track_half_width_m", "gauge_m", "track_half_height_m"):
+            if not getattr(self, key) > 0:
+                raise ValueError(f"{key}: {getattr(self, key)!r} must be > 0")
+
+
+def entity_name(controller: str) -> str:
+    """Controller name usable as one entity-path part (characters other than ``[A-Za-z0-9_-]`` become ``_``)."""
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in controller) or "controller"
+
+
+def run_entity(controller: str, run_index: int) -> str:
+    """Entity-path suffix of one run: ``<controller>/run<k>``."""
+    return f"{entity_name(controller)}/run{run_index}"
+
+
+def wxyz_to_xyzw(quat_wxyz: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """Reorder quaternions from MuJoCo's (w, x, y, z) to Rerun's (x, y, z, w); works on (..., 4)."""
+    q = np.asarray(quat_wxyz, dtype=np.float64)
+    return q[..., [1, 2, 3, 0]]
+
+
+def yaw_to_xyzw(yaw_rad: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """Quaternions (x, y, z, w) of rotations by ``yaw_rad`` [rad] about +z; shape (N, 4)."""
+    half = 0.5 * np.asarray(yaw_rad, dtype=np.float64)
+    zeros = np.zeros_like(half)
+    return np.stack([zeros, zeros, np.sin(half), np.cos(half)], axis=-1)
+
+
+def triangle_vertex_normals(vertices: npt.ArrayLike, triangles: npt.ArrayLike) -> npt.NDArray[np.float32]:
+    """Area-weighted unit vertex normals of a triangle mesh; shape (N, 3)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    t = np.asarray(triangles, dtype=np.int64)
+    face = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+    normals = np.zeros_like(v)
+    for corner in range(3):
+        np.add.at(normals, t[:, corner], face)
+    norm = np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = np.where(norm > 0, normals / np.where(norm > 0, norm, 1.0), np.array([0.0, 0.0, 1.0]))
+    return normals.astype(np.float32)
+
+
+class GroundHeight:
+    """Ground height z(x, y) [m] sampled from terrain mesh vertices (bilinear on a regular grid, else nearest)."""
+
+    def __init__(self, vertices: npt.ArrayLike) -> None:
+        v = np.asarray(vertices, dtype=np.float64)
+        self._grid = None
+        self._tree = None
+        xs, ys = np.unique(v[:, 0]), np.unique(v[:, 1])
+        if len(xs) >= 2 and len(ys) >= 2 and len(xs) * len(ys) == len(v):
+            from scipy.interpolate import RegularGridInterpolator
+
+            order = np.lexsort((v[:, 0], v[:, 1]))  # row-major: y slow, x fast
+            z = v[order, 2].reshape(len(ys), len(xs))
+            self._grid = RegularGridInterpolator((ys, xs), z, bounds_error=False, fill_value=None)
+        else:
+            from scipy.spatial import cKDTree
+
+            self._tree = cKDTree(v[:, :2])
+            self._z = v[:, 2]
+
+    def __call__(self, x_m: npt.ArrayLike, y_m: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """Heights [m] at the points (x_m, y_m) [m]."""
+        x = np.asarray(x_m, dtype=np.float64)
+        y = np.asarray(y_m, dtype=np.float64)
+        if self._grid is not None:
+            return np.asarray(self._grid(np.stack([y, x], axis=-1)), dtype=np.float64)
+        _, idx = self._tree.query(np.stack([x, y], axis=-1))
+        return self._z[idx]
+
+
+def auto_stride(terrain: Any, max_vertices_per_side: int = MAX_MESH_SIDE) -> int:
+    """Smallest grid stride that keeps a Terrain's drawn mesh within ``max_vertices_per_side`` per side."""
+    shape = getattr(terrain, "heights_m", np.zeros((2, 2))).shape
+    return max(1, -(-max(shape) // max_vertices_per_side))
+
+
+def _terrain_arrays(terrain: Any, stride: int | None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(vertices, triangles, vertex colours or None) from a Terrain or a (V, T[, C]) tuple."""
+    if terrain is None:
+        raise ValueError("terrain: None")
+    if isinstance(terrain, tuple | list):
+        if len(terrain) not in (2, 3):
+            raise ValueError(f"terrain: tuple of {len(terrain)} arrays, expected (vertices, triangles[, colors])")
+        colors = np.asarray(terrain[2], dtype=np.uint8) if len(terrain) == 3 and terrain[2] is not None else None
+        return np.asarray(terrain[0], dtype=np.float32), np.asarray(terrain[1], dtype=np.uint32), colors
+    from tracksim.terrain import terrain_mesh
+
+    vertices, triangles, colors = terrain_mesh(terrain, stride if stride is not None else auto_stride(terrain))
+    return np.asarray(vertices, np.float32), np.asarray(triangles, np.uint32), np.asarray(colors, np.uint8)
+
+
+def _shade(rgb: tuple[int, int, int], index: int, count: int) -> list[int]:
+    """Distinct shades of one controller colour for the series of one entity (darker → lighter)."""
+    if count <= 1:
+        return list(rgb)
+    f = -0.45 + 0.9 * index / (count - 1)  # < 0 darkens, > 0 lightens
+    c = np.asarray(rgb, dtype=np.float64)
+    out = c + (255.0 - c) * f if f > 0 else c * (1.0 + f)
+    return [int(round(v)) for v in np.clip(out, 0, 255)]
+
+
+def _packed(rgb: Sequence[int]) -> int:
+    """0xRRGGBBAA (opaque): Rerun converts packed colours much faster than lists."""
+    r, g, b = (int(c) for c in rgb[:3])
+    return (r << 24) | (g << 16) | (b << 8) | 0xFF
+
+
+def _decimate_by_distance(xyz: np.ndarray, min_spacing_m: float) -> np.ndarray:
+    """Indices of samples at least ``min_spacing_m`` apart along the trail (first and last always kept)."""
+    n = len(xyz)
+    if n <= 2 or min_spacing_m <= 0:
+        return np.arange(n)
+    step = np.linalg.norm(np.diff(xyz[:, :2], axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(step)])
+    bins = np.floor(arc / min_spacing_m).astype(np.int64)
+    keep = np.flatnonzero(np.diff(bins, prepend=-1) > 0)
+    if keep[-1] != n - 1:
+        keep = np.append(keep, n - 1)
+    return keep
+
+
+class RerunLog:
+    """A Rerun recording of one tracksim session (context manager).
+
+    Args:
+        mode: ``"save"`` writes ``out_dir/recording.rrd``; ``"spawn"`` starts a viewer and also saves (falls back to
+            saving only, with a one-line warning, when no display or viewer is available); ``"connect"`` streams
+            to ``url`` over gRPC and also saves; ``"off"`` does nothing and imports nothing.
+        out_dir: Directory of the ``.rrd`` file (created). Required for ``"save"``; optional for the others.
+        url: gRPC URL for ``"connect"`` (default ``rerun+http://127.0.0.1:9876/proxy``).
+        application_id: Rerun application id.
+        recording_name: Human-readable recording name shown by the viewer.
+        recording_id: Stable recording id (default: a fresh UUID), lets files of one session be merged.
+        trail_spacing_m: Minimum spacing of trail vertices [m]; trails are decimated by distance.
+        spawn_port: Port of the spawned viewer.
+
+    Raises:
+        ValueError: Unknown mode, or ``"save"`` without ``out_dir``.
+    """
+
+    def __init__(
+        self,
+        mode: RerunMode,
+        out_dir: FsPath | str | None,
+        url: str | None = None,
+        application_id: str = "tracksim",
+        recording_name: str = "tracksim",
+        *,
+        recording_id: str | None = None,
+        trail_spacing_m: float = 0.05,
+        spawn_port: int = 9876,
+    ) -> None:
+        if mode not in ("save", "spawn", "connect", "off"):
+            raise ValueError(f"mode: {mode!r} must be one of 'save', 'spawn', 'connect', 'off'")
+        if mode == "save" and out_dir is None:
+            raise ValueError("out_dir: None, but mode 'save' needs a directory for recording.rrd")
+        if trail_spacing_m < 0:
+            raise ValueError(f"trail_spacing_m: {trail_spacing_m!r} must be >= 0")
+        self.mode: RerunMode = mode
+        self.application_id = application_id
+        self.trail_spacing_m = float(trail_spacing_m)
+        self.rrd_path: FsPath | None = None
+        self.sinks: list[str] = []
+        self._vehicle = VehicleGeometry()
+        self._ground: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+        self._closed = False
+        self._rr: Any = None
+        self._rec: rr.RecordingStream | None = None
+        if mode == "off":
+            return
+
+        # No analytics opt-in prompt: the SDK starts a spawned viewer with RERUN_APP_ONLY=true itself, and
+        # nothing here runs the interactive CLI. (Setting RERUN_APP_ONLY in *this* process breaks `import rerun`
+        # in 0.41: ImportError from rerun_bindings.)
+        import rerun as rr_module
+
+        self._rr = rr_module
+        self._rec = rr_module.RecordingStream(application_id, recording_id=recording_id or uuid.uuid4().hex)
+        blueprint = default_blueprint()
+        if out_dir is not None:
+            FsPath(out_dir).mkdir(parents=True, exist_ok=True)
+            self.rrd_path = FsPath(out_dir) / RRD_FILE_NAME
+        self._open_sinks(mode, url, blueprint, spawn_port)
+        self._rec.send_recording_name(recording_name)
+        self._rec.log("/world", rr_module.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+
+    # ------------------------------------------------------------------ sinks
+
+    def _open_sinks(self, mode: RerunMode, url: str | None, blueprint: Any, spawn_port: int) -> None:
+        rr_module, rec = self._rr, self._rec
+        assert rec is not None
+        if mode == "spawn":
+            viewer_url = self._try_spawn(spawn_port)
+            if viewer_url is None:
+                if self.rrd_path is None:
+                    # Nothing to save into: keep logging a no-op rather than buffering in memory forever.
+                    self.mode = "off"
+                    rec.disconnect()
+                    self._rec = None
+                    return
+            else:
+                url = viewer_url
+        sinks: list[Any] = []
+        if self.rrd_path is not None:
+            sinks.append(rr_module.FileSink(str(self.rrd_path)))
+            self.sinks.append(f"file:{self.rrd_path}")
+        if url is not None or mode == "connect":
+            sinks.append(rr_module.GrpcSink(url))
+            self.sinks.append(f"grpc:{url or 'default'}")
+        rec.set_sinks(*sinks, default_blueprint=blueprint)
+
+    def _try_spawn(self, port: int) -> str | None:
+        """Start a viewer; return its gRPC URL, or None (with a one-line warning) if that cannot work here."""
+        reason = ""
+        if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            reason = "no DISPLAY or WAYLAND_DISPLAY"
+        exe = shutil.which("rerun") or str(FsPath(sys.executable).with_name("rerun"))
+        if not reason and not FsPath(exe).exists():
+            reason = "no rerun executable"
+        if not reason:
+            try:
+                self._rr.spawn(port=port, connect=False, executable_path=exe, recording=self._rec)
+                return f"rerun+http://127.0.0.1:{port}/proxy"
+            except Exception as exc:  # noqa: BLE001 - any failure means: fall back to the file
+                reason = f"{type(exc).__name__}: {exc}".splitlines()[0]
+        target = f"saving to {self.rrd_path}" if self.rrd_path else "logging off (no out_dir)"
+        logger.warning("rerun: cannot spawn a viewer (%s); %s", reason, target)
+        return None
+
+    # ------------------------------------------------------------------ context manager / lifetime
+
+    @property
+    def enabled(self) -> bool:
+        """True while logging goes somewhere (not ``"off"``, not closed)."""
+        return self._rec is not None and not self._closed
+
+    def __enter__(self) -> RerunLog:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Flush and finalise all sinks (writes the .rrd footer). Idempotent; safe in ``finally:``."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._rec is None:
+            return
+        try:
+            self._rec.flush(timeout_sec=10.0)
+        except Exception as exc:  # noqa: BLE001 - still finalise the file
+            logger.warning("rerun: flush failed (%s)", exc)
+        finally:
+            self._rec.disconnect()
+
+    def _active(self) -> bool:
+        """False in mode "off" (calls are no-ops); raises once closed, so late logging is not silently lost."""
+        if self._closed:
+            raise RuntimeError("RerunLog is closed")
+        return self._rec is not None
+
+    def _require(self) -> tuple[Any, Any]:
+        return self._rr, self._rec
+
+    # ------------------------------------------------------------------ scene
+
+    def log_scene(
+        self,
+        path: Any,
+        terrain: Any = None,
+        vehicle: VehicleGeometry | None = None,
+        *,
+        terrain_stride: int | None = None,
+    ) -> None:
+        """Log the static scene: terrain mesh, reference path, and the vehicle geometry used by later runs.
+
+        Args:
+            path: Reference path with ``.points_xy`` (M, 2) [m].
+            terrain: A :class:`tracksim.terrain.Terrain`, or a tuple (vertices (N, 3) [m], triangles (M, 3),
+                vertex colours (N, 3) uint8 or None), or None (flat ground at z = 0).
+            vehicle: Geometry of the drawn vehicle boxes (default :class:`VehicleGeometry`).
+            terrain_stride: Grid stride of a Terrain's mesh (default: :func:`auto_stride`). Lines are lifted onto
+                the exact surface (``Terrain.height_at``) whatever the stride.
+        """
+        if vehicle is not None:
+            self._vehicle = vehicle
+        if terrain is not None:
+            vertices, triangles, colors = _terrain_arrays(terrain, terrain_stride)
+            self._ground = terrain.height_at if hasattr(terrain, "height_at") else GroundHeight(vertices)
+        if not self._active():
+            return
+        rr_module, rec = self._require()
+        if terrain is not None:
+            rec.log(
+                "/world/terrain",
+                rr_module.Mesh3D(
+                    vertex_positions=vertices,
+                    triangle_indices=triangles,
+                    vertex_normals=triangle_vertex_normals(vertices, triangles),
+                    vertex_colors=colors,
+                    albedo_factor=None if colors is not None else [150, 130, 100],
+                ),
+                static=True,
+            )
+        xy = np.asarray(path.points_xy, dtype=np.float64)
+        if len(xy) >= 2:
+            rec.log(
+                "/world/path",
+                rr_module.LineStrips3D([self._lift(xy)], radii=0.04, colors=[_PATH_COLOR], labels=["path"]),
+                static=True,
+            )
+
+    def _ground_z(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        if self._ground is None:
+            return np.zeros_like(np.asarray(x, dtype=np.float64))
+        return np.asarray(self._ground(x, y), dtype=np.float64)
+
+    def _lift(self, xy: np.ndarray) -> np.ndarray:
+        """(N, 3) points on the ground (terrain or z = 0) plus a small lift [m]."""
+        return np.column_stack([xy[:, 0], xy[:, 1], self._ground_z(xy[:, 0], xy[:, 1]) + _LINE_LIFT_M])
+
+    # ------------------------------------------------------------------ runs
+
+    def log_run(self, result: RunResult, *, events: bool = True) -> None:
+        """Log one run columnar: vehicle pose, reference point, trail, time series, and start/end events.
+
+        Args:
+            result: The run (any trajectory length, including empty).
+            events: Also log "run start" and "run end (status, reason)" to ``/events/<controller>``.
+        """
+        if not self._active():
+            return
+        rr_module, rec = self._require()
+        traj = result.trajectory
+        name = run_entity(result.controller, result.run_index)
+        color = controller_color(result.controller)
+        n = len(traj)
+        t = np.asarray(traj["time_s"], dtype=np.float64) if "time_s" in traj else np.zeros(n)
+        if events:
+            t_start = float(t[0]) if n else 0.0
+            self.log_event(f"{name}: start (seed {result.seed})", "info", t_start, controller=result.controller)
+        if n and all(c in traj for c in ("x_m", "y_m")):
+            self._log_vehicle(rr_module, rec, name, color, traj, t)
+            self._log_trail(rr_module, rec, name, color, traj, t)
+        if n:
+            self._log_reference(rr_module, rec, name, color, traj, t)
+            self._log_series(rr_module, rec, result, name, color, traj, t)
+        if events:
+            t_end = float(t[-1]) if n else 0.0
+            text = f"{name}: {result.status}"
+            if result.time_to_finish_s is not None:
+                text += f" at {result.time_to_finish_s:.2f} s"
+            if result.reason:
+                text += f" ({result.reason})"
+            level = "info" if result.status == "finished" else ("warn" if result.status == "timeout" else "error")
+            self.log_event(text, level, t_end, controller=result.controller)
+
+    def _pose_xyz_quat(self, traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+        x, y = np.asarray(traj["x_m"], np.float64), np.asarray(traj["y_m"], np.float64)
+        z = np.asarray(traj["z_m"], np.float64) if "z_m" in traj else np.zeros_like(x)
+        if not np.any(z):  # planar plant: stand the tracks on the ground
+            z = self._ground_z(x, y) + self._vehicle.track_half_height_m - self._vehicle.track_center_z_m
+        quat = None
+        if all(c in traj for c in ("quat_w", "quat_x", "quat_y", "quat_z")):
+            wxyz = np.column_stack([traj["quat_w"], traj["quat_x"], traj["quat_y"], traj["quat_z"]])
+            norms = np.linalg.norm(wxyz, axis=1)
+            if np.all(np.isfinite(norms)) and np.all(norms > 0.5):
+                quat = wxyz_to_xyzw(wxyz / norms[:, None])
+        if quat is None:
+            yaw = np.asarray(traj["yaw_rad"], np.float64) if "yaw_rad" in traj else np.zeros_like(x)
+            quat = yaw_to_xyzw(yaw)
+        return np.column_stack([x, y, z]), quat
+
+    def _log_vehicle(self, rr_module: Any, rec: Any, name: str, color: tuple[int, int, int], traj: Trajectory,
+                     t: np.ndarray) -> None:
+        base = f"/world/vehicle/{name}"
+        pos, quat = self._pose_xyz_quat(traj)
+        finite = np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(quat), axis=1)
+        rec.send_columns(
+            base,
+            indexes=[rr_module.TimeColumn(TIMELINE, duration=t[finite])],
+            columns=rr_module.Transform3D.columns(translation=pos[finite], quaternion=quat[finite]),
+        )
+        g = self._vehicle
+        solid = rr_module.components.FillMode.Solid
+        rec.log(f"{base}/hull", rr_module.Boxes3D(half_sizes=[g.hull_half_size_m], colors=[color],
+                                                  fill_mode=solid), static=True)
+        half = [g.track_half_length_m, g.track_half_width_m, g.track_half_height_m]
+        for side, sign in (("left", 1.0), ("right", -1.0)):
+            rec.log(
+                f"{base}/track_{side}",
+                rr_module.Boxes3D(half_sizes=[half], centers=[[0.0, sign * g.gauge_m / 2, g.track_center_z_m]],
+                                  colors=[_TRACK_COLOR], fill_mode=solid),
+                static=True,
+            )
+
+    def _log_trail(self, rr_module: Any, rec: Any, name: str, color: tuple[int, int, int], traj: Trajectory,
+                   t: np.ndarray) -> None:
+        xy = np.column_stack([traj["x_m"], traj["y_m"]]).astype(np.float64)
+        z = np.asarray(traj["z_m"], np.float64) if "z_m" in traj else np.zeros(len(xy))
+        finite = np.all(np.isfinite(xy), axis=1) & np.isfinite(z)
+        xy, z, tf = xy[finite], z[finite], t[finite]
+        if len(xy) < 2:
+            return
+        pts = self._lift(xy)
+        if self._ground is None and np.any(z):
+            # 3D plant without a known terrain: draw the trail under the tracks instead of at z = 0.
+            g = self._vehicle
+            pts[:, 2] = z - g.track_half_height_m + g.track_center_z_m + _LINE_LIFT_M
+        keep = _decimate_by_distance(pts, self.trail_spacing_m)
+        if len(keep) < 2:
+            return
+        segments = np.stack([pts[keep[:-1]], pts[keep[1:]]], axis=1)
+        entity = f"/world/trails/{name}"
+        rec.log(entity, rr_module.LineStrips3D.from_fields(colors=[color], radii=[0.03]), static=True)
+        rec.send_columns(entity, indexes=[rr_module.TimeColumn(TIMELINE, duration=tf[keep[1:]])],
+                         columns=rr_module.LineStrips3D.columns(strips=segments))
+
+    def _log_reference(self, rr_module: Any, rec: Any, name: str, color: tuple[int, int, int], traj: Trajectory,
+                       t: np.ndarray) -> None:
+        if not ("diag_ref_x_m" in traj and "diag_ref_y_m" in traj):
+            return
+        xy = np.column_stack([traj["diag_ref_x_m"], traj["diag_ref_y_m"]]).astype(np.float64)
+        finite = np.all(np.isfinite(xy), axis=1)
+        if not np.any(finite):
+            return
+        base = f"/world/reference/{name}"
+        rec.send_columns(base, indexes=[rr_module.TimeColumn(TIMELINE, duration=t[finite])],
+                         columns=rr_module.Transform3D.columns(translation=self._lift(xy[finite])))
+        rec.log(f"{base}/point", rr_module.Points3D([[0.0, 0.0, 0.0]], radii=[0.12], colors=[_shade(color, 2, 2)]),
+                static=True)
+
+    def _log_series(self, rr_module: Any, rec: Any, result: RunResult, name: str, color: tuple[int, int, int],
+                    traj: Trajectory, t: np.ndarray) -> None:
+        label = f"{result.controller} run{result.run_index}"
+        groups: list[tuple[str, list[tuple[str, str]]]] = []
+        for group, cols in _SERIES_GROUPS:
+            present = [(c, lab) for c, lab in cols if c in traj and np.any(np.isfinite(traj[c]))]
+            if present:
+                groups.append((f"/plots/{group}/{name}", present))
+        for col in traj.names:
+            if col.startswith("diag_") and col not in _GROUPED_COLUMNS and col not in _SPATIAL_DIAGNOSTICS:
+                if np.any(np.isfinite(traj[col])):
+                    groups.append((f"/plots/diag/{col[5:]}/{name}", [(col, col[5:])]))
+        index = [rr_module.TimeColumn(TIMELINE, duration=t)]
+        for entity, present in groups:
+            k = len(present)
+            rec.log(
+                entity,
+                rr_module.SeriesLines(names=[f"{label} {lab}" for _, lab in present],
+                                      colors=np.array([_packed(_shade(color, i, k)) for i in range(k)], np.uint32),
+                                      widths=np.full(k, 1.5, np.float32)),
+                static=True,
+            )
+            values = np.column_stack([np.asarray(traj[c], dtype=np.float64) for c, _ in present])
+            rec.send_columns(entity, indexes=index,
+                             columns=rr_module.Scalars.columns(scalars=values if k > 1 else values[:, 0]))
+
+    # ------------------------------------------------------------------ events
+
+    def log_event(self, text: str, level: str, time_s: float, controller: str | None = None) -> None:
+        """Log a text event at ``time_s`` [s] on ``/events`` (or ``/events/<controller>``).
+
+        Args:
+            text: Message.
+            level: ``"debug"``, ``"info"``, ``"warn"``, ``"error"`` (case-insensitive) or a Rerun level name.
+            time_s: Simulation time of the event [s].
+            controller: Controller the event belongs to, if any.
+        """
+        if not self._active():
+            return
+        rr_module, rec = self._require()
+        entity = "/events" if controller is None else f"/events/{entity_name(controller)}"
+        rr_level = _LEVELS.get(level.lower(), level.upper())
+        rec.send_columns(entity, indexes=[rr_module.TimeColumn(TIMELINE, duration=[float(time_s)])],
+                         columns=rr_module.TextLog.columns(text=[text], level=[rr_level]))
+
+    def log_runs(self, results: Sequence[RunResult]) -> None:
+        """:meth:`log_run` for each result."""
+        for result in results:
+            self.log_run(result)
+
+
+def default_blueprint() -> Any:
+    """The layout: 3D scene (trails up to the cursor) | time series tabs over the event log."""
+    import rerun.blueprint as rrb
+
+    up_to_cursor = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
+                                        end=rrb.TimeRangeBoundary.cursor_relative())
+    series = [
+        rrb.TimeSeriesView(origin="/plots/speed", name="speed [m/s]"),
+        rrb.TimeSeriesView(origin="/plots/yaw_rate", name="yaw rate [rad/s]"),
+        rrb.TimeSeriesView(origin="/plots/belt_speed", name="belt speeds [m/s]"),
+        rrb.TimeSeriesView(origin="/plots/icr", name="ICR estimate vs fit [m]"),
+        rrb.TimeSeriesView(origin="/plots/alpha_beta", name="ADRC α/β"),
+        rrb.TimeSeriesView(origin="/plots/diag", name="other diagnostics"),
+    ]
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin="/world", name="3D", time_ranges=up_to_cursor),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="/plots/cross_track", name="cross-track error y_e [m]"),
+                rrb.TimeSeriesView(origin="/plots/heading_error", name="heading error θ_e [rad]"),
+                rrb.Tabs(*series),
+                rrb.TextLogView(origin="/events", name="events"),
+                row_shares=[2, 2, 2, 1],
+            ),
+            column_shares=[3, 2],
+        ),
+        collapse_panels=True,
+    )
