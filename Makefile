@@ -1,4 +1,5 @@
-# make run   : create .venv if missing, install tracksim into it, run the main job headless
+# make run   : create .venv if missing, install tracksim into it, run the main job headless:
+#              the paper's Table 3 reproduced, then the 3D demo (curved sand course, three controllers)
 # make test  : same set-up, then the test suite
 PYTHON ?= python3
 VENV   := .venv
@@ -17,6 +18,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 
 run: $(STAMP)
 	MUJOCO_GL=disable $(BIN)/tracksim reproduce table3
+	MUJOCO_GL=disable $(BIN)/tracksim run scenarios/sand-curved.toml --out runs/demo
 
 test: $(STAMP)
 	MUJOCO_GL=disable $(BIN)/python -m pytest
