@@ -1,7 +1,7 @@
 """Real-time factors of the MuJoCo plant on a 256×256 heightfield of rough sand (issue 3, item 6).
 
 * closed_loop_rtf: simulated / wall time of a full ``tracksim.sim.run_closed_loop`` (HBZ controller with its ICR
-  EKF, paper-real tuning, at 50 Hz; noisy 50 Hz navigation sensor; recording) along the Figure-3-like path.
+  EKF, paper-real tuning, at 50 Hz; the sand scenarios' 10 Hz navigation sensor; recording) along the Figure-3-like path.
 * physics_rtf: the same for ``MujocoPlant.step`` alone (MuJoCo + the numpy terrain layer), replaying that run's
   belt-speed commands open loop, so both figures cover the same manoeuvres.
 
@@ -25,6 +25,12 @@ from tracksim import terrain as T  # noqa: E402
 from tracksim.mujoco_plant import MujocoPlant  # noqa: E402
 
 
+#: The navigation sensor of the shipped sand scenarios (scenarios/sand-*.toml): GNSS/INS at 10 Hz, Table 8 noise,
+#: 20 ms latency, measured belt speeds. The controller and its EKF run at 50 Hz and update on each fix.
+SAND_NAV_SENSOR_KW = dict(rate_hz=10.0, position_noise_m=0.01, yaw_noise_rad=0.01745, yaw_rate_noise_radps=0.005,
+                          latency_s=0.02, track_speed_source="measured", track_speed_noise_mps=0.01)
+
+
 def rough_sand(seed: int = 0) -> T.Terrain:
     """256×256 vertices over 100 m × 100 m (0.39 m cells), 0.1 m amplitude, 4 m wavelength, dry sand."""
     return T.rough_course(np.random.default_rng(seed), half_size_m=50.0, resolution=256, amplitude_m=0.1,
@@ -38,10 +44,10 @@ def closed_loop_run(terrain: T.Terrain) -> tuple[float, float, str, np.ndarray, 
     from tracksim.sensors import NavSensor, NavSensorConfig
     from tracksim.sim import LoopConfig, run_closed_loop
 
-    path = figure3_path("arcs-r3")
+    path = figure3_path()
     plant = MujocoPlant(terrain)
     controller = controllers.make("hbz", "paper-real")
-    sensor = NavSensor(NavSensorConfig(), np.random.default_rng(0))
+    sensor = NavSensor(NavSensorConfig(**SAND_NAV_SENSOR_KW), np.random.default_rng(0))
     pose = np.array(path.pose_at(0.0))
     start = time.perf_counter()
     result = run_closed_loop(plant, controller, path, sensor, pose, LoopConfig(timeout_s=150.0))
@@ -62,32 +68,10 @@ def physics_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, dt_s
     return len(commands) * dt_s / (time.perf_counter() - start)
 
 
-def follow_check() -> dict[str, float]:
-    """Cross-track RMS [m] of each controller (paper-real, V_m = 1 m/s) on the Figure-3-like path, flat concrete,
-    exact sensors: the issue's 3D-plant acceptance (< 0.3 m), for a quick look before the lead's test exists."""
-    import controllers
-    from tracksim.paths import figure3_path
-    from tracksim.sensors import NavSensor, NavSensorConfig
-    from tracksim.sim import LoopConfig, run_closed_loop
-
-    path = figure3_path("arcs-r3")
-    out = {}
-    for name in controllers.CONTROLLER_NAMES:
-        result = run_closed_loop(MujocoPlant(None, material="concrete"), controllers.make(name, "paper-real"), path,
-                                 NavSensor(NavSensorConfig(noise=False), np.random.default_rng(0)),
-                                 np.array(path.pose_at(0.0)), LoopConfig(timeout_s=200.0))
-        errors = result.trajectory["cross_track_error_m"]
-        out[name] = float(np.sqrt(np.mean(errors**2)))
-        print(f"{name:6s} {result.status:9s} cross-track RMS {out[name]:.3f} m, max {np.abs(errors).max():.3f} m")
-    return out
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--json", metavar="FILE", help="write the result as JSON")
     parser.add_argument("--repeats", type=int, default=3, help="alternate measurements; medians are reported")
-    parser.add_argument("--follow-check", action="store_true",
-                        help="also print each controller's cross-track RMS on flat concrete")
     args = parser.parse_args(argv)
     terrain = rough_sand()
     physics_runs, loop_runs = [], []
@@ -104,8 +88,6 @@ def main(argv: list[str] | None = None) -> int:
               "cpu_count": os.cpu_count(), "load_average": os.getloadavg()}
     print(f"physics RTF      {phys:6.1f}x  (the closed loop's commands replayed open loop)")
     print(f"closed-loop RTF  {loop:6.1f}x  ({loop_sim_s:.1f} s simulated, run {status}); ratio {loop / phys:.2f}")
-    if args.follow_check:
-        result["flat_concrete_cross_track_rms_m"] = follow_check()
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(result, fh, indent=2)

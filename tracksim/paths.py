@@ -13,6 +13,7 @@ sign conventions of :mod:`controllers.conventions` (y_e > 0: vehicle left of the
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -73,6 +74,10 @@ class Path:
             raise PathError("arc length must increase strictly")
         for arr in (self._s, self._xy, self._theta, self._c):
             arr.setflags(write=False)
+        # Python lists for the scalar look-ups of the control loop: bisect and float maths beat numpy per element.
+        self._s_list = self._s.tolist()
+        self._x_list, self._y_list = self._xy[:, 0].tolist(), self._xy[:, 1].tolist()
+        self._theta_list, self._c_list = self._theta.tolist(), self._c.tolist()
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -247,55 +252,56 @@ class Path:
         return self._c
 
     def _locate(self, s_m: float) -> tuple[int, float]:
-        s = min(max(s_m, 0.0), self.length_m)
-        i = min(max(int(np.searchsorted(self._s, s, side="right")) - 1, 0), len(self._s) - 2)
-        return i, (s - self._s[i]) / (self._s[i + 1] - self._s[i])
+        s_list = self._s_list
+        s = min(max(s_m, 0.0), s_list[-1])
+        i = min(max(bisect.bisect_right(s_list, s) - 1, 0), len(s_list) - 2)
+        return i, (s - s_list[i]) / (s_list[i + 1] - s_list[i])
 
     def pose_at(self, s_m: float) -> tuple[float, float, float]:
         """(x [m], y [m], tangent angle [rad] wrapped) at arc length ``s_m`` (clamped to the path)."""
         i, f = self._locate(s_m)
-        x = self._xy[i, 0] + f * (self._xy[i + 1, 0] - self._xy[i, 0])
-        y = self._xy[i, 1] + f * (self._xy[i + 1, 1] - self._xy[i, 1])
-        theta = self._theta[i] + f * (self._theta[i + 1] - self._theta[i])
-        return float(x), float(y), wrap_angle(float(theta))
+        xs, ys, th = self._x_list, self._y_list, self._theta_list
+        return (xs[i] + f * (xs[i + 1] - xs[i]), ys[i] + f * (ys[i + 1] - ys[i]),
+                wrap_angle(th[i] + f * (th[i + 1] - th[i])))
 
     def curvature_at(self, s_m: float) -> float:
         """Signed curvature [1/m] at ``s_m`` (nearest sample, so arc ends stay sharp)."""
         i, f = self._locate(s_m)
-        return float(self._c[i + 1] if f > 0.5 else self._c[i])
+        return self._c_list[i + 1] if f > 0.5 else self._c_list[i]
 
     def project(self, x_m: float, y_m: float, s_hint_m: float, window_m: float = 5.0) -> float:
         """Arc length [m] of the closest point, searched in [s_hint − window/4, s_hint + window]."""
-        lo = max(0, int(np.searchsorted(self._s, s_hint_m - 0.25 * window_m)) - 1)
-        hi = min(len(self._s), int(np.searchsorted(self._s, s_hint_m + window_m)) + 1)
+        lo = max(0, bisect.bisect_left(self._s_list, s_hint_m - 0.25 * window_m) - 1)
+        hi = min(len(self._s_list), bisect.bisect_left(self._s_list, s_hint_m + window_m) + 1)
         if hi - lo < 2:
             lo, hi = max(0, min(lo, len(self._s) - 2)), max(hi, min(lo, len(self._s) - 2) + 2)
         seg = self._xy[lo:hi]
         d2 = (seg[:, 0] - x_m) ** 2 + (seg[:, 1] - y_m) ** 2
         k = int(np.argmin(d2)) + lo
         # Refine on the neighbouring sample intervals by orthogonal projection.
-        best_s, best_d2 = float(self._s[k]), float(d2[k - lo])
+        s_list, xs, ys, th = self._s_list, self._x_list, self._y_list, self._theta_list
+        best_s, best_d2 = s_list[k], float(d2[k - lo])
         for a in (k - 1, k):
-            if a < 0 or a + 1 >= len(self._s):
+            if a < 0 or a + 1 >= len(s_list):
                 continue
-            p, q = self._xy[a], self._xy[a + 1]
-            dq = q - p
-            ds = self._s[a + 1] - self._s[a]
-            if dq @ dq < 1e-18:
+            px, py = xs[a], ys[a]
+            dqx, dqy = xs[a + 1] - px, ys[a + 1] - py
+            dq2 = dqx * dqx + dqy * dqy
+            ds = s_list[a + 1] - s_list[a]
+            if dq2 < 1e-18:
                 # A polyline corner (pivot): take the tangent whose normal points at the vehicle, within the turn.
-                th_in, th_out = self._theta[a], self._theta[a + 1]
+                th_in, th_out = th[a], th[a + 1]
                 normal_side = math.copysign(math.pi / 2, th_out - th_in)
-                th = th_in + wrap_angle(math.atan2(y_m - p[1], x_m - p[0]) + normal_side - th_in)
-                t = min(max((th - th_in) / (th_out - th_in), 0.0), 1.0)
-                dd = (p[0] - x_m) ** 2 + (p[1] - y_m) ** 2
+                th_vehicle = th_in + wrap_angle(math.atan2(y_m - py, x_m - px) + normal_side - th_in)
+                t = min(max((th_vehicle - th_in) / (th_out - th_in), 0.0), 1.0)
+                dd = (px - x_m) ** 2 + (py - y_m) ** 2
                 if dd <= best_d2 + 1e-12:
-                    best_s, best_d2 = float(self._s[a] + t * ds), dd
+                    best_s, best_d2 = s_list[a] + t * ds, dd
                 continue
-            t = min(max(((x_m - p[0]) * dq[0] + (y_m - p[1]) * dq[1]) / (dq @ dq), 0.0), 1.0)
-            px, py = p[0] + t * dq[0], p[1] + t * dq[1]
-            dd = (px - x_m) ** 2 + (py - y_m) ** 2
+            t = min(max(((x_m - px) * dqx + (y_m - py) * dqy) / dq2, 0.0), 1.0)
+            dd = (px + t * dqx - x_m) ** 2 + (py + t * dqy - y_m) ** 2
             if dd < best_d2:
-                best_s, best_d2 = float(self._s[a] + t * ds), dd
+                best_s, best_d2 = s_list[a] + t * ds, dd
         return best_s
 
     def project_global(self, x_m: float, y_m: float) -> float:

@@ -51,7 +51,7 @@ def _s_course(radius_m: float) -> Path:
     ])
 
 
-def _sine_course(amplitude_m: float = 2.0, wavelength_m: float = 10.0, periods: int = 3) -> Path:
+def _sine_course(amplitude_m: float = 1.5, wavelength_m: float = 8.0, periods: int = 4) -> Path:
     """y = A sin(2πx/λ): always turning, curvature varying continuously (R_min = λ²/(4π²A))."""
     x = np.linspace(0.0, periods * wavelength_m, int(periods * wavelength_m / 0.5) + 1)
     return Path.from_waypoints(np.column_stack([x, amplitude_m * np.sin(2 * np.pi * x / wavelength_m)]))
@@ -105,7 +105,7 @@ def _reconstructions() -> dict[str, Reconstruction]:
     described = {
         "arcs-r3": "smooth S-course, arcs R = 3 m",
         "arcs-r2": "smooth S-course, arcs R = 2 m",
-        "sine": "sine y = 2 sin(2πx/10) m, always turning (R_min 1.3 m)",
+        "sine": "sine y = 1.5 sin(2πx/8) m, always turning, R_min 1.0 m",
         "zigzag": "zig-zag waypoint polyline, sharp 45–135° corners",
         "zigzag-r0.3": "zig-zag polyline, corners rounded R = 0.3 m",
         "fig3": "right-angle waypoint course, sharp corners",
@@ -115,7 +115,7 @@ def _reconstructions() -> dict[str, Reconstruction]:
     out: dict[str, Reconstruction] = {}
     for path, text in described.items():
         out[path] = Reconstruction(path, path, description=f"{text}; Morin at the closest point")
-        if path.startswith(("zigzag", "fig3")):
+        if path.startswith(("sine", "zigzag", "fig3")):
             out[f"{path}-vehicle"] = Reconstruction(
                 f"{path}-vehicle", path, morin_reference="vehicle",
                 description=f"{text}; Morin tracks a reference vehicle at v_r")
@@ -123,7 +123,7 @@ def _reconstructions() -> dict[str, Reconstruction]:
 
 
 RECONSTRUCTIONS: dict[str, Reconstruction] = _reconstructions()
-DEFAULT_RECONSTRUCTION = "fig3-r0.3-vehicle"
+DEFAULT_RECONSTRUCTION = "sine"
 
 
 @dataclass
