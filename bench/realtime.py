@@ -1,7 +1,8 @@
 """Real-time factors of the MuJoCo plant on a 256×256 heightfield of rough sand (issue 3, item 6).
 
 * closed_loop_rtf: simulated / wall time of a full ``tracksim.sim.run_closed_loop`` (HBZ controller with its ICR
-  EKF, paper-real tuning, at 50 Hz; the sand scenarios' 10 Hz navigation sensor; recording) along the Figure-3-like path.
+  EKF, paper-real tuning, at 50 Hz; the sand scenarios' 10 Hz navigation sensor; recording) along the
+  Figure-3-like path.
 * physics_rtf: the same for ``MujocoPlant.step`` alone (MuJoCo + the numpy terrain layer), replaying that run's
   belt-speed commands open loop, so both figures cover the same manoeuvres.
 
@@ -23,7 +24,6 @@ import numpy as np  # noqa: E402
 
 from tracksim import terrain as T  # noqa: E402
 from tracksim.mujoco_plant import MujocoPlant  # noqa: E402
-
 
 #: The navigation sensor of the shipped sand scenarios (scenarios/sand-*.toml): GNSS/INS at 10 Hz, Table 8 noise,
 #: 20 ms latency, measured belt speeds. The controller and its EKF run at 50 Hz and update on each fix.

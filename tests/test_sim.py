@@ -40,7 +40,10 @@ class _PurePursuitStub:
         return {"ref_s_m": 1.0}
 
 
-def _loop(controller, plant=None, path=None, pose=(0.0, 1.0, 0.0), cfg=LoopConfig(timeout_s=30.0), noise=False):
+_SHORT = LoopConfig(timeout_s=30.0)
+
+
+def _loop(controller, plant=None, path=None, pose=(0.0, 1.0, 0.0), cfg=_SHORT, noise=False):
     sensor = NavSensor(NavSensorConfig(noise=noise), np.random.default_rng(0))
     return run_closed_loop(plant or KinematicPlant(), controller, path or Path.straight(20.0), sensor, pose, cfg)
 
