@@ -22,17 +22,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from filterpy.kalman import ExtendedKalmanFilter
 
 from controllers.conventions import wrap_angle
-from controllers.icr_ekf import heading_residual
+from controllers.pose_ekf import PoseMeasuredEkf
 from controllers.presets import check_choice, check_real
 
 DIM_X = 15
-DIM_Z = 3
 ALPHA = slice(3, 6)
 BETA = slice(6, 9)
-MEASUREMENT_MATRIX = np.hstack([np.eye(DIM_Z), np.zeros((DIM_Z, DIM_X - DIM_Z))])
 INTEGRATORS = ("midpoint", "euler")
 
 
@@ -136,15 +133,7 @@ def process_jacobian(state: npt.NDArray[np.float64], command: npt.ArrayLike, dt_
     return jac
 
 
-def _measurement_jacobian(_state: np.ndarray) -> np.ndarray:
-    return MEASUREMENT_MATRIX
-
-
-def _measurement_function(state: np.ndarray) -> np.ndarray:
-    return state[:DIM_Z]
-
-
-class DisturbanceEkf(ExtendedKalmanFilter):
+class DisturbanceEkf(PoseMeasuredEkf):
     """The paper's disturbance EKF on filterpy; :meth:`initialize`, then :meth:`predict_step` / :meth:`update_pose`."""
 
     def __init__(self, params: DisturbanceEkfParams | None = None) -> None:
@@ -152,16 +141,17 @@ class DisturbanceEkf(ExtendedKalmanFilter):
         Args:
             params: Tuning (Table 9); default = simulation column.
         """
-        super().__init__(dim_x=DIM_X, dim_z=DIM_Z, dim_u=2)
         self.params = params if params is not None else DisturbanceEkfParams()
         p = self.params
-        self.R = np.diag([p.r_position_std_m**2, p.r_position_std_m**2, p.r_yaw_std_rad**2])
+        integrator = p.integrator
+        super().__init__(DIM_X, p.r_position_std_m, p.r_yaw_std_rad,
+                         lambda x, u, dt: process_model(x, u, dt, integrator),
+                         lambda x, u, dt: process_jacobian(x, u, dt, integrator))
         self.q_table = np.diag(
             [p.q_position_std_m**2, p.q_position_std_m**2, p.q_yaw_std_rad**2]
             + [p.q_alpha_xy_std**2] * 2 + [p.q_alpha_yaw_std**2]
             + [p.q_beta_std**2] * 3 + [p.q_rate_std**2] * 6
         )
-        self._dt_s = 0.0
         self.initialize(np.zeros(3))
 
     def initialize(self, pose: npt.ArrayLike) -> None:
@@ -179,26 +169,11 @@ class DisturbanceEkf(ExtendedKalmanFilter):
         )
         self.F = np.eye(DIM_X)
         self.Q = np.zeros((DIM_X, DIM_X))
-        assert self.x.shape == (DIM_X, 1) and self.P.shape == (DIM_X, DIM_X)
-
-    def predict_x(self, u: npt.ArrayLike = 0) -> None:
-        """filterpy hook: Φ at (x̂_{k−1}, u_{k−1}) into ``self.F``, then x̂ ← f(x̂, u)."""
-        self.F = process_jacobian(self.x, u, self._dt_s, self.params.integrator)
-        self.x = process_model(self.x, u, self._dt_s, self.params.integrator)
+        self._check_shapes()
 
     def predict_step(self, command: tuple[float, float], dt_s: float) -> None:
         """Propagate over ``dt_s`` [s] with the applied (v′ [m/s], ω′ [rad/s]) of that interval."""
-        self._dt_s = float(dt_s)
-        self.Q = dt_s**2 * self.q_table
-        self.predict(u=np.asarray(command, dtype=float).reshape(2))
-        assert self.x.shape == (DIM_X, 1) and self.P.shape == (DIM_X, DIM_X)
-
-    def update_pose(self, pose: npt.ArrayLike) -> None:
-        """Measurement update with a navigation pose (x [m], y [m], θ [rad])."""
-        z = np.asarray(pose, dtype=float).reshape(DIM_Z, 1)
-        self.update(z, HJacobian=_measurement_jacobian, Hx=_measurement_function, residual=heading_residual)
-        self.x[2, 0] = wrap_angle(float(self.x[2, 0]))
-        assert self.x.shape == (DIM_X, 1) and self.P.shape == (DIM_X, DIM_X)
+        self._propagate(np.asarray(command, dtype=float).reshape(2), dt_s, dt_s**2 * self.q_table)
 
     @property
     def alpha(self) -> tuple[float, float, float]:

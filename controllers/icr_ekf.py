@@ -19,8 +19,8 @@ Choices where the paper is silent:
   the motion; their random-walk noise is then not added, so P does not grow without bound on long straights.
 * **Q.** Γ = Δt·I (eq. 28), so the covariance increment is ``Δt² · diag(q²)`` (filterpy adds Q as is).
 
-Uses :class:`filterpy.kalman.ExtendedKalmanFilter`: :meth:`predict_x` sets ``self.F`` then overwrites ``self.x``;
-``update`` uses a heading-wrapping residual and (3, 1) measurements.
+Built on :class:`controllers.pose_ekf.PoseMeasuredEkf` (filterpy's ``ExtendedKalmanFilter`` with pose
+measurements and a heading-wrapping residual).
 """
 
 from __future__ import annotations
@@ -30,14 +30,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from filterpy.kalman import ExtendedKalmanFilter
 
 from controllers.conventions import MIN_ICR_SPREAD_M, PAPER_GAUGE_M, wrap_angle
+from controllers.pose_ekf import PoseMeasuredEkf
 from controllers.presets import check_real
 
 DIM_X = 6
-DIM_Z = 3
-MEASUREMENT_MATRIX = np.hstack([np.eye(DIM_Z), np.zeros((DIM_Z, DIM_X - DIM_Z))])
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -156,22 +154,7 @@ def process_jacobian(state: npt.NDArray[np.float64], track_speeds_mps: npt.Array
     return jac
 
 
-def heading_residual(z: np.ndarray, hx: np.ndarray) -> np.ndarray:
-    """z − h(x) with the heading component wrapped to (−π, π]."""
-    residual = np.subtract(z, hx)
-    residual[2, 0] = wrap_angle(float(residual[2, 0]))
-    return residual
-
-
-def _measurement_jacobian(_state: np.ndarray) -> np.ndarray:
-    return MEASUREMENT_MATRIX
-
-
-def _measurement_function(state: np.ndarray) -> np.ndarray:
-    return state[:DIM_Z]
-
-
-class IcrEkf(ExtendedKalmanFilter):
+class IcrEkf(PoseMeasuredEkf):
     """The paper's ICR EKF on filterpy; call :meth:`initialize`, then :meth:`predict_step` / :meth:`update_pose`."""
 
     def __init__(self, params: IcrEkfParams | None = None, gauge_m: float = PAPER_GAUGE_M) -> None:
@@ -180,15 +163,13 @@ class IcrEkf(ExtendedKalmanFilter):
             params: Tuning (Table 8); default = simulation column.
             gauge_m: Track gauge [m], for the default initial ICRs (±gauge/2).
         """
-        super().__init__(dim_x=DIM_X, dim_z=DIM_Z, dim_u=2)
         check_real("gauge_m", gauge_m, 0.0, None, low_open=True)
         self.params = params if params is not None else IcrEkfParams()
         self.gauge_m = float(gauge_m)
         p = self.params
-        self.R = np.diag([p.r_position_std_m**2, p.r_position_std_m**2, p.r_yaw_std_rad**2])
+        super().__init__(DIM_X, p.r_position_std_m, p.r_yaw_std_rad, process_model, process_jacobian)
         self.q_table = np.diag([p.q_position_std_m**2, p.q_position_std_m**2, p.q_yaw_std_rad**2]
                                + [p.q_icr_std_m**2] * 3)
-        self._dt_s = 0.0
         self.initialize(np.zeros(3))
 
     def initial_icr(self) -> tuple[float, float, float]:
@@ -207,29 +188,15 @@ class IcrEkf(ExtendedKalmanFilter):
                          + [p.p0_icr_std_m**2] * 3)
         self.F = np.eye(DIM_X)
         self.Q = np.zeros((DIM_X, DIM_X))
-        assert self.x.shape == (DIM_X, 1) and self.P.shape == (DIM_X, DIM_X)
-
-    def predict_x(self, u: npt.ArrayLike = 0) -> None:
-        """filterpy hook: Φ at (x̂_{k−1}, u_{k−1}) into ``self.F``, then x̂ ← f(x̂, u)."""
-        self.F = process_jacobian(self.x, u, self._dt_s)
-        self.x = process_model(self.x, u, self._dt_s)
+        self._check_shapes()
 
     def predict_step(self, track_speeds_mps: tuple[float, float], dt_s: float) -> None:
         """Propagate over ``dt_s`` [s] with the belt speeds (v_L, v_R) [m/s] applied during that interval."""
         u = np.asarray(track_speeds_mps, dtype=float).reshape(2)
-        self._dt_s = float(dt_s)
-        self.Q = dt_s**2 * self.q_table
+        q = dt_s**2 * self.q_table
         if abs(u[0] - u[1]) < self.params.min_excitation_mps:
-            self.Q[3:, 3:] = 0.0
-        self.predict(u=u)
-        assert self.x.shape == (DIM_X, 1) and self.P.shape == (DIM_X, DIM_X)
-
-    def update_pose(self, pose: npt.ArrayLike) -> None:
-        """Measurement update with a navigation pose (x [m], y [m], θ [rad])."""
-        z = np.asarray(pose, dtype=float).reshape(DIM_Z, 1)
-        self.update(z, HJacobian=_measurement_jacobian, Hx=_measurement_function, residual=heading_residual)
-        self.x[2, 0] = wrap_angle(float(self.x[2, 0]))
-        assert self.x.shape == (DIM_X, 1) and self.P.shape == (DIM_X, DIM_X)
+            q[3:, 3:] = 0.0
+        self._propagate(u, dt_s, q)
 
     @property
     def icr(self) -> tuple[float, float, float]:
