@@ -33,13 +33,16 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path as FsPath
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tracksim.scenario import Scenario, ScenarioError
+from tracksim.scenario import PlantSpec, Scenario, ScenarioError
 from tracksim.seeding import run_seeds
 from tracksim.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
+
+if TYPE_CHECKING:
+    from tracksim.viz_rerun import VehicleGeometry
 
 __all__ = ["run_scenario", "summary_rows", "select_controllers", "TERRAIN_SPAWN_KEY"]
 
@@ -178,6 +181,22 @@ def _progress_bar(total: int, enabled: bool) -> Any:
                 dynamic_ncols=True, leave=False)
 
 
+def vehicle_geometry(plant: PlantSpec) -> VehicleGeometry:
+    """Boxes to draw the vehicle in Rerun: the MuJoCo vehicle's own dimensions, or the default boxes at the gauge."""
+    from tracksim.viz_rerun import VehicleGeometry
+
+    p = plant.vehicle_params
+    if p is None:
+        return VehicleGeometry(gauge_m=plant.track_gauge_m)
+    hull_bottom, hull_top = p.hull_z_extent_m
+    return VehicleGeometry(
+        hull_half_size_m=(0.5 * p.hull_length_m, 0.5 * p.hull_width_m, 0.5 * (hull_top - hull_bottom)),
+        hull_center_z_m=0.5 * (hull_top + hull_bottom),
+        track_half_length_m=0.5 * p.contact_length_m + p.roller_radius_m, track_half_width_m=0.5 * p.track_width_m,
+        track_half_height_m=p.roller_radius_m, track_center_z_m=-p.com_height_m + p.roller_radius_m,
+        gauge_m=p.gauge_m)
+
+
 def run_scenario(
     scenario: Scenario,
     out_dir: str | FsPath,
@@ -257,7 +276,7 @@ def run_scenario(
     with RerunLog(rerun_mode, out, rerun_url, recording_name=recording_name) as log:  # type: ignore[arg-type]
         bar = _progress_bar(n_runs * len(specs), progress)
         try:
-            log.log_scene(path, terrain)
+            log.log_scene(path, terrain, vehicle_geometry(scenario.plant))
             for run_index, run_seed in enumerate(seeds):
                 initial_rng = np.random.default_rng(np.random.SeedSequence(run_seed, spawn_key=(_INITIAL_SPAWN_KEY,)))
                 initial_pose = scenario.initial.pose_for(path, initial_rng)

@@ -95,6 +95,13 @@ class VehicleParams:
     solref: tuple[float, float] = (0.02, 1.0)
     solimp: tuple[float, float, float] = (0.0, 0.95, 0.001)
 
+    @property
+    def hull_z_extent_m(self) -> tuple[float, float]:
+        """(bottom, top) of the visual hull box relative to the chassis origin (the CoM) [m]: from the roller tops
+        to the overall height."""
+        return (-self.com_height_m + 2.0 * self.roller_radius_m + self.roller_clearance_m,
+                -self.com_height_m + self.hull_height_m)
+
     def __post_init__(self) -> None:
         for name in ("gauge_m", "total_mass_kg", "com_height_m", "hull_length_m", "hull_width_m", "hull_height_m",
                      "contact_length_m", "track_width_m", "pad_radius_m", "pad_mass_kg", "roller_radius_m",
@@ -201,9 +208,8 @@ def build_vehicle(params: VehicleParams = THEMIS) -> mjcf.RootElement:
 
     chassis = veh.worldbody.add("body", name="chassis")
     chassis.add("inertial", pos=[0, 0, 0], mass=params.sprung_mass_kg, diaginertia=list(params.inertia_kgm2))
-    # Visual hull from the roller tops to the overall height (no collision: the tracks carry the vehicle).
-    hull_bottom = -params.com_height_m + 2.0 * params.roller_radius_m + params.roller_clearance_m
-    hull_top = -params.com_height_m + params.hull_height_m
+    # Visual hull only (no collision: the tracks carry the vehicle).
+    hull_bottom, hull_top = params.hull_z_extent_m
     chassis.add("geom", name="hull", type="box", contype=0, conaffinity=0, group=1, mass=0,
                 size=[0.5 * params.hull_length_m, 0.5 * params.hull_width_m, 0.5 * (hull_top - hull_bottom)],
                 pos=[0, 0, 0.5 * (hull_top + hull_bottom)], rgba=[0.30, 0.38, 0.25, 1])

@@ -95,6 +95,7 @@ class VehicleGeometry:
         track_half_height_m: Half height of each track box [m]. Planar plants (z ≡ 0) are drawn lifted by this
             so the tracks stand on the ground.
         track_center_z_m: Height of the track box centres above the body origin [m].
+        hull_center_z_m: Height of the hull box centre above the body origin [m].
     """
 
     hull_half_size_m: tuple[float, float, float] = (1.2, 0.6, 0.3)
@@ -103,6 +104,7 @@ class VehicleGeometry:
     gauge_m: float = 2.0
     track_half_height_m: float = 0.3
     track_center_z_m: float = 0.0
+    hull_center_z_m: float = 0.0
 
     def __post_init__(self) -> None:
         if len(self.hull_half_size_m) != 3 or not all(h > 0 for h in self.hull_half_size_m):
@@ -494,7 +496,8 @@ class RerunLog:
         )
         g = self._vehicle
         solid = rr_module.components.FillMode.Solid
-        rec.log(f"{base}/hull", rr_module.Boxes3D(half_sizes=[g.hull_half_size_m], colors=[color],
+        rec.log(f"{base}/hull", rr_module.Boxes3D(half_sizes=[g.hull_half_size_m],
+                                                  centers=[[0.0, 0.0, g.hull_center_z_m]], colors=[color],
                                                   fill_mode=solid), static=True)
         half = [g.track_half_length_m, g.track_half_width_m, g.track_half_height_m]
         for side, sign in (("left", 1.0), ("right", -1.0)):
