@@ -222,6 +222,14 @@ def plot_xy(results: Sequence[RunResult], path: Any, out_png: FsPath | str, terr
             finite = np.flatnonzero(np.isfinite(x) & np.isfinite(y))
             if len(finite):
                 ax.plot(x[finite[-1]], y[finite[-1]], marker="x", color=color, ms=8, mew=2, zorder=5)
+    # Frame the path and the runs, not the whole terrain (a course is often much smaller than its field).
+    shown = [path_xy] + [np.column_stack([_column(r, "x_m"), _column(r, "y_m")]) for r in drawable]
+    pts = np.concatenate([p for p in shown if len(p)])
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts):
+        margin = 0.1 * float(np.ptp(pts, axis=0).max()) + 2.0
+        ax.set_xlim(pts[:, 0].min() - margin, pts[:, 0].max() + margin)
+        ax.set_ylim(pts[:, 1].min() - margin, pts[:, 1].max() + margin)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
