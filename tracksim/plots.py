@@ -230,7 +230,7 @@ def plot_xy(results: Sequence[RunResult], path: Any, out_png: FsPath | str, terr
         margin = 0.1 * float(np.ptp(pts, axis=0).max()) + 2.0
         ax.set_xlim(pts[:, 0].min() - margin, pts[:, 0].max() + margin)
         ax.set_ylim(pts[:, 1].min() - margin, pts[:, 1].max() + margin)
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title("Driven paths (× = run stopped before the end)")
