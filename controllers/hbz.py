@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 
 from controllers.conventions import PAPER_GAUGE_M, path_frame_errors, unicycle_to_tracks, wrap_angle
 from controllers.icr_ekf import IcrEkf, IcrEkfParams, guarded_spread
-from controllers.morin import initial_projection, reference_pose
+from controllers.morin import initial_projection, reference_diagnostics, reference_pose
 from controllers.presets import check_choice, check_real
 from controllers.types import Command, Observation, PathLike
 
@@ -198,15 +198,7 @@ class HbzController:
         omega = theta_e_dot + s_dot * curvature
         omega = min(max(omega, -p.max_yaw_rate_radps), p.max_yaw_rate_radps)
 
-        self._diag = {
-            "ref_s_m": self._s_m,
-            "ref_x_m": x_r,
-            "ref_y_m": y_r,
-            "ref_yaw_rad": yaw_r,
-            "ref_curvature_1pm": curvature,
-            "along_track_error_m": x_e,
-            "cross_track_error_m": y_e,
-            "heading_error_rad": theta_e,
+        self._diag = reference_diagnostics(self._s_m, (x_r, y_r, yaw_r, curvature), (x_e, y_e, theta_e)) | {
             "nominal_speed_mps": s_dot,
             "nominal_yaw_rate_radps": s_dot * curvature,
             "icr_y_left_m": y_left,

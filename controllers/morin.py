@@ -89,6 +89,18 @@ def reference_pose(path: PathLike, s_m: float) -> tuple[float, float, float, flo
     return x, y, yaw, path.curvature_at(s_m)
 
 
+def reference_diagnostics(
+    s_m: float, reference: tuple[float, float, float, float], errors: tuple[float, float, float]
+) -> dict[str, float]:
+    """Diagnostics of a reference point: arc length [m], (x, y, tangent, curvature) and the errors to it."""
+    x_r, y_r, yaw_r, curvature = reference
+    x_e, y_e, theta_e = errors
+    return {
+        "ref_s_m": s_m, "ref_x_m": x_r, "ref_y_m": y_r, "ref_yaw_rad": yaw_r, "ref_curvature_1pm": curvature,
+        "along_track_error_m": x_e, "cross_track_error_m": y_e, "heading_error_rad": theta_e,
+    }
+
+
 def initial_projection(path: PathLike, x_m: float, y_m: float) -> float:
     """Arc length [m] of the closest point of the whole path (start of every controller's reference)."""
     return closest_arc_length(path, x_m, y_m, 0.0, path.length_m)
@@ -182,15 +194,7 @@ class MorinController:
         v, omega = morin_law(along_track_for_law, y_e, theta_e, v_r, omega_r, p.k1, p.k2, p.k3,
                              p.max_heading_error_rad)
         v, omega = _clip(v, p.max_speed_mps), _clip(omega, p.max_yaw_rate_radps)
-        self._diag = {
-            "ref_s_m": self._s_m,
-            "ref_x_m": x_r,
-            "ref_y_m": y_r,
-            "ref_yaw_rad": yaw_r,
-            "ref_curvature_1pm": curvature,
-            "along_track_error_m": x_e,
-            "cross_track_error_m": y_e,
-            "heading_error_rad": theta_e,
+        self._diag = reference_diagnostics(self._s_m, (x_r, y_r, yaw_r, curvature), (x_e, y_e, theta_e)) | {
             "nominal_speed_mps": v_r,
             "nominal_yaw_rate_radps": omega_r,
         }
