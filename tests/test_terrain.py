@@ -461,6 +461,19 @@ def test_spec_from_toml_builds_the_same_terrain_as_the_builders() -> None:
             "terrain.regions[0].max_xy_m: [1.0, -1.0] is out of range",
         ),
         ({"regions": [{"shape": "half_plane", "point_xy_m": [0, 0]}]}, "terrain.regions[0].material: is required"),
+        (
+            {"regions": [{"shape": "disc", "material": "grass", "center_xy_m": [0, 0], "radius_m": 0.0}]},
+            "terrain.regions[0].radius_m: 0 is out of range (must be > 0)",
+        ),
+        # a missing key is reported before an out-of-range value; of two bad values, width before depth
+        (
+            {"features": [{"kind": "slope", "angle_rad": 2.0}]},
+            "terrain.features[0].start_x_m: is required for kind 'slope'",
+        ),
+        (
+            {"features": [{"kind": "trench", "depth_m": -0.1, "x_m": 0.0, "width_m": 0.0}]},
+            "terrain.features[0].width_m: 0 is out of range (must be > 0)",
+        ),
     ],
 )
 def test_spec_validation_messages(table: dict, message: str) -> None:

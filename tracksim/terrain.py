@@ -33,9 +33,10 @@ from __future__ import annotations
 import dataclasses
 import functools
 import importlib
+import inspect
 import math
 import zlib
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -75,9 +76,6 @@ __all__ = [
 FloatArray = npt.NDArray[np.float64]
 ArrayLike = npt.ArrayLike
 
-DEFAULT_MATERIAL_NAMES: tuple[str, ...] = ("concrete", "packed-dirt", "grass", "dry-sand", "loose-sand")
-"""Material names known without :mod:`tracksim.materials` (the names it defines)."""
-
 MATERIAL_COLORS_RGB: dict[str, tuple[int, int, int]] = {
     "concrete": (150, 150, 148),
     "packed-dirt": (128, 98, 66),
@@ -87,6 +85,9 @@ MATERIAL_COLORS_RGB: dict[str, tuple[int, int, int]] = {
 }
 """Fallback display colour per material name (sRGB 0–255) for :func:`terrain_mesh` when neither its ``colors``
 argument nor ``tracksim.materials`` gives one."""
+
+DEFAULT_MATERIAL_NAMES: tuple[str, ...] = tuple(MATERIAL_COLORS_RGB)
+"""Material names known without :mod:`tracksim.materials` (the names it defines)."""
 
 MIN_ELEVATION_M = 1e-6
 """hfield elevation_z [m] used for a perfectly flat field (MuJoCo needs elevation_z > 0)."""
@@ -129,12 +130,15 @@ def _fmt(value: Any) -> str:
     return repr(value) if isinstance(value, str) else f"{value}"
 
 
-def _number(key: str, value: Any) -> float:
+def _number(key: str, value: Any, **limits: Any) -> float:
+    """``value`` as a finite float, checked against ``limits`` (the keywords of :func:`_check_range`) if given."""
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
         raise ValueError(f"{key}: {_fmt(value)} is not a number")
     value = float(value)
     if not math.isfinite(value):
         raise ValueError(f"{key}: {value} is out of range (must be finite)")
+    if limits:
+        _check_range(key, value, **limits)
     return value
 
 
@@ -168,12 +172,12 @@ def _check_range(
 
 def _pair(key: str, value: Any, *, positive: bool = False) -> tuple[float, float]:
     """A float or a 2-sequence as (x, y); a float means the same value on both axes."""
+    if isinstance(value, np.ndarray) and value.shape == (2,):
+        value = value.tolist()
     if isinstance(value, Sequence) and not isinstance(value, str):
         if len(value) != 2:
             raise ValueError(f"{key}: {list(value)} must be a number or a pair [x, y]")
         pair = (_number(f"{key}[0]", value[0]), _number(f"{key}[1]", value[1]))
-    elif isinstance(value, np.ndarray) and value.shape == (2,):
-        pair = (_number(f"{key}[0]", value[0].item()), _number(f"{key}[1]", value[1].item()))
     else:
         number = _number(key, value)
         pair = (number, number)
@@ -189,30 +193,52 @@ def _point(key: str, value: Any) -> tuple[float, float]:
     return (_number(f"{key}[0]", value[0]), _number(f"{key}[1]", value[1]))
 
 
-def _counts(key: str, value: Any) -> tuple[int, int]:
-    """An int or a 2-sequence as (n_x, n_y)."""
+def _counts(key: str, value: Any, low: int, high: int) -> tuple[int, int]:
+    """An int or a 2-sequence as (n_x, n_y), each in [low, high]."""
     if isinstance(value, Sequence | np.ndarray) and not isinstance(value, str):
         if len(value) != 2:
             raise ValueError(f"{key}: {list(value)} must be an integer or a pair [n_x, n_y]")
         counts = (_integer(f"{key}[0]", value[0]), _integer(f"{key}[1]", value[1]))
     else:
-        number = _integer(key, value)
-        counts = (number, number)
+        counts = (_integer(key, value),) * 2
+    for axis, number in zip("xy", counts, strict=True):
+        _check_range(f"{key} ({axis})", number, low=low, high=high)
     return counts
 
 
 def _grid_counts(key: str, value: Any) -> tuple[int, int]:
-    counts = _counts(key, value)
-    for axis, number in zip("xy", counts, strict=True):
-        _check_range(f"{key} ({axis})", number, low=2, high=_MAX_RESOLUTION)
-    return counts
+    """Height vertices per axis (n_x, n_y)."""
+    return _counts(key, value, 2, _MAX_RESOLUTION)
 
 
 def _material_counts(key: str, value: Any) -> tuple[int, int]:
-    counts = _counts(key, value)
-    for axis, number in zip("xy", counts, strict=True):
-        _check_range(f"{key} ({axis})", number, low=1, high=4 * _MAX_RESOLUTION)
-    return counts
+    """Material cells per axis (n_x, n_y)."""
+    return _counts(key, value, 1, 4 * _MAX_RESOLUTION)
+
+
+def _scalar_if_equal(pair: tuple[Any, Any]) -> Any:
+    """A spec's canonical form of a per-axis value: one number if both axes agree, else the pair."""
+    return pair[0] if pair[0] == pair[1] else pair
+
+
+_POSITIVE: dict[str, Any] = {"low": 0.0, "low_open": True}
+_NON_NEGATIVE: dict[str, Any] = {"low": 0.0}
+
+# Ranges of the shape-primitive parameters, shared by the builders (with_slope, ...) and FeatureSpec so that a scenario
+# table is rejected exactly when its builder would reject the values. Unlisted parameters take any finite number.
+_PARAM_LIMITS: dict[str, dict[str, Any]] = {
+    "angle_rad": {"low": -math.pi / 2, "high": math.pi / 2, "low_open": True, "high_open": True},
+    "radius_m": _POSITIVE,
+    "width_m": _POSITIVE,
+    "depth_m": _NON_NEGATIVE,
+    "transition_m": _NON_NEGATIVE,
+    "blend_m": _NON_NEGATIVE,
+}
+
+
+def _param(key: str, value: Any) -> float:
+    """A shape-primitive parameter as a float within its :data:`_PARAM_LIMITS` range."""
+    return _number(key, value, **_PARAM_LIMITS.get(key, {}))
 
 
 def _material_name(key: str, value: Any) -> str:
@@ -262,9 +288,7 @@ class Terrain:
         heights.setflags(write=False)
         object.__setattr__(self, "heights_m", heights)
         for key in ("half_size_x_m", "half_size_y_m"):
-            value = _number(key, getattr(self, key))
-            _check_range(key, value, low=0.0, low_open=True)
-            object.__setattr__(self, key, value)
+            object.__setattr__(self, key, _number(key, getattr(self, key), **_POSITIVE))
 
         names = tuple(self.material_names)
         if not names:
@@ -448,10 +472,25 @@ def flat(
     return Terrain(np.zeros((n_y, n_x)), half_x, half_y, (material,), np.zeros((1, 1), dtype=_MATERIAL_DTYPE))
 
 
-def _fractal_wavelength_range(half_x: float, half_y: float, n_x: int, n_y: int) -> tuple[float, float]:
-    """Valid wavelength_m range [m]: from two cells (Nyquist) to the longer side of the grid's FFT period."""
+def _fractal_params(
+    prefix: str,
+    half_xy: tuple[float, float],
+    counts: tuple[int, int],
+    amplitude_m: Any,
+    wavelength_m: Any,
+    roughness_beta: Any,
+) -> tuple[float, float, float]:
+    """Validated (amplitude_m, wavelength_m, roughness_beta) of a fractal on this grid (for :func:`fractal` and
+    :class:`TerrainSpec`); error messages name ``<prefix><key>``."""
+    (half_x, half_y), (n_x, n_y) = half_xy, counts
     dx, dy = 2 * half_x / (n_x - 1), 2 * half_y / (n_y - 1)
-    return 2.0 * max(dx, dy), max(n_x * dx, n_y * dy)
+    # from two cells (Nyquist) to the longer side of the grid's FFT period
+    wavelength_limits = {"low": 2.0 * max(dx, dy), "high": max(n_x * dx, n_y * dy)}
+    return (
+        _number(f"{prefix}amplitude_m", amplitude_m, **_NON_NEGATIVE),
+        _number(f"{prefix}wavelength_m", wavelength_m, **wavelength_limits),
+        _number(f"{prefix}roughness_beta", roughness_beta, low=1.0, high=6.0, low_open=True),
+    )
 
 
 def fractal(
@@ -492,13 +531,9 @@ def fractal(
     """
     half_x, half_y = _pair("half_size_m", half_size_m, positive=True)
     n_x, n_y = _grid_counts("resolution", resolution)
-    amplitude_m = _number("amplitude_m", amplitude_m)
-    _check_range("amplitude_m", amplitude_m, low=0.0)
-    wavelength_m = _number("wavelength_m", wavelength_m)
-    low, high = _fractal_wavelength_range(half_x, half_y, n_x, n_y)
-    _check_range("wavelength_m", wavelength_m, low=low, high=high)
-    roughness_beta = _number("roughness_beta", roughness_beta)
-    _check_range("roughness_beta", roughness_beta, low=1.0, high=6.0, low_open=True)
+    amplitude_m, wavelength_m, roughness_beta = _fractal_params(
+        "", (half_x, half_y), (n_x, n_y), amplitude_m, wavelength_m, roughness_beta
+    )
     material = _material_name("material", material)
     if not isinstance(rng, np.random.Generator):
         raise ValueError(f"rng: {type(rng).__name__} is invalid (must be a numpy.random.Generator)")
@@ -543,13 +578,11 @@ def with_slope(
         end_x_m: End of the ramp along the direction [m] (> start_x_m), or None for a ramp to the edge.
         direction_rad: Uphill direction [rad] from the world x axis (0: rising towards +x).
     """
-    angle_rad = _number("angle_rad", angle_rad)
-    _check_range("angle_rad", angle_rad, low=-math.pi / 2, high=math.pi / 2, low_open=True, high_open=True)
-    start_x_m = _number("start_x_m", start_x_m)
+    angle_rad = _param("angle_rad", angle_rad)
+    start_x_m = _param("start_x_m", start_x_m)
     if end_x_m is not None:
-        end_x_m = _number("end_x_m", end_x_m)
-        _check_range("end_x_m", end_x_m, low=start_x_m, low_open=True)
-    s = _along(*_vertex_xy(terrain), _number("direction_rad", direction_rad))
+        end_x_m = _number("end_x_m", end_x_m, low=start_x_m, low_open=True)
+    s = _along(*_vertex_xy(terrain), _param("direction_rad", direction_rad))
     run = np.clip(s - start_x_m, 0.0, None if end_x_m is None else end_x_m - start_x_m)
     return terrain.with_heights(terrain.heights_m + math.tan(angle_rad) * run)
 
@@ -574,11 +607,10 @@ def with_step(
         direction_rad: Direction [rad] from the world x axis in which the step is climbed.
         transition_m: Width of a smooth transition [m] (>= 0).
     """
-    height_m = _number("height_m", height_m)
-    x_m = _number("x_m", x_m)
-    transition_m = _number("transition_m", transition_m)
-    _check_range("transition_m", transition_m, low=0.0)
-    s = _along(*_vertex_xy(terrain), _number("direction_rad", direction_rad))
+    height_m = _param("height_m", height_m)
+    x_m = _param("x_m", x_m)
+    transition_m = _param("transition_m", transition_m)
+    s = _along(*_vertex_xy(terrain), _param("direction_rad", direction_rad))
     if transition_m == 0.0:
         profile = (s >= x_m).astype(np.float64)
     else:
@@ -600,10 +632,9 @@ def with_bump(
         center_xy_m: Bump centre (x, y) [m].
         radius_m: Footprint radius [m] (> 0).
     """
-    height_m = _number("height_m", height_m)
+    height_m = _param("height_m", height_m)
     cx, cy = _point("center_xy_m", center_xy_m)
-    radius_m = _number("radius_m", radius_m)
-    _check_range("radius_m", radius_m, low=0.0, low_open=True)
+    radius_m = _param("radius_m", radius_m)
     x, y = _vertex_xy(terrain)
     return terrain.with_heights(terrain.heights_m + height_m * _raised_cosine(np.hypot(x - cx, y - cy) / radius_m))
 
@@ -627,12 +658,10 @@ def with_trench(
         width_m: Full width at the top [m] (> 0).
         direction_rad: Crossing direction [rad] from the world x axis.
     """
-    depth_m = _number("depth_m", depth_m)
-    _check_range("depth_m", depth_m, low=0.0)
-    x_m = _number("x_m", x_m)
-    width_m = _number("width_m", width_m)
-    _check_range("width_m", width_m, low=0.0, low_open=True)
-    s = _along(*_vertex_xy(terrain), _number("direction_rad", direction_rad))
+    depth_m = _param("depth_m", depth_m)
+    x_m = _param("x_m", x_m)
+    width_m = _param("width_m", width_m)
+    s = _along(*_vertex_xy(terrain), _param("direction_rad", direction_rad))
     return terrain.with_heights(terrain.heights_m - depth_m * _raised_cosine(np.abs(s - x_m) / (0.5 * width_m)))
 
 
@@ -656,11 +685,9 @@ def with_flat_pad(
         height_m: Pad height [m]; None uses the terrain height at the centre.
     """
     cx, cy = _point("center_xy_m", center_xy_m)
-    radius_m = _number("radius_m", radius_m)
-    _check_range("radius_m", radius_m, low=0.0, low_open=True)
-    blend_m = _number("blend_m", blend_m)
-    _check_range("blend_m", blend_m, low=0.0)
-    level = float(terrain.height_at(cx, cy)) if height_m is None else _number("height_m", height_m)
+    radius_m = _param("radius_m", radius_m)
+    blend_m = _param("blend_m", blend_m)
+    level = float(terrain.height_at(cx, cy)) if height_m is None else _param("height_m", height_m)
     x, y = _vertex_xy(terrain)
     r = np.hypot(x - cx, y - cy)
     weight = (r <= radius_m).astype(np.float64) if blend_m == 0.0 else _raised_cosine((r - radius_m) / blend_m)
@@ -736,9 +763,7 @@ class Disc:
     def __post_init__(self) -> None:
         _material_name("disc.material", self.material)
         object.__setattr__(self, "center_xy_m", _point("disc.center_xy_m", self.center_xy_m))
-        radius_m = _number("disc.radius_m", self.radius_m)
-        _check_range("disc.radius_m", radius_m, low=0.0, low_open=True)
-        object.__setattr__(self, "radius_m", radius_m)
+        object.__setattr__(self, "radius_m", _number("disc.radius_m", self.radius_m, **_POSITIVE))
 
     def mask(self, x: FloatArray, y: FloatArray) -> npt.NDArray[np.bool_]:
         """Whether points (x, y) [m] are inside."""
@@ -798,12 +823,11 @@ def with_material_regions(
     index, xx, yy = _resample_materials(terrain, material_resolution)
     names = list(terrain.material_names)
     for i, region in enumerate(regions):
-        if not isinstance(region, HalfPlane | Rectangle | Disc):
+        if not isinstance(region, Region):
             raise ValueError(f"regions[{i}]: {region!r} is not a HalfPlane, Rectangle or Disc")
-        material = _material_name(f"regions[{i}].material", region.material)
-        if material not in names:
-            names.append(material)
-        index = np.where(region.mask(xx, yy), names.index(material), index)
+        if region.material not in names:
+            names.append(region.material)
+        index = np.where(region.mask(xx, yy), names.index(region.material), index)
     return dataclasses.replace(terrain, material_names=tuple(names), material_index=index)
 
 
@@ -849,8 +873,7 @@ def hfield_arrays(
         elevation_z = max − min (or :data:`MIN_ELEVATION_M` for a perfectly flat field, whose data01 is then all
         zero); geom_z_offset_m = min height [m].
     """
-    base_thickness_m = _number("base_thickness_m", base_thickness_m)
-    _check_range("base_thickness_m", base_thickness_m, low=0.0, low_open=True)
+    base_thickness_m = _number("base_thickness_m", base_thickness_m, **_POSITIVE)
     heights = terrain.heights_m
     if z_range_m is None:
         low = float(heights.min())
@@ -936,28 +959,60 @@ def terrain_mesh(
 # Scenario specs: frozen dataclasses mirroring a TOML [terrain] table
 
 
-_FEATURE_KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    # kind: (required keys, optional keys)
-    "slope": (("angle_rad", "start_x_m"), ("end_x_m", "direction_rad")),
-    "step": (("height_m", "x_m"), ("direction_rad", "transition_m")),
-    "bump": (("height_m", "center_xy_m", "radius_m"), ()),
-    "trench": (("depth_m", "x_m", "width_m"), ("direction_rad",)),
-    "pad": (("center_xy_m", "radius_m"), ("blend_m", "height_m")),
+_FEATURE_BUILDERS: dict[str, Callable[..., Terrain]] = {
+    "slope": with_slope,
+    "step": with_step,
+    "bump": with_bump,
+    "trench": with_trench,
+    "pad": with_flat_pad,
 }
-_FEATURE_PARAMS = (
-    "angle_rad",
-    "start_x_m",
-    "end_x_m",
-    "direction_rad",
-    "height_m",
-    "x_m",
-    "transition_m",
-    "center_xy_m",
-    "radius_m",
-    "depth_m",
-    "width_m",
-    "blend_m",
-)
+
+
+def _keyword_names(builder: Callable[..., Terrain]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(required, optional) parameter names of a shape primitive after its ``terrain`` argument."""
+    params = list(inspect.signature(builder).parameters.values())[1:]
+    return (
+        tuple(p.name for p in params if p.default is inspect.Parameter.empty),
+        tuple(p.name for p in params if p.default is not inspect.Parameter.empty),
+    )
+
+
+# kind: (required keys, optional keys), read off the builders' signatures so that a table takes exactly the
+# arguments its builder does
+_FEATURE_KEYS = {kind: _keyword_names(builder) for kind, builder in _FEATURE_BUILDERS.items()}
+
+
+def _check_keys(
+    spec: FeatureSpec | RegionSpec, prefix: str, selector: str, keys: tuple[tuple[str, ...], tuple[str, ...]]
+) -> None:
+    """Check that ``spec`` sets exactly the (required, optional) ``keys`` of its ``selector`` field ("kind",
+    "shape"), storing each as a float or, for ``*_xy_m``, a point. Keys are the fields defaulting to None; errors
+    name ``<prefix>.<key>``."""
+    choice = getattr(spec, selector)
+    required, optional = keys
+    for f in dataclasses.fields(spec):
+        if f.default is not None:  # the selector and other mandatory fields
+            continue
+        key, value = f.name, getattr(spec, f.name)
+        if value is None:
+            if key in required:
+                raise ValueError(f"{prefix}.{key}: is required for {selector} {choice!r} (keys: {', '.join(required)})")
+            continue
+        if key not in required + optional:
+            raise ValueError(
+                f"{prefix}.{key}: is not used by {selector} {choice!r} (valid keys: {', '.join(required + optional)})"
+            )
+        convert = _point if key.endswith("_xy_m") else _number
+        object.__setattr__(spec, key, convert(f"{prefix}.{key}", value))
+
+
+def _given(spec: FeatureSpec | RegionSpec) -> dict[str, Any]:
+    """The keys of ``spec`` that are set, as keyword arguments for its builder or region class."""
+    return {
+        f.name: getattr(spec, f.name)
+        for f in dataclasses.fields(spec)
+        if f.default is None and getattr(spec, f.name) is not None
+    }
 
 
 @dataclass(frozen=True)
@@ -989,51 +1044,27 @@ class FeatureSpec:
     blend_m: float | None = None
 
     def __post_init__(self) -> None:
-        kind = _choice("feature.kind", self.kind, _FEATURE_KEYS)
-        required, optional = _FEATURE_KEYS[kind]
-        for key in _FEATURE_PARAMS:
-            value = getattr(self, key)
-            if value is None:
-                if key in required:
-                    raise ValueError(f"feature.{key}: is required for kind {kind!r} (keys: {', '.join(required)})")
-                continue
-            if key not in required + optional:
-                raise ValueError(
-                    f"feature.{key}: is not used by kind {kind!r} (valid keys: {', '.join(required + optional)})"
-                )
-            value = _point(f"feature.{key}", value) if key == "center_xy_m" else _number(f"feature.{key}", value)
-            object.__setattr__(self, key, value)
-        half_pi = math.pi / 2
-        if self.angle_rad is not None:
-            _check_range("feature.angle_rad", self.angle_rad, low=-half_pi, high=half_pi, low_open=True, high_open=True)
+        kind = _choice("feature.kind", self.kind, _FEATURE_BUILDERS)
+        _check_keys(self, "feature", "kind", _FEATURE_KEYS[kind])
+        # Ranges only once every key has been checked, so that a missing or misplaced key is reported first.
+        for key, limits in _PARAM_LIMITS.items():
+            if getattr(self, key) is not None:
+                _check_range(f"feature.{key}", getattr(self, key), **limits)
         if self.end_x_m is not None:
             _check_range("feature.end_x_m", self.end_x_m, low=self.start_x_m, low_open=True)
-        for key in ("radius_m", "width_m"):
-            if getattr(self, key) is not None:
-                _check_range(f"feature.{key}", getattr(self, key), low=0.0, low_open=True)
-        for key in ("depth_m", "transition_m", "blend_m"):
-            if getattr(self, key) is not None:
-                _check_range(f"feature.{key}", getattr(self, key), low=0.0)
 
     def apply(self, terrain: Terrain) -> Terrain:
         """The terrain with this feature added."""
-        given = {key: getattr(self, key) for key in _FEATURE_PARAMS if getattr(self, key) is not None}
-        builder = {
-            "slope": with_slope,
-            "step": with_step,
-            "bump": with_bump,
-            "trench": with_trench,
-            "pad": with_flat_pad,
-        }[self.kind]
-        return builder(terrain, **given)
+        return _FEATURE_BUILDERS[self.kind](terrain, **_given(self))
 
 
+_REGION_CLASSES: dict[str, type[Region]] = {"half_plane": HalfPlane, "rectangle": Rectangle, "disc": Disc}
+# shape: (required keys, optional keys); not the region classes' signatures, as a table must place a half-plane
 _REGION_KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "half_plane": (("point_xy_m",), ("direction_rad",)),
     "rectangle": (("min_xy_m", "max_xy_m"), ()),
     "disc": (("center_xy_m", "radius_m"), ()),
 }
-_REGION_PARAMS = ("point_xy_m", "direction_rad", "min_xy_m", "max_xy_m", "center_xy_m", "radius_m")
 
 
 @dataclass(frozen=True)
@@ -1058,40 +1089,15 @@ class RegionSpec:
     def __post_init__(self) -> None:
         shape = _choice("region.shape", self.shape, _REGION_KEYS)
         _material_name("region.material", self.material)
-        required, optional = _REGION_KEYS[shape]
-        for key in _REGION_PARAMS:
-            value = getattr(self, key)
-            if value is None:
-                if key in required:
-                    raise ValueError(f"region.{key}: is required for shape {shape!r} (keys: {', '.join(required)})")
-                continue
-            if key not in required + optional:
-                raise ValueError(
-                    f"region.{key}: is not used by shape {shape!r} (valid keys: {', '.join(required + optional)})"
-                )
-            value = (
-                _number(f"region.{key}", value)
-                if key in ("direction_rad", "radius_m")
-                else _point(f"region.{key}", value)
-            )
-            object.__setattr__(self, key, value)
-        if shape == "rectangle":
-            for axis in (0, 1):
-                if self.max_xy_m[axis] <= self.min_xy_m[axis]:  # type: ignore[index]
-                    raise ValueError(
-                        f"region.max_xy_m: {list(self.max_xy_m)} is out of range "  # type: ignore[arg-type]
-                        f"(must be > min_xy_m {list(self.min_xy_m)} on both axes)"  # type: ignore[arg-type]
-                    )
-        if shape == "disc":
-            _check_range("region.radius_m", self.radius_m, low=0.0, low_open=True)  # type: ignore[arg-type]
+        _check_keys(self, "region", "shape", _REGION_KEYS[shape])
+        try:  # the region class checks the values; its messages start with the shape name
+            self.to_region()
+        except ValueError as error:
+            raise ValueError(f"region.{str(error).removeprefix(f'{shape}.')}") from None
 
     def to_region(self) -> Region:
         """The region object."""
-        if self.shape == "half_plane":
-            return HalfPlane(self.material, self.point_xy_m, self.direction_rad or 0.0)  # type: ignore[arg-type]
-        if self.shape == "rectangle":
-            return Rectangle(self.material, self.min_xy_m, self.max_xy_m)  # type: ignore[arg-type]
-        return Disc(self.material, self.center_xy_m, self.radius_m)  # type: ignore[arg-type]
+        return _REGION_CLASSES[self.shape](self.material, **_given(self))
 
 
 _KIND_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -1140,15 +1146,15 @@ class TerrainSpec:
         kind = _choice("terrain.kind", self.kind, _KIND_DEFAULTS)
         defaults = _KIND_DEFAULTS[kind]
         half = _pair("terrain.half_size_m", self.half_size_m, positive=True)
-        object.__setattr__(self, "half_size_m", half[0] if half[0] == half[1] else half)
+        object.__setattr__(self, "half_size_m", _scalar_if_equal(half))
         resolution = defaults["resolution"] if self.resolution is None else self.resolution
-        n_x, n_y = _grid_counts("terrain.resolution", resolution)
-        object.__setattr__(self, "resolution", n_x if n_x == n_y else (n_x, n_y))
+        counts = _grid_counts("terrain.resolution", resolution)
+        object.__setattr__(self, "resolution", _scalar_if_equal(counts))
         material = defaults["material"] if self.material is None else self.material
         object.__setattr__(self, "material", _material_name("terrain.material", material))
         if self.material_resolution is not None:
-            m_x, m_y = _material_counts("terrain.material_resolution", self.material_resolution)
-            object.__setattr__(self, "material_resolution", m_x if m_x == m_y else (m_x, m_y))
+            material_counts = _material_counts("terrain.material_resolution", self.material_resolution)
+            object.__setattr__(self, "material_resolution", _scalar_if_equal(material_counts))
 
         if kind == "flat":
             for key in _FRACTAL_ONLY:
@@ -1158,19 +1164,10 @@ class TerrainSpec:
             for key in ("amplitude_m", "wavelength_m"):
                 if getattr(self, key) is None:
                     raise ValueError(f"terrain.{key}: is required for kind 'fractal'")
-            amplitude = _number("terrain.amplitude_m", self.amplitude_m)
-            _check_range("terrain.amplitude_m", amplitude, low=0.0)
-            wavelength = _number("terrain.wavelength_m", self.wavelength_m)
-            low, high = _fractal_wavelength_range(half[0], half[1], n_x, n_y)
-            _check_range("terrain.wavelength_m", wavelength, low=low, high=high)
-            beta = _number(
-                "terrain.roughness_beta",
-                defaults["roughness_beta"] if self.roughness_beta is None else self.roughness_beta,
-            )
-            _check_range("terrain.roughness_beta", beta, low=1.0, high=6.0, low_open=True)
-            object.__setattr__(self, "amplitude_m", amplitude)
-            object.__setattr__(self, "wavelength_m", wavelength)
-            object.__setattr__(self, "roughness_beta", beta)
+            beta = defaults["roughness_beta"] if self.roughness_beta is None else self.roughness_beta
+            values = _fractal_params("terrain.", half, counts, self.amplitude_m, self.wavelength_m, beta)
+            for key, value in zip(_FRACTAL_ONLY, values, strict=True):
+                object.__setattr__(self, key, value)
 
         for key in ("features", "regions"):
             raw = getattr(self, key)
@@ -1240,11 +1237,8 @@ def build(spec: TerrainSpec, rng: np.random.Generator | None = None) -> Terrain:
         terrain = flat(spec.half_size_m, spec.resolution, spec.material)  # type: ignore[arg-type]
     for feature in spec.features:
         terrain = feature.apply(terrain)
-    material_resolution = spec.material_resolution
-    if material_resolution is None and spec.regions:
-        nrow, ncol = terrain.heights_m.shape
-        material_resolution = (ncol, nrow)
-    terrain = uniform(terrain, spec.material, material_resolution)  # type: ignore[arg-type]
+    # with regions and no material_resolution, painting the 1×1 map below takes the height grid's resolution
+    terrain = uniform(terrain, spec.material, spec.material_resolution)  # type: ignore[arg-type]
     if spec.regions:
         terrain = with_material_regions(terrain, [region.to_region() for region in spec.regions])
     return terrain
@@ -1277,8 +1271,7 @@ def transition_spec(
         after: Material for x >= x0_m.
         material_cell_m: Material cell length along x [m] (> 0); the boundary lies within half of it of x0_m.
     """
-    material_cell_m = _number("material_cell_m", material_cell_m)
-    _check_range("material_cell_m", material_cell_m, low=0.0, low_open=True)
+    material_cell_m = _number("material_cell_m", material_cell_m, **_POSITIVE)
     half_x, _ = _pair("half_size_m", half_size_m, positive=True)
     return TerrainSpec(
         kind="flat",
