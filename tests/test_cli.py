@@ -103,6 +103,10 @@ def test_default_out_dir_is_under_runs(tmp_path: Path, capsys: pytest.CaptureFix
     (["run", "{file}", "--controllers", "adrc"], ("{file}", "controllers", '"adrc"', "morin, hbz")),
     (["run", "{file}", "--controllers", "pid"], ("{file}", '"pid"')),
     (["run", "{file}", "--bogus"], ("--bogus",)),
+    (["run", "{file}", "--runs", "1000000000"], ("--runs", "1000000000", "[1, 1000]")),
+    (["run", "{file}", "--out", ""], ("--out", "''")),
+    (["run", "{file}", "--out", "{file}/sub"], ("--out", "{file}/sub", "cannot create")),
+    (["run", "{file}", "--out", "{file}"], ("--out", "{file}", "not a directory")),
     (["run"], ("SCENARIO",)),
     (["fly"], ("fly",)),
     ([], ("COMMAND",)),
@@ -122,6 +126,16 @@ def test_bad_options_give_one_line_exit_2(tmp_path: Path, capsys: pytest.Capture
     assert code == 2
     assert_one_line_error(err, *(f.replace("{file}", file) for f in fragments))
     assert not (tmp_path / "runs").exists()
+
+
+def test_run_prints_the_output_directory_last(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    file = write(tmp_path, mutated(KINEMATIC, "runs", 1))
+    out_dir = tmp_path / "out"
+    code, out, err = run_cli(capsys, ["run", str(file), "--out", str(out_dir), "--rerun", "off", "--no-plots",
+                                      "--controllers", "morin,morin"])
+    assert code == 0, err
+    assert out.splitlines()[-1] == f"results: {out_dir}"
+    assert "1 controller(s) × 1 run(s)" in err  # a repeated name runs once and is counted once
 
 
 def test_help_exits_0(capsys: pytest.CaptureFixture[str]) -> None:

@@ -291,6 +291,21 @@ BAD_INPUT: list[tuple[str, dict[str, Any], str, Any, tuple[str, ...]]] = [
      ("path.points[0]", "[0.0, 0.0, 0.0]")),
     ("missing-csv", KINEMATIC, "path", {"shape": "waypoints", "file": "nope.csv"},
      ("path.file", '"nope.csv"', "not found")),
+    # non-finite and absurd numbers: rejected at the key, never a traceback or a failed run later
+    ("nan-in-optional-tuple", KINEMATIC, "initial.pose", [0.0, math.nan, 0.0], ("initial.pose[1]", "nan", "finite")),
+    ("nan-in-optional-number", MUJOCO, "plant.friction_override", math.nan, ("plant.friction_override", "finite")),
+    ("range-icr-huge", KINEMATIC, "plant.x_c_m", 1e300, ("plant.x_c_m", "1e+300", "[-100, 100] m")),
+    ("range-start-yaw-degrees", KINEMATIC, "path.start", [0.0, 0.0, 90.0], ("path.start[2]", "90.0", "2π")),
+    ("range-waypoint-huge", KINEMATIC, "path", {"shape": "waypoints", "points": [[0.0, 0.0], [1e300, 1.0]]},
+     ("path.points", "waypoint 1", "[-1e7, 1e7] m")),
+    ("range-waypoints-too-long", KINEMATIC, "path", {"shape": "waypoints", "points": [[0.0, 0.0], [2e5, 0.0]]},
+     ("path.points", "200000 m")),
+    ("range-circle-too-long", KINEMATIC, "path", {"shape": "circle", "radius_m": 1e4, "turns": 50.0},
+     ("path.turns", "50.0", "at most")),
+    ("segment-empty-table", KINEMATIC, "path", {"shape": "segments", "segments": [{}]},
+     ("path.segments[0]", "length_m", "radius_m")),
+    ("segment-arc-without-angle", KINEMATIC, "path", {"shape": "segments", "segments": [{"radius_m": 3.0}]},
+     ("path.segments[0].angle_rad", "missing")),
 ]
 
 
@@ -324,6 +339,8 @@ def test_invalid_toml(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
 
 @pytest.mark.parametrize(("content", "fragments"), [
     ("x_m,y_m\n1.0,1.0\n1.0,1.0\n", ("two distinct", "(got 1)")),
+    ("x_m,y_m\n3.0,4.0\n", ("two distinct", "(got 1)")),
+    ("0,0\n1e300,0\n", ("waypoint 1", "[-1e7, 1e7] m")),
     ("x_m,y_m\n", ("two distinct", "(got 0)")),
     ("x_m,y_m\n0,0\n1,oops\n", ("line 3", "oops")),
     ("x_m,y_m\n0,0\n1\n", ("line 3",)),

@@ -19,9 +19,10 @@ diverged run is a result and exits 0).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path as FsPath
 from typing import Any, NoReturn
 
@@ -43,44 +44,40 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} must be ≥ 1")
-    return value
+def _option_type(convert: type, violated: Callable[[Any], str | None]) -> Callable[[str], Any]:
+    """An argparse ``type``: ``convert`` the text (``int`` or ``float``), then reject it if ``violated(value)``
+    names a rule (``"a finite number > 0"``)."""
+
+    def parse(text: str) -> Any:
+        try:
+            value = convert(text)
+        except ValueError:
+            kind = "an integer" if convert is int else "a number"
+            raise argparse.ArgumentTypeError(f"{text!r} is not {kind}") from None
+        rule = violated(value)
+        if rule:
+            raise argparse.ArgumentTypeError(f"{value} must be {rule}")
+        return value
+
+    return parse
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if not 0 <= value < 2**63:
-        raise argparse.ArgumentTypeError(f"{value} must be in [0, 2^63)")
-    return value
+def _outside_scenario_interval(name: str) -> Callable[[int], str | None]:
+    """The rule of the loader's ``tracksim.scenario.<name>``, so ``--runs``/``--seed`` match the file's keys."""
+
+    def violated(value: int) -> str | None:
+        from tracksim import scenario  # when parsing, not at import: `tracksim --help` stays fast
+
+        interval = getattr(scenario, name)
+        return None if value in interval else f"in {interval.text}"
+
+    return violated
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"{value} must be a finite number > 0")
-    return value
-
-
-def _nonnegative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0 <= value < float("inf"):
-        raise argparse.ArgumentTypeError(f"{value} must be a finite number ≥ 0")
-    return value
+_runs = _option_type(int, _outside_scenario_interval("RUNS_INTERVAL"))
+_seed = _option_type(int, _outside_scenario_interval("SEED_INTERVAL"))
+_positive_float = _option_type(float, lambda value: None if 0 < value < math.inf else "a finite number > 0")
+_nonnegative_float = _option_type(float, lambda value: None if 0 <= value < math.inf else "a finite number ≥ 0")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -94,7 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML), e.g. scenarios/sand-curved.toml")
     run.add_argument("--controllers", nargs="+", metavar="NAME",
                      help="subset of the scenario's controllers (space or comma separated)")
-    run.add_argument("--runs", type=_positive_int, metavar="K", help="number of runs per controller")
+    run.add_argument("--runs", type=_runs, metavar="K", help="number of runs per controller")
     run.add_argument("--seed", type=_seed, metavar="S", help="root seed")
     run.add_argument("--out", metavar="DIR", help="output directory (default runs/<scenario>-<YYYYmmdd-HHMMSS>)")
     run.add_argument("--rerun", nargs="+", metavar="MODE", default=["save"],
@@ -109,7 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("what", choices=["table3"], help="what to reproduce")
     rep.add_argument("--json", metavar="FILE", help="also write the numbers as JSON")
     rep.add_argument("--noise", action="store_true", help="measurement noise of Table 8 (σ 0.01 m, 1°), seeded")
-    rep.add_argument("--runs", type=_positive_int, default=5, metavar="K", help="runs per cell (default 5)")
+    rep.add_argument("--runs", type=_runs, default=5, metavar="K", help="runs per cell (default 5)")
     rep.add_argument("--seed", type=_seed, default=0, metavar="S", help="root seed (default 0)")
     rep.add_argument("--reconstruction", metavar="NAME|all",
                      help="which reconstruction of the unknowns (default: the chosen one); 'all' compares them")
@@ -176,39 +173,30 @@ def _split_names(values: Sequence[str] | None) -> list[str] | None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from tracksim.runner import run_scenario, summary_rows
+    from tracksim.results import format_summary_table
+    from tracksim.runner import run_scenario, select_controllers, summary_rows
     from tracksim.scenario import load_scenario
 
     rerun_mode, rerun_url = _parse_rerun(args.rerun)
     names = _split_names(args.controllers)
     scenario = load_scenario(args.scenario)
-    if names:
-        from tracksim.runner import select_controllers
-
-        select_controllers(scenario, names)  # raises ScenarioError before anything is written
+    specs = select_controllers(scenario, names)  # raises ScenarioError before anything is written
+    if args.out == "":
+        raise UsageError("tracksim run: --out: '' is not a directory name")
     out_dir = FsPath(args.out) if args.out else FsPath("runs") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    if out_dir.exists() and not out_dir.is_dir():
-        raise UsageError(f"tracksim run: --out: {str(out_dir)!r} exists and is not a directory")
-    runs = args.runs or scenario.runs
-    n_ctrl = len(names or scenario.controllers)
-    _err(f"tracksim: {scenario.name}: {n_ctrl} controller(s) × {runs} run(s) → {out_dir}")
-    interrupted = False
-    results: list[Any] = []
+    _make_out_dir(out_dir)
+    _err(f"tracksim: {scenario.name}: {len(specs)} controller(s) × {args.runs or scenario.runs} run(s) → {out_dir}")
     try:
         results = run_scenario(scenario, out_dir, rerun_mode, controllers=names, runs=args.runs, seed=args.seed,
                                progress=True, max_time_s=args.max_time, rerun_url=rerun_url,
                                plots=not args.no_plots)
     except KeyboardInterrupt:
-        interrupted = True
-    if interrupted:
         _err(f"tracksim: interrupted; the finished runs are in {out_dir} (summary.csv, recording.rrd)")
         return EXIT_INTERRUPTED
-    rows = summary_rows(results, scenario.path.build(), scenario.metrics)
-    print(_format_table(rows))
+    print(format_summary_table(summary_rows(results, scenario.path.build(), scenario.metrics)))
     for r in results:
         if r.status in ("diverged", "error"):
             print(f"  {r.controller} run {r.run_index}: {r.status}: {r.reason}")
-    print(f"results: {out_dir}")
     print(f"summary: {out_dir / 'summary.csv'}")
     rrd = out_dir / "recording.rrd"
     if rerun_mode != "off" and rrd.exists():
@@ -216,6 +204,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     pngs = sorted(out_dir.glob("*.png"))
     if pngs:
         print("plots:   " + ", ".join(str(p) for p in pngs))
+    print(f"results: {out_dir}")  # last, so scripts can take the run directory from the final line
     errors = [r for r in results if r.status == "error"]
     if errors:
         # A diverged run is a result about the controller; an exception is a bug: make it visible to scripts.
@@ -225,31 +214,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _format_table(rows: list[dict[str, Any]]) -> str:
+def _make_out_dir(out_dir: FsPath) -> None:
+    """Create the run directory up front, so a bad ``--out`` is a one-line usage error, not a traceback later."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UsageError(f"tracksim run: --out: {str(out_dir)!r} exists and is not a directory")
     try:
-        from tracksim.results import format_summary_table
-    except ImportError:
-        format_summary_table = None
-    if format_summary_table is not None:
-        return format_summary_table(rows)
-    columns = [("controller", "controller", "{}"), ("runs", "runs", "{}"), ("finished", "finished", "{}"),
-               ("cross_track_mrms_m", "y_e mRMS [m]", "{:.3f}"), ("cross_track_mstd_m", "y_e mSTD [m]", "{:.3f}"),
-               ("heading_mrms_rad", "θ_e mRMS [rad]", "{:.3f}"), ("heading_mstd_rad", "θ_e mSTD [rad]", "{:.3f}"),
-               ("max_abs_cross_track_m", "max|y_e| [m]", "{:.3f}"),
-               ("mean_time_to_finish_s", "finish [s]", "{:.1f}"), ("status", "status", "{}")]
-    cells = [[title for _, title, _ in columns]]
-    for row in rows:
-        line = []
-        for key, _, fmt in columns:
-            value = row.get(key, "")
-            try:
-                line.append(fmt.format(value) if value != "" else "")
-            except (ValueError, TypeError):
-                line.append(str(value))
-        cells.append(line)
-    widths = [max(len(r[i]) for r in cells) for i in range(len(columns))]
-    return "\n".join("  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True)))
-                     for r in cells)
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"tracksim run: --out: {str(out_dir)!r}: cannot create it ({exc.strerror or exc})") from None
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -273,7 +245,8 @@ def _cmd_list(args: argparse.Namespace) -> int:
             continue
         rel = file.relative_to(SCENARIOS_DIR.parent)
         ctrl = ",".join(head["controllers"])
-        print(f"{file.stem:<{width}}  {head['plant']:<9}  k={head['runs']:<2}  {ctrl:<15}  {head['description']}"
+        description = " ".join(str(head["description"]).split())  # a multi-line TOML string stays on one line
+        print(f"{file.stem:<{width}}  {head['plant']!s:<9}  k={head['runs']!s:<2}  {ctrl:<15}  {description}"
               f"  [{rel}]")
     return EXIT_OK
 
@@ -294,13 +267,8 @@ def _progress_callback() -> Any:
 
 
 def _write_json_file(path: str, obj: Any) -> None:
-    try:
-        from tracksim.results import write_json
-    except ImportError:
-        import json
+    from tracksim.results import write_json
 
-        FsPath(path).write_text(json.dumps(obj, indent=2) + "\n", encoding="utf-8")
-        return
     write_json(FsPath(path), obj)
 
 

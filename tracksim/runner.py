@@ -24,7 +24,6 @@ Output directory::
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import platform
 import shutil
@@ -37,7 +36,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tracksim.scenario import PlantSpec, Scenario, ScenarioError
+from tracksim.results import write_json, write_run_csv, write_runs_index, write_summary
+from tracksim.scenario import RUNS_INTERVAL, SEED_INTERVAL, PlantSpec, Scenario, ScenarioError
 from tracksim.seeding import run_seeds
 from tracksim.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
 
@@ -119,6 +119,8 @@ def _versions() -> dict[str, str]:
 
 
 def _jsonable(value: Any) -> Any:
+    """``value`` as JSON types; unlike ``tracksim.results.write_json`` it falls back to ``repr`` for objects JSON
+    cannot hold (the vehicle parameters and terrain of ``meta.json``), so writing the metadata never fails."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
     if isinstance(value, dict):
@@ -134,44 +136,6 @@ def _jsonable(value: Any) -> Any:
     if value is None or isinstance(value, bool | int | float | str):
         return value
     return repr(value)
-
-
-def _write_json(path: FsPath, obj: Any) -> None:
-    try:
-        from tracksim.results import write_json
-    except ImportError:
-        path.write_text(json.dumps(_jsonable(obj), indent=2) + "\n", encoding="utf-8")
-        return
-    write_json(path, _jsonable(obj))
-
-
-def _write_run_csv(out_dir: FsPath, result: RunResult) -> None:
-    try:
-        from tracksim.results import write_run_csv
-    except ImportError:
-        runs_dir = out_dir / "runs"
-        runs_dir.mkdir(parents=True, exist_ok=True)
-        traj = result.trajectory
-        data = np.column_stack([traj[n] for n in traj.names]) if len(traj) else np.zeros((0, len(traj.names)))
-        np.savetxt(runs_dir / f"{result.controller}_run{result.run_index:02d}.csv", data, delimiter=",",
-                   header=",".join(traj.names), comments="")
-        return
-    write_run_csv(out_dir, result)
-
-
-def _write_summary(out_dir: FsPath, rows: list[dict[str, Any]]) -> None:
-    try:
-        from tracksim.results import write_summary
-    except ImportError:
-        import csv
-
-        keys = list(dict.fromkeys(k for row in rows for k in row))
-        with (out_dir / "summary.csv").open("w", newline="", encoding="utf-8") as handle:
-            writer = csv.DictWriter(handle, fieldnames=keys)
-            writer.writeheader()
-            writer.writerows(rows)
-        return
-    write_summary(out_dir, rows)
 
 
 def _progress_bar(total: int, enabled: bool) -> Any:
@@ -239,10 +203,10 @@ def run_scenario(
     specs = select_controllers(scenario, controllers)
     n_runs = scenario.runs if runs is None else runs
     root_seed = scenario.seed if seed is None else seed
-    if n_runs < 1:
-        raise ScenarioError(scenario.file, "runs", n_runs, "must be ≥ 1")
-    if root_seed < 0:
-        raise ScenarioError(scenario.file, "seed", root_seed, "must be ≥ 0")
+    if n_runs not in RUNS_INTERVAL:
+        raise ScenarioError(scenario.file, "runs", n_runs, f"must be in {RUNS_INTERVAL.text}")
+    if root_seed not in SEED_INTERVAL:
+        raise ScenarioError(scenario.file, "seed", root_seed, f"must be in {SEED_INTERVAL.text}")
     if max_time_s is not None and not max_time_s > 0:
         raise ValueError(f"max_time_s: {max_time_s!r} must be > 0")
     out = FsPath(out_dir)
@@ -268,7 +232,7 @@ def run_scenario(
         "initial": scenario.initial, "sensors": scenario.sensors.nav, "loop": loop, "metrics": scenario.metrics,
         "overrides": {s.name: {"preset": s.preset, **s.overrides} for s in specs},
     }
-    _write_json(out / "meta.json", meta)
+    write_json(out / "meta.json", _jsonable(meta))
 
     results: list[RunResult] = []
     wall_start = time.perf_counter()
@@ -285,7 +249,7 @@ def run_scenario(
                     result = _one_run(scenario, spec, terrain, path, initial_pose, loop, run_index, run_seed,
                                       run_closed_loop)
                     results.append(result)
-                    _write_run_csv(out, result)
+                    write_run_csv(out, result)
                     log.log_run(result)
                     if on_run is not None:
                         on_run(result)
@@ -323,15 +287,10 @@ def _one_run(scenario: Scenario, spec: Any, terrain: Any, path: Any, initial_pos
 def _finish(out: FsPath, meta: dict[str, Any], results: list[RunResult], path: Any, scenario: Scenario,
             status: str, wall_start: float) -> None:
     rows = summary_rows(results, path, scenario.metrics) if results else []
-    _write_summary(out, rows)
-    try:
-        from tracksim.results import write_runs_index
-    except ImportError:
-        pass
-    else:
-        write_runs_index(out, results)
+    write_summary(out, rows)
+    write_runs_index(out, results)
     meta.update(status=status, wall_time_s=round(time.perf_counter() - wall_start, 3),
                 results=[{"controller": r.controller, "run_index": r.run_index, "seed": r.seed, "status": r.status,
                           "reason": r.reason, "time_to_finish_s": r.time_to_finish_s, "samples": len(r.trajectory)}
                          for r in results])
-    _write_json(out / "meta.json", meta)
+    write_json(out / "meta.json", _jsonable(meta))

@@ -76,6 +76,7 @@ import numpy as np
 
 from controllers.conventions import MIN_ICR_SPREAD_M
 from tracksim.metrics import MetricWindow
+from tracksim.sensors import NavSensorConfig
 
 __all__ = [
     "ControllerSpec",
@@ -91,6 +92,9 @@ __all__ = [
     "read_scenario_header",
     "shipped_scenarios",
     "SCENARIOS_DIR",
+    "MAX_RUNS",
+    "RUNS_INTERVAL",
+    "SEED_INTERVAL",
 ]
 
 #: The shipped scenarios (``scenarios/`` at the repository root).
@@ -102,6 +106,13 @@ PLANT_KINDS = ("kinematic", "mujoco")
 VEHICLES = ("themis",)
 #: Two waypoints closer than this [m] are the same point.
 DISTINCT_POINT_TOLERANCE_M = 1e-9
+#: Most runs k per controller: the runner keeps every run's trajectory in memory until the end.
+MAX_RUNS = 1000
+#: Longest path [m]: the path is sampled every few centimetres, so this bounds its memory (about 1 GB at 1e5 m).
+MAX_PATH_LENGTH_M = 1e5
+#: Coordinates beyond this [m] are rejected (UTM northings are < 1e7 m); larger ones overflow the path maths.
+MAX_COORDINATE_M = 1e7
+_COORDINATE = "[-1e7, 1e7] m"  # ±MAX_COORDINATE_M
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -155,18 +166,85 @@ class ScenarioError(ValueError):
 
 
 class _FieldError(ValueError):
-    """Raised by our own ``__post_init__`` checks, naming the field, so the loader can point at the key."""
+    """Raised by our own ``__post_init__`` checks, naming the field, so the loader can point at the key.
+
+    ``field_name`` may carry an index (``start[2]``) or be "" for the table as a whole; ``value`` may be
+    ``_MISSING`` (a required key that is absent).
+    """
 
     def __init__(self, field_name: str, value: Any, message: str) -> None:
         self.field_name = field_name
         self.value = value
         self.message = message
-        super().__init__(f"{field_name} = {format_value(value)}: {message}")
+        super().__init__(f"{field_name or 'table'}: {message}")
 
 
 def _require(condition: bool, field_name: str, value: Any, message: str) -> None:
     if not condition:
         raise _FieldError(field_name, value, message)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Declared ranges: a field's interval is written once, beside its default, and is also its error message
+# ---------------------------------------------------------------------------------------------------------------
+
+_INTERVAL = re.compile(r"([\[(])\s*([^,]+?)\s*,\s*([^\]\)]+?)\s*([\])])\s*(.*)")
+
+
+def _interval_bound(text: str) -> float:
+    """``"1e5"``, ``"2^63"``, ``"-π"`` or ``"20π"`` as a number."""
+    if "^" in text:
+        base, exponent = text.split("^")
+        return float(base) ** float(exponent)
+    if text.endswith("π"):
+        factor = text[:-1]
+        return (-1.0 if factor == "-" else float(factor or 1.0)) * math.pi
+    return float(text)
+
+
+class _Interval:
+    """An interval such as ``(0, 1e5] m``: its text (also shown in messages) and its bounds."""
+
+    def __init__(self, text: str) -> None:
+        match = _INTERVAL.fullmatch(text)
+        if match is None:
+            raise ValueError(f"bad interval {text!r}")  # a typo in this module, caught at import
+        opening, low, high, closing, _unit = match.groups()
+        self.text = text
+        self._low, self._high = _interval_bound(low), _interval_bound(high)
+        self._low_closed, self._high_closed = opening == "[", closing == "]"
+
+    def __contains__(self, value: float) -> bool:
+        above = value >= self._low if self._low_closed else value > self._low
+        below = value <= self._high if self._high_closed else value < self._high
+        return above and below
+
+
+def _within(default: Any, *intervals: str) -> Any:
+    """A dataclass field whose value must lie in ``intervals`` (one per element of a tuple), checked by
+    :func:`_check_intervals`; ``None`` is not checked."""
+    return field(default=default, metadata={"intervals": tuple(_Interval(t) for t in intervals)})
+
+
+def _check_intervals(spec: Any) -> None:
+    """Raise :class:`_FieldError` for the first field of ``spec`` outside its declared interval."""
+    for f in dataclasses.fields(spec):
+        intervals = f.metadata.get("intervals")
+        value = getattr(spec, f.name)
+        if not intervals or value is None:
+            continue
+        if isinstance(value, tuple):
+            for i, (item, interval) in enumerate(zip(value, intervals, strict=True)):
+                _require(item in interval, f"{f.name}[{i}]", item, f"must be in {interval.text}")
+        else:
+            _require(value in intervals[0], f.name, value, f"must be in {intervals[0].text}")
+
+
+#: Valid k and root seed, for the file's ``runs``/``seed`` and the command line's ``--runs``/``--seed``.
+RUNS_INTERVAL = _Interval(f"[1, {MAX_RUNS}]")
+SEED_INTERVAL = _Interval("[0, 2^63)")
+# A yaw beyond ±2π is almost certainly degrees written as radians.
+_POSE = (_COORDINATE, _COORDINATE, "[-2π, 2π] rad")
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -195,31 +273,24 @@ class PlantSpec:
     """
 
     kind: Literal["kinematic", "mujoco"]
-    y_left_m: float = 1.0
-    y_right_m: float = -1.0
-    x_c_m: float = 0.0
-    gauge_m: float = 2.0
+    y_left_m: float = _within(1.0, "[-100, 100] m")
+    y_right_m: float = _within(-1.0, "[-100, 100] m")
+    x_c_m: float = _within(0.0, "[-100, 100] m")
+    gauge_m: float = _within(2.0, "(0, 10] m")
     vehicle: str = "themis"
-    timestep_s: float = 0.002
-    friction_override: float | None = None
-    motion_resistance_override: float | None = None
+    timestep_s: float = _within(0.002, "(0, 0.01] s")
+    friction_override: float | None = _within(None, "(0, 3]")
+    motion_resistance_override: float | None = _within(None, "[0, 1]")
     terrain: Any = None
     materials: Any = None
     vehicle_params: Any = None
 
     def __post_init__(self) -> None:
         _require(self.kind in PLANT_KINDS, "kind", self.kind, f"must be one of {', '.join(PLANT_KINDS)}")
+        _check_intervals(self)
         _require(self.y_left_m - self.y_right_m >= MIN_ICR_SPREAD_M, "y_left_m", self.y_left_m,
                  f"must be ≥ y_right_m + {MIN_ICR_SPREAD_M} = {self.y_right_m + MIN_ICR_SPREAD_M} "
                  "(left track ICR left of the right one)")
-        _require(0.0 < self.gauge_m <= 10.0, "gauge_m", self.gauge_m, "must be in (0, 10] m")
-        _require(0.0 < self.timestep_s <= 0.01, "timestep_s", self.timestep_s, "must be in (0, 0.01] s")
-        if self.friction_override is not None:
-            _require(0.0 < self.friction_override <= 3.0, "friction_override", self.friction_override,
-                     "must be in (0, 3]")
-        if self.motion_resistance_override is not None:
-            _require(0.0 <= self.motion_resistance_override <= 1.0, "motion_resistance_override",
-                     self.motion_resistance_override, "must be in [0, 1]")
 
     @property
     def track_gauge_m(self) -> float:
@@ -252,24 +323,29 @@ class PlantSpec:
 class SegmentSpec:
     """One piece of a ``segments`` path: a straight (``length_m``) or an arc (``radius_m``, ``angle_rad``)."""
 
-    length_m: float | None = None
-    radius_m: float | None = None
-    angle_rad: float | None = None
+    length_m: float | None = _within(None, f"(0, {MAX_PATH_LENGTH_M:g}] m")
+    radius_m: float | None = _within(None, "(0, 1e4] m")
+    angle_rad: float | None = _within(None, "[-20π, 20π] rad")
 
     def __post_init__(self) -> None:
         if self.length_m is not None:
             _require(self.radius_m is None and self.angle_rad is None, "length_m", self.length_m,
                      "a segment is either a straight (length_m) or an arc (radius_m, angle_rad)")
-            _require(0.0 < self.length_m <= 1e5, "length_m", self.length_m, "must be in (0, 1e5] m")
-            return
-        _require(self.radius_m is not None and self.angle_rad is not None, "radius_m", self.radius_m,
-                 "a segment needs length_m (straight) or both radius_m and angle_rad (arc)")
-        assert self.radius_m is not None and self.angle_rad is not None
-        _require(0.0 < self.radius_m <= 1e4, "radius_m", self.radius_m, "must be in (0, 1e4] m")
-        _require(0.0 < abs(self.angle_rad) <= 20.0 * math.pi, "angle_rad", self.angle_rad,
-                 "must be non-zero, |angle| ≤ 20π rad")
+        elif self.radius_m is None and self.angle_rad is None:
+            raise _FieldError("", _MISSING, "a segment needs length_m (straight) or radius_m and angle_rad (arc)")
+        else:
+            for name in ("radius_m", "angle_rad"):
+                _require(getattr(self, name) is not None, name, _MISSING, "required key is missing for an arc")
+            _require(self.angle_rad != 0.0, "angle_rad", self.angle_rad, "must be non-zero")
+        _check_intervals(self)
+
+    @property
+    def arc_length_m(self) -> float:
+        """Length of the segment along the path [m]."""
+        return self.length_m if self.length_m is not None else self.radius_m * abs(self.angle_rad)  # type: ignore
 
     def build(self) -> Any:
+        """The segment (``tracksim.paths.Straight`` or ``Arc``)."""
         from tracksim.paths import Arc, Straight
 
         if self.length_m is not None:
@@ -300,27 +376,31 @@ class PathSpec:
     """
 
     shape: Literal["straight", "circle", "segments", "figure3", "curved", "waypoints"]
-    length_m: float = 30.0
-    radius_m: float = 10.0
-    turns: float = 1.0
+    length_m: float = _within(30.0, f"(0, {MAX_PATH_LENGTH_M:g}] m")
+    radius_m: float = _within(10.0, "(0, 1e4] m")
+    turns: float = _within(1.0, "(0, 100]")
     left: bool = True
     segments: tuple[SegmentSpec, ...] = ()
-    start: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    start: tuple[float, float, float] = _within((0.0, 0.0, 0.0), *_POSE)
     variant: str | None = None
     file: str | None = None
     points: tuple[tuple[float, float], ...] | None = None
     smooth: bool = True
-    spacing_m: float = 0.05
+    spacing_m: float = _within(0.05, "(0, 1] m")
 
     def __post_init__(self) -> None:
         _require(self.shape in PATH_SHAPES, "shape", self.shape, f"must be one of {', '.join(PATH_SHAPES)}")
-        _require(0.0 < self.length_m <= 1e5, "length_m", self.length_m, "must be in (0, 1e5] m")
-        _require(0.0 < self.radius_m <= 1e4, "radius_m", self.radius_m, "must be in (0, 1e4] m")
-        _require(0.0 < self.turns <= 100.0, "turns", self.turns, "must be in (0, 100]")
-        _require(0.0 < self.spacing_m <= 1.0, "spacing_m", self.spacing_m, "must be in (0, 1] m")
-        _require(all(math.isfinite(v) for v in self.start), "start", list(self.start), "must be finite")
-        _require(self.shape != "segments" or len(self.segments) > 0, "segments", list(self.segments),
-                 "needs at least one segment")
+        _check_intervals(self)
+        if self.shape == "segments":
+            _require(len(self.segments) > 0, "segments", list(self.segments), "needs at least one segment")
+            total = sum(s.arc_length_m for s in self.segments)
+            _require(total <= MAX_PATH_LENGTH_M, "segments", list(self.segments),
+                     f"the segments add up to {total:.0f} m; at most {MAX_PATH_LENGTH_M:g} m")
+        if self.shape == "circle":
+            total = 2.0 * math.pi * self.radius_m * self.turns
+            _require(total <= MAX_PATH_LENGTH_M, "turns", self.turns,
+                     f"with radius_m = {self.radius_m:g} the circle is {total:.0f} m long; "
+                     f"at most {MAX_PATH_LENGTH_M:g} m")
 
     def build(self) -> Any:
         """The path (``tracksim.paths.Path``)."""
@@ -356,23 +436,17 @@ class InitialSpec:
         jitter_yaw_rad: Std dev of a per-run random start heading perturbation [rad].
     """
 
-    offset_m: float = 0.0
-    heading_offset_rad: float = 0.0
-    pose: tuple[float, float, float] | None = None
-    jitter_position_m: float = 0.0
-    jitter_yaw_rad: float = 0.0
+    offset_m: float = _within(0.0, "[-100, 100] m")
+    heading_offset_rad: float = _within(0.0, "[-π, π] rad")
+    pose: tuple[float, float, float] | None = _within(None, *_POSE)
+    jitter_position_m: float = _within(0.0, "[0, 10] m")
+    jitter_yaw_rad: float = _within(0.0, "[0, π] rad")
 
     def __post_init__(self) -> None:
-        _require(abs(self.offset_m) <= 100.0, "offset_m", self.offset_m, "must be in [-100, 100] m")
-        _require(abs(self.heading_offset_rad) <= math.pi, "heading_offset_rad", self.heading_offset_rad,
-                 "must be in [-π, π] rad")
+        _check_intervals(self)
         if self.pose is not None:
-            _require(all(math.isfinite(v) for v in self.pose), "pose", list(self.pose), "must be finite")
             _require(self.offset_m == 0.0 and self.heading_offset_rad == 0.0, "pose", list(self.pose),
                      "give either pose or offset_m/heading_offset_rad, not both")
-        _require(0.0 <= self.jitter_position_m <= 10.0, "jitter_position_m", self.jitter_position_m,
-                 "must be in [0, 10] m")
-        _require(0.0 <= self.jitter_yaw_rad <= math.pi, "jitter_yaw_rad", self.jitter_yaw_rad, "must be in [0, π] rad")
 
     def pose_for(self, path: Any, rng: np.random.Generator | None = None) -> np.ndarray:
         """Start pose (x [m], y [m], yaw [rad]) on ``path``, perturbed with ``rng`` if jitter is set."""
@@ -398,7 +472,7 @@ class ControllerSpec:
     overrides: Mapping[str, Any] = field(default_factory=dict)
 
     def build(self, gauge_m: float) -> Any:
-        """A fresh controller (``controllers.make``)."""
+        """A fresh controller (``controllers.make``) splitting (v, ω) with track gauge ``gauge_m`` [m]."""
         import controllers
 
         return controllers.make(self.name, self.preset, dict(self.overrides), gauge_m)
@@ -411,6 +485,7 @@ class SensorSpec:
     nav: Any
 
     def build(self, rng: np.random.Generator) -> Any:
+        """A fresh ``tracksim.sensors.NavSensor`` drawing its noise from ``rng``."""
         from tracksim.sensors import NavSensor
 
         return NavSensor(self.nav, rng)
@@ -424,10 +499,10 @@ class ControlSpec:
         rate_hz: Control rate [Hz].
     """
 
-    rate_hz: float = 50.0
+    rate_hz: float = _within(50.0, "(0, 1000] Hz")
 
     def __post_init__(self) -> None:
-        _require(0.0 < self.rate_hz <= 1000.0, "rate_hz", self.rate_hz, "must be in (0, 1000] Hz")
+        _check_intervals(self)
 
 
 @dataclass(frozen=True)
@@ -440,16 +515,12 @@ class StopSpec:
         max_cross_track_m: Farther than this from the path the run is ``diverged`` [m].
     """
 
-    timeout_s: float = 300.0
-    finish_tolerance_m: float = 0.05
-    max_cross_track_m: float = 10.0
+    timeout_s: float = _within(300.0, "(0, 86400] s")
+    finish_tolerance_m: float = _within(0.05, "(0, 10] m")
+    max_cross_track_m: float = _within(10.0, "(0, 1000] m")
 
     def __post_init__(self) -> None:
-        _require(0.0 < self.timeout_s <= 86400.0, "timeout_s", self.timeout_s, "must be in (0, 86400] s")
-        _require(0.0 < self.finish_tolerance_m <= 10.0, "finish_tolerance_m", self.finish_tolerance_m,
-                 "must be in (0, 10] m")
-        _require(0.0 < self.max_cross_track_m <= 1000.0, "max_cross_track_m", self.max_cross_track_m,
-                 "must be in (0, 1000] m")
+        _check_intervals(self)
 
 
 @dataclass(frozen=True)
@@ -472,6 +543,7 @@ class Scenario:
 
     @property
     def controller_names(self) -> tuple[str, ...]:
+        """The configured controllers, in the order they run."""
         return tuple(c.name for c in self.controllers)
 
 
@@ -539,6 +611,8 @@ class _Coerce:
             return value
         if origin in (typing.Union, types.UnionType):
             options = [a for a in typing.get_args(annotation) if a is not type(None)]
+            if len(options) == 1:  # Optional[X]: X's own message ("must be finite", "pose[1]") is the precise one
+                return self.value(value, options[0], key)
             for option in options:
                 try:
                     return self.value(value, option, key)
@@ -569,13 +643,12 @@ class _Coerce:
         # An annotation we do not know how to check (e.g. a numpy array): accept as-is, the dataclass checks it.
         return value
 
-    def dataclass(self, cls: type, table: Any, key: str, exclude: tuple[str, ...] = (),
-                  extra: Mapping[str, Any] | None = None) -> Any:
+    def dataclass(self, cls: type, table: Any, key: str, extra: Mapping[str, Any] | None = None) -> Any:
         """Build ``cls`` from ``table``: unknown keys, missing required keys and wrong types are errors."""
         if not isinstance(table, dict):
             raise self.fail(key, table, "must be a table")
         hints = typing.get_type_hints(cls)
-        fields = {f.name: f for f in dataclasses.fields(cls) if f.init and f.name not in exclude}
+        fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
         _check_keys(self.file, key, table, fields)
         kwargs: dict[str, Any] = {}
         for name, value in table.items():
@@ -593,7 +666,10 @@ class _Coerce:
 
 
 def _join(key: str, name: str) -> str:
-    return f"{key}.{name}" if key else name
+    """``key.name``; an index (``[2]``) or an empty name (the table itself) attaches without a dot."""
+    if not key or not name:
+        return key or name
+    return f"{key}{name}" if name.startswith("[") else f"{key}.{name}"
 
 
 def _check_keys(file: str, key: str, table: Mapping[str, Any], allowed: Mapping[str, Any] | set[str]) -> None:
@@ -694,17 +770,17 @@ def load_scenario(path: str | FsPath) -> Scenario:
         raise ScenarioError(file, "name", name, "must be letters, digits, '-', '_' or '.' (it names the output dir)")
     description = coerce.value(data.get("description", ""), str, "description")
     runs = coerce.value(data.get("runs", 1), int, "runs")
-    if not 1 <= runs <= 1000:
-        raise ScenarioError(file, "runs", runs, "must be in [1, 1000]")
+    if runs not in RUNS_INTERVAL:
+        raise ScenarioError(file, "runs", runs, f"must be in {RUNS_INTERVAL.text}")
     seed = coerce.value(data.get("seed", 0), int, "seed")
-    if not 0 <= seed < 2**63:
-        raise ScenarioError(file, "seed", seed, "must be in [0, 2^63)")
+    if seed not in SEED_INTERVAL:
+        raise ScenarioError(file, "seed", seed, f"must be in {SEED_INTERVAL.text}")
 
     plant = _load_plant(coerce, data, FsPath(file).parent)
     path_spec = _load_path(coerce, data["path"], FsPath(file).parent)
     initial = coerce.dataclass(InitialSpec, data.get("initial", {}), "initial")
     controller_specs = _load_controllers(coerce, data["controllers"], plant)
-    sensors = SensorSpec(_load_sensor_config(coerce, data.get("sensors", {})))
+    sensors = SensorSpec(coerce.dataclass(NavSensorConfig, data.get("sensors", {}), "sensors"))
     control = coerce.dataclass(ControlSpec, data.get("control", {}), "control")
     stop = coerce.dataclass(StopSpec, data.get("stop", {}), "stop")
     metrics = coerce.dataclass(MetricWindow, data.get("metrics", {}), "metrics")
@@ -830,56 +906,56 @@ def _load_path(coerce: _Coerce, table: Any, base_dir: FsPath) -> PathSpec:
         raise coerce.fail("path", table, "must be a table")
     if "shape" not in table:
         raise ScenarioError(coerce.file, "path.shape", message=f"required key is missing ({', '.join(PATH_SHAPES)})")
-    shape = coerce.value(table["shape"], Literal["straight", "circle", "segments", "figure3", "curved", "waypoints"],
-                         "path.shape")
+    shape = coerce.value(table["shape"], typing.get_type_hints(PathSpec)["shape"], "path.shape")
     _check_keys(coerce.file, "path", table, _PATH_KEYS[shape])
-    fields = dict(table)
+    extra: dict[str, Any] = {}
     if shape == "waypoints":
         if ("file" in table) == ("points" in table):
             raise ScenarioError(coerce.file, "path", message="waypoints need exactly one of 'file' or 'points'")
         if "file" in table:
-            name = coerce.value(table["file"], str, "path.file")
-            fields["points"] = _read_waypoint_csv(coerce, name, base_dir)
+            key, value = "path.file", coerce.value(table["file"], str, "path.file")
+            points = _read_waypoint_csv(coerce, value, base_dir)
         else:
-            fields["points"] = coerce.value(table["points"], tuple[tuple[float, float], ...], "path.points")
-        points = np.asarray(fields["points"], dtype=float).reshape(-1, 2)
-        key = "path.file" if "file" in table else "path.points"
-        value = table.get("file", table.get("points"))
-        if _count_distinct(points) < 2:
-            raise coerce.fail(key, value, f"a path needs at least two distinct points (got {_count_distinct(points)})")
-        fields["points"] = [list(p) for p in points]
+            key, value = "path.points", table["points"]
+            points = coerce.value(value, tuple[tuple[float, float], ...], key)
+        _check_waypoints(coerce, key, value, np.asarray(points, dtype=float).reshape(-1, 2))
+        extra["points"] = tuple((float(x), float(y)) for x, y in points)
     if "variant" in table:
         from tracksim.reproduce import FIGURE3_PATHS
 
         variant = coerce.value(table["variant"], str, "path.variant")
         if variant not in FIGURE3_PATHS:
             raise coerce.fail("path.variant", variant, f"unknown Fig. 3 variant; known: {', '.join(FIGURE3_PATHS)}")
-    return coerce.dataclass(PathSpec, fields, "path")
+    fields = {k: v for k, v in table.items() if k not in extra}
+    return coerce.dataclass(PathSpec, fields, "path", extra=extra)
 
 
-def _count_distinct(points: np.ndarray) -> int:
-    if len(points) == 0:
-        return 0
-    distinct = [points[0]]
-    for point in points[1:]:
-        if min(np.hypot(*(point - d)) for d in distinct) > DISTINCT_POINT_TOLERANCE_M:
-            distinct.append(point)
-            if len(distinct) >= 2:
-                return len(distinct)
-    return len(distinct)
+def _check_waypoints(coerce: _Coerce, key: str, value: Any, xy: np.ndarray) -> None:
+    """Waypoints that ``tracksim.paths.Path.from_waypoints`` can build, within memory: else ScenarioError."""
+    # Two distinct points are enough for a path; all points equal to the first means there is only one.
+    if len(xy) == 0 or not np.any(np.hypot(*(xy - xy[0]).T) > DISTINCT_POINT_TOLERANCE_M):
+        raise coerce.fail(key, value, f"a path needs at least two distinct points (got {min(len(xy), 1)})")
+    far = np.flatnonzero(np.abs(xy).max(axis=1) > MAX_COORDINATE_M)
+    if len(far):
+        raise coerce.fail(key, value, f"waypoint {far[0]} = ({xy[far[0], 0]:g}, {xy[far[0], 1]:g}) m: "
+                                      f"x and y must be in {_COORDINATE}")
+    length = float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
+    if length > MAX_PATH_LENGTH_M:
+        raise coerce.fail(key, value, f"the waypoints span {length:.0f} m; at most {MAX_PATH_LENGTH_M:g} m")
 
 
-def _read_waypoint_csv(coerce: _Coerce, name: str, base_dir: FsPath) -> list[list[float]]:
+def _read_waypoint_csv(coerce: _Coerce, name: str, base_dir: FsPath) -> list[tuple[float, float]]:
     """Waypoints (x_m, y_m) from a CSV: an optional header row, then two numeric columns (more are ignored)."""
     csv_path = FsPath(name) if FsPath(name).is_absolute() else base_dir / name
     if not csv_path.is_file():
-        raise coerce.fail("path.file", name, f"waypoint file not found ({csv_path})")
-    points: list[list[float]] = []
+        problem = "waypoint path is not a file" if csv_path.exists() else "waypoint file not found"
+        raise coerce.fail("path.file", name, f"{problem} ({csv_path})")
+    points: list[tuple[float, float]] = []
     try:
         with csv_path.open(newline="", encoding="utf-8") as handle:
             for line_no, row in enumerate(csv.reader(handle), start=1):
                 cells = [c.strip() for c in row]
-                if not cells or all(not c for c in cells) or cells[0].startswith("#"):
+                if not any(cells) or cells[0].startswith("#"):
                     continue
                 try:
                     x, y = float(cells[0]), float(cells[1])
@@ -891,7 +967,7 @@ def _read_waypoint_csv(coerce: _Coerce, name: str, base_dir: FsPath) -> list[lis
                                       f"got {','.join(cells)!r}") from None
                 if not (math.isfinite(x) and math.isfinite(y)):
                     raise coerce.fail("path.file", name, f"line {line_no} of {csv_path}: non-finite waypoint")
-                points.append([x, y])
+                points.append((x, y))
     except (OSError, UnicodeDecodeError) as exc:
         raise coerce.fail("path.file", name, f"cannot read {csv_path}: {exc}") from None
     return points
@@ -899,12 +975,12 @@ def _read_waypoint_csv(coerce: _Coerce, name: str, base_dir: FsPath) -> list[lis
 
 def _load_controllers(coerce: _Coerce, table: Any, plant: PlantSpec) -> tuple[ControllerSpec, ...]:
     import controllers
-    from controllers.types import InvalidParameter
 
     if not isinstance(table, dict):
         raise coerce.fail("controllers", table, "must be a table of [controllers.<name>] tables")
     if not table:
         raise ScenarioError(coerce.file, "controllers", message="at least one [controllers.<name>] table is needed")
+    presets = ", ".join(controllers.PRESETS)
     specs = []
     for name, entry in table.items():
         key = f"controllers.{name}"
@@ -914,45 +990,19 @@ def _load_controllers(coerce: _Coerce, table: Any, plant: PlantSpec) -> tuple[Co
         if not isinstance(entry, dict):
             raise coerce.fail(key, entry, "must be a table with 'preset' and parameter overrides")
         if "preset" not in entry:
-            raise ScenarioError(coerce.file, f"{key}.preset",
-                                message=f"required key is missing; presets: {', '.join(_presets_of(name))}")
+            raise ScenarioError(coerce.file, f"{key}.preset", message=f"required key is missing; presets: {presets}")
         preset = coerce.value(entry["preset"], str, f"{key}.preset")
-        if preset not in _presets_of(name):
-            raise coerce.fail(f"{key}.preset", preset, f"unknown preset; presets of {name}: "
-                                                        f"{', '.join(_presets_of(name))}")
+        if preset not in controllers.PRESETS:
+            raise coerce.fail(f"{key}.preset", preset, f"unknown preset; presets of {name}: {presets}")
+        _check_keys(coerce.file, key, entry, {"preset", *controllers.parameter_names(name)})
         overrides = {k: v for k, v in entry.items() if k != "preset"}
-        valid = set(controllers.parameter_names(name))
-        _check_keys(coerce.file, key, overrides, valid | {"preset"})
         for k, v in overrides.items():
             if isinstance(v, dict):
                 raise coerce.fail(f"{key}.{k}", v, "must be a value, not a table")
-        spec = ControllerSpec(name=name, preset=preset, overrides=dict(overrides))
-        try:
+        spec = ControllerSpec(name=name, preset=preset, overrides=overrides)
+        try:  # the controllers check their own parameters (types and ranges) when built
             spec.build(plant.track_gauge_m)
-        except InvalidParameter as exc:
-            raise _foreign_error(coerce.file, key, overrides, exc) from None
         except (ValueError, TypeError) as exc:
             raise _foreign_error(coerce.file, key, overrides, exc) from None
         specs.append(spec)
     return tuple(specs)
-
-
-def _presets_of(controller_name: str) -> list[str]:
-    """Preset names of a controller, whichever shape ``controllers.PRESETS`` has."""
-    import controllers
-
-    presets = controllers.PRESETS
-    if isinstance(presets, Mapping):
-        inner = presets.get(controller_name)
-        if isinstance(inner, Mapping):
-            return list(inner)
-        if all(isinstance(v, Mapping) and controller_name in v for v in presets.values()):
-            return list(presets)
-        return list(presets)
-    return list(presets)
-
-
-def _load_sensor_config(coerce: _Coerce, table: Any) -> Any:
-    from tracksim.sensors import NavSensorConfig
-
-    return coerce.dataclass(NavSensorConfig, table, "sensors")
