@@ -3,8 +3,10 @@
 Each repeat times the whole lifecycle the CLI goes through: open a :class:`tracksim.viz_rerun.RerunLog`, log the
 scene, run the closed loop (one run of the Table 3 reproduction on the kinematic ICR plant, the cheapest plant, so
 the ratio is a worst case), log the run, close the log (flush + .rrd footer). On and off repeats are interleaved so
-machine-load drifts hit both alike; one untimed warm-up of each comes first (imports, caches). The ratio is
-median(on) / median(off); acceptance: ≤ 1.2.
+machine-load drifts hit both alike; one untimed warm-up of each comes first (imports, caches: the timed repeats are
+the steady state of a process that has logged before, so the once-per-process conversion of the blueprint, ≈ 2 ms,
+is not in them). The ratio is median(on) / median(off); acceptance: ≤ 1.2. Also reported: the median of the ratios
+of each on repeat to the off repeat next to it, less sensitive to other load on a shared machine.
 
 With ``--scenario FILE`` each repeat is instead one run of that scenario through :func:`tracksim.runner.run_scenario`
 (rerun_mode "save" vs "off"; CSV/JSON writing included in both), e.g. on the MuJoCo plant.
@@ -94,8 +96,11 @@ def main(argv: list[str] | None = None) -> int:
         return statistics.median(s[key] for s in samples[mode])
 
     t_on, t_off = median("save", "total_s"), median("off", "total_s")
+    # Each on repeat next to its off partner of the same k: load changes on a shared machine cancel in the ratio.
+    paired = [on["total_s"] / off["total_s"] for on, off in zip(samples["save"], samples["off"], strict=True)]
     report = {
         "ratio": t_on / t_off,
+        "ratio_paired_median": statistics.median(paired),
         "t_on_s": t_on,
         "t_off_s": t_off,
         "t_log_s": median("save", "log_s"),
@@ -118,7 +123,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"logging off : median {t_off:.3f} s  ({', '.join(f'{t:.3f}' for t in report['t_off_all_s'])})")
     if args.scenario is None:
         print(f"logging part: median {report['t_log_s'] * 1e3:.1f} ms")
-    print(f"ratio on/off: {report['ratio']:.3f}  (acceptance <= 1.2: {'ok' if report['ratio'] <= 1.2 else 'FAIL'})")
+    print(f"ratio on/off: {report['ratio']:.3f}  (acceptance <= 1.2: {'ok' if report['ratio'] <= 1.2 else 'FAIL'}); "
+          f"median of paired ratios {report['ratio_paired_median']:.3f}")
     if args.json is not None:
         write_json(args.json, report)
     return 0 if report["ratio"] <= 1.2 else 1

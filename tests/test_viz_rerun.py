@@ -308,3 +308,58 @@ def test_real_terrain_mesh_and_exact_surface(tmp_path: Path) -> None:
                        .to_pylist()[0][0])
     np.testing.assert_allclose(strip[:, 2], ground.height_at(strip[:, 0], strip[:, 1]) + 0.05, atol=1e-5)
     assert np.ptp(strip[:, 2]) > 0.5  # the path climbs the ramp
+
+
+def _blueprint_views(rrd: Path) -> set[tuple[str, str, str]]:
+    """(class, display name, origin) of every view in the file's blueprint store."""
+    reader = RrdReader(rrd)
+    (store,) = reader.blueprints()
+    views = set()
+    for chunk in reader.stream(store=store).to_chunks():
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:class_identifier" in batch.schema.names:
+            views.add((batch.column("ViewBlueprint:class_identifier").to_pylist()[0][0],
+                       batch.column("ViewBlueprint:display_name").to_pylist()[0][0],
+                       batch.column("ViewBlueprint:space_origin").to_pylist()[0][0]))
+    return views
+
+
+def test_every_recording_of_a_process_gets_the_full_blueprint(tmp_path: Path) -> None:
+    # The blueprint is converted once per process and replayed: the second file must have it too, complete.
+    for k in range(2):
+        with RerunLog("save", tmp_path / f"s{k}") as log:
+            log.log_event("x", "info", 0.0)
+    views = [_blueprint_views(tmp_path / f"s{k}" / "recording.rrd") for k in range(2)]
+    assert views[0] == views[1]
+    classes = sorted(c for c, _, _ in views[0])
+    assert classes == ["3D", "TextLog"] + ["TimeSeries"] * 8
+    assert ("3D", "3D", "/world") in views[0] and ("TextLog", "events", "/events") in views[0]
+    assert {o for c, _, o in views[0] if c == "TimeSeries"} >= {"/plots/cross_track", "/plots/belt_speed",
+                                                                  "/plots/icr", "/plots/diag"}
+
+
+def test_other_diagnostics_are_named_series_of_one_entity(tmp_path: Path) -> None:
+    run = synthetic_run("morin", 0, n=50)
+    t = run.trajectory["time_s"]
+    run.trajectory.columns.update(diag_lyapunov_value=np.exp(-t), diag_ref_s_m=1.5 * t,
+                                  diag_unused=np.full(len(t), np.nan))
+    with RerunLog("save", tmp_path) as log:
+        log.log_run(run)
+    rrd = tmp_path / "recording.rrd"
+    (style,) = _chunks(rrd, "/plots/diag/morin/run0", static=True)
+    assert style.to_record_batch().column("SeriesLines:names").to_pylist()[0] == [
+        "morin run0 lyapunov_value", "morin run0 ref_s_m"]  # all-NaN columns are left out
+    (data,) = _chunks(rrd, "/plots/diag/morin/run0", static=False)
+    batch = data.to_record_batch()
+    order = np.argsort(batch.column("sim_time").cast("int64").to_numpy())
+    values = np.asarray(batch.column("Scalars:scalars").to_pylist())[order]
+    np.testing.assert_allclose(values, np.column_stack([np.exp(-t), 1.5 * t]), rtol=1e-12)
+
+
+def test_sim_time_is_rounded_to_the_nanosecond(tmp_path: Path) -> None:
+    run = synthetic_run("morin", 0, n=250, dt_s=0.02)  # 205 * 0.02 * 1e9 = 4_099_999_999.99…: truncation loses 1 ns
+    with RerunLog("save", tmp_path) as log:
+        log.log_run(run)
+    chunk = _chunks(tmp_path / "recording.rrd", "/world/vehicle/morin/run0", static=False)[0]
+    ns = np.sort(chunk.to_record_batch().column("sim_time").cast("int64").to_numpy())
+    np.testing.assert_array_equal(ns, np.arange(250) * 20_000_000)

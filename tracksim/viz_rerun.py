@@ -14,7 +14,8 @@ viewer replays every run of every controller side by side):
                                                 data up to the time cursor, so the trail grows
 ``/plots/<quantity>/<controller>/run<k>``       Scalars: cross_track, heading_error, speed, yaw_rate,
                                                 belt_speed, icr (EKF estimate beside the fit from truth, paper
-                                                eq. 1–2), alpha_beta (ADRC states, eq. 45–47), diag (others)
+                                                eq. 1–2), alpha_beta (ADRC states, eq. 45–47), diag (all other
+                                                ``diag_*`` columns, one series each)
 ``/events[/<controller>]``                      TextLog: run start / end / divergence with reason
 ==============================================  =============================================================
 
@@ -217,6 +218,62 @@ def _packed(rgb: Sequence[int]) -> int:
     return (r << 24) | (g << 16) | (b << 8) | 0xFF
 
 
+def _duration_index(t_s: np.ndarray) -> np.ndarray:
+    """Times [s] as ``timedelta64[ns]``, rounded (Rerun's float path truncates: 4.1 s -> 4 099 999 999 ns)."""
+    return np.rint(np.asarray(t_s, dtype=np.float64) * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
+
+def _component_batches(entity: Any) -> list[Any]:
+    """What ``rr.log`` extracts from an archetype or an iterable of component batches (Arrow-converted)."""
+    as_batches = getattr(entity, "as_component_batches", None)
+    return list(as_batches()) if as_batches is not None else list(entity)
+
+
+class _RecordedBlueprint:
+    """A blueprint converted to Arrow once, replayed into the blueprint store of every new recording.
+
+    Building the default blueprint's ~30 archetypes costs ≈ 2 ms of Python per recording, the largest part of
+    opening a log; the converted component batches are immutable and can be logged again as they are. This relies on
+    the "BlueprintLike" protocol of rerun 0.41 (``to_blueprint()`` returning an object whose ``_log_to_stream(stream)``
+    calls ``stream.log``); :func:`_session_blueprint` falls back to the plain blueprint if that changes.
+    """
+
+    def __init__(self, blueprint: Any) -> None:
+        self._calls: list[tuple[str, list[Any], bool]] = []
+        blueprint.to_blueprint()._log_to_stream(self)
+
+    def log(self, entity_path: str, entity: Any, *extra: Any, static: bool = False) -> None:
+        """Record one ``stream.log`` call of the blueprint (same argument handling as ``rr.log``)."""
+        batches = _component_batches(entity)
+        for more in extra:
+            batches.extend(_component_batches(more))
+        self._calls.append((entity_path, batches, static))
+
+    def to_blueprint(self) -> _RecordedBlueprint:
+        return self
+
+    def _log_to_stream(self, stream: Any) -> None:
+        for entity_path, batches, static in self._calls:
+            stream.log(entity_path, batches, static=static)
+
+
+_RECORDED_BLUEPRINT: _RecordedBlueprint | None = None
+# Static archetypes already converted to Arrow, by value (see RerunLog._static); a few entries per controller colour.
+_STATIC_BATCHES: dict[tuple[Any, ...], list[Any]] = {}
+
+
+def _session_blueprint() -> Any:
+    """The default blueprint for a new recording: recorded once per process, else built afresh."""
+    global _RECORDED_BLUEPRINT  # noqa: PLW0603 - a per-process cache of immutable Arrow data
+    if _RECORDED_BLUEPRINT is None:
+        try:
+            _RECORDED_BLUEPRINT = _RecordedBlueprint(default_blueprint())
+        except Exception as exc:  # noqa: BLE001 - a changed rerun internal must not stop logging
+            logger.debug("rerun: cannot pre-convert the blueprint (%s); building it per recording", exc)
+            return default_blueprint()
+    return _RECORDED_BLUEPRINT
+
+
 def _decimate_by_distance(xyz: np.ndarray, min_spacing_m: float) -> np.ndarray:
     """Indices of samples at least ``min_spacing_m`` apart along the trail (first and last always kept)."""
     n = len(xyz)
@@ -288,7 +345,7 @@ class RerunLog:
 
         self._rr = rr_module
         self._rec = rr_module.RecordingStream(application_id, recording_id=recording_id or uuid.uuid4().hex)
-        blueprint = default_blueprint()
+        blueprint = _session_blueprint()
         if out_dir is not None:
             FsPath(out_dir).mkdir(parents=True, exist_ok=True)
             self.rrd_path = FsPath(out_dir) / RRD_FILE_NAME
@@ -449,24 +506,40 @@ class RerunLog:
         color = controller_color(result.controller)
         n = len(traj)
         t = np.asarray(traj["time_s"], dtype=np.float64) if "time_s" in traj else np.zeros(n)
-        if events:
-            t_start = float(t[0]) if n else 0.0
-            self.log_event(f"{name}: start (seed {result.seed})", "info", t_start, controller=result.controller)
+        # One time column for every entity whose rows are all finite (the usual case): converted once.
+        index = [rr_module.TimeColumn(TIMELINE, duration=_duration_index(t))]
         if n and all(c in traj for c in ("x_m", "y_m")):
-            self._log_vehicle(rr_module, rec, name, color, traj, t)
+            self._log_vehicle(rr_module, rec, name, color, traj, t, index)
             self._log_trail(rr_module, rec, name, color, traj, t)
         if n:
-            self._log_reference(rr_module, rec, name, color, traj, t)
-            self._log_series(rr_module, rec, result, name, color, traj, t)
+            self._log_reference(rr_module, rec, name, color, traj, t, index)
+            self._log_series(rr_module, rec, result, name, color, traj, index)
         if events:
-            t_end = float(t[-1]) if n else 0.0
             text = f"{name}: {result.status}"
             if result.time_to_finish_s is not None:
                 text += f" at {result.time_to_finish_s:.2f} s"
             if result.reason:
                 text += f" ({result.reason})"
             level = "info" if result.status == "finished" else ("warn" if result.status == "timeout" else "error")
-            self.log_event(text, level, t_end, controller=result.controller)
+            # Start and end in one send_columns call (two rows), as two log_event calls would write them.
+            self._send_events(entity_name(result.controller),
+                              [float(t[0]) if n else 0.0, float(t[-1]) if n else 0.0],
+                              [f"{name}: start (seed {result.seed})", text], ["info", level])
+
+    @staticmethod
+    def _static(key: tuple[Any, ...], make: Callable[[], Any]) -> list[Any]:
+        """Arrow batches of a static archetype, converted once per key and process (a controller's style, a geometry).
+
+        Converting a small archetype costs 0.05–0.15 ms of Python, more than logging the converted batches again.
+        """
+        batches = _STATIC_BATCHES.get(key)
+        if batches is None:
+            batches = _STATIC_BATCHES[key] = _component_batches(make())
+        return batches
+
+    def _rows(self, rr_module: Any, t: np.ndarray, finite: np.ndarray, index: list[Any]) -> list[Any]:
+        """The time column of the finite rows: the shared one when every row is finite."""
+        return index if finite.all() else [rr_module.TimeColumn(TIMELINE, duration=_duration_index(t[finite]))]
 
     def _pose_xyz_quat(self, traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
         x, y = np.asarray(traj["x_m"], np.float64), np.asarray(traj["y_m"], np.float64)
@@ -475,38 +548,36 @@ class RerunLog:
             z = self._ground_z(x, y) + self._vehicle.track_half_height_m - self._vehicle.track_center_z_m
         quat = None
         if all(c in traj for c in ("quat_w", "quat_x", "quat_y", "quat_z")):
-            wxyz = np.column_stack([traj["quat_w"], traj["quat_x"], traj["quat_y"], traj["quat_z"]])
-            norms = np.linalg.norm(wxyz, axis=1)
+            # MuJoCo order (w, x, y, z) -> Rerun order (x, y, z, w).
+            xyzw = np.column_stack([traj["quat_x"], traj["quat_y"], traj["quat_z"], traj["quat_w"]])
+            norms = np.linalg.norm(xyzw, axis=1)
             if np.all(np.isfinite(norms)) and np.all(norms > 0.5):
-                quat = wxyz_to_xyzw(wxyz / norms[:, None])
+                quat = xyzw / norms[:, None]
         if quat is None:
             yaw = np.asarray(traj["yaw_rad"], np.float64) if "yaw_rad" in traj else np.zeros_like(x)
             quat = yaw_to_xyzw(yaw)
         return np.column_stack([x, y, z]), quat
 
     def _log_vehicle(self, rr_module: Any, rec: Any, name: str, color: tuple[int, int, int], traj: Trajectory,
-                     t: np.ndarray) -> None:
+                     t: np.ndarray, index: list[Any]) -> None:
         base = f"/world/vehicle/{name}"
         pos, quat = self._pose_xyz_quat(traj)
         finite = np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(quat), axis=1)
         rec.send_columns(
             base,
-            indexes=[rr_module.TimeColumn(TIMELINE, duration=t[finite])],
+            indexes=self._rows(rr_module, t, finite, index),
             columns=rr_module.Transform3D.columns(translation=pos[finite], quaternion=quat[finite]),
         )
         g = self._vehicle
         solid = rr_module.components.FillMode.Solid
-        rec.log(f"{base}/hull", rr_module.Boxes3D(half_sizes=[g.hull_half_size_m],
-                                                  centers=[[0.0, 0.0, g.hull_center_z_m]], colors=[color],
-                                                  fill_mode=solid), static=True)
+        rec.log(f"{base}/hull", self._static(("hull", g, color), lambda: rr_module.Boxes3D(
+            half_sizes=[g.hull_half_size_m], centers=[[0.0, 0.0, g.hull_center_z_m]], colors=[color],
+            fill_mode=solid)), static=True)
         half = [g.track_half_length_m, g.track_half_width_m, g.track_half_height_m]
         for side, sign in (("left", 1.0), ("right", -1.0)):
-            rec.log(
-                f"{base}/track_{side}",
-                rr_module.Boxes3D(half_sizes=[half], centers=[[0.0, sign * g.gauge_m / 2, g.track_center_z_m]],
-                                  colors=[_TRACK_COLOR], fill_mode=solid),
-                static=True,
-            )
+            rec.log(f"{base}/track_{side}", self._static(("track", g, side), lambda sign=sign: rr_module.Boxes3D(
+                half_sizes=[half], centers=[[0.0, sign * g.gauge_m / 2, g.track_center_z_m]], colors=[_TRACK_COLOR],
+                fill_mode=solid)), static=True)
 
     def _log_trail(self, rr_module: Any, rec: Any, name: str, color: tuple[int, int, int], traj: Trajectory,
                    t: np.ndarray) -> None:
@@ -526,12 +597,13 @@ class RerunLog:
             return
         segments = np.stack([pts[keep[:-1]], pts[keep[1:]]], axis=1)
         entity = f"/world/trails/{name}"
-        rec.log(entity, rr_module.LineStrips3D.from_fields(colors=[color], radii=[0.03]), static=True)
-        rec.send_columns(entity, indexes=[rr_module.TimeColumn(TIMELINE, duration=tf[keep[1:]])],
+        rec.log(entity, self._static(("trail", color), lambda: rr_module.LineStrips3D.from_fields(
+            colors=[color], radii=[0.03])), static=True)
+        rec.send_columns(entity, indexes=[rr_module.TimeColumn(TIMELINE, duration=_duration_index(tf[keep[1:]]))],
                          columns=rr_module.LineStrips3D.columns(strips=segments))
 
     def _log_reference(self, rr_module: Any, rec: Any, name: str, color: tuple[int, int, int], traj: Trajectory,
-                       t: np.ndarray) -> None:
+                       t: np.ndarray, index: list[Any]) -> None:
         if not ("diag_ref_x_m" in traj and "diag_ref_y_m" in traj):
             return
         xy = np.column_stack([traj["diag_ref_x_m"], traj["diag_ref_y_m"]]).astype(np.float64)
@@ -539,36 +611,39 @@ class RerunLog:
         if not np.any(finite):
             return
         base = f"/world/reference/{name}"
-        rec.send_columns(base, indexes=[rr_module.TimeColumn(TIMELINE, duration=t[finite])],
+        rec.send_columns(base, indexes=self._rows(rr_module, t, finite, index),
                          columns=rr_module.Transform3D.columns(translation=self._lift(xy[finite])))
-        rec.log(f"{base}/point", rr_module.Points3D([[0.0, 0.0, 0.0]], radii=[0.12], colors=[_shade(color, 2, 2)]),
-                static=True)
+        rec.log(f"{base}/point", self._static(("reference", color), lambda: rr_module.Points3D(
+            [[0.0, 0.0, 0.0]], radii=[0.12], colors=[_shade(color, 2, 2)])), static=True)
 
     def _log_series(self, rr_module: Any, rec: Any, result: RunResult, name: str, color: tuple[int, int, int],
-                    traj: Trajectory, t: np.ndarray) -> None:
+                    traj: Trajectory, index: list[Any]) -> None:
         label = f"{result.controller} run{result.run_index}"
         groups: list[tuple[str, list[tuple[str, str]]]] = []
         for group, cols in _SERIES_GROUPS:
             present = [(c, lab) for c, lab in cols if c in traj and np.any(np.isfinite(traj[c]))]
             if present:
                 groups.append((f"/plots/{group}/{name}", present))
-        for col in traj.names:
-            if col.startswith("diag_") and col not in _GROUPED_COLUMNS and col not in _SPATIAL_DIAGNOSTICS:
-                if np.any(np.isfinite(traj[col])):
-                    groups.append((f"/plots/diag/{col[5:]}/{name}", [(col, col[5:])]))
-        index = [rr_module.TimeColumn(TIMELINE, duration=t)]
+        # The remaining diagnostics share one view anyway, so they share one entity too: one series each (their
+        # legend toggles them) rather than an entity each, which would cost two chunks per diagnostic and run.
+        other = [(col, col[5:]) for col in traj.names
+                 if col.startswith("diag_") and col not in _GROUPED_COLUMNS and col not in _SPATIAL_DIAGNOSTICS
+                 and np.any(np.isfinite(traj[col]))]
+        if other:
+            groups.append((f"/plots/diag/{name}", other))
         for entity, present in groups:
             k = len(present)
-            rec.log(
-                entity,
-                rr_module.SeriesLines(names=[f"{label} {lab}" for _, lab in present],
-                                      colors=np.array([_packed(_shade(color, i, k)) for i in range(k)], np.uint32),
-                                      widths=np.full(k, 1.5, np.float32)),
-                static=True,
-            )
-            values = np.column_stack([np.asarray(traj[c], dtype=np.float64) for c, _ in present])
+            # Colours and widths depend only on the controller and the series count: converted once per process.
+            style = self._static(("series", color, k), lambda k=k: rr_module.SeriesLines.from_fields(
+                colors=np.array([_packed(_shade(color, i, k)) for i in range(k)], np.uint32),
+                widths=np.full(k, 1.5, np.float32)))
+            labels = [f"{label} {lab}" for _, lab in present]
+            names = _component_batches(rr_module.SeriesLines.from_fields(names=labels))
+            rec.log(entity, names + style, static=True)
+            values = (np.column_stack([traj[c] for c, _ in present]) if k > 1
+                      else np.asarray(traj[present[0][0]]))
             rec.send_columns(entity, indexes=index,
-                             columns=rr_module.Scalars.columns(scalars=values if k > 1 else values[:, 0]))
+                             columns=rr_module.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)))
 
     # ------------------------------------------------------------------ events
 
@@ -583,11 +658,16 @@ class RerunLog:
         """
         if not self._active():
             return
+        self._send_events(None if controller is None else entity_name(controller), [float(time_s)], [text], [level])
+
+    def _send_events(self, entity_part: str | None, times_s: Sequence[float], texts: Sequence[str],
+                     levels: Sequence[str]) -> None:
+        """TextLog rows at ``times_s`` [s] on ``/events`` or ``/events/<entity_part>``, in one call."""
         rr_module, rec = self._require()
-        entity = "/events" if controller is None else f"/events/{entity_name(controller)}"
-        rr_level = _LEVELS.get(level.lower(), level.upper())
-        rec.send_columns(entity, indexes=[rr_module.TimeColumn(TIMELINE, duration=[float(time_s)])],
-                         columns=rr_module.TextLog.columns(text=[text], level=[rr_level]))
+        entity = "/events" if entity_part is None else f"/events/{entity_part}"
+        rr_levels = [_LEVELS.get(level.lower(), level.upper()) for level in levels]
+        rec.send_columns(entity, indexes=[rr_module.TimeColumn(TIMELINE, duration=_duration_index(times_s))],
+                         columns=rr_module.TextLog.columns(text=list(texts), level=rr_levels))
 
     def log_runs(self, results: Sequence[RunResult]) -> None:
         """:meth:`log_run` for each result."""
