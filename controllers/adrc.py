@@ -158,7 +158,7 @@ class AdrcController:
         omega_prime = min(max(omega_prime, -p.max_yaw_rate_radps), p.max_yaw_rate_radps)
         self._last_command = (v_prime, omega_prime)
 
-        self._diag = dict(self.inner.diagnostics())
+        self._diag = self.inner.diagnostics()  # already a fresh dict
         self._diag.update({
             "uncompensated_speed_mps": nominal.speed_mps,
             "uncompensated_yaw_rate_radps": nominal.yaw_rate_radps,

@@ -17,6 +17,7 @@ Q: Γ = Δt·I (eq. 62), so the covariance increment is ``Δt² · diag(q²)``.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -24,7 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from controllers.conventions import wrap_angle
-from controllers.pose_ekf import PoseMeasuredEkf
+from controllers.pose_ekf import PoseMeasuredEkf, as_input_pair
 from controllers.presets import check_choice, check_real
 
 DIM_X = 15
@@ -81,49 +82,46 @@ class DisturbanceEkfParams:
         check_choice("integrator", self.integrator, INTEGRATORS)
 
 
-def _heading_for_translation(state: np.ndarray, omega: float, dt_s: float, integrator: str) -> float:
-    theta, alpha_3, beta_3 = state[2], state[5], state[8]
+def _heading_for_translation(theta: float, alpha_3: float, beta_3: float, omega: float, dt_s: float,
+                             integrator: str) -> float:
     if integrator == "euler":
-        return float(theta)
-    return float(theta + 0.5 * (alpha_3 * omega + beta_3) * dt_s)
+        return theta
+    return theta + 0.5 * (alpha_3 * omega + beta_3) * dt_s
 
 
-def process_model(state: npt.NDArray[np.float64], command: npt.ArrayLike, dt_s: float,
-                  integrator: str = "midpoint") -> np.ndarray:
-    """f(x, u) of eq. 50–56 / 61 for u = (v′ [m/s], ω′ [rad/s]); returns shape (15, 1), heading wrapped."""
-    state = np.asarray(state, dtype=float).reshape(DIM_X)
-    v, omega = np.asarray(command, dtype=float).reshape(2)
-    alpha = state[ALPHA]
-    beta = state[BETA]
-    theta_r = _heading_for_translation(state, omega, dt_s, integrator)
-    out = state.copy()
-    out[0] += (alpha[0] * v * math.cos(theta_r) + beta[0]) * dt_s
-    out[1] += (alpha[1] * v * math.sin(theta_r) + beta[1]) * dt_s
-    out[2] = wrap_angle(state[2] + (alpha[2] * omega + beta[2]) * dt_s)
-    out[3:9] += state[9:15] * dt_s
-    return out.reshape(DIM_X, 1)
+def _model_from_list(st: list[float], v: float, omega: float, dt_s: float, theta_r: float) -> np.ndarray:
+    # Scalar code, term for term the former array expressions, so f is bit-identical.
+    nxt = [
+        st[0] + (st[3] * v * math.cos(theta_r) + st[6]) * dt_s,
+        st[1] + (st[4] * v * math.sin(theta_r) + st[7]) * dt_s,
+        wrap_angle(st[2] + (st[5] * omega + st[8]) * dt_s),
+    ]
+    nxt += [st[i] + st[i + 6] * dt_s for i in range(3, 9)]  # disturbances with constant rates
+    nxt += st[9:]
+    return np.array(nxt).reshape(DIM_X, 1)
 
 
-def process_jacobian(state: npt.NDArray[np.float64], command: npt.ArrayLike, dt_s: float,
-                     integrator: str = "midpoint") -> np.ndarray:
-    """Φ = ∂f/∂xᵀ of :func:`process_model` (eq. 66), shape (15, 15)."""
-    state = np.asarray(state, dtype=float).reshape(DIM_X)
-    v, omega = np.asarray(command, dtype=float).reshape(2)
-    alpha_1, alpha_2 = state[3], state[4]
-    theta_r = _heading_for_translation(state, omega, dt_s, integrator)
-    c, s = math.cos(theta_r), math.sin(theta_r)
+@functools.lru_cache(maxsize=8)
+def _jacobian_template(dt_s: float) -> np.ndarray:
+    """Φ's entries that depend on Δt only (read-only; copied per call)."""
     jac = np.eye(DIM_X)
-    a = -alpha_1 * v * s * dt_s  # ∂x⁺/∂θ_r
-    c_entry = alpha_2 * v * c * dt_s  # ∂y⁺/∂θ_r
+    jac[0, 6] = jac[1, 7] = jac[2, 8] = dt_s
+    jac[3:9, 9:15] = np.eye(6) * dt_s
+    jac.setflags(write=False)
+    return jac
+
+
+def _jacobian_from_list(st: list[float], v: float, omega: float, dt_s: float, theta_r: float,
+                        integrator: str) -> np.ndarray:
+    c, s = math.cos(theta_r), math.sin(theta_r)
+    jac = _jacobian_template(float(dt_s)).copy()
+    a = -st[3] * v * s * dt_s  # ∂x⁺/∂θ_r
+    c_entry = st[4] * v * c * dt_s  # ∂y⁺/∂θ_r
     jac[0, 2] = a
     jac[0, 3] = v * c * dt_s  # b
-    jac[0, 6] = dt_s
     jac[1, 2] = c_entry
     jac[1, 4] = v * s * dt_s  # d
-    jac[1, 7] = dt_s
     jac[2, 5] = omega * dt_s
-    jac[2, 8] = dt_s
-    jac[3:9, 9:15] = np.eye(6) * dt_s
     if integrator == "midpoint":
         # θ_r depends on α3 and β3 through the half step.
         jac[0, 5] = a * 0.5 * omega * dt_s
@@ -131,6 +129,36 @@ def process_jacobian(state: npt.NDArray[np.float64], command: npt.ArrayLike, dt_
         jac[1, 5] = c_entry * 0.5 * omega * dt_s
         jac[1, 8] = c_entry * 0.5 * dt_s
     return jac
+
+
+def _unpack(state: npt.ArrayLike, command: npt.ArrayLike, dt_s: float,
+            integrator: str) -> tuple[list[float], float, float, float]:
+    """(state as Python floats, v′, ω′, θ_r)."""
+    st = np.asarray(state, dtype=float).reshape(DIM_X).tolist()
+    v, omega = as_input_pair(command)
+    return st, v, omega, _heading_for_translation(st[2], st[5], st[8], omega, dt_s, integrator)
+
+
+def process_model(state: npt.NDArray[np.float64], command: npt.ArrayLike, dt_s: float,
+                  integrator: str = "midpoint") -> np.ndarray:
+    """f(x, u) of eq. 50–56 / 61 for u = (v′ [m/s], ω′ [rad/s]); returns shape (15, 1), heading wrapped."""
+    st, v, omega, theta_r = _unpack(state, command, dt_s, integrator)
+    return _model_from_list(st, v, omega, dt_s, theta_r)
+
+
+def process_jacobian(state: npt.NDArray[np.float64], command: npt.ArrayLike, dt_s: float,
+                     integrator: str = "midpoint") -> np.ndarray:
+    """Φ = ∂f/∂xᵀ of :func:`process_model` (eq. 66), shape (15, 15)."""
+    st, v, omega, theta_r = _unpack(state, command, dt_s, integrator)
+    return _jacobian_from_list(st, v, omega, dt_s, theta_r, integrator)
+
+
+def process_model_and_jacobian(state: npt.NDArray[np.float64], command: npt.ArrayLike, dt_s: float,
+                               integrator: str = "midpoint") -> tuple[np.ndarray, np.ndarray]:
+    """(:func:`process_model`, :func:`process_jacobian`) from one unpacking of the state and θ_r."""
+    st, v, omega, theta_r = _unpack(state, command, dt_s, integrator)
+    return (_model_from_list(st, v, omega, dt_s, theta_r),
+            _jacobian_from_list(st, v, omega, dt_s, theta_r, integrator))
 
 
 class DisturbanceEkf(PoseMeasuredEkf):
@@ -146,12 +174,15 @@ class DisturbanceEkf(PoseMeasuredEkf):
         integrator = p.integrator
         super().__init__(DIM_X, p.r_position_std_m, p.r_yaw_std_rad,
                          lambda x, u, dt: process_model(x, u, dt, integrator),
-                         lambda x, u, dt: process_jacobian(x, u, dt, integrator))
+                         lambda x, u, dt: process_jacobian(x, u, dt, integrator),
+                         lambda x, u, dt: process_model_and_jacobian(x, u, dt, integrator))
         self.q_table = np.diag(
             [p.q_position_std_m**2, p.q_position_std_m**2, p.q_yaw_std_rad**2]
             + [p.q_alpha_xy_std**2] * 2 + [p.q_alpha_yaw_std**2]
             + [p.q_beta_std**2] * 3 + [p.q_rate_std**2] * 6
         )
+        self.q_table.setflags(write=False)  # the Q cache below is built from it
+        self._q_cache: dict[float, np.ndarray] = {}
         self.initialize(np.zeros(3))
 
     def initialize(self, pose: npt.ArrayLike) -> None:
@@ -173,14 +204,20 @@ class DisturbanceEkf(PoseMeasuredEkf):
 
     def predict_step(self, command: tuple[float, float], dt_s: float) -> None:
         """Propagate over ``dt_s`` [s] with the applied (v′ [m/s], ω′ [rad/s]) of that interval."""
-        self._propagate(np.asarray(command, dtype=float).reshape(2), dt_s, dt_s**2 * self.q_table)
+        # dt is the same every step: Q is built once per dt and shared read-only.
+        q = self._q_cache.get(float(dt_s))
+        if q is None:
+            q = dt_s**2 * self.q_table
+            q.setflags(write=False)
+            self._q_cache[float(dt_s)] = q
+        self._propagate(as_input_pair(command), dt_s, q)
 
     @property
     def alpha(self) -> tuple[float, float, float]:
         """Estimates (α̂1, α̂2, α̂3) [-], unclamped."""
-        return tuple(float(a) for a in self.x[ALPHA, 0])  # type: ignore[return-value]
+        return tuple(self.x[ALPHA, 0].tolist())  # type: ignore[return-value]
 
     @property
     def beta(self) -> tuple[float, float, float]:
         """Estimates (β̂1 [m/s], β̂2 [m/s], β̂3 [rad/s])."""
-        return tuple(float(b) for b in self.x[BETA, 0])  # type: ignore[return-value]
+        return tuple(self.x[BETA, 0].tolist())  # type: ignore[return-value]

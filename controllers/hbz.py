@@ -166,7 +166,7 @@ class HbzController:
             dt_s: Control period [s].
         """
         p = self.params
-        x, y, yaw = (float(v) for v in observation.pose)
+        x, y, yaw = map(float, observation.pose)
         first = self._s_m is None
         self._run_ekf(observation, first, dt_s)
         if self._s_m is None:

@@ -32,7 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 from controllers.conventions import MIN_ICR_SPREAD_M, PAPER_GAUGE_M, wrap_angle
-from controllers.pose_ekf import PoseMeasuredEkf
+from controllers.pose_ekf import PoseMeasuredEkf, as_input_pair
 from controllers.presets import check_real
 
 DIM_X = 6
@@ -91,6 +91,68 @@ def guarded_spread(y_left_m: float, y_right_m: float) -> float:
     return spread
 
 
+def _twist_terms(state: npt.ArrayLike, track_speeds_mps: npt.ArrayLike, dt_s: float) -> tuple[float, ...]:
+    """The kinematics f and Φ share, in Python floats: (x, y, θ, y_L, y_R, x_c, v_L, v_R, D, v_L − v_R, v_x, v_y, ω,
+    cos θ_r, sin θ_r) with the guarded spread D and the midpoint heading θ_r."""
+    x, y, theta, y_left, y_right, x_c = np.asarray(state, dtype=float).reshape(DIM_X).tolist()
+    v_left, v_right = as_input_pair(track_speeds_mps)
+    spread = guarded_spread(y_left, y_right)
+    diff = v_left - v_right
+    v_x = (v_right * y_left - v_left * y_right) / spread
+    v_y = diff * x_c / spread
+    omega = -diff / spread
+    theta_mid = theta + 0.5 * omega * dt_s
+    return (x, y, theta, y_left, y_right, x_c, v_left, v_right, spread, diff, v_x, v_y, omega,
+            math.cos(theta_mid), math.sin(theta_mid))
+
+
+def _model_from_terms(terms: tuple[float, ...], dt_s: float) -> np.ndarray:
+    x, y, theta, y_left, y_right, x_c, _, _, _, _, v_x, v_y, omega, c, s = terms
+    return np.array([
+        x + (v_x * c - v_y * s) * dt_s,
+        y + (v_x * s + v_y * c) * dt_s,
+        wrap_angle(theta + omega * dt_s),
+        y_left,
+        y_right,
+        x_c,
+    ]).reshape(DIM_X, 1)
+
+
+_IDENTITY = np.eye(DIM_X)
+
+
+def _jacobian_from_terms(terms: tuple[float, ...], dt_s: float) -> np.ndarray:
+    _, _, _, y_left, y_right, x_c, v_left, v_right, spread, diff, v_x, v_y, _, c, s = terms
+    frozen = abs(y_left - y_right) < MIN_ICR_SPREAD_M
+    sq = spread * spread
+    # Partial derivatives of (v_x, v_y, ω) with respect to (y_L, y_R, x_c).
+    if frozen:
+        dvx_l, dvx_r, dvx_c = v_right / spread, -v_left / spread, 0.0
+        dvy_l, dvy_r, dvy_c = 0.0, 0.0, diff / spread
+        dom_l, dom_r, dom_c = 0.0, 0.0, 0.0
+    else:
+        dvx_l, dvx_r, dvx_c = diff * y_right / sq, -diff * y_left / sq, 0.0
+        dvy_l, dvy_r, dvy_c = -diff * x_c / sq, diff * x_c / sq, diff / spread
+        dom_l, dom_r, dom_c = diff / sq, -diff / sq, 0.0
+    dx_dtheta_mid = (-v_x * s - v_y * c) * dt_s
+    dy_dtheta_mid = (v_x * c - v_y * s) * dt_s
+    # Python floats, term for term the former numpy row expressions (so Φ is bit-identical), set one by one into a
+    # copy of I (cheaper than building the array from lists).
+    jac = _IDENTITY.copy()
+    jac[0, 2] = dx_dtheta_mid
+    jac[0, 3] = (dvx_l * c - dvy_l * s) * dt_s + dx_dtheta_mid * 0.5 * dt_s * dom_l
+    jac[0, 4] = (dvx_r * c - dvy_r * s) * dt_s + dx_dtheta_mid * 0.5 * dt_s * dom_r
+    jac[0, 5] = (dvx_c * c - dvy_c * s) * dt_s + dx_dtheta_mid * 0.5 * dt_s * dom_c
+    jac[1, 2] = dy_dtheta_mid
+    jac[1, 3] = (dvx_l * s + dvy_l * c) * dt_s + dy_dtheta_mid * 0.5 * dt_s * dom_l
+    jac[1, 4] = (dvx_r * s + dvy_r * c) * dt_s + dy_dtheta_mid * 0.5 * dt_s * dom_r
+    jac[1, 5] = (dvx_c * s + dvy_c * c) * dt_s + dy_dtheta_mid * 0.5 * dt_s * dom_c
+    jac[2, 3] = dom_l * dt_s
+    jac[2, 4] = dom_r * dt_s
+    jac[2, 5] = dom_c * dt_s
+    return jac
+
+
 def process_model(state: npt.NDArray[np.float64], track_speeds_mps: npt.ArrayLike, dt_s: float) -> np.ndarray:
     """f(x, u): one RK2-midpoint step of the ICR kinematics (eq. 23–26).
 
@@ -102,56 +164,20 @@ def process_model(state: npt.NDArray[np.float64], track_speeds_mps: npt.ArrayLik
     Returns:
         The predicted state, shape (6, 1), heading wrapped to (−π, π].
     """
-    x, y, theta, y_left, y_right, x_c = np.asarray(state, dtype=float).reshape(DIM_X)
-    v_left, v_right = np.asarray(track_speeds_mps, dtype=float).reshape(2)
-    spread = guarded_spread(y_left, y_right)
-    diff = v_left - v_right
-    v_x = (v_right * y_left - v_left * y_right) / spread
-    v_y = diff * x_c / spread
-    omega = -diff / spread
-    theta_mid = theta + 0.5 * omega * dt_s
-    c, s = math.cos(theta_mid), math.sin(theta_mid)
-    return np.array([
-        [x + (v_x * c - v_y * s) * dt_s],
-        [y + (v_x * s + v_y * c) * dt_s],
-        [wrap_angle(theta + omega * dt_s)],
-        [y_left],
-        [y_right],
-        [x_c],
-    ])
+    return _model_from_terms(_twist_terms(state, track_speeds_mps, dt_s), dt_s)
 
 
 def process_jacobian(state: npt.NDArray[np.float64], track_speeds_mps: npt.ArrayLike, dt_s: float) -> np.ndarray:
     """Φ = ∂f/∂xᵀ of :func:`process_model` (eq. 31 with the corrected eq. 33–37), shape (6, 6)."""
-    _, _, theta, y_left, y_right, x_c = np.asarray(state, dtype=float).reshape(DIM_X)
-    v_left, v_right = np.asarray(track_speeds_mps, dtype=float).reshape(2)
-    spread = guarded_spread(y_left, y_right)
-    frozen = abs(y_left - y_right) < MIN_ICR_SPREAD_M
-    diff = v_left - v_right
-    v_x = (v_right * y_left - v_left * y_right) / spread
-    v_y = diff * x_c / spread
-    omega = -diff / spread
-    theta_mid = theta + 0.5 * omega * dt_s
-    c, s = math.cos(theta_mid), math.sin(theta_mid)
-    sq = spread * spread
-    # Partial derivatives of (v_x, v_y, ω) with respect to (y_L, y_R, x_c).
-    if frozen:
-        d_vx = np.array([v_right / spread, -v_left / spread, 0.0])
-        d_vy = np.array([0.0, 0.0, diff / spread])
-        d_omega = np.zeros(3)
-    else:
-        d_vx = np.array([diff * y_right / sq, -diff * y_left / sq, 0.0])
-        d_vy = np.array([-diff * x_c / sq, diff * x_c / sq, diff / spread])
-        d_omega = np.array([diff / sq, -diff / sq, 0.0])
-    dx_dtheta_mid = (-v_x * s - v_y * c) * dt_s
-    dy_dtheta_mid = (v_x * c - v_y * s) * dt_s
-    jac = np.eye(DIM_X)
-    jac[0, 2] = dx_dtheta_mid
-    jac[1, 2] = dy_dtheta_mid
-    jac[0, 3:] = (d_vx * c - d_vy * s) * dt_s + dx_dtheta_mid * 0.5 * dt_s * d_omega
-    jac[1, 3:] = (d_vx * s + d_vy * c) * dt_s + dy_dtheta_mid * 0.5 * dt_s * d_omega
-    jac[2, 3:] = d_omega * dt_s
-    return jac
+    return _jacobian_from_terms(_twist_terms(state, track_speeds_mps, dt_s), dt_s)
+
+
+def process_model_and_jacobian(
+    state: npt.NDArray[np.float64], track_speeds_mps: npt.ArrayLike, dt_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(:func:`process_model`, :func:`process_jacobian`) from one evaluation of the shared kinematics."""
+    terms = _twist_terms(state, track_speeds_mps, dt_s)
+    return _model_from_terms(terms, dt_s), _jacobian_from_terms(terms, dt_s)
 
 
 class IcrEkf(PoseMeasuredEkf):
@@ -167,9 +193,12 @@ class IcrEkf(PoseMeasuredEkf):
         self.params = params if params is not None else IcrEkfParams()
         self.gauge_m = float(gauge_m)
         p = self.params
-        super().__init__(DIM_X, p.r_position_std_m, p.r_yaw_std_rad, process_model, process_jacobian)
+        super().__init__(DIM_X, p.r_position_std_m, p.r_yaw_std_rad, process_model, process_jacobian,
+                         process_model_and_jacobian)
         self.q_table = np.diag([p.q_position_std_m**2, p.q_position_std_m**2, p.q_yaw_std_rad**2]
                                + [p.q_icr_std_m**2] * 3)
+        self.q_table.setflags(write=False)  # the Q cache below is built from it
+        self._q_cache: dict[tuple[float, bool], np.ndarray] = {}
         self.initialize(np.zeros(3))
 
     def initial_icr(self) -> tuple[float, float, float]:
@@ -192,13 +221,21 @@ class IcrEkf(PoseMeasuredEkf):
 
     def predict_step(self, track_speeds_mps: tuple[float, float], dt_s: float) -> None:
         """Propagate over ``dt_s`` [s] with the belt speeds (v_L, v_R) [m/s] applied during that interval."""
-        u = np.asarray(track_speeds_mps, dtype=float).reshape(2)
-        q = dt_s**2 * self.q_table
-        if abs(u[0] - u[1]) < self.params.min_excitation_mps:
-            q[3:, 3:] = 0.0
+        u = as_input_pair(track_speeds_mps)
+        excited = not abs(u[0] - u[1]) < self.params.min_excitation_mps
+        # dt is the same every step: Q is built once per (dt, excited) and shared read-only.
+        key = (float(dt_s), excited)
+        q = self._q_cache.get(key)
+        if q is None:
+            q = dt_s**2 * self.q_table
+            if not excited:
+                q[3:, 3:] = 0.0
+            q.setflags(write=False)
+            self._q_cache[key] = q
         self._propagate(u, dt_s, q)
 
     @property
     def icr(self) -> tuple[float, float, float]:
         """Current estimates (ŷ_L, ŷ_R, x̂_c) [m]."""
-        return float(self.x[3, 0]), float(self.x[4, 0]), float(self.x[5, 0])
+        y_left, y_right, x_c = self.x[3:, 0].tolist()
+        return y_left, y_right, x_c

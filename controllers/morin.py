@@ -181,7 +181,7 @@ class MorinController:
             dt_s: Control period [s].
         """
         p = self.params
-        x, y, yaw = (float(v) for v in observation.pose)
+        x, y, yaw = map(float, observation.pose)
         self._s_m = self._reference_arc_length(observation, path, dt_s)
         x_r, y_r, yaw_r, curvature = reference_pose(path, self._s_m)
         x_e, y_e, theta_e = path_frame_errors(x, y, yaw, x_r, y_r, yaw_r)

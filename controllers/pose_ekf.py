@@ -5,14 +5,20 @@ propagate a nonlinear process model f(x, u) with Jacobian Φ over a step Δt. On
 (``design/controllers.md`` §8): :meth:`predict_x` sets ``self.F = Φ(x̂, u)`` and then ``self.x = f(x̂, u)``, so
 ``predict`` propagates P with the pre-update Jacobian; ``update`` gets (3, 1) measurements and a residual that
 wraps the heading, and the heading state is wrapped after every step.
+
+Cost (``bench/realtime.py``: the EKF runs every control step): a subclass may hand in one function computing f and
+Φ together (they share the kinematics), and :meth:`PoseMeasuredEkf.update_pose` is filterpy's ``update``
+specialised to H = [I₃ 0]. Both give bit-identical results to the generic path (see the method docstrings).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
 import numpy.typing as npt
+import scipy.linalg
 from filterpy.kalman import ExtendedKalmanFilter
 
 from controllers.conventions import wrap_angle
@@ -21,6 +27,17 @@ DIM_Z = 3
 
 #: f(x, u, dt) or Φ(x, u, dt) of a subclass's process model.
 ProcessFunction = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
+
+#: (f(x, u, dt), Φ(x, u, dt)) computed together by a subclass (one evaluation of the shared kinematics).
+ModelAndJacobian = Callable[[np.ndarray, tuple[float, float], float], tuple[np.ndarray, np.ndarray]]
+
+
+def as_input_pair(u: npt.ArrayLike) -> tuple[float, float]:
+    """A two-component input (tuple, list or array of any shape with 2 elements) as two Python floats."""
+    if isinstance(u, tuple) and len(u) == 2:
+        return float(u[0]), float(u[1])
+    first, second = np.asarray(u, dtype=float).reshape(2).tolist()
+    return first, second
 
 
 def heading_residual(z: np.ndarray, hx: np.ndarray) -> np.ndarray:
@@ -39,18 +56,25 @@ class PoseMeasuredEkf(ExtendedKalmanFilter):
         r_yaw_std_rad: Measurement noise σ of θ [rad].
         model: Process model f(x, u, dt) returning the (dim_x, 1) prediction.
         jacobian: Its Jacobian Φ(x, u, dt), shape (dim_x, dim_x).
+        model_and_jacobian: Optional (f, Φ) in one call, used by :meth:`predict_x` instead of ``jacobian`` and
+            ``model`` (must return exactly what they return).
     """
 
     def __init__(self, dim_x: int, r_position_std_m: float, r_yaw_std_rad: float, model: ProcessFunction,
-                 jacobian: ProcessFunction) -> None:
+                 jacobian: ProcessFunction, model_and_jacobian: ModelAndJacobian | None = None) -> None:
         super().__init__(dim_x=dim_x, dim_z=DIM_Z, dim_u=2)
         self.R = np.diag([r_position_std_m**2, r_position_std_m**2, r_yaw_std_rad**2])
+        # H = [I₃ 0] (update_pose uses it only in I − KH, where the product is the cheapest way to pad K).
         self._measurement_matrix = np.hstack([np.eye(DIM_Z), np.zeros((DIM_Z, dim_x - DIM_Z))])
         self._model, self._jacobian = model, jacobian
+        self._model_and_jacobian = model_and_jacobian
         self._dt_s = 0.0
 
     def predict_x(self, u: npt.ArrayLike = 0) -> None:
         """filterpy hook: Φ at (x̂_{k−1}, u_{k−1}) into ``self.F``, then x̂ ← f(x̂, u)."""
+        if self._model_and_jacobian is not None:
+            self.x, self.F = self._model_and_jacobian(self.x, u, self._dt_s)  # type: ignore[arg-type]
+            return
         self.F = self._jacobian(self.x, u, self._dt_s)
         self.x = self._model(self.x, u, self._dt_s)
 
@@ -62,10 +86,43 @@ class PoseMeasuredEkf(ExtendedKalmanFilter):
         self._check_shapes()
 
     def update_pose(self, pose: npt.ArrayLike) -> None:
-        """Measurement update with a navigation pose (x [m], y [m], θ [rad])."""
-        z = np.asarray(pose, dtype=float).reshape(DIM_Z, 1)
-        self.update(z, HJacobian=lambda _x: self._measurement_matrix, Hx=lambda x: x[:DIM_Z],
-                    residual=heading_residual)
+        """Measurement update with a navigation pose (x [m], y [m], θ [rad]).
+
+        This is filterpy 2.0's ``ExtendedKalmanFilter.update(z, HJacobian=H, Hx=x[:3], residual=heading_residual)``
+        written out for H = [I₃ 0], because the generic call spent more time in its bookkeeping (argument checks,
+        two products with H, ``deepcopy(z)``) than in the filter maths. Same equations, same operands, same order —
+        and therefore bit-identical results — as filterpy's::
+
+            PHᵀ = P[:, :3]          (dot(P, Hᵀ) only selects columns: every other term is a product with 0)
+            S   = PHᵀ[:3] + R       (= H P Hᵀ + R)
+            K   = PHᵀ S⁻¹           (S⁻¹ by scipy.linalg.inv, as filterpy)
+            y   = wrap(z − x[:3]),  x ← x + K y
+            P   ← (I − KH) P (I − KH)ᵀ + K R Kᵀ    (Joseph form, as filterpy)
+
+        It sets the attributes filterpy's ``update`` sets (``x, P, K, S, SI, y, z, x_post, P_post`` and clears the
+        cached likelihoods), so the object stays a faithful filterpy filter; the heading state is then wrapped.
+        """
+        z = np.array(pose, dtype=float).reshape(DIM_Z, 1)  # a copy: filterpy stores deepcopy(z)
+        R = self.R
+        P = self.P
+        pht = P[:, :DIM_Z].copy()
+        S = pht[:DIM_Z] + R
+        # check_finite=False skips scipy's validation pass; a non-finite S (a diverged filter) still takes the
+        # checked call, so it raises the same ValueError as filterpy's update did.
+        finite = math.isfinite(sum(S.ravel().tolist()))  # any inf/NaN makes the sum non-finite
+        SI = scipy.linalg.inv(S, check_finite=False) if finite else scipy.linalg.inv(S)
+        K = pht.dot(SI)
+        self.S, self.SI, self.K = S, SI, K
+        self.y = heading_residual(z, self.x[:DIM_Z])
+        self.x = self.x + np.dot(K, self.y)
+        i_kh = self._I - np.dot(K, self._measurement_matrix)
+        self.P = np.dot(i_kh, P).dot(i_kh.T) + np.dot(K, R).dot(K.T)
+        self._log_likelihood = None
+        self._likelihood = None
+        self._mahalanobis = None
+        self.z = z
+        self.x_post = self.x.copy()
+        self.P_post = self.P.copy()
         self.x[2, 0] = wrap_angle(float(self.x[2, 0]))
         self._check_shapes()
 

@@ -205,3 +205,53 @@ def test_disturbance_ekf_initial_state_and_shapes() -> None:
     ekf.update_pose([1.02, 2.0, 3.0])
     assert ekf.x.shape == (15, 1) and ekf.P.shape == (15, 15)
     np.testing.assert_allclose(ekf.P, ekf.P.T, atol=1e-15)
+
+
+@pytest.mark.parametrize("filter_cls", [IcrEkf, DisturbanceEkf])
+def test_update_pose_equals_filterpys_generic_update(filter_cls) -> None:
+    """The H = [I₃ 0] specialisation of update_pose gives bit for bit filterpy's generic update."""
+    from filterpy.kalman import ExtendedKalmanFilter
+
+    from controllers.pose_ekf import heading_residual
+
+    rng = np.random.default_rng(11)
+    fast, generic = filter_cls(), filter_cls()
+    for ekf in (fast, generic):
+        ekf.initialize((1.0, -2.0, 3.1))
+    h = np.hstack([np.eye(3), np.zeros((3, fast.dim_x - 3))])
+    for k in range(40):
+        u = (1.0 + 0.5 * math.sin(0.3 * k), 1.5 + 0.4 * math.cos(0.2 * k))
+        z = np.array([1.0 + 0.05 * k, -2.0 + 0.01 * k, wrap_angle(3.1 + 0.02 * k)]) + rng.normal(0.0, 0.01, 3)
+        fast.predict_step(u, 0.02)
+        generic.predict_step(u, 0.02)
+        fast.update_pose(z)
+        ExtendedKalmanFilter.update(generic, z.reshape(3, 1), HJacobian=lambda _x: h, Hx=lambda x: x[:3],
+                                    residual=heading_residual)
+        generic.x[2, 0] = wrap_angle(float(generic.x[2, 0]))
+        for name in ("x", "P", "K", "S", "SI", "y", "z", "x_post", "P_post"):
+            np.testing.assert_array_equal(getattr(fast, name), getattr(generic, name), err_msg=name)
+
+
+def test_update_pose_rejects_a_non_finite_covariance_like_filterpy() -> None:
+    ekf = IcrEkf()
+    ekf.P[0, 1] = ekf.P[1, 0] = math.nan
+    with pytest.raises(ValueError, match="infs or NaNs"):
+        ekf.update_pose((0.0, 0.0, 0.0))
+
+
+@pytest.mark.parametrize("integrator", ["midpoint", "euler"])
+def test_model_and_jacobian_in_one_call_match_the_separate_functions(integrator: str) -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        state6 = np.array([*rng.normal(size=3), rng.uniform(0.05, 3.0), -rng.uniform(-0.05, 3.0), rng.normal()])
+        u = tuple(rng.uniform(-2.0, 4.0, size=2))
+        f, jac = icr_ekf.process_model_and_jacobian(state6.reshape(6, 1), u, 0.02)
+        np.testing.assert_array_equal(f, icr_ekf.process_model(state6, np.array(u), 0.02))
+        np.testing.assert_array_equal(jac, icr_ekf.process_jacobian(state6, u, 0.02))
+        state15 = rng.normal(size=15)
+        f, jac = disturbance_ekf.process_model_and_jacobian(state15, u, 0.05, integrator)
+        np.testing.assert_array_equal(f, disturbance_ekf.process_model(state15, u, 0.05, integrator))
+        column = state15.reshape(15, 1)
+        np.testing.assert_array_equal(jac, disturbance_ekf.process_jacobian(column, u, 0.05, integrator))
+        jac[0, 0] = 7.0  # a fresh array each call: the cached Δt template is not shared
+        assert disturbance_ekf.process_jacobian(state15, u, 0.05, integrator)[0, 0] == 1.0

@@ -15,12 +15,12 @@ KeyboardInterrupt is let through.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
-from controllers.conventions import icr_from_twist
 from controllers.types import Controller, PathLike
 from tracksim.paths import Path
 from tracksim.plant import Plant, PlantDiverged, PlantState
@@ -70,11 +70,9 @@ class _Recorder:
         data = np.array(self.rows, dtype=float).reshape(len(self.rows), len(_ROW_COLUMNS))
         for j, name in enumerate(_ROW_COLUMNS):
             cols[name] = data[:, j].copy()
-        fit = np.array([_fit_icr(r) for r in self.rows], dtype=float).reshape(len(self.rows), 3)
-        cols["icr_fit_y_left_m"], cols["icr_fit_y_right_m"], cols["icr_fit_x_c_m"] = fit.T.copy()
-        keys = sorted({k for d in self.diag_rows for k in d})
-        for key in keys:
-            cols[f"diag_{key}"] = np.array([d.get(key, math.nan) for d in self.diag_rows], dtype=float)
+        cols["icr_fit_y_left_m"], cols["icr_fit_y_right_m"], cols["icr_fit_x_c_m"] = _fit_icr_columns(data)
+        keys = sorted(set().union(*self.diag_rows))
+        cols |= {f"diag_{key}": column for key, column in zip(keys, _diag_columns(self.diag_rows, keys), strict=True)}
         return Trajectory({name: cols[name] for name in STANDARD_COLUMNS} | {
             k: v for k, v in cols.items() if k.startswith("diag_")})
 
@@ -82,12 +80,38 @@ class _Recorder:
 _ROW_COLUMNS = tuple(c for c in STANDARD_COLUMNS if not c.startswith("icr_fit_"))
 _IDX = {name: j for j, name in enumerate(_ROW_COLUMNS)}
 
+#: |ω| [rad/s] below which the fitted ICRs are undefined (NaN).
+_FIT_MIN_OMEGA_RADPS = 0.05
 
-def _fit_icr(row: tuple[float, ...]) -> tuple[float, float, float]:
-    y_l, y_r, x_c = icr_from_twist(
-        row[_IDX["v_x_mps"]], row[_IDX["v_y_mps"]], row[_IDX["omega_radps"]],
-        row[_IDX["belt_v_left_mps"]], row[_IDX["belt_v_right_mps"]], min_omega_radps=0.05)
-    return (math.nan, math.nan, math.nan) if y_l is None else (y_l, y_r, x_c)
+
+def _fit_icr_columns(data: npt.NDArray[np.float64]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Track ICRs fitted from the true twist and belt speeds of every recorded row.
+
+    :func:`controllers.conventions.icr_from_twist` (with ``min_omega_radps`` = 0.05 rad/s: NaN below) written
+    elementwise: the same IEEE operations per row, so the same values as calling it row by row, without a Python
+    call per step.
+    """
+    v_x, v_y, omega = data[:, _IDX["v_x_mps"]], data[:, _IDX["v_y_mps"]], data[:, _IDX["omega_radps"]]
+    v_left, v_right = data[:, _IDX["belt_v_left_mps"]], data[:, _IDX["belt_v_right_mps"]]
+    undefined = np.abs(omega) < _FIT_MIN_OMEGA_RADPS
+    with np.errstate(divide="ignore", invalid="ignore"):  # the undefined rows are overwritten below
+        fitted = ((v_x - v_left) / omega, (v_x - v_right) / omega, -v_y / omega)
+    for column in fitted:
+        column[undefined] = math.nan
+    return fitted
+
+
+def _diag_columns(rows: list[dict[str, float]], keys: list[str]) -> list[np.ndarray]:
+    """One float column per key over the diagnostic dicts (NaN where a step lacks the key)."""
+    if not keys:
+        return []
+    try:
+        # Usual case, every step reports every key: one pass over the rows instead of one per key.
+        getter = operator.itemgetter(*keys)
+        table = np.array([getter(d) for d in rows], dtype=float).reshape(len(rows), len(keys))
+    except KeyError:
+        return [np.array([d.get(key, math.nan) for d in rows], dtype=float) for key in keys]
+    return [table[:, j].copy() for j in range(len(keys))]
 
 
 def run_closed_loop(
@@ -119,23 +143,28 @@ def run_closed_loop(
     status, reason, finish_time = "timeout", f"timeout after {config.timeout_s:g} s", None
     n_steps = int(math.ceil(config.timeout_s / dt))
     try:
+        # Bound methods and settings hoisted out of the per-step loop (attribute look-ups are a visible share of it).
+        path_errors, observe, compute = path.errors, sensor.observe, controller.compute
+        diagnostics, add_row, add_diag = controller.diagnostics, rec.rows.append, rec.diag_rows.append
+        window, length = config.projection_window_m, path.length_m
+        finish_tolerance, max_cross_track = config.finish_tolerance_m, config.max_cross_track_m
         for _ in range(n_steps):
             x, y, yaw = state.pose
-            s, _, y_e, th_e = path.errors(x, y, yaw, s_hint, config.projection_window_m)
+            s, _, y_e, th_e = path_errors(x, y, yaw, s_hint, window)
             s_hint = s
-            obs = sensor.observe(state)
-            cmd = controller.compute(obs, path, dt)
+            obs = observe(state)
+            cmd = compute(obs, path, dt)
             v_left, v_right = cmd.track_speeds(gauge)
             q = state.quat_wxyz
-            rec.rows.append((
+            add_row((
                 state.time_s, x, y, yaw, state.z_m, q[0], q[1], q[2], q[3], *state.twist, *state.belt_speeds_mps,
                 *obs.pose, cmd.speed_mps, cmd.yaw_rate_radps, v_left, v_right, s, y_e, th_e,
             ))
-            rec.diag_rows.append(controller.diagnostics())
-            if path.length_m - s <= config.finish_tolerance_m:
+            add_diag(diagnostics())
+            if length - s <= finish_tolerance:
                 status, reason, finish_time = "finished", "", state.time_s
                 break
-            if abs(y_e) > config.max_cross_track_m or not math.isfinite(y_e):
+            if abs(y_e) > max_cross_track or not math.isfinite(y_e):
                 status, reason = "diverged", f"lost the path: |y_e| = {abs(y_e):.1f} m at t = {state.time_s:.2f} s"
                 break
             if not (math.isfinite(v_left) and math.isfinite(v_right)):
