@@ -6,9 +6,11 @@
 * physics_rtf: the same for ``MujocoPlant.step`` alone (MuJoCo + the numpy terrain layer), replaying that run's
   belt-speed commands open loop, so both figures cover the same manoeuvres.
 
-Both are measured in one run on one core, ``--repeats`` times alternately (default 3); the reported figures are the
-medians, because the 2-core CI/VM machines are shared and single measurements swing by 2x under load (all values
-are kept in the JSON). Usage: ``python bench/realtime.py [--json FILE] [--repeats N]``.
+Both are measured in one run on one core, ``--repeats`` times alternately (default 5). Times are this process's
+CPU time (``time.process_time``: everything here is single-threaded and does no I/O, so on an idle core it equals
+wall time, and other processes on the shared 2-core machines do not distort it); wall-clock factors are in the JSON
+too. The ratio is the median over repeats of each closed loop against the physics replay next to it; the reported
+factors are medians. Usage: ``python bench/realtime.py [--json FILE] [--repeats N]``.
 """
 
 from __future__ import annotations
@@ -22,8 +24,12 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 
 import numpy as np  # noqa: E402
 
+import controllers  # noqa: E402  (imported here so that no repeat pays for imports)
 from tracksim import terrain as T  # noqa: E402
 from tracksim.mujoco_plant import MujocoPlant  # noqa: E402
+from tracksim.paths import figure3_path  # noqa: E402
+from tracksim.sensors import NavSensor, NavSensorConfig  # noqa: E402
+from tracksim.sim import LoopConfig, run_closed_loop  # noqa: E402
 
 #: The navigation sensor of the shipped sand scenarios (scenarios/sand-*.toml): GNSS/INS at 10 Hz, Table 8 noise,
 #: 20 ms latency, measured belt speeds. The controller and its EKF run at 50 Hz and update on each fix.
@@ -37,57 +43,61 @@ def rough_sand(seed: int = 0) -> T.Terrain:
                           wavelength_m=4.0, material="dry-sand")
 
 
-def closed_loop_run(terrain: T.Terrain) -> tuple[float, float, str, np.ndarray, np.ndarray]:
-    """One closed-loop run; returns (RTF, simulated time [s], status, start pose, commands (n, 2) [m/s])."""
-    import controllers
-    from tracksim.paths import figure3_path
-    from tracksim.sensors import NavSensor, NavSensorConfig
-    from tracksim.sim import LoopConfig, run_closed_loop
-
+def closed_loop_run(terrain: T.Terrain) -> tuple[float, float, float, str, np.ndarray, np.ndarray]:
+    """One closed-loop run; returns (CPU RTF, wall RTF, simulated time [s], status, start pose, commands (n, 2))."""
     path = figure3_path()
     plant = MujocoPlant(terrain)
     controller = controllers.make("hbz", "paper-real")
     sensor = NavSensor(NavSensorConfig(**SAND_NAV_SENSOR_KW), np.random.default_rng(0))
     pose = np.array(path.pose_at(0.0))
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     result = run_closed_loop(plant, controller, path, sensor, pose, LoopConfig(timeout_s=150.0))
-    wall = time.perf_counter() - start
+    cpu, wall = time.process_time() - start_cpu, time.perf_counter() - start
     tr = result.trajectory
     commands = np.column_stack([tr["cmd_v_left_mps"], tr["cmd_v_right_mps"]])
     sim_time = len(commands) * LoopConfig().dt_s
-    return sim_time / wall, sim_time, result.status, pose, commands
+    return sim_time / cpu, sim_time / wall, sim_time, result.status, pose, commands
 
 
-def physics_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, dt_s: float = 0.02) -> float:
-    """Replay the closed loop's belt-speed commands open loop: the same physics without controller, EKF, sensor."""
+def physics_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray,
+                dt_s: float = 0.02) -> tuple[float, float]:
+    """Replay the closed loop's belt-speed commands open loop: the same physics without controller, EKF, sensor.
+
+    Returns (CPU RTF, wall RTF)."""
     plant = MujocoPlant(terrain)
     plant.reset(pose)
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     for v_left, v_right in commands:
         plant.step(float(v_left), float(v_right), dt_s)
-    return len(commands) * dt_s / (time.perf_counter() - start)
+    cpu, wall = time.process_time() - start_cpu, time.perf_counter() - start
+    return len(commands) * dt_s / cpu, len(commands) * dt_s / wall
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--json", metavar="FILE", help="write the result as JSON")
-    parser.add_argument("--repeats", type=int, default=3, help="alternate measurements; medians are reported")
+    parser.add_argument("--repeats", type=int, default=5, help="alternate measurements; medians are reported")
     args = parser.parse_args(argv)
     terrain = rough_sand()
     physics_runs, loop_runs = [], []
     for _ in range(max(1, args.repeats)):
         loop_runs.append(closed_loop_run(terrain))
-        physics_runs.append(physics_rtf(terrain, loop_runs[-1][3], loop_runs[-1][4]))
-    phys = float(np.median(physics_runs))
+        physics_runs.append(physics_rtf(terrain, loop_runs[-1][4], loop_runs[-1][5]))
+    phys = float(np.median([p[0] for p in physics_runs]))
     loop = float(np.median([r[0] for r in loop_runs]))
-    loop_sim_s, status = loop_runs[0][1], loop_runs[0][2]
-    result = {"physics_rtf": phys, "closed_loop_rtf": loop, "closed_loop_over_physics": loop / phys,
-              "physics_rtf_runs": physics_runs, "closed_loop_rtf_runs": [r[0] for r in loop_runs],
+    ratio = float(np.median([r[0] / p[0] for r, p in zip(loop_runs, physics_runs, strict=True)]))
+    loop_sim_s, status = loop_runs[0][2], loop_runs[0][3]
+    result = {"physics_rtf": phys, "closed_loop_rtf": loop, "closed_loop_over_physics": ratio,
+              "physics_rtf_runs": [p[0] for p in physics_runs], "closed_loop_rtf_runs": [r[0] for r in loop_runs],
+              "physics_rtf_wall_runs": [p[1] for p in physics_runs],
+              "closed_loop_rtf_wall_runs": [r[1] for r in loop_runs],
               "closed_loop_sim_s": loop_sim_s, "closed_loop_status": status,
               "terrain": repr(terrain), "controller": "hbz paper-real", "timestep_s": 0.002,
               "cpu_count": os.cpu_count(), "load_average": os.getloadavg()}
     print(f"physics RTF      {phys:6.1f}x  (the closed loop's commands replayed open loop)")
-    print(f"closed-loop RTF  {loop:6.1f}x  ({loop_sim_s:.1f} s simulated, run {status}); ratio {loop / phys:.2f}")
+    print(f"closed-loop RTF  {loop:6.1f}x  ({loop_sim_s:.1f} s simulated, run {status}); ratio {ratio:.2f}")
+    print(f"(CPU time; wall clock: physics {np.median(result['physics_rtf_wall_runs']):.1f}x, closed loop "
+          f"{np.median(result['closed_loop_rtf_wall_runs']):.1f}x)")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(result, fh, indent=2)
