@@ -1,18 +1,18 @@
-"""Cost of Rerun logging for one full closed-loop run: logging on ("save") versus off, in one process.
+"""Cost of Rerun logging: the same run with logging on ("save") versus off, in one process.
 
-Each repeat times the whole lifecycle the CLI goes through: open a :class:`tracksim.viz_rerun.RerunLog`, log the
-scene, run the closed loop (one run of the Table 3 reproduction on the kinematic ICR plant, the cheapest plant, so
-the ratio is a worst case), log the run, close the log (flush + .rrd footer). On and off repeats are interleaved so
+By default each repeat is one ``tracksim run`` of a shipped scenario through :func:`tracksim.runner.run_scenario`
+(``scenarios/sand-straight-2m.toml``: the MuJoCo plant, one run of ``--controller``; rerun_mode "save" vs "off";
+CSV/JSON writing in both) — what a user times. ``--kinematic-run`` times instead the worst case: one single short
+run of the Table 3 reproduction on the kinematic ICR plant, the cheapest plant, so that the fixed cost of a log
+session (≈ 14 ms) is largest relative to the run: open a :class:`tracksim.viz_rerun.RerunLog`, log the scene, run
+the closed loop, log the run, close the log (flush + .rrd footer). On and off repeats are interleaved so
 machine-load drifts hit both alike; one untimed warm-up of each comes first (imports, caches: the timed repeats are
 the steady state of a process that has logged before, so the once-per-process conversion of the blueprint, ≈ 2 ms,
 is not in them). The ratio is median(on) / median(off); acceptance: ≤ 1.2. Also reported: the median of the ratios
 of each on repeat to the off repeat next to it, less sensitive to other load on a shared machine.
 
-With ``--scenario FILE`` each repeat is instead one run of that scenario through :func:`tracksim.runner.run_scenario`
-(rerun_mode "save" vs "off"; CSV/JSON writing included in both), e.g. on the MuJoCo plant.
-
-Run: ``.venv/bin/python bench/rerun_overhead.py [--json FILE] [--repeats 7] [--controller hbz]
-[--condition combined] [--scenario scenarios/sand-straight-1m.toml --max-time-s 20]``.
+Run: ``.venv/bin/python bench/rerun_overhead.py [--json FILE] [--repeats 7] [--scenario FILE --max-time-s 20]
+[--kinematic-run --controller hbz --condition combined]``.
 """
 
 from __future__ import annotations
@@ -71,12 +71,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--controller", choices=CONTROLLERS, default="hbz")
     parser.add_argument("--condition", choices=CONDITIONS, default="combined")
-    parser.add_argument("--scenario", type=FsPath,
-                        help="time a scenario run through tracksim.runner instead (e.g. the MuJoCo plant)")
+    parser.add_argument("--scenario", type=FsPath, default=FsPath(__file__).resolve().parents[1] / "scenarios"
+                        / "sand-straight-2m.toml", help="the scenario timed through tracksim.runner")
+    parser.add_argument("--kinematic-run", action="store_true",
+                        help="time one short kinematic Table 3 run instead (the worst case)")
     parser.add_argument("--max-time-s", type=float, default=None, help="cap on the scenario's simulated time [s]")
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
+    if args.kinematic_run:
+        args.scenario = None
 
     def repeat(mode: str, out_dir: FsPath) -> dict[str, float]:
         if args.scenario is not None:
