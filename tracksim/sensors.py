@@ -48,18 +48,18 @@ class NavSensorConfig:
     noise: bool = True
 
     def __post_init__(self) -> None:
-        checks = {
-            "rate_hz": self.rate_hz > 0,
-            "position_noise_m": self.position_noise_m >= 0,
-            "yaw_noise_rad": self.yaw_noise_rad >= 0,
-            "yaw_rate_noise_radps": self.yaw_rate_noise_radps >= 0,
-            "latency_s": self.latency_s >= 0,
-            "dropout_probability": 0 <= self.dropout_probability < 1,
-            "track_speed_noise_mps": self.track_speed_noise_mps >= 0,
+        rules = {
+            "rate_hz": (self.rate_hz > 0, "must be > 0"),
+            "position_noise_m": (self.position_noise_m >= 0, "must be >= 0"),
+            "yaw_noise_rad": (self.yaw_noise_rad >= 0, "must be >= 0"),
+            "yaw_rate_noise_radps": (self.yaw_rate_noise_radps >= 0, "must be >= 0"),
+            "latency_s": (self.latency_s >= 0, "must be >= 0"),
+            "dropout_probability": (0 <= self.dropout_probability < 1, "must be in [0, 1)"),
+            "track_speed_noise_mps": (self.track_speed_noise_mps >= 0, "must be >= 0"),
         }
-        for key, ok in checks.items():
+        for key, (ok, rule) in rules.items():
             if not ok:
-                raise ValueError(f"{key}: {getattr(self, key)!r} is out of range")
+                raise ValueError(f"{key}: {getattr(self, key)!r} is out of range ({rule})")
         if self.track_speed_source not in ("measured", "none"):
             raise ValueError(f"track_speed_source: {self.track_speed_source!r} must be 'measured' or 'none'")
 
