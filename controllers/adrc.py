@@ -24,11 +24,11 @@ Guards and choices:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 from controllers.conventions import PAPER_GAUGE_M, tracks_to_unicycle
 from controllers.disturbance_ekf import DisturbanceEkf, DisturbanceEkfParams
-from controllers.morin import REFERENCES, MorinController, MorinParams
+from controllers.morin import MorinController, MorinParams
 from controllers.presets import check_choice, check_real
 from controllers.types import Command, Observation, PathLike
 
@@ -36,37 +36,27 @@ EKF_INPUTS = ("commanded", "measured")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class AdrcParams:
-    """Inner Morin gains, compensation limits and EKF tuning (paper Tables 6, 9; defaults = simulation column).
+class AdrcParams(MorinParams):
+    """Inner Morin gains and limits (inherited from :class:`controllers.morin.MorinParams`), compensation clamps and
+    EKF tuning (paper Tables 6, 9; defaults = simulation column).
+
+    ``max_speed_mps`` and ``max_yaw_rate_radps`` limit both Morin's (v, ω) and the compensated (v′, ω′).
 
     Attributes:
-        k1, k2, k3, reference_speed_mps, reference, max_heading_error_rad, projection_window_m: As
-            :class:`controllers.morin.MorinParams`.
-        max_speed_mps: |v| and |v′| limit [m/s].
-        max_yaw_rate_radps: |ω| and |ω′| limit [rad/s].
         alpha_min: Lower clamp of α̂_i before division [-], in (0, 1).
         alpha_max: Upper clamp of α̂_i [-] (> alpha_min).
         ekf_input: ``"commanded"`` (applied U′) or ``"measured"`` (belt speeds) for the EKF prediction.
         ekf: Disturbance EKF tuning (flat keys ``ekf_<field>``).
     """
 
-    k1: float = 1.0
-    k2: float = 5.0
-    k3: float = 4.0
-    reference_speed_mps: float = 5.0
-    reference: str = "closest"
-    max_heading_error_rad: float = math.radians(80.0)
-    max_speed_mps: float = 50.0
-    max_yaw_rate_radps: float = 50.0
-    projection_window_m: float = 3.0
     alpha_min: float = 0.1
     alpha_max: float = 5.0
     ekf_input: str = "commanded"
     ekf: DisturbanceEkfParams = field(default_factory=DisturbanceEkfParams)
 
     def __post_init__(self) -> None:
-        self.morin_params()  # validates the shared fields
-        check_choice("reference", self.reference, REFERENCES)
+        # slots=True rebuilds the class, so zero-argument super() would not find it.
+        MorinParams.__post_init__(self)
         check_real("alpha_min", self.alpha_min, 0.0, 1.0, low_open=True, high_open=True)
         check_real("alpha_max", self.alpha_max, self.alpha_min, 1000.0, low_open=True)
         check_choice("ekf_input", self.ekf_input, EKF_INPUTS)
@@ -75,12 +65,7 @@ class AdrcParams:
 
     def morin_params(self) -> MorinParams:
         """Parameters of the inner Morin law."""
-        return MorinParams(
-            k1=self.k1, k2=self.k2, k3=self.k3, reference_speed_mps=self.reference_speed_mps,
-            reference=self.reference, max_heading_error_rad=self.max_heading_error_rad,
-            max_speed_mps=self.max_speed_mps, max_yaw_rate_radps=self.max_yaw_rate_radps,
-            projection_window_m=self.projection_window_m,
-        )
+        return MorinParams(**{f.name: getattr(self, f.name) for f in fields(MorinParams)})
 
 
 def compensate(
