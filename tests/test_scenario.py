@@ -257,6 +257,7 @@ BAD_INPUT: list[tuple[str, dict[str, Any], str, Any, tuple[str, ...]]] = [
     ("range-gain", KINEMATIC, "controllers.morin.k2", -1.0, ("controllers.morin.k2", "-1.0")),
     ("range-jitter", KINEMATIC, "initial.jitter_position_m", -0.1, ("initial.jitter_position_m", "-0.1")),
     ("range-timestep", MUJOCO, "plant.timestep_s", 0.5, ("plant.timestep_s", "0.5")),
+    ("range-layer-period", MUJOCO, "plant.layer_period_s", 0.0, ("plant.layer_period_s", "0.0", "(0, 0.1] s")),
     ("range-terrain", MUJOCO, "terrain.half_size_m", -5.0, ("terrain.half_size_m", "-5")),
     ("range-material", MUJOCO, "materials.dry-sand.friction", -0.3, ("materials.dry-sand", "-0.3")),
     ("range-friction-override", MUJOCO, "plant.friction_override", 0.0, ("plant.friction_override", "0.0")),

@@ -18,7 +18,8 @@ Layout (every key is optional unless marked; units are in the key names)::
     y_right_m = -1.0
     x_c_m = 0.0
     gauge_m = 2.0
-    # mujoco: vehicle = "themis" (or a parameter file), timestep_s, friction_override, motion_resistance_override
+    # mujoco: vehicle = "themis" (or a parameter file), timestep_s, layer_period_s, friction_override,
+    #         motion_resistance_override
 
     [terrain]                           # mujoco only: tracksim.terrain.TerrainSpec.from_dict (heights, material
     kind = "fractal"                    # map: material = base, [[terrain.regions]] painted in order, and
@@ -264,6 +265,8 @@ class PlantSpec:
         gauge_m: Track gauge used to split (v, ω) into belt speeds [m] (kinematic; MuJoCo: the vehicle's).
         vehicle: MuJoCo vehicle: ``"themis"`` or a parameter file (layout of ``models/themis/params.toml``).
         timestep_s: MuJoCo physics time step [s].
+        layer_period_s: Period of the MuJoCo plant's terrain layer (drive, material under each pad, Janosi shear,
+            motion resistance) [s]; rounded to whole physics steps (``timestep_s`` = every step).
         friction_override: Replaces the material friction coefficient μ everywhere (MuJoCo), or None.
         motion_resistance_override: Replaces the material motion resistance coefficient f_r (MuJoCo), or None.
         terrain: ``tracksim.terrain.TerrainSpec`` (heights and material map) for MuJoCo, None for kinematic.
@@ -279,6 +282,7 @@ class PlantSpec:
     gauge_m: float = _within(2.0, "(0, 10] m")
     vehicle: str = "themis"
     timestep_s: float = _within(0.002, "(0, 0.01] s")
+    layer_period_s: float = _within(0.01, "(0, 0.1] s")
     friction_override: float | None = _within(None, "(0, 3]")
     motion_resistance_override: float | None = _within(None, "[0, 1]")
     terrain: Any = None
@@ -307,6 +311,7 @@ class PlantSpec:
         from tracksim.mujoco_plant import MujocoPlant
 
         return MujocoPlant(terrain, vehicle=self.vehicle_params, timestep_s=self.timestep_s,
+                           layer_period_s=self.layer_period_s,
                            friction_override=self.friction_override,
                            motion_resistance_override=self.motion_resistance_override, materials=self.materials)
 
@@ -701,7 +706,7 @@ _TOP_KEYS = {"name", "description", "runs", "seed", "plant", "terrain", "materia
              "controllers", "sensors", "control", "stop", "metrics"}
 _PLANT_KEYS = {
     "kinematic": {"kind", "y_left_m", "y_right_m", "x_c_m", "gauge_m"},
-    "mujoco": {"kind", "vehicle", "timestep_s", "friction_override", "motion_resistance_override"},
+    "mujoco": {"kind", "vehicle", "timestep_s", "layer_period_s", "friction_override", "motion_resistance_override"},
 }
 _PATH_KEYS = {
     "straight": {"shape", "length_m", "start"},
