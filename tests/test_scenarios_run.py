@@ -143,3 +143,21 @@ def test_table3_scenario_matches_the_reproduction(tmp_path: Path, controller: st
     theirs = reproduce.run_cell(controller, "outward", rec, runs=1)
     path = scenario.path.build()
     assert summarize(ours, path) == summarize(theirs, path)
+
+
+def test_a_failing_plot_or_log_step_costs_no_results(tmp_path: Path, monkeypatch, capsys) -> None:
+    """Output steps are best effort: a plotting or Rerun failure is one stderr line, the runs are all written."""
+    import tracksim.plots
+    from tracksim.viz_rerun import RerunLog
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("disk on fire")
+
+    monkeypatch.setattr(tracksim.plots, "plot_all", broken)
+    monkeypatch.setattr(RerunLog, "log_run", broken)
+    scenario = load_scenario(shipped_scenarios()[0].parent / "table3-ideal.toml")
+    results = run_scenario(scenario, tmp_path, "save", runs=2, progress=False, max_time_s=1.0)
+    assert len(results) == 6
+    assert len((tmp_path / "summary.csv").read_text(encoding="utf-8").splitlines()) == 1 + 3
+    err = capsys.readouterr().err
+    assert "plots failed" in err and "rerun: logging" in err and "disk on fire" in err

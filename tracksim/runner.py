@@ -250,7 +250,7 @@ def run_scenario(
                                       run_closed_loop)
                     results.append(result)
                     write_run_csv(out, result)
-                    log.log_run(result)
+                    _best_effort(f"rerun: logging {spec.name} run {run_index}", log.log_run, result)
                     if on_run is not None:
                         on_run(result)
                     bar.update(1)
@@ -263,8 +263,19 @@ def run_scenario(
     if plots and results:
         from tracksim.plots import plot_all
 
-        plot_all(out, results, path, terrain=terrain)
+        _best_effort("plots", plot_all, out, results, path, terrain=terrain)
     return results
+
+
+def _best_effort(what: str, function: Callable[..., Any], *args: Any, **kwargs: Any) -> None:
+    """Run an output step whose failure must not cost the runs: report it in one line on stderr and go on."""
+    try:
+        function(*args, **kwargs)
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:
+        print(f"tracksim: {what} failed ({type(exc).__name__}: {exc}); the runs' CSV and summary are kept",
+              file=sys.stderr)
 
 
 def _one_run(scenario: Scenario, spec: Any, terrain: Any, path: Any, initial_pose: np.ndarray, loop: Any,
