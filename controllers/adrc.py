@@ -119,9 +119,7 @@ class AdrcController:
             u = tracks_to_unicycle(*observation.track_speeds_mps, gauge_m=self.gauge_m)
         else:
             u = self._last_command
-        self.ekf.predict_step(u, dt_s)
-        if observation.pose_is_new:
-            self.ekf.update_pose(observation.pose)
+        self.ekf.advance(u, dt_s, observation.pose, observation.pose_is_new)
 
     def compute(self, observation: Observation, path: PathLike, dt_s: float) -> Command:
         """Compensated command U′ for one control step.

@@ -153,9 +153,7 @@ class HbzController:
             u = observation.track_speeds_mps
         else:
             u = self._last_track_speeds_mps
-        self.ekf.predict_step(u, dt_s)
-        if observation.pose_is_new:
-            self.ekf.update_pose(observation.pose)
+        self.ekf.advance(u, dt_s, observation.pose, observation.pose_is_new)
 
     def compute(self, observation: Observation, path: PathLike, dt_s: float) -> Command:
         """Command for one control step.

@@ -78,6 +78,16 @@ class PoseMeasuredEkf(ExtendedKalmanFilter):
         self.F = self._jacobian(self.x, u, self._dt_s)
         self.x = self._model(self.x, u, self._dt_s)
 
+    def predict_step(self, u: tuple[float, float], dt_s: float) -> None:
+        """Propagate over ``dt_s`` [s] with the input ``u`` applied during that interval (per subclass)."""
+        raise NotImplementedError
+
+    def advance(self, u: tuple[float, float], dt_s: float, pose: npt.ArrayLike, pose_is_new: bool) -> None:
+        """One control step as both controllers run their filter: predict every step, update on a new pose."""
+        self.predict_step(u, dt_s)
+        if pose_is_new:
+            self.update_pose(pose)
+
     def _propagate(self, u: npt.NDArray[np.float64], dt_s: float, q_increment: npt.NDArray[np.float64]) -> None:
         """One prediction over ``dt_s`` [s] with input ``u`` and covariance increment Q = ``q_increment``."""
         self._dt_s = float(dt_s)
