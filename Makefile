@@ -21,7 +21,7 @@ run: $(STAMP)
 	MUJOCO_GL=disable $(BIN)/tracksim run scenarios/sand-curved.toml --out runs/demo
 
 test: $(STAMP)
-	MUJOCO_GL=disable $(BIN)/python -m pytest
+	MUJOCO_GL=disable $(BIN)/python -m pytest -n auto
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

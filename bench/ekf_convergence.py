@@ -13,14 +13,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import tracksim_controllers as controllers
+from tracksim_controllers.conventions import icr_body_twist, unicycle_to_tracks
+from tracksim_controllers.icr_ekf import IcrEkf, IcrEkfParams
 
-import controllers
-from controllers.conventions import icr_body_twist, unicycle_to_tracks
-from controllers.icr_ekf import IcrEkf, IcrEkfParams
-from tracksim.kinematic import TABLE2_CONDITIONS, KinematicPlant
-from tracksim.paths import Arc, Path
-from tracksim.sensors import NavSensor, NavSensorConfig
-from tracksim.sim import LoopConfig, run_closed_loop
+from tracksim.core.kinematic import TABLE2_CONDITIONS, KinematicPlant
+from tracksim.core.paths import Arc, Course
+from tracksim.core.sensors import NavSensor, NavSensorConfig
+from tracksim.core.sim import LoopConfig, run_closed_loop
 
 DT_S = 0.02
 
@@ -64,7 +64,7 @@ def adrc_alpha3(feed: str) -> float:
             return command
 
         ctl.compute = compute
-    path = Path.from_segments([Arc(8.0, math.pi / 2), Arc(8.0, -math.pi / 2)] * 3)
+    path = Course.from_segments([Arc(8.0, math.pi / 2), Arc(8.0, -math.pi / 2)] * 3)
     result = run_closed_loop(KinematicPlant.for_condition("outward"), ctl, path,
                              NavSensor(NavSensorConfig(noise=False), np.random.default_rng(0)), (0.0, 0.0, 0.0),
                              LoopConfig(timeout_s=60.0))

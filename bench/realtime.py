@@ -1,6 +1,6 @@
 """Real-time factors of the MuJoCo plant on a 256×256 heightfield of rough sand (issue 3, item 6).
 
-* closed_loop_rtf: simulated / wall time of a full ``tracksim.sim.run_closed_loop`` (HBZ controller with its ICR
+* closed_loop_rtf: simulated / wall time of a full ``tracksim.core.sim.run_closed_loop`` (HBZ controller with its ICR
   EKF, paper-real tuning, at 50 Hz; the sand scenarios' 10 Hz navigation sensor; recording) along the
   Figure-3-like path.
 * physics_rtf: the same for ``MujocoPlant.step`` alone (MuJoCo + the numpy terrain layer), replaying that run's
@@ -23,13 +23,13 @@ import time
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 import numpy as np  # noqa: E402
+import tracksim_controllers as controllers  # noqa: E402  (imported here so that no repeat pays for imports)
 
-import controllers  # noqa: E402  (imported here so that no repeat pays for imports)
-from tracksim import terrain as T  # noqa: E402
-from tracksim.mujoco_plant import MujocoPlant  # noqa: E402
-from tracksim.paths import figure3_path  # noqa: E402
-from tracksim.sensors import NavSensor, NavSensorConfig  # noqa: E402
-from tracksim.sim import LoopConfig, run_closed_loop  # noqa: E402
+from tracksim.core.sensors import NavSensor, NavSensorConfig  # noqa: E402
+from tracksim.core.sim import LoopConfig, run_closed_loop  # noqa: E402
+from tracksim.experiments.reproduce import figure3_path  # noqa: E402
+from tracksim.physics import terrain as T  # noqa: E402
+from tracksim.physics.mujoco_plant import MujocoPlant  # noqa: E402
 
 #: The navigation sensor of the shipped sand scenarios (scenarios/sand-*.toml): GNSS/INS at 10 Hz, Table 8 noise,
 #: 20 ms latency, measured belt speeds. The controller and its EKF run at 50 Hz and update on each fix.

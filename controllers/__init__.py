@@ -1,7 +1,7 @@
 """Path-following controllers of the paper (Morin, HBZ, ADRC) and their EKFs, selected by name.
 
 ``make("hbz", preset="paper-sim", overrides={"k2": 50.0, "ekf_q_icr_std_m": 0.05})`` builds a controller from a named
-preset of Appendix A (:mod:`controllers.presets`) with flat overrides; :func:`parameter_names` lists the valid keys.
+preset of Appendix A (:mod:`.presets`) with flat overrides; :func:`parameter_names` lists the valid keys.
 This package never imports mujoco, rerun or tracksim.
 """
 
@@ -9,13 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from controllers.adrc import AdrcController, AdrcParams
-from controllers.conventions import PAPER_GAUGE_M
-from controllers.disturbance_ekf import DisturbanceEkf, DisturbanceEkfParams
-from controllers.hbz import HbzController, HbzParams
-from controllers.icr_ekf import IcrEkf, IcrEkfParams
-from controllers.morin import MorinController, MorinParams
-from controllers.presets import (
+from tracksim_controllers.adrc import AdrcController, AdrcParams
+from tracksim_controllers.conventions import PAPER_GAUGE_M
+from tracksim_controllers.disturbance_ekf import DisturbanceEkf, DisturbanceEkfParams
+from tracksim_controllers.hbz import HbzController, HbzParams
+from tracksim_controllers.icr_ekf import IcrEkf, IcrEkfParams
+from tracksim_controllers.morin import MorinController, MorinParams
+from tracksim_controllers.presets import (
     PRESET_NAMES,
     build_params,
     check_choice,
@@ -23,7 +23,7 @@ from controllers.presets import (
     flat_parameter_names,
     preset_values,
 )
-from controllers.types import Command, Controller, InvalidParameter, Observation, PathLike
+from tracksim_controllers.types import Command, Controller, InvalidParameter, Observation, PathLike
 
 CONTROLLER_NAMES = ("morin", "adrc", "hbz")
 PRESETS = PRESET_NAMES

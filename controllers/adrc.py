@@ -1,13 +1,13 @@
 """ADRC: Morin's law on the ideal unicycle plus compensation of estimated disturbances (paper §2.2.4, eq. 45–49).
 
 Model Ẋ = Â C U + B̂ with C = [[cos θ, 0], [sin θ, 0], [0, 1]] (eq. 48). The nominal U = (v, ω) comes from
-:class:`controllers.morin.MorinController`; the applied command solves Â C U′ + B̂ = C U with the pseudo-inverse
+:class:`tracksim_controllers.morin.MorinController`; the applied command solves Â C U′ + B̂ = C U with the pseudo-inverse
 C⁺ = Cᵀ (CᵀC = I)::
 
     v′ = cos θ (v cos θ − β1)/α1 + sin θ (v sin θ − β2)/α2
     ω′ = (ω − β3)/α3
 
-α̂, β̂ come from the 15-state disturbance EKF (:mod:`controllers.disturbance_ekf`).
+α̂, β̂ come from the 15-state disturbance EKF (:mod:`tracksim_controllers.disturbance_ekf`).
 
 Guards and choices:
 
@@ -26,18 +26,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
-from controllers.conventions import PAPER_GAUGE_M, tracks_to_unicycle
-from controllers.disturbance_ekf import DisturbanceEkf, DisturbanceEkfParams
-from controllers.morin import MorinController, MorinParams
-from controllers.presets import check_choice, check_real
-from controllers.types import Command, Observation, PathLike
+from tracksim_controllers.conventions import PAPER_GAUGE_M, tracks_to_unicycle
+from tracksim_controllers.disturbance_ekf import DisturbanceEkf, DisturbanceEkfParams
+from tracksim_controllers.morin import MorinController, MorinParams
+from tracksim_controllers.presets import check_choice, check_real
+from tracksim_controllers.types import Command, Observation, PathLike
 
 EKF_INPUTS = ("commanded", "measured")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class AdrcParams(MorinParams):
-    """Inner Morin gains and limits (inherited from :class:`controllers.morin.MorinParams`), compensation clamps and
+    """Inner Morin gains and limits (inherited from :class:`.morin.MorinParams`), compensation clamps and
     EKF tuning (paper Tables 6, 9; defaults = simulation column).
 
     ``max_speed_mps`` and ``max_yaw_rate_radps`` limit both Morin's (v, ω) and the compensated (v′, ω′).

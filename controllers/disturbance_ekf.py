@@ -23,10 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-
-from controllers.conventions import wrap_angle
-from controllers.pose_ekf import PoseMeasuredEkf, as_input_pair
-from controllers.presets import check_choice, check_real
+from tracksim_controllers.conventions import wrap_angle
+from tracksim_controllers.pose_ekf import PoseMeasuredEkf, as_input_pair
+from tracksim_controllers.presets import check_choice, check_real
 
 DIM_X = 15
 ALPHA = slice(3, 6)

@@ -1,6 +1,6 @@
 """HBZ: Lyapunov path following with the ICR kinematic model (Huskić, Buck, Zell 2017; paper eq. 8–16).
 
-Per control step, with ICR estimates (ŷ_L, ŷ_R, x̂_c) from the 6-state ICR EKF (:mod:`controllers.icr_ekf`) and the
+Per control step, with ICR estimates (ŷ_L, ŷ_R, x̂_c) from the 6-state ICR EKF (:mod:`.icr_ekf`) and the
 measured yaw rate ω_m (``design/controllers.md`` §5, after the authors' gerona code)::
 
     x_e, y_e, θ_e = errors w.r.t. the virtual vehicle at arc length s
@@ -34,11 +34,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from controllers.conventions import PAPER_GAUGE_M, path_frame_errors, unicycle_to_tracks, wrap_angle
-from controllers.icr_ekf import IcrEkf, IcrEkfParams, guarded_spread
-from controllers.morin import initial_projection, reference_diagnostics, reference_pose
-from controllers.presets import check_choice, check_real
-from controllers.types import Command, Observation, PathLike
+from tracksim_controllers.conventions import PAPER_GAUGE_M, path_frame_errors, unicycle_to_tracks, wrap_angle
+from tracksim_controllers.icr_ekf import IcrEkf, IcrEkfParams, guarded_spread
+from tracksim_controllers.morin import initial_projection, reference_diagnostics, reference_pose
+from tracksim_controllers.presets import check_choice, check_real
+from tracksim_controllers.types import Command, Observation, PathLike
 
 EKF_INPUTS = ("commanded", "measured")
 

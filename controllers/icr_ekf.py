@@ -19,7 +19,7 @@ Choices where the paper is silent:
   the motion; their random-walk noise is then not added, so P does not grow without bound on long straights.
 * **Q.** Γ = Δt·I (eq. 28), so the covariance increment is ``Δt² · diag(q²)`` (filterpy adds Q as is).
 
-Built on :class:`controllers.pose_ekf.PoseMeasuredEkf` (filterpy's ``ExtendedKalmanFilter`` with pose
+Built on :class:`tracksim_controllers.pose_ekf.PoseMeasuredEkf` (filterpy's ``ExtendedKalmanFilter`` with pose
 measurements and a heading-wrapping residual).
 """
 
@@ -30,10 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-
-from controllers.conventions import MIN_ICR_SPREAD_M, PAPER_GAUGE_M, wrap_angle
-from controllers.pose_ekf import PoseMeasuredEkf, as_input_pair
-from controllers.presets import check_real
+from tracksim_controllers.conventions import MIN_ICR_SPREAD_M, PAPER_GAUGE_M, wrap_angle
+from tracksim_controllers.pose_ekf import PoseMeasuredEkf, as_input_pair
+from tracksim_controllers.presets import check_real
 
 DIM_X = 6
 

@@ -31,9 +31,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controllers.conventions import path_frame_errors
-from controllers.presets import check_choice, check_real
-from controllers.types import Command, Observation, PathLike
+from tracksim_controllers.conventions import path_frame_errors
+from tracksim_controllers.presets import check_choice, check_real
+from tracksim_controllers.types import Command, Observation, PathLike
 
 REFERENCES = ("closest", "vehicle")
 

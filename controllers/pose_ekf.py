@@ -20,8 +20,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.linalg
 from filterpy.kalman import ExtendedKalmanFilter
-
-from controllers.conventions import wrap_angle
+from tracksim_controllers.conventions import wrap_angle
 
 DIM_Z = 3
 
@@ -48,7 +47,7 @@ def heading_residual(z: np.ndarray, hx: np.ndarray) -> np.ndarray:
 
 
 class PoseMeasuredEkf(ExtendedKalmanFilter):
-    """Base of :class:`controllers.icr_ekf.IcrEkf` and :class:`controllers.disturbance_ekf.DisturbanceEkf`.
+    """Base of :class:`.icr_ekf.IcrEkf` and :class:`.disturbance_ekf.DisturbanceEkf`.
 
     Args:
         dim_x: State dimension (pose first: x, y, θ).

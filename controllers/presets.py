@@ -2,7 +2,7 @@
 
 Presets are flat dictionaries (``k2``, ``reference_speed_mps``, ``ekf_q_icr_std_m``...), the same keys a scenario file
 uses as overrides. Keys starting with ``ekf_`` address the controller's EKF parameters
-(:class:`controllers.icr_ekf.IcrEkfParams`, :class:`controllers.disturbance_ekf.DisturbanceEkfParams`).
+(:class:`.icr_ekf.IcrEkfParams`, :class:`.disturbance_ekf.DisturbanceEkfParams`).
 
 * ``paper-sim``: Tables 6–9, simulation column. The kinematic study specifies no saturations; the limits here are
   generous (50 m/s, 50 rad/s) so that they never bind on the paper's conditions (a 3 rad/s yaw-rate clip breaks Morin
@@ -22,7 +22,7 @@ import numbers
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from controllers.types import InvalidParameter
+from tracksim_controllers.types import InvalidParameter
 
 PRESET_NAMES = ("paper-sim", "paper-real")
 

@@ -2,7 +2,7 @@
 
 Controllers see only :class:`Observation` (simulated navigation measurements and, optionally, measured belt
 speeds), never the plant's true state. They return a :class:`Command` (v, ω), which the closed loop distributes
-to the tracks with :func:`controllers.conventions.unicycle_to_tracks`.
+to the tracks with :func:`tracksim_controllers.conventions.unicycle_to_tracks`.
 """
 
 from __future__ import annotations
@@ -12,8 +12,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
-
-from controllers.conventions import PAPER_GAUGE_M, unicycle_to_tracks
+from tracksim_controllers.conventions import PAPER_GAUGE_M, unicycle_to_tracks
 
 
 class InvalidParameter(ValueError):
@@ -53,7 +52,7 @@ class Command:
 
 @runtime_checkable
 class PathLike(Protocol):
-    """A reference path parameterised by arc length s [m] (implemented by :class:`tracksim.paths.Path`)."""
+    """A reference path parameterised by arc length s [m] (implemented by :class:`tracksim.core.paths.Course`)."""
 
     @property
     def length_m(self) -> float: ...

@@ -7,10 +7,9 @@ import math
 
 import numpy as np
 import pytest
-
-import controllers
-from controllers import AdrcController, HbzController, InvalidParameter, MorinController, Observation
-from controllers.morin import MorinParams, morin_law
+import tracksim_controllers as controllers
+from tracksim_controllers import AdrcController, HbzController, InvalidParameter, MorinController, Observation
+from tracksim_controllers.morin import MorinParams, morin_law
 
 
 class StraightX:
@@ -322,9 +321,9 @@ def test_integer_overrides_are_accepted() -> None:
 
 # --------------------------------------------------------------------------- closed loop (needs the lead's tracksim)
 def _closed_loop(name: str, path, initial_pose, condition: str = "ideal", overrides=None):
-    sim = pytest.importorskip("tracksim.sim")
-    kinematic = pytest.importorskip("tracksim.kinematic")
-    sensors = pytest.importorskip("tracksim.sensors")
+    sim = pytest.importorskip("tracksim.core.sim")
+    kinematic = pytest.importorskip("tracksim.core.kinematic")
+    sensors = pytest.importorskip("tracksim.core.sensors")
     plant = kinematic.KinematicPlant.for_condition(condition)
     sensor = sensors.NavSensor(sensors.NavSensorConfig(noise=False), np.random.default_rng(0))
     return sim.run_closed_loop(plant, controllers.make(name, overrides=overrides), path, sensor, initial_pose,
@@ -334,11 +333,11 @@ def _closed_loop(name: str, path, initial_pose, condition: str = "ideal", overri
 @pytest.mark.parametrize("name", controllers.CONTROLLER_NAMES)
 @pytest.mark.parametrize("shape", ["straight", "circle"])
 def test_converges_from_two_metre_offset(name: str, shape: str) -> None:
-    paths = pytest.importorskip("tracksim.paths")
+    paths = pytest.importorskip("tracksim.core.paths")
     if shape == "straight":
-        path, start = paths.Path.straight(40.0), (0.0, 2.0, 0.0)
+        path, start = paths.Course.straight(40.0), (0.0, 2.0, 0.0)
     else:
-        path, start = paths.Path.circle(10.0, turns=1.0), (0.0, -2.0, 0.0)
+        path, start = paths.Course.circle(10.0, turns=1.0), (0.0, -2.0, 0.0)
     result = _closed_loop(name, path, start)
     assert result.status == "finished", result.reason
     y_e = result.trajectory["cross_track_error_m"]
@@ -349,8 +348,8 @@ def test_converges_from_two_metre_offset(name: str, shape: str) -> None:
 @pytest.mark.parametrize("name", ["hbz", "adrc"])
 def test_measured_and_commanded_ekf_input_agree_on_the_kinematic_plant(name: str) -> None:
     """The kinematic plant's belts follow the command exactly, so both EKF inputs give the same run."""
-    paths = pytest.importorskip("tracksim.paths")
-    path = paths.Path.circle(8.0, turns=0.5)
+    paths = pytest.importorskip("tracksim.core.paths")
+    path = paths.Course.circle(8.0, turns=0.5)
     runs = [_closed_loop(name, path, (0.0, 1.0, 0.0), "combined", {"ekf_input": mode})
             for mode in ("commanded", "measured")]
     assert runs[0].status == runs[1].status == "finished"
@@ -360,8 +359,8 @@ def test_measured_and_commanded_ekf_input_agree_on_the_kinematic_plant(name: str
 
 def test_adrc_beats_morin_in_outward() -> None:
     """ADRC's α3 ≈ 0.2 compensation removes most of Morin's steady-state error on a circle (paper §5.1)."""
-    paths = pytest.importorskip("tracksim.paths")
-    path = paths.Path.circle(10.0, turns=1.0)
+    paths = pytest.importorskip("tracksim.core.paths")
+    path = paths.Course.circle(10.0, turns=1.0)
     errors = {}
     for name in ("morin", "adrc"):
         result = _closed_loop(name, path, (0.0, 0.0, 0.0), "outward")
@@ -372,8 +371,8 @@ def test_adrc_beats_morin_in_outward() -> None:
 
 def test_adrc_estimates_outward_alpha3_in_closed_loop() -> None:
     """Fed the applied U′, the EKF finds α3 = 0.2 on Outward (fed the nominal U it would settle near √0.2)."""
-    paths = pytest.importorskip("tracksim.paths")
-    s_course = paths.Path.from_segments([paths.Arc(8.0, math.pi / 2), paths.Arc(8.0, -math.pi / 2)] * 3)
+    paths = pytest.importorskip("tracksim.core.paths")
+    s_course = paths.Course.from_segments([paths.Arc(8.0, math.pi / 2), paths.Arc(8.0, -math.pi / 2)] * 3)
     result = _closed_loop("adrc", s_course, (0.0, 0.0, 0.0), "outward")
     assert result.status == "finished", result.reason
     alpha_3 = result.trajectory.diagnostics()["alpha_3"]

@@ -7,11 +7,10 @@ import math
 
 import numpy as np
 import pytest
-
-from controllers import disturbance_ekf, icr_ekf
-from controllers.conventions import MIN_ICR_SPREAD_M, icr_body_twist, unicycle_to_tracks, wrap_angle
-from controllers.disturbance_ekf import DisturbanceEkf, DisturbanceEkfParams
-from controllers.icr_ekf import IcrEkf, IcrEkfParams
+from tracksim_controllers import disturbance_ekf, icr_ekf
+from tracksim_controllers.conventions import MIN_ICR_SPREAD_M, icr_body_twist, unicycle_to_tracks, wrap_angle
+from tracksim_controllers.disturbance_ekf import DisturbanceEkf, DisturbanceEkfParams
+from tracksim_controllers.icr_ekf import IcrEkf, IcrEkfParams
 
 
 def _central_differences(f, x: np.ndarray, step: float = 1e-6) -> np.ndarray:
@@ -211,8 +210,7 @@ def test_disturbance_ekf_initial_state_and_shapes() -> None:
 def test_update_pose_equals_filterpys_generic_update(filter_cls) -> None:
     """The H = [I₃ 0] specialisation of update_pose gives bit for bit filterpy's generic update."""
     from filterpy.kalman import ExtendedKalmanFilter
-
-    from controllers.pose_ekf import heading_residual
+    from tracksim_controllers.pose_ekf import heading_residual
 
     rng = np.random.default_rng(11)
     fast, generic = filter_cls(), filter_cls()

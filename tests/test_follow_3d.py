@@ -1,6 +1,7 @@
 """Issue acceptance: the three controllers, real-world tunings, follow the Figure-3-like course in the 3D plant.
 
-The course is the Table 3 reconstruction (:func:`tracksim.paths.figure3_path`), on flat concrete, with the
+The course is the Table 3 reconstruction (:func:`tracksim.experiments.reproduce.figure3_path`), on flat concrete, with
+the
 navigation noise of Table 8; the controllers see only the simulated measurements.
 """
 
@@ -8,14 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import tracksim_controllers as controllers
 
-import controllers
-from tracksim import terrain
-from tracksim.metrics import summarize
-from tracksim.mujoco_plant import MujocoPlant
-from tracksim.paths import figure3_path
-from tracksim.sensors import NavSensor, NavSensorConfig
-from tracksim.sim import LoopConfig, run_closed_loop
+from tracksim.core.metrics import summarize
+from tracksim.core.sensors import NavSensor, NavSensorConfig
+from tracksim.core.sim import LoopConfig, run_closed_loop
+from tracksim.experiments.reproduce import figure3_path
+from tracksim.physics import terrain
+from tracksim.physics.mujoco_plant import MujocoPlant
 
 
 @pytest.fixture(scope="module")

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from tracksim.metrics import MetricWindow, arc_length_grid, mrms_mstd, summarize
-from tracksim.paths import Path
-from tracksim.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
+from tracksim.core.metrics import MetricWindow, arc_length_grid, mrms_mstd, summarize
+from tracksim.core.paths import Course
+from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
 
 
 def test_eq72_hand_computed():
@@ -37,7 +37,7 @@ def _run(s, y_e, name="morin", ok=True):
 
 def test_runs_are_aligned_on_arc_length_not_time():
     """The same error profile y_e(s) = 0.1 sin(s) driven at two speeds gives identical runs on arc length."""
-    path = Path.straight(10.0)
+    path = Course.straight(10.0)
     slow = np.linspace(0, 10, 2001)
     fast = np.linspace(0, 10, 301)
     row = summarize([_run(slow, 0.1 * np.sin(slow)), _run(fast, 0.1 * np.sin(fast))], path)
@@ -47,7 +47,7 @@ def test_runs_are_aligned_on_arc_length_not_time():
 
 
 def test_window_on_x_and_max_error():
-    path = Path.straight(40.0, start=(-40.0, 0.0, 0.0))
+    path = Course.straight(40.0, start=(-40.0, 0.0, 0.0))
     s = np.linspace(0, 40, 801)
     y = np.where(s < 20, 1.0, 0.1)  # large error before x = -20 m, small after
     row = summarize([_run(s, y)], path, MetricWindow(x_min_m=-20.0))
@@ -57,7 +57,7 @@ def test_window_on_x_and_max_error():
 
 
 def test_backtracking_samples_are_ignored_and_diverged_runs_counted():
-    path = Path.straight(10.0)
+    path = Course.straight(10.0)
     s = np.array([0.0, 1.0, 2.0, 1.5, 3.0, 10.0])
     grid = arc_length_grid([_run(s, np.zeros(6)).trajectory], path)
     assert grid[0] == 0.0 and grid[-1] < 10.0

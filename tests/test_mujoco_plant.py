@@ -8,12 +8,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from tracksim import terrain as T
-from tracksim.drive import TrackDrive
-from tracksim.materials import material
-from tracksim.mujoco_plant import MujocoPlant
-from tracksim.plant import PlantDiverged, PlantState
-from tracksim.vehicle import THEMIS
+from tracksim.core.plant import PlantDiverged, PlantState
+from tracksim.physics import terrain as T
+from tracksim.physics.drive import TrackDrive
+from tracksim.physics.materials import material
+from tracksim.physics.mujoco_plant import MujocoPlant
+from tracksim.physics.vehicle import THEMIS
 
 
 @pytest.fixture(scope="module")
@@ -123,12 +123,13 @@ def test_60_s_at_5_mps_over_rough_terrain_and_up_a_15_degree_slope():
 
 
 def test_works_in_the_closed_loop():
-    import controllers
-    from tracksim.paths import Path
-    from tracksim.sensors import NavSensor, NavSensorConfig
-    from tracksim.sim import LoopConfig, run_closed_loop
+    import tracksim_controllers as controllers
 
-    path = Path.straight(30.0)
+    from tracksim.core.paths import Course
+    from tracksim.core.sensors import NavSensor, NavSensorConfig
+    from tracksim.core.sim import LoopConfig, run_closed_loop
+
+    path = Course.straight(30.0)
     result = run_closed_loop(MujocoPlant(None), controllers.make("hbz", "paper-real"), path,
                              NavSensor(NavSensorConfig(noise=False), np.random.default_rng(0)),
                              np.array([0.0, 0.5, 0.0]), LoopConfig(timeout_s=60.0))

@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from tracksim import reproduce
 from tracksim.cli import main
+from tracksim.experiments import reproduce
 
 
 @pytest.fixture(scope="module")

@@ -11,8 +11,9 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from tracksim import plots, results
-from tracksim.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
+from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
+from tracksim.output import files as results
+from tracksim.output import plots
 
 
 class _Path:
@@ -196,7 +197,7 @@ def test_plots_tolerate_missing_columns_and_short_runs(tmp_path: Path) -> None:
 
 
 def test_plot_all_with_a_terrain_object(tmp_path: Path, runs: list[RunResult]) -> None:
-    from tracksim import terrain as tt
+    from tracksim.physics import terrain as tt
 
     ground = tt.with_slope(tt.flat(half_size_m=(15.0, 8.0), resolution=(61, 33)), 0.1, start_x_m=5.0)
     assert plots.plot_xy(runs, _Path(), tmp_path / "xy_terrain.png", terrain=ground) is not None

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from tracksim import cli
-from tracksim.scenario import (
+from tracksim.experiments.scenario import (
     SCENARIOS_DIR,
     Scenario,
     ScenarioError,

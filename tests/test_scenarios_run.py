@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from test_scenario import KINEMATIC, mutated, write
 
-from tracksim.runner import run_scenario, summary_rows
-from tracksim.scenario import ControllerSpec, load_scenario, shipped_scenarios
+from tracksim.experiments.runner import run_scenario, summary_rows
+from tracksim.experiments.scenario import ControllerSpec, load_scenario, shipped_scenarios
 
 #: Simulated seconds per run in the rot test: enough to start, settle and drive a few metres.
 ROT_TEST_TIME_S = 3.0
@@ -134,8 +134,8 @@ def test_ctrl_c_writes_what_finished_and_a_readable_rrd(tmp_path: Path) -> None:
 @pytest.mark.parametrize("controller", ["morin", "adrc", "hbz"])
 def test_table3_scenario_matches_the_reproduction(tmp_path: Path, controller: str) -> None:
     """scenarios/table3-outward.toml is the same experiment as `tracksim reproduce table3` (default reconstruction)."""
-    from tracksim import reproduce
-    from tracksim.metrics import summarize
+    from tracksim.core.metrics import summarize
+    from tracksim.experiments import reproduce
 
     scenario = load_scenario(shipped_scenarios()[0].parent / "table3-outward.toml")
     ours = run_scenario(scenario, tmp_path, "off", controllers=[controller], runs=1, progress=False, plots=False)
@@ -147,13 +147,13 @@ def test_table3_scenario_matches_the_reproduction(tmp_path: Path, controller: st
 
 def test_a_failing_plot_or_log_step_costs_no_results(tmp_path: Path, monkeypatch, capsys) -> None:
     """Output steps are best effort: a plotting or Rerun failure is one stderr line, the runs are all written."""
-    import tracksim.plots
-    from tracksim.viz_rerun import RerunLog
+    import tracksim.output.plots
+    from tracksim.output.recording import RerunLog
 
     def broken(*args, **kwargs):
         raise RuntimeError("disk on fire")
 
-    monkeypatch.setattr(tracksim.plots, "plot_all", broken)
+    monkeypatch.setattr(tracksim.output.plots, "plot_all", broken)
     monkeypatch.setattr(RerunLog, "log_run", broken)
     scenario = load_scenario(shipped_scenarios()[0].parent / "table3-ideal.toml")
     results = run_scenario(scenario, tmp_path, "save", runs=2, progress=False, max_time_s=1.0)

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from tracksim.kinematic import KinematicPlant
-from tracksim.sensors import NavSensor, NavSensorConfig
+from tracksim.core.kinematic import KinematicPlant
+from tracksim.core.sensors import NavSensor, NavSensorConfig
 
 
 def _drive(config, seed=0, steps=2000, dt=0.01):

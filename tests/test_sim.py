@@ -6,13 +6,13 @@ import math
 
 import numpy as np
 import pytest
+from tracksim_controllers.types import Command, Observation
 
-from controllers.types import Command, Observation
-from tracksim.kinematic import KinematicPlant
-from tracksim.paths import Path
-from tracksim.plant import PlantDiverged
-from tracksim.sensors import NavSensor, NavSensorConfig
-from tracksim.sim import LoopConfig, run_closed_loop
+from tracksim.core.kinematic import KinematicPlant
+from tracksim.core.paths import Course
+from tracksim.core.plant import PlantDiverged
+from tracksim.core.sensors import NavSensor, NavSensorConfig
+from tracksim.core.sim import LoopConfig, run_closed_loop
 
 
 class _PurePursuitStub:
@@ -45,7 +45,7 @@ _SHORT = LoopConfig(timeout_s=30.0)
 
 def _loop(controller, plant=None, path=None, pose=(0.0, 1.0, 0.0), cfg=_SHORT, noise=False):
     sensor = NavSensor(NavSensorConfig(noise=noise), np.random.default_rng(0))
-    return run_closed_loop(plant or KinematicPlant(), controller, path or Path.straight(20.0), sensor, pose, cfg)
+    return run_closed_loop(plant or KinematicPlant(), controller, path or Course.straight(20.0), sensor, pose, cfg)
 
 
 def test_finishes_at_the_end_of_the_path_with_full_columns():

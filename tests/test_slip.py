@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from tracksim.characterize import characterize, format_report, main, run_drawbar, run_manoeuvre
-from tracksim.mujoco_plant import MujocoPlant
-from tracksim.vehicle import GRAVITY_MPS2, THEMIS
+from tracksim.experiments.characterize import characterize, format_report, main, run_drawbar, run_manoeuvre
+from tracksim.physics.mujoco_plant import MujocoPlant
+from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS
 
 PIVOT = ((-1.0, 1.0),)
 REPO = Path(__file__).resolve().parents[1]
@@ -105,8 +105,9 @@ def test_characterize_cli_writes_the_documented_json(tmp_path, capsys):
 
 def test_no_icr_or_slip_parameter_in_the_3d_plant():
     forbidden = ("icr", "steering_efficiency", "slip_ratio", "expansion")
-    for name in ("mujoco_plant.py", "vehicle.py", "drive.py", "materials.py"):
-        code = [line.split("#")[0] for line in (REPO / "tracksim" / name).read_text().splitlines()
+    for file in sorted((REPO / "tracksim" / "physics").rglob("*.py")):
+        name = file.name
+        code = [line.split("#")[0] for line in file.read_text().splitlines()
                 if not line.strip().startswith(("#", '"', "*"))]
         text = "\n".join(code).lower()
         for word in forbidden:

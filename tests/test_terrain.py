@@ -1,4 +1,4 @@
-"""Tests for tracksim.terrain: MuJoCo hfield layout, fractal statistics, primitives, materials, mesh, specs."""
+"""Tests for tracksim.physics.terrain: MuJoCo hfield layout, fractal statistics, primitives, materials, mesh, specs."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from tracksim import terrain as T
+from tracksim.physics import terrain as T
 
 
 def _compile_hfield(terrain: T.Terrain) -> tuple[mujoco.MjModel, mujoco.MjData]:

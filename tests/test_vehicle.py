@@ -8,10 +8,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from tracksim.drive import DriveParams, TrackDrive, lag_rate_limited_step
-from tracksim.materials import MATERIALS, material
-from tracksim.mujoco_plant import MujocoPlant
-from tracksim.vehicle import GRAVITY_MPS2, THEMIS, VehicleParams, build_physics, build_vehicle, pad_names
+from tracksim.physics.drive import DriveParams, TrackDrive, lag_rate_limited_step
+from tracksim.physics.materials import MATERIALS, material
+from tracksim.physics.mujoco_plant import MujocoPlant
+from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS, VehicleParams, build_physics, build_vehicle, pad_names
 
 
 def test_parameter_set_is_the_papers_gauge_and_consistent():
@@ -62,7 +62,7 @@ def test_rests_stably_with_uniform_station_loads():
 
 
 def test_rests_on_a_slope_without_sliding():
-    from tracksim import terrain as T
+    from tracksim.physics import terrain as T
 
     ter = T.with_slope(T.flat(half_size_m=10.0, resolution=41), math.radians(10.0), -10.0)
     plant = MujocoPlant(ter, material="concrete")
@@ -114,7 +114,7 @@ def test_material_registry():
 
 
 def test_vehicle_params_roundtrip_from_toml(tmp_path):
-    from tracksim.vehicle import DEFAULT_PARAMS_FILE, load_params
+    from tracksim.physics.vehicle import DEFAULT_PARAMS_FILE, load_params
 
     text = DEFAULT_PARAMS_FILE.read_text().replace("stations_per_track = 8", "stations_per_track = 6")
     path = tmp_path / "p.toml"

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from tracksim.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
-from tracksim.viz_rerun import GroundHeight, RerunLog, VehicleGeometry, wxyz_to_xyzw, yaw_to_xyzw
+from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
+from tracksim.output.recording import GroundHeight, RerunLog, VehicleGeometry, wxyz_to_xyzw, yaw_to_xyzw
 
 NS_PER_S = 1_000_000_000
 
@@ -228,7 +228,7 @@ def test_spawn_without_display_falls_back_to_file(tmp_path: Path, monkeypatch: p
                                                   caplog: pytest.LogCaptureFixture) -> None:
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    with caplog.at_level(logging.WARNING, logger="tracksim.viz_rerun"):
+    with caplog.at_level(logging.WARNING, logger="tracksim.output.recording"):
         with RerunLog("spawn", tmp_path) as log:
             log.log_event("hello", "info", 1.0)
     warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
@@ -294,7 +294,7 @@ def test_quaternion_helpers_and_ground_height() -> None:
 
 
 def test_real_terrain_mesh_and_exact_surface(tmp_path: Path) -> None:
-    from tracksim import terrain as tt
+    from tracksim.physics import terrain as tt
 
     ground = tt.with_slope(tt.flat(half_size_m=(15.0, 8.0), resolution=(61, 33)), 0.1, start_x_m=0.0)
     with RerunLog("save", tmp_path) as log:

@@ -1,6 +1,6 @@
 """tracksim: a 3D physics test bench for path-following controllers of tracked (skid-steer) UGVs.
 
-See the README for the tour. The control laws and estimators live in the sibling package :mod:`controllers`.
+See the README for the tour. The control laws and estimators live in the sibling package :mod:`tracksim_controllers`.
 """
 
 import os

@@ -63,10 +63,10 @@ def _option_type(convert: type, violated: Callable[[Any], str | None]) -> Callab
 
 
 def _outside_scenario_interval(name: str) -> Callable[[int], str | None]:
-    """The rule of the loader's ``tracksim.scenario.<name>``, so ``--runs``/``--seed`` match the file's keys."""
+    """The rule of the loader's ``scenario.<name>``, so ``--runs``/``--seed`` match the file's keys."""
 
     def violated(value: int) -> str | None:
-        from tracksim import scenario  # when parsing, not at import: `tracksim --help` stays fast
+        from tracksim.experiments import scenario  # when parsing, not at import: `tracksim --help` stays fast
 
         interval = getattr(scenario, name)
         return None if value in interval else f"in {interval.text}"
@@ -127,7 +127,7 @@ def _err(message: str) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point. Returns the exit code (0 ok, 1 a run failed, 2 bad input, 130 interrupted)."""
-    from tracksim.scenario import ScenarioError
+    from tracksim.experiments.scenario import ScenarioError
 
     parser = build_parser()
     try:
@@ -173,9 +173,9 @@ def _split_names(values: Sequence[str] | None) -> list[str] | None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from tracksim.results import format_summary_table
-    from tracksim.runner import run_scenario, select_controllers, summary_rows
-    from tracksim.scenario import load_scenario
+    from tracksim.experiments.runner import run_scenario, select_controllers, summary_rows
+    from tracksim.experiments.scenario import load_scenario
+    from tracksim.output.files import format_summary_table
 
     rerun_mode, rerun_url = _parse_rerun(args.rerun)
     names = _split_names(args.controllers)
@@ -230,7 +230,7 @@ def _make_out_dir(out_dir: FsPath) -> None:
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
-    from tracksim.scenario import SCENARIOS_DIR, ScenarioError, read_scenario_header, shipped_scenarios
+    from tracksim.experiments.scenario import SCENARIOS_DIR, ScenarioError, read_scenario_header, shipped_scenarios
 
     files = shipped_scenarios()
     if not files:
@@ -267,7 +267,7 @@ def _progress_callback() -> Any:
 
 
 def _write_json_file(path: str, obj: Any) -> None:
-    from tracksim.results import write_json
+    from tracksim.output.files import write_json
 
     write_json(FsPath(path), obj)
 
@@ -281,7 +281,7 @@ def _check_json_target(path: str | None, prog: str) -> None:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from tracksim import reproduce
+    from tracksim.experiments import reproduce
 
     _check_json_target(args.json, "tracksim reproduce")
     name = args.reconstruction
@@ -312,8 +312,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_characterize(args: argparse.Namespace) -> int:
-    from tracksim import characterize as characterize_module
-    from tracksim.materials import MATERIALS
+    from tracksim.experiments import characterize as characterize_module
+    from tracksim.physics.materials import MATERIALS
 
     _check_json_target(args.json, "tracksim characterize")
     if args.material not in MATERIALS:

@@ -42,8 +42,8 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from tracksim.plots import controller_color
-from tracksim.trajectory import RunResult, Trajectory
+from tracksim.core.trajectory import RunResult, Trajectory
+from tracksim.output.plots import controller_color
 
 if TYPE_CHECKING:
     import rerun as rr
@@ -196,7 +196,7 @@ def _terrain_arrays(terrain: Any, stride: int | None) -> tuple[np.ndarray, np.nd
             raise ValueError(f"terrain: tuple of {len(terrain)} arrays, expected (vertices, triangles[, colors])")
         colors = np.asarray(terrain[2], dtype=np.uint8) if len(terrain) == 3 and terrain[2] is not None else None
         return np.asarray(terrain[0], dtype=np.float32), np.asarray(terrain[1], dtype=np.uint32), colors
-    from tracksim.terrain import terrain_mesh
+    from tracksim.physics.terrain import terrain_mesh
 
     vertices, triangles, colors = terrain_mesh(terrain, stride if stride is not None else auto_stride(terrain))
     return np.asarray(vertices, np.float32), np.asarray(triangles, np.uint32), np.asarray(colors, np.uint8)
@@ -446,7 +446,7 @@ class RerunLog:
 
         Args:
             path: Reference path with ``.points_xy`` (M, 2) [m].
-            terrain: A :class:`tracksim.terrain.Terrain`, or a tuple (vertices (N, 3) [m], triangles (M, 3),
+            terrain: A :class:`tracksim.physics.terrain.Terrain`, or a tuple (vertices (N, 3) [m], triangles (M, 3),
                 vertex colours (N, 3) uint8 or None), or None (flat ground at z = 0).
             vehicle: Geometry of the drawn vehicle boxes (default :class:`VehicleGeometry`).
             terrain_stride: Grid stride of a Terrain's mesh (default: :func:`auto_stride`). Lines are lifted onto

@@ -1,13 +1,13 @@
 """Run a loaded scenario: every selected controller × k runs, results written as each run finishes.
 
-Randomness: run i of the scenario gets the seed ``tracksim.seeding.run_seeds(seed, k)[i]`` (children of
+Randomness: run i of the scenario gets the seed ``tracksim.core.seeding.run_seeds(seed, k)[i]`` (children of
 ``np.random.SeedSequence(seed)``), the same for every controller, so the controllers of one run see the same
 sensor-noise realisation and the same start perturbation (common random numbers) and a run can be replayed
 from the seed in its results. The terrain is built once per scenario from its own child of the root seed (the
 runs repeat one course, as in the paper's field tests). Same seed → bit-identical results.
 
 Failure isolation: a run whose plant diverges or whose controller raises ends as ``diverged``/``error`` with the
-reason (``tracksim.sim.run_closed_loop``); an exception while building a run is caught here the same way. The
+reason (``tracksim.core.sim.run_closed_loop``); an exception while building a run is caught here the same way. The
 other runs go on. On KeyboardInterrupt the summary of the finished runs is written, the Rerun recording is
 closed (a readable ``.rrd``) and the interrupt is re-raised.
 
@@ -15,10 +15,10 @@ Output directory::
 
     meta.json           scenario file, seed, runs, controllers, git hash, versions, per-run status
     scenario.toml       copy of the scenario file
-    summary.csv         one row per controller (tracksim.metrics.summarize over the metric window, eq. 72)
+    summary.csv         one row per controller (tracksim.core.metrics.summarize over the metric window, eq. 72)
     runs/*.csv          time series of each run; runs/index.csv: status and reason of each run
     recording.rrd       Rerun recording (unless rerun is off)
-    *.png               plots (tracksim.plots)
+    *.png               plots (tracksim.output.plots)
 """
 
 from __future__ import annotations
@@ -36,13 +36,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tracksim.results import write_json, write_run_csv, write_runs_index, write_summary
-from tracksim.scenario import RUNS_INTERVAL, SEED_INTERVAL, PlantSpec, Scenario, ScenarioError
-from tracksim.seeding import run_seeds
-from tracksim.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
+from tracksim.core.seeding import run_seeds
+from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
+from tracksim.experiments.scenario import RUNS_INTERVAL, SEED_INTERVAL, PlantSpec, Scenario, ScenarioError
+from tracksim.output.files import write_json, write_run_csv, write_runs_index, write_summary
 
 if TYPE_CHECKING:
-    from tracksim.viz_rerun import VehicleGeometry
+    from tracksim.output.recording import VehicleGeometry
 
 __all__ = ["run_scenario", "summary_rows", "select_controllers", "TERRAIN_SPAWN_KEY"]
 
@@ -68,8 +68,8 @@ def select_controllers(scenario: Scenario, names: Sequence[str] | None) -> list[
 
 
 def summary_rows(results: Sequence[RunResult], path: Any, window: Any = None) -> list[dict[str, Any]]:
-    """One :func:`tracksim.metrics.summarize` row per controller, in order of first appearance."""
-    from tracksim.metrics import summarize
+    """One :func:`tracksim.core.metrics.summarize` row per controller, in order of first appearance."""
+    from tracksim.core.metrics import summarize
 
     by_controller: dict[str, list[RunResult]] = {}
     for result in results:
@@ -93,7 +93,7 @@ def _empty_trajectory() -> Trajectory:
 
 
 def _git_hash() -> str | None:
-    repo = FsPath(__file__).resolve().parent.parent
+    repo = FsPath(__file__).resolve().parents[2]
     try:
         out = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True,
                              timeout=5, check=False)
@@ -119,7 +119,7 @@ def _versions() -> dict[str, str]:
 
 
 def _jsonable(value: Any) -> Any:
-    """``value`` as JSON types; unlike ``tracksim.results.write_json`` it falls back to ``repr`` for objects JSON
+    """``value`` as JSON types; unlike ``tracksim.output.files.write_json`` it falls back to ``repr`` for objects JSON
     cannot hold (the vehicle parameters and terrain of ``meta.json``), so writing the metadata never fails."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
@@ -147,7 +147,7 @@ def _progress_bar(total: int, enabled: bool) -> Any:
 
 def vehicle_geometry(plant: PlantSpec) -> VehicleGeometry:
     """Boxes to draw the vehicle in Rerun: the MuJoCo vehicle's own dimensions, or the default boxes at the gauge."""
-    from tracksim.viz_rerun import VehicleGeometry
+    from tracksim.output.recording import VehicleGeometry
 
     p = plant.vehicle_params
     if p is None:
@@ -180,7 +180,7 @@ def run_scenario(
     Args:
         scenario: A loaded scenario.
         out_dir: Output directory (created).
-        rerun_mode: ``"save"``, ``"spawn"``, ``"connect"`` or ``"off"`` (see ``tracksim.viz_rerun.RerunLog``).
+        rerun_mode: ``"save"``, ``"spawn"``, ``"connect"`` or ``"off"`` (see ``tracksim.output.recording.RerunLog``).
         controllers: Subset of the scenario's controllers to run (default: all).
         runs: Number of runs k (default: the scenario's).
         seed: Root seed (default: the scenario's).
@@ -197,8 +197,8 @@ def run_scenario(
         ScenarioError: ``controllers`` names one the scenario does not configure, or ``runs``/``seed`` invalid.
         KeyboardInterrupt: after writing what finished.
     """
-    from tracksim.sim import LoopConfig, run_closed_loop
-    from tracksim.viz_rerun import RerunLog
+    from tracksim.core.sim import LoopConfig, run_closed_loop
+    from tracksim.output.recording import RerunLog
 
     specs = select_controllers(scenario, controllers)
     n_runs = scenario.runs if runs is None else runs
@@ -261,7 +261,7 @@ def run_scenario(
         bar.close()
     _finish(out, meta, results, path, scenario, "done", wall_start)
     if plots and results:
-        from tracksim.plots import plot_all
+        from tracksim.output.plots import plot_all
 
         _best_effort("plots", plot_all, out, results, path, terrain=terrain)
     return results

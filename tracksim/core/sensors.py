@@ -15,10 +15,10 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from tracksim_controllers.conventions import wrap_angle
+from tracksim_controllers.types import Observation
 
-from controllers.conventions import wrap_angle
-from controllers.types import Observation
-from tracksim.plant import PlantState
+from tracksim.core.plant import PlantState
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -65,7 +65,7 @@ class NavSensorConfig:
 
 
 class NavSensor:
-    """Turns true plant states into :class:`controllers.types.Observation` (see module docstring).
+    """Turns true plant states into :class:`tracksim_controllers.types.Observation` (see module docstring).
 
     Args:
         config: Sensor parameters.

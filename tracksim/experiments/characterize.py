@@ -1,8 +1,8 @@
 """Slip characterisation of the MuJoCo vehicle, and the Coulomb skid-steer theory to compare it with.
 
 Drives constant belt-speed manoeuvres (v_L, v_R) on flat ground of one material, averages the steady body twist
-(yaw-aligned ground-plane frame, :mod:`tracksim.mujoco_plant`) and fits the track ICRs from the true motion
-(Martínez et al. 2005; ``controllers.conventions.icr_from_twist``, inverse of paper eq. 1):
+(yaw-aligned ground-plane frame, :mod:`tracksim.physics.mujoco_plant`) and fits the track ICRs from the true motion
+(Martínez et al. 2005; ``tracksim_controllers.conventions.icr_from_twist``, inverse of paper eq. 1):
 y_L = (v_x − v_L)/ω, y_R = (v_x − v_R)/ω, x_c = −v_y/ω. Longitudinal slip per track: i = 1 − (v_x − ω y_track)/V.
 
 Theory (``track-model.md`` §6, §9): the steady Coulomb skid-steer balance on the model's own contact points,
@@ -14,7 +14,7 @@ with ``scipy.optimize.least_squares``:
 where u_i = (v_x − ω y_i − V_i, v_y + ω x_i) is the belt–ground slip velocity at pad i. The right side is the
 steady centripetal force (zero in a pivot turn, so there the prediction is purely quasi-static).
 
-CLI: ``python -m tracksim.characterize --material dry-sand [--json out.json] [--friction MU]
+CLI: ``python -m tracksim.experiments.characterize --material dry-sand [--json out.json] [--friction MU]
 [--motion-resistance F] [--timestep S]``.
 """
 
@@ -29,11 +29,11 @@ from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq, least_squares
+from tracksim_controllers.conventions import icr_from_twist
 
-from controllers.conventions import icr_from_twist
-from tracksim.materials import MATERIALS, Material, material
-from tracksim.mujoco_plant import JANOSI_FLOOR_FRACTION, RESISTANCE_SMOOTHING_MPS, MujocoPlant
-from tracksim.vehicle import GRAVITY_MPS2
+from tracksim.physics.materials import MATERIALS, Material, material
+from tracksim.physics.mujoco_plant import JANOSI_FLOOR_FRACTION, RESISTANCE_SMOOTHING_MPS, MujocoPlant
+from tracksim.physics.vehicle import GRAVITY_MPS2
 
 #: Default manoeuvres (v_L, v_R) [m/s]: pivot, inner track stopped, gentle turn, straight.
 DEFAULT_MANOEUVRES: tuple[tuple[float, float], ...] = ((-1.0, 1.0), (0.0, 2.0), (1.0, 2.0), (1.5, 1.5))
@@ -194,7 +194,7 @@ def characterize(material: str, friction: float | None = None, motion_resistance
     """Slip characterisation on flat ground of ``material`` (structure: module docstring and README).
 
     Args:
-        material: Material name (:data:`tracksim.materials.MATERIALS`).
+        material: Material name (:data:`tracksim.physics.materials.MATERIALS`).
         friction: Override the Coulomb μ [-].
         motion_resistance: Override f_r [-] (0 turns it off).
         timestep_s: Physics step [s] (default 0.002).

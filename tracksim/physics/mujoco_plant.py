@@ -1,6 +1,6 @@
 """MuJoCo plant: the THEMIS-like tracked vehicle on terrain, with slip that emerges from contact physics.
 
-Implements :class:`tracksim.plant.Plant` (same interface as the kinematic plant of paper eq. 1–2), so controllers
+Implements :class:`tracksim.core.plant.Plant` (same interface as the kinematic plant of paper eq. 1–2), so controllers
 and EKFs run on it unchanged. There is no ICR, steering-efficiency or slip parameter: belt speeds drive the pads'
 ``surfacevel``; turning and slip come from the contact constraints, masses, friction and motion resistance.
 
@@ -18,7 +18,7 @@ Per physics step MuJoCo does everything in C (``mj_step`` with ``nstep``). A *te
 
 The explicit parts are stable with a 10 ms hold: the resistance slope f_r N/0.05 gives c·Δt/m ≈ 0.1–0.3.
 
-Reported state (:class:`tracksim.plant.PlantState`): pose = (x, y, yaw) of the chassis origin (= centre of mass),
+Reported state (:class:`tracksim.core.plant.PlantState`): pose = (x, y, yaw) of the chassis origin (= centre of mass),
 yaw of the chassis x axis projected on the ground plane; twist = (v_x, v_y, ω_z) in the **yaw-aligned ground-plane
 frame** (world velocity of the CoM rotated by −yaw; ω_z = world-z angular rate), which is what planar ICR models and
 the EKFs describe; belt speeds = the drive model's actual belt speeds ("measured track speeds").
@@ -35,13 +35,13 @@ import numpy as np
 import numpy.typing as npt
 from dm_control import mjcf
 
-from tracksim.drive import TrackDrive
-from tracksim.materials import MATERIALS, Material
-from tracksim.plant import PlantDiverged, PlantState
-from tracksim.vehicle import GRAVITY_MPS2, THEMIS, VEHICLE_NAMESCOPE, BuiltModel, VehicleParams, build_physics
+from tracksim.core.plant import PlantDiverged, PlantState
+from tracksim.physics.drive import TrackDrive
+from tracksim.physics.materials import MATERIALS, Material
+from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS, VEHICLE_NAMESCOPE, BuiltModel, VehicleParams, build_physics
 
 if TYPE_CHECKING:
-    from tracksim.terrain import Terrain
+    from tracksim.physics.terrain import Terrain
 
 #: Speed scale of the tanh smoothing of the motion resistance [m/s] (track-model.md §7.1).
 RESISTANCE_SMOOTHING_MPS = 0.05
@@ -64,7 +64,7 @@ class MujocoPlant:
         motion_resistance_override: If given, f_r of every material [-] (0 turns the resistance off).
         material: Material (name or object) of the plane when ``terrain`` is None.
         materials: Name -> Material registry used to resolve the terrain's material names (default
-            :data:`tracksim.materials.MATERIALS`); use it to tune materials per scenario.
+            :data:`tracksim.physics.materials.MATERIALS`); use it to tune materials per scenario.
         layer_period_s: Period of the numpy terrain layer [s], rounded to whole physics steps.
         settle_s: Settling time at zero belt speed in :meth:`reset` [s].
         janosi: Enable the Janosi–Hanamoto shear modulation (False: plain Coulomb μ on every pad).

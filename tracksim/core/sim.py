@@ -1,7 +1,8 @@
 """The closed loop: plant → sensors → controller → track-speed split → plant.
 
-The loop knows the plant only through :class:`tracksim.plant.Plant` (kinematic or MuJoCo) and the controller
-only through :class:`controllers.types.Controller`. It runs at ``control_rate_hz``: each period it asks the sensor
+The loop knows the plant only through :class:`tracksim.core.plant.Plant` (kinematic or MuJoCo) and the controller
+only through :class:`tracksim_controllers.types.Controller`.
+It runs at ``control_rate_hz``: each period it asks the sensor
 for the measurements available now, asks the controller for (v, ω), distributes them to the tracks with the
 ideal split v_L = v − ωL/2, v_R = v + ωL/2 (paper §2.1) and holds them on the plant for one period. Ground truth is
 recorded beside the measurements but never reaches the controller.
@@ -20,12 +21,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from tracksim_controllers.types import Controller
 
-from controllers.types import Controller, PathLike
-from tracksim.paths import Path
-from tracksim.plant import Plant, PlantDiverged, PlantState
-from tracksim.sensors import NavSensor
-from tracksim.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
+from tracksim.core.paths import Course
+from tracksim.core.plant import Plant, PlantDiverged, PlantState
+from tracksim.core.sensors import NavSensor
+from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -87,7 +88,7 @@ _FIT_MIN_OMEGA_RADPS = 0.05
 def _fit_icr_columns(data: npt.NDArray[np.float64]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Track ICRs fitted from the true twist and belt speeds of every recorded row.
 
-    :func:`controllers.conventions.icr_from_twist` (with ``min_omega_radps`` = 0.05 rad/s: NaN below) written
+    :func:`tracksim_controllers.conventions.icr_from_twist` (with ``min_omega_radps`` = 0.05 rad/s: NaN below) written
     elementwise: the same IEEE operations per row, so the same values as calling it row by row, without a Python
     call per step.
     """
@@ -117,7 +118,7 @@ def _diag_columns(rows: list[dict[str, float]], keys: list[str]) -> list[np.ndar
 def run_closed_loop(
     plant: Plant,
     controller: Controller,
-    path: PathLike | Path,
+    path: Course,
     sensor: NavSensor,
     initial_pose: npt.ArrayLike,
     config: LoopConfig = LoopConfig(),
@@ -139,7 +140,7 @@ def run_closed_loop(
     state: PlantState = plant.reset(np.asarray(initial_pose, dtype=float))
     gauge = plant.gauge_m
     rec = _Recorder()
-    s_hint = path.project_global(*state.pose[:2]) if isinstance(path, Path) else 0.0
+    s_hint = path.project_global(*state.pose[:2])
     status, reason, finish_time = "timeout", f"timeout after {config.timeout_s:g} s", None
     n_steps = int(math.ceil(config.timeout_s / dt))
     try:

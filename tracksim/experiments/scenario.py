@@ -21,10 +21,10 @@ Layout (every key is optional unless marked; units are in the key names)::
     # mujoco: vehicle = "themis" (or a parameter file), timestep_s, layer_period_s, friction_override,
     #         motion_resistance_override
 
-    [terrain]                           # mujoco only: tracksim.terrain.TerrainSpec.from_dict (heights, material
+    [terrain]                           # mujoco only: tracksim.physics.terrain.TerrainSpec.from_dict (heights, material
     kind = "fractal"                    # map: material = base, [[terrain.regions]] painted in order, and
     amplitude_m = 0.1                   # [[terrain.features]])
-    [materials.dry-sand]                # mujoco only: change properties of a material of tracksim.materials
+    [materials.dry-sand]                # mujoco only: change properties of a material of tracksim.physics.materials
     motion_resistance = 0.1
 
     [path]
@@ -44,14 +44,14 @@ Layout (every key is optional unless marked; units are in the key names)::
     preset = "paper-real"               # required
     k2 = 0.1                            # overrides, any parameter of the controller
 
-    [sensors]                           # fields of tracksim.sensors.NavSensorConfig (rate_hz, position_noise_m, ...)
+    [sensors]                           # fields of NavSensorConfig (rate_hz, position_noise_m, ...)
     [control]
     rate_hz = 50.0                      # controller rate
     [stop]
     timeout_s = 300.0                   # the run also stops at the path end (finished) or when it loses the path
     finish_tolerance_m = 0.05
     max_cross_track_m = 10.0
-    [metrics]                           # window of eq. 72 (tracksim.metrics.MetricWindow): x_min_m, x_max_m,
+    [metrics]                           # window of eq. 72 (tracksim.core.metrics.MetricWindow): x_min_m, x_max_m,
     x_min_m = -20.0                     # s_min_m, s_max_m
 
 Every error is a :class:`ScenarioError` whose ``str()`` is one line naming the file, the key and the value.
@@ -74,10 +74,10 @@ from pathlib import Path as FsPath
 from typing import Any, Literal
 
 import numpy as np
+from tracksim_controllers.conventions import MIN_ICR_SPREAD_M
 
-from controllers.conventions import MIN_ICR_SPREAD_M
-from tracksim.metrics import MetricWindow
-from tracksim.sensors import NavSensorConfig
+from tracksim.core.metrics import MetricWindow
+from tracksim.core.sensors import NavSensorConfig
 
 __all__ = [
     "ControllerSpec",
@@ -99,7 +99,7 @@ __all__ = [
 ]
 
 #: The shipped scenarios (``scenarios/`` at the repository root).
-SCENARIOS_DIR = FsPath(__file__).resolve().parent.parent / "scenarios"
+SCENARIOS_DIR = FsPath(__file__).resolve().parents[2] / "scenarios"
 
 _MISSING: Any = object()
 PATH_SHAPES = ("straight", "circle", "segments", "figure3", "curved", "waypoints")
@@ -144,7 +144,7 @@ class ScenarioError(ValueError):
 
     Attributes:
         file: The scenario file as given by the user.
-        key: Dotted key (``controllers.morin.k2``), or "" for the file as a whole.
+        key: Dotted key (``tracksim_controllers.morin.k2``), or "" for the file as a whole.
         value: The offending value, or the module's ``_MISSING`` sentinel if there is none.
         message: What is wrong and what is allowed.
     """
@@ -269,10 +269,10 @@ class PlantSpec:
             motion resistance) [s]; rounded to whole physics steps (``timestep_s`` = every step).
         friction_override: Replaces the material friction coefficient μ everywhere (MuJoCo), or None.
         motion_resistance_override: Replaces the material motion resistance coefficient f_r (MuJoCo), or None.
-        terrain: ``tracksim.terrain.TerrainSpec`` (heights and material map) for MuJoCo, None for kinematic.
-        materials: Material registry (``tracksim.materials.MATERIALS`` with the scenario's ``[materials]``
+        terrain: ``tracksim.physics.terrain.TerrainSpec`` (heights and material map) for MuJoCo, None for kinematic.
+        materials: Material registry (``tracksim.physics.materials.MATERIALS`` with the scenario's ``[materials]``
             changes) for MuJoCo, None for kinematic.
-        vehicle_params: The loaded ``tracksim.vehicle.VehicleParams`` for MuJoCo, None for kinematic.
+        vehicle_params: The loaded ``tracksim.physics.vehicle.VehicleParams`` for MuJoCo, None for kinematic.
     """
 
     kind: Literal["kinematic", "mujoco"]
@@ -302,13 +302,13 @@ class PlantSpec:
         return float(self.vehicle_params.gauge_m) if self.vehicle_params is not None else self.gauge_m
 
     def build(self, terrain: Any = None) -> Any:
-        """A fresh plant (``tracksim.plant.Plant``); ``terrain`` is the built terrain for MuJoCo."""
+        """A fresh plant (``tracksim.core.plant.Plant``); ``terrain`` is the built terrain for MuJoCo."""
         if self.kind == "kinematic":
-            from tracksim.kinematic import KinematicPlant
+            from tracksim.core.kinematic import KinematicPlant
 
             return KinematicPlant(y_left_m=self.y_left_m, y_right_m=self.y_right_m, x_c_m=self.x_c_m,
                                   gauge_m=self.gauge_m)
-        from tracksim.mujoco_plant import MujocoPlant
+        from tracksim.physics.mujoco_plant import MujocoPlant
 
         return MujocoPlant(terrain, vehicle=self.vehicle_params, timestep_s=self.timestep_s,
                            layer_period_s=self.layer_period_s,
@@ -316,10 +316,10 @@ class PlantSpec:
                            motion_resistance_override=self.motion_resistance_override, materials=self.materials)
 
     def build_terrain(self, rng: np.random.Generator) -> Any:
-        """The terrain for a MuJoCo plant (``tracksim.terrain.build``), None for the kinematic plant."""
+        """The terrain for a MuJoCo plant (``tracksim.physics.terrain.build``), None for the kinematic plant."""
         if self.kind != "mujoco" or self.terrain is None:
             return None
-        from tracksim.terrain import build
+        from tracksim.physics.terrain import build
 
         return build(self.terrain, rng)
 
@@ -350,8 +350,8 @@ class SegmentSpec:
         return self.length_m if self.length_m is not None else self.radius_m * abs(self.angle_rad)  # type: ignore
 
     def build(self) -> Any:
-        """The segment (``tracksim.paths.Straight`` or ``Arc``)."""
-        from tracksim.paths import Arc, Straight
+        """The segment (``tracksim.core.paths.Straight`` or ``Arc``)."""
+        from tracksim.core.paths import Arc, Straight
 
         if self.length_m is not None:
             return Straight(self.length_m)
@@ -372,7 +372,7 @@ class PathSpec:
         segments: For ``segments``: ``{length_m}`` (a straight) or ``{radius_m, angle_rad}`` (an arc, angle > 0
             turns left) tables, in order.
         start: Start pose (x [m], y [m], yaw [rad]) of a straight, circle or segments path.
-        variant: Which reconstruction of the Fig. 3 course (``tracksim.reproduce.FIGURE3_PATHS``); None = the one
+        variant: Which reconstruction of the Fig. 3 course (``reproduce.FIGURE3_PATHS``); None = the one
             of the default Table 3 reconstruction.
         file: Waypoint CSV as written in the scenario (resolved relative to the scenario file), or None.
         points: The waypoints (x [m], y [m]) read from ``file`` or given inline.
@@ -408,24 +408,24 @@ class PathSpec:
                      f"at most {MAX_PATH_LENGTH_M:g} m")
 
     def build(self) -> Any:
-        """The path (``tracksim.paths.Path``)."""
-        from tracksim import paths
+        """The path (``tracksim.core.paths.Course``)."""
+        from tracksim.core import paths
 
         if self.shape == "straight":
-            return paths.Path.straight(self.length_m, start=self.start)
+            return paths.Course.straight(self.length_m, start=self.start)
         if self.shape == "circle":
-            return paths.Path.circle(self.radius_m, start=self.start, turns=self.turns, left=self.left)
+            return paths.Course.circle(self.radius_m, start=self.start, turns=self.turns, left=self.left)
         if self.shape == "segments":
-            return paths.Path.from_segments([s.build() for s in self.segments], start=self.start)
+            return paths.Course.from_segments([s.build() for s in self.segments], start=self.start)
         if self.shape == "figure3":
-            from tracksim import reproduce
+            from tracksim.experiments import reproduce
 
             variant = self.variant or reproduce.RECONSTRUCTIONS[reproduce.DEFAULT_RECONSTRUCTION].path
             return reproduce.FIGURE3_PATHS[variant]()
         if self.shape == "curved":
             return paths.curved_course()
         assert self.points is not None
-        return paths.Path.from_waypoints(np.asarray(self.points, dtype=float), smooth=self.smooth,
+        return paths.Course.from_waypoints(np.asarray(self.points, dtype=float), smooth=self.smooth,
                                          spacing_m=self.spacing_m)
 
 
@@ -477,21 +477,21 @@ class ControllerSpec:
     overrides: Mapping[str, Any] = field(default_factory=dict)
 
     def build(self, gauge_m: float) -> Any:
-        """A fresh controller (``controllers.make``) splitting (v, ω) with track gauge ``gauge_m`` [m]."""
-        import controllers
+        """A fresh controller (``tracksim_controllers.make``) splitting (v, ω) with track gauge ``gauge_m`` [m]."""
+        import tracksim_controllers as controllers
 
         return controllers.make(self.name, self.preset, dict(self.overrides), gauge_m)
 
 
 @dataclass(frozen=True)
 class SensorSpec:
-    """The navigation sensor: a validated ``tracksim.sensors.NavSensorConfig``."""
+    """The navigation sensor: a validated ``tracksim.core.sensors.NavSensorConfig``."""
 
     nav: Any
 
     def build(self, rng: np.random.Generator) -> Any:
-        """A fresh ``tracksim.sensors.NavSensor`` drawing its noise from ``rng``."""
-        from tracksim.sensors import NavSensor
+        """A fresh ``tracksim.core.sensors.NavSensor`` drawing its noise from ``rng``."""
+        from tracksim.core.sensors import NavSensor
 
         return NavSensor(self.nav, rng)
 
@@ -822,7 +822,7 @@ def _load_plant(coerce: _Coerce, data: Mapping[str, Any], base_dir: FsPath) -> P
 
 def _load_terrain(coerce: _Coerce, table: Any) -> Any:
     """``[terrain]`` through ``TerrainSpec.from_dict``, whose messages already read ``terrain.<key>: <value> …``."""
-    from tracksim.terrain import TerrainSpec
+    from tracksim.physics.terrain import TerrainSpec
 
     if not isinstance(table, dict):
         raise coerce.fail("terrain", table, "must be a table")
@@ -868,8 +868,8 @@ _MATERIAL_KEYS = ("friction", "motion_resistance", "janosi_k_m", "internal_frict
 
 
 def _load_materials(coerce: _Coerce, table: Any) -> dict[str, Any]:
-    """``tracksim.materials.MATERIALS`` with the changes of ``[materials.<name>]`` tables."""
-    from tracksim.materials import MATERIALS
+    """``tracksim.physics.materials.MATERIALS`` with the changes of ``[materials.<name>]`` tables."""
+    from tracksim.physics.materials import MATERIALS
 
     if not isinstance(table, dict):
         raise coerce.fail("materials", table, "must be a table of [materials.<name>] tables")
@@ -890,7 +890,7 @@ def _load_materials(coerce: _Coerce, table: Any) -> dict[str, Any]:
 
 
 def _load_vehicle(coerce: _Coerce, value: Any, base_dir: FsPath) -> Any:
-    from tracksim import vehicle as vehicle_module
+    from tracksim.physics import vehicle as vehicle_module
 
     name = coerce.value(value, str, "plant.vehicle")
     if name in VEHICLES:
@@ -926,7 +926,7 @@ def _load_path(coerce: _Coerce, table: Any, base_dir: FsPath) -> PathSpec:
         _check_waypoints(coerce, key, value, np.asarray(points, dtype=float).reshape(-1, 2))
         extra["points"] = tuple((float(x), float(y)) for x, y in points)
     if "variant" in table:
-        from tracksim.reproduce import FIGURE3_PATHS
+        from tracksim.experiments.reproduce import FIGURE3_PATHS
 
         variant = coerce.value(table["variant"], str, "path.variant")
         if variant not in FIGURE3_PATHS:
@@ -936,7 +936,7 @@ def _load_path(coerce: _Coerce, table: Any, base_dir: FsPath) -> PathSpec:
 
 
 def _check_waypoints(coerce: _Coerce, key: str, value: Any, xy: np.ndarray) -> None:
-    """Waypoints that ``tracksim.paths.Path.from_waypoints`` can build, within memory: else ScenarioError."""
+    """Waypoints that ``tracksim.core.paths.Course.from_waypoints`` can build, within memory: else ScenarioError."""
     # Two distinct points are enough for a path; all points equal to the first means there is only one.
     if len(xy) == 0 or not np.any(np.hypot(*(xy - xy[0]).T) > DISTINCT_POINT_TOLERANCE_M):
         raise coerce.fail(key, value, f"a path needs at least two distinct points (got {min(len(xy), 1)})")
@@ -979,7 +979,7 @@ def _read_waypoint_csv(coerce: _Coerce, name: str, base_dir: FsPath) -> list[tup
 
 
 def _load_controllers(coerce: _Coerce, table: Any, plant: PlantSpec) -> tuple[ControllerSpec, ...]:
-    import controllers
+    import tracksim_controllers as controllers
 
     if not isinstance(table, dict):
         raise coerce.fail("controllers", table, "must be a table of [controllers.<name>] tables")

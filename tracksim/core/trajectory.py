@@ -2,7 +2,7 @@
 
 A :class:`Trajectory` is a set of equally long, named numpy columns sampled at the control rate. Column names
 carry their unit. The standard columns (always present) are listed in :data:`STANDARD_COLUMNS`; controller
-diagnostics appear as ``diag_<key>`` (keys of :meth:`controllers.types.Controller.diagnostics`, e.g.
+diagnostics appear as ``diag_<key>`` (keys of :meth:`tracksim_controllers.types.Controller.diagnostics`, e.g.
 ``diag_icr_y_left_m``, ``diag_alpha_3``), and ``icr_fit_*`` columns hold the track ICRs fitted from the true
 twist and belt speeds (NaN while |ω| is too small to define them).
 """

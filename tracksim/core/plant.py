@@ -1,8 +1,8 @@
 """The plant interface shared by the kinematic and the MuJoCo vehicle.
 
-The closed loop (:mod:`tracksim.sim`) only talks to this interface, so it does not know which plant it runs.
+The closed loop (:mod:`tracksim.core.sim`) only talks to this interface, so it does not know which plant it runs.
 Inputs are belt-speed commands (v_L, v_R) [m/s]; outputs are the true state, kept apart from what the
-controllers see (they get :mod:`tracksim.sensors` measurements only).
+controllers see (they get :mod:`tracksim.core.sensors` measurements only).
 """
 
 from __future__ import annotations

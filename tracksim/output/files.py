@@ -1,5 +1,5 @@
 """Result files of a tracksim session: per-run trajectory CSVs, the summary table (paper Table 3–5 metrics, eq. 72
-mRMS/mSTD as computed by :mod:`tracksim.metrics`), JSON, and the aligned summary printed at the end of a CLI run.
+mRMS/mSTD as computed by :mod:`tracksim.core.metrics`), JSON, and the aligned summary printed at the end of a CLI run.
 
 This is the only module that writes result files. Every write is atomic: the data goes to a temporary file in the
 target directory, which is then renamed over the target (``os.replace``), so an interrupt (Ctrl-C) or crash leaves
@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from tracksim.trajectory import STANDARD_COLUMNS, RunResult
+from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)

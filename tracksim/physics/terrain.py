@@ -3,8 +3,8 @@
 The paper ran its field trials "in an uneven terrain consisting of mostly sand" (Tisland et al. 2022, §3.2, Fig. 4)
 and asks how the controllers "handle transitions between different terrain types" (§6). This module builds such
 ground: a :class:`Terrain` is a height grid plus a material grid over the same rectangle, centred on the world
-origin. It has no equation of the paper; the vehicle (:mod:`tracksim.vehicle`) turns heights into a MuJoCo hfield
-(:func:`hfield_arrays`) and material names into contact properties (:mod:`tracksim.materials`), and the Rerun
+origin. It has no equation of the paper; the vehicle (:mod:`.vehicle`) turns heights into a MuJoCo hfield
+(:func:`hfield_arrays`) and material names into contact properties (:mod:`tracksim.physics.materials`), and the Rerun
 logger draws it (:func:`terrain_mesh`).
 
 Geometry (checked against ``mujoco.mj_ray`` in ``tests/test_terrain.py``):
@@ -84,10 +84,10 @@ MATERIAL_COLORS_RGB: dict[str, tuple[int, int, int]] = {
     "loose-sand": (236, 214, 162),
 }
 """Fallback display colour per material name (sRGB 0–255) for :func:`terrain_mesh` when neither its ``colors``
-argument nor ``tracksim.materials`` gives one."""
+argument nor ``tracksim.physics.materials`` gives one."""
 
 DEFAULT_MATERIAL_NAMES: tuple[str, ...] = tuple(MATERIAL_COLORS_RGB)
-"""Material names known without :mod:`tracksim.materials` (the names it defines)."""
+"""Material names known without :mod:`tracksim.physics.materials` (the names it defines)."""
 
 MIN_ELEVATION_M = 1e-6
 """hfield elevation_z [m] used for a perfectly flat field (MuJoCo needs elevation_z > 0)."""
@@ -102,9 +102,9 @@ _MATERIAL_DTYPE = np.int16
 
 @functools.cache
 def _material_registry() -> Mapping[str, Any]:
-    """``tracksim.materials.MATERIALS`` (name → Material) if that module defines it, else {}."""
+    """``tracksim.physics.materials.MATERIALS`` (name → Material) if that module defines it, else {}."""
     try:
-        materials = importlib.import_module("tracksim.materials")
+        materials = importlib.import_module("tracksim.physics.materials")
     except ImportError:
         return {}
     registry = getattr(materials, "MATERIALS", None)
@@ -114,7 +114,7 @@ def _material_registry() -> Mapping[str, Any]:
 def known_material_names() -> tuple[str, ...]:
     """Material names that terrains may use.
 
-    The keys of ``tracksim.materials.MATERIALS`` if that module defines such a mapping (looked up once per
+    The keys of ``tracksim.physics.materials.MATERIALS`` if that module defines such a mapping (looked up once per
     process), else :data:`DEFAULT_MATERIAL_NAMES`.
     """
     registry = _material_registry()
@@ -921,7 +921,7 @@ def terrain_mesh(
     Triangles follow MuJoCo's split of each cell (diagonal (row, col)–(row + 1, col + 1)) and wind counter-clockwise
     seen from above (normals up). With ``stride`` > 1 every stride-th vertex is kept, plus the last row and column so
     the mesh covers the whole rectangle. Vertex colours are the material colour (from ``colors``, else
-    ``tracksim.materials.MATERIALS[name].rgb`` in [0, 1], else :data:`MATERIAL_COLORS_RGB`) scaled by 0.85 at the
+    ``materials.MATERIALS[name].rgb`` in [0, 1], else :data:`MATERIAL_COLORS_RGB`) scaled by 0.85 at the
     lowest to 1.15 at the highest point.
 
     Args:

@@ -9,7 +9,7 @@
 Every function skips panels whose columns are missing, never raises for empty or one-sample trajectories, and
 returns the written PNG path or None when there is nothing to draw. Files are written atomically.
 
-:func:`controller_color` is the one colour table shared with the Rerun log (:mod:`tracksim.viz_rerun`), so a
+:func:`controller_color` is the one colour table shared with the Rerun log (:mod:`tracksim.output.recording`), so a
 controller has the same colour everywhere. matplotlib is imported lazily, on first plot.
 """
 
@@ -23,8 +23,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tracksim.results import atomic_output
-from tracksim.trajectory import RunResult
+from tracksim.core.trajectory import RunResult
+from tracksim.output.files import atomic_output
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -157,7 +157,7 @@ def _terrain_arrays(terrain: Any) -> tuple[np.ndarray, np.ndarray | None] | None
         vertices = np.asarray(terrain[0], dtype=np.float64)
         colors = np.asarray(terrain[2], dtype=np.uint8) if len(terrain) >= 3 and terrain[2] is not None else None
         return vertices, colors
-    from tracksim.terrain import terrain_mesh
+    from tracksim.physics.terrain import terrain_mesh
 
     # An image of at most ~512 pixels per side is plenty for a figure.
     stride = max(1, -(-max(np.shape(getattr(terrain, "heights_m", np.zeros((2, 2))))) // 512))
@@ -195,7 +195,7 @@ def plot_xy(results: Sequence[RunResult], path: Any, out_png: FsPath | str, terr
         results: Runs of one or more controllers.
         path: Reference path with ``.points_xy`` (M, 2) [m], or None.
         out_png: Output file.
-        terrain: A :class:`tracksim.terrain.Terrain`, a (vertices, triangles[, colours]) tuple, or None.
+        terrain: A :class:`tracksim.physics.terrain.Terrain`, a (vertices, triangles[, colours]) tuple, or None.
 
     Returns:
         The PNG path, or None if there is neither a path nor a run with positions.

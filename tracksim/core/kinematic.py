@@ -16,9 +16,9 @@ import math
 
 import numpy as np
 import numpy.typing as npt
+from tracksim_controllers.conventions import MIN_ICR_SPREAD_M, PAPER_GAUGE_M, icr_body_twist, wrap_angle
 
-from controllers.conventions import MIN_ICR_SPREAD_M, PAPER_GAUGE_M, icr_body_twist, wrap_angle
-from tracksim.plant import PlantDiverged, PlantState
+from tracksim.core.plant import PlantDiverged, PlantState
 
 #: The track ICRs (y_L, y_R, x_c) [m] of the paper's simulated terrain conditions (Table 2).
 TABLE2_CONDITIONS: dict[str, tuple[float, float, float]] = {
@@ -48,7 +48,7 @@ def integrate_constant_twist(
 
 
 class KinematicPlant:
-    """Tracked vehicle whose motion follows fixed track ICRs (implements :class:`tracksim.plant.Plant`).
+    """Tracked vehicle whose motion follows fixed track ICRs (implements :class:`tracksim.core.plant.Plant`).
 
     Args:
         y_left_m: Lateral ICR of the left track [m] (ideal: +L/2).

@@ -18,15 +18,15 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import tracksim_controllers as controllers
 
-import controllers
-from tracksim.kinematic import TABLE2_CONDITIONS, KinematicPlant
-from tracksim.metrics import summarize
-from tracksim.paths import Arc, Path, Straight
-from tracksim.seeding import run_rng, run_seeds
-from tracksim.sensors import NavSensor, NavSensorConfig
-from tracksim.sim import LoopConfig, run_closed_loop
-from tracksim.trajectory import RunResult
+from tracksim.core.kinematic import TABLE2_CONDITIONS, KinematicPlant
+from tracksim.core.metrics import summarize
+from tracksim.core.paths import Arc, Course, PathError, Straight
+from tracksim.core.seeding import run_rng, run_seeds
+from tracksim.core.sensors import NavSensor, NavSensorConfig
+from tracksim.core.sim import LoopConfig, run_closed_loop
+from tracksim.core.trajectory import RunResult
 
 #: Table 3 of the paper: cross-track mRMS [m] per controller and condition (mSTD ≈ 0 except ADRC Combined 0.055).
 PAPER_TABLE3_MRMS_M: dict[str, dict[str, float]] = {
@@ -41,20 +41,20 @@ CONTROLLERS = ("morin", "adrc", "hbz")
 CONDITIONS = tuple(TABLE2_CONDITIONS)
 
 
-def _s_course(radius_m: float) -> Path:
+def _s_course(radius_m: float) -> Course:
     """Straights joined by half and quarter turns of one radius, alternating left and right (smooth arcs)."""
     r = radius_m
-    return Path.from_segments([
+    return Course.from_segments([
         Straight(10.0), Arc(r, math.pi), Straight(8.0), Arc(r, -math.pi), Straight(8.0),
         Arc(r, math.pi / 2), Arc(r, -math.pi / 2), Straight(6.0), Arc(r, -math.pi / 2), Arc(r, math.pi / 2),
         Straight(10.0),
     ])
 
 
-def _sine_course(amplitude_m: float = 1.5, wavelength_m: float = 8.0, periods: int = 4) -> Path:
+def _sine_course(amplitude_m: float = 1.5, wavelength_m: float = 8.0, periods: int = 4) -> Course:
     """y = A sin(2πx/λ): always turning, curvature varying continuously (R_min = λ²/(4π²A))."""
     x = np.linspace(0.0, periods * wavelength_m, int(periods * wavelength_m / 0.5) + 1)
-    return Path.from_waypoints(np.column_stack([x, amplitude_m * np.sin(2 * np.pi * x / wavelength_m)]))
+    return Course.from_waypoints(np.column_stack([x, amplitude_m * np.sin(2 * np.pi * x / wavelength_m)]))
 
 
 #: Zig-zag: straight legs with 45–135° corners both ways.
@@ -68,15 +68,15 @@ FIG3_WAYPOINTS_M = np.array([
     [40.0, 16.0], [30.0, 16.0], [25.0, 24.0], [40.0, 24.0],
 ])
 
-FIGURE3_PATHS: dict[str, Callable[[], Path]] = {
+FIGURE3_PATHS: dict[str, Callable[[], Course]] = {
     "arcs-r3": lambda: _s_course(3.0),
     "arcs-r2": lambda: _s_course(2.0),
     "sine": _sine_course,
-    "zigzag": lambda: Path.from_waypoints(ZIGZAG_WAYPOINTS_M, smooth=False),
-    "zigzag-r0.3": lambda: Path.from_waypoints(ZIGZAG_WAYPOINTS_M, smooth=False, corner_radius_m=0.3),
-    "fig3": lambda: Path.from_waypoints(FIG3_WAYPOINTS_M, smooth=False),
-    "fig3-r0.3": lambda: Path.from_waypoints(FIG3_WAYPOINTS_M, smooth=False, corner_radius_m=0.3),
-    "fig3-r0.6": lambda: Path.from_waypoints(FIG3_WAYPOINTS_M, smooth=False, corner_radius_m=0.6),
+    "zigzag": lambda: Course.from_waypoints(ZIGZAG_WAYPOINTS_M, smooth=False),
+    "zigzag-r0.3": lambda: Course.from_waypoints(ZIGZAG_WAYPOINTS_M, smooth=False, corner_radius_m=0.3),
+    "fig3": lambda: Course.from_waypoints(FIG3_WAYPOINTS_M, smooth=False),
+    "fig3-r0.3": lambda: Course.from_waypoints(FIG3_WAYPOINTS_M, smooth=False, corner_radius_m=0.3),
+    "fig3-r0.6": lambda: Course.from_waypoints(FIG3_WAYPOINTS_M, smooth=False, corner_radius_m=0.6),
 }
 
 
@@ -175,7 +175,7 @@ class Table3Result:
 
 def run_cell(
     controller: str, condition: str, reconstruction: Reconstruction, *, noise: bool = False, runs: int = 5,
-    seed: int = 0, path: Path | None = None,
+    seed: int = 0, path: Course | None = None,
 ) -> list[RunResult]:
     """k runs of one controller on one Table 2 condition. With ``noise`` each run has its own seed."""
     path = path or FIGURE3_PATHS[reconstruction.path]()
@@ -252,3 +252,12 @@ def compare_reconstructions(
         out.append(f"{name:20}" + " | ".join("y" if f[k] else "n" for k in keys))
     out.extend(f"  {i + 1}: {k}" for i, k in enumerate(keys))
     return "\n".join(out)
+
+
+def figure3_path(kind: str | None = None) -> Course:
+    """A reconstruction of the paper's Figure 3 course; by default the chosen one."""
+    kind = kind or RECONSTRUCTIONS[DEFAULT_RECONSTRUCTION].path
+
+    if kind not in FIGURE3_PATHS:
+        raise PathError(f"unknown Figure-3 path {kind!r}; choose one of {sorted(FIGURE3_PATHS)}")
+    return FIGURE3_PATHS[kind]()

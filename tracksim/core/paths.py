@@ -1,6 +1,6 @@
 """Reference paths parameterised by arc length, and the errors of a pose relative to them.
 
-A :class:`Path` is stored as dense samples at uniform arc-length spacing: position (x, y) [m], tangent angle θ_p
+A :class:`Course` is stored as dense samples at uniform arc-length spacing: position (x, y) [m], tangent angle θ_p
 [rad] and signed curvature c [1/m] (paper eq. 11, with derivatives along the path parameter:
 c = (x'y'' − y'x'')/(x'² + y'²)^{3/2}; c > 0 turns left). Paths come from straight/arc segments (exact
 geometry), from waypoints through a cubic spline in chord length (smooth), or from waypoints as a polyline with
@@ -8,7 +8,7 @@ corners (curvature zero; at each corner the tangent turns in place over a tiny p
 
 Closest-point projection is searched in a forward window around a hint, so that a path which comes back near
 itself (a figure eight, a return leg) is followed in order rather than jumping to the nearer leg. Errors use the
-sign conventions of :mod:`controllers.conventions` (y_e > 0: vehicle left of the path).
+sign conventions of :mod:`tracksim_controllers.conventions` (y_e > 0: vehicle left of the path).
 """
 
 from __future__ import annotations
@@ -21,8 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 from scipy.interpolate import CubicSpline
-
-from controllers.conventions import path_frame_errors, wrap_angle
+from tracksim_controllers.conventions import path_frame_errors, wrap_angle
 
 #: Arc length given to each polyline corner, in which the tangent turns in place [m].
 PIVOT_LENGTH_M = 1e-3
@@ -47,8 +46,8 @@ class Arc:
     angle_rad: float
 
 
-class Path:
-    """Arc-length parameterised planar path (implements :class:`controllers.types.PathLike`).
+class Course:
+    """Arc-length parameterised planar path (implements :class:`tracksim_controllers.types.PathLike`).
 
     Args:
         s_m: Arc length of each sample [m], strictly increasing from 0. Shape (N,).
@@ -84,7 +83,7 @@ class Path:
     def from_segments(
         cls, segments: Sequence[Straight | Arc], start: tuple[float, float, float] = (0.0, 0.0, 0.0),
         spacing_m: float = 0.02,
-    ) -> Path:
+    ) -> Course:
         """Exact geometry of consecutive straights and arcs from ``start`` = (x [m], y [m], heading [rad])."""
         if not segments:
             raise PathError("a path needs at least one segment")
@@ -134,8 +133,8 @@ class Path:
     @classmethod
     def from_waypoints(
         cls, points_xy: npt.ArrayLike, *, smooth: bool = True, spacing_m: float = 0.02, corner_radius_m: float = 0.0
-    ) -> Path:
-        """Path through waypoints [m]: a cubic spline in chord length (``smooth``) or a polyline with corners.
+    ) -> Course:
+        """Course through waypoints [m]: a cubic spline in chord length (``smooth``) or a polyline with corners.
 
         With ``smooth=False`` and ``corner_radius_m`` > 0 each corner is rounded by a tangent arc of that radius
         (reduced where a leg is too short for it), so the path is straights and arcs.
@@ -170,7 +169,7 @@ class Path:
         return cls(s, spline(u), tangent, curvature)
 
     @classmethod
-    def _polyline(cls, pts: npt.NDArray[np.float64], spacing_m: float) -> Path:
+    def _polyline(cls, pts: npt.NDArray[np.float64], spacing_m: float) -> Course:
         """Straight legs joined at corners; each corner is a pivot of arc length ``PIVOT_LENGTH_M`` in which the
         tangent turns in place, so the closest point outside a corner gets the tangent whose normal points at the
         vehicle (the limit of a rounded corner) instead of the incoming leg's."""
@@ -197,7 +196,7 @@ class Path:
         return cls(s_all, np.concatenate(xy_parts), np.concatenate(th_parts), np.zeros(len(s_all)))
 
     @classmethod
-    def _filleted(cls, pts: npt.NDArray[np.float64], radius_m: float, spacing_m: float) -> Path:
+    def _filleted(cls, pts: npt.NDArray[np.float64], radius_m: float, spacing_m: float) -> Course:
         legs = np.diff(pts, axis=0)
         lengths = np.linalg.norm(legs, axis=1)
         headings = np.arctan2(legs[:, 1], legs[:, 0])
@@ -217,7 +216,7 @@ class Path:
         return cls.from_segments(segments, (float(pts[0, 0]), float(pts[0, 1]), float(headings[0])), spacing_m)
 
     @classmethod
-    def straight(cls, length_m: float, start: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Path:
+    def straight(cls, length_m: float, start: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Course:
         """A straight of ``length_m`` [m] from ``start``."""
         return cls.from_segments([Straight(length_m)], start)
 
@@ -225,7 +224,7 @@ class Path:
     def circle(
         cls, radius_m: float, start: tuple[float, float, float] = (0.0, 0.0, 0.0), turns: float = 1.0,
         left: bool = True,
-    ) -> Path:
+    ) -> Course:
         """A circle of ``radius_m`` [m] starting tangent to ``start``, ``turns`` times round."""
         angle = 2.0 * math.pi * turns * (1.0 if left else -1.0)
         return cls.from_segments([Arc(radius_m, angle)], start)
@@ -321,18 +320,7 @@ class Path:
 
 
 # ---------------------------------------------------------------------- built-in courses
-def figure3_path(kind: str | None = None) -> Path:
-    """A reconstruction of the paper's Figure 3 course; by default the chosen one (see :mod:`tracksim.reproduce`)."""
-    from tracksim.reproduce import DEFAULT_RECONSTRUCTION, FIGURE3_PATHS, RECONSTRUCTIONS
-
-    kind = kind or RECONSTRUCTIONS[DEFAULT_RECONSTRUCTION].path
-
-    if kind not in FIGURE3_PATHS:
-        raise PathError(f"unknown Figure-3 path {kind!r}; choose one of {sorted(FIGURE3_PATHS)}")
-    return FIGURE3_PATHS[kind]()
-
-
-def curved_course() -> Path:
+def curved_course() -> Course:
     """A curved field course like the paper's Fig. 9: a long approach ending near x = 0, sharp corners, ~80 m.
 
     Starts at x = −40 m heading +x, so the paper's metric window x ≥ −20 m skips the first 20 m of approach.
@@ -341,4 +329,4 @@ def curved_course() -> Path:
         [-40.0, 0.0], [-20.0, 0.0], [-8.0, 0.0], [-2.0, 3.0], [0.0, 9.0], [-3.0, 15.0], [-10.0, 17.0],
         [-16.0, 14.0], [-18.0, 8.0],
     ])
-    return Path.from_waypoints(waypoints, smooth=True)
+    return Course.from_waypoints(waypoints, smooth=True)
