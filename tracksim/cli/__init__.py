@@ -1,0 +1,60 @@
+"""The ``tracksim`` command line (also ``python -m tracksim``): one module per subcommand.
+
+Each module of :data:`COMMANDS` has ``HELP`` (one line), ``add_arguments(parser)`` and ``main(args) -> int``; a new
+subcommand is one new module and one entry here. Bad input (scenario errors, bad options) prints one line on stderr
+and exits with 2, never a traceback; Ctrl-C exits with 130 after writing what finished.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Sequence
+
+from tracksim.cli.common import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, Parser, UsageError, err
+
+# subcommand name -> module of this package (imported when the command runs: `tracksim --help` stays fast)
+COMMANDS = {
+    "run": "run",
+    "list": "listing",
+    "reproduce": "reproduce",
+    "characterize": "characterize",
+}
+
+
+def _command(name: str):  # noqa: ANN202 - a module
+    return importlib.import_module(f"tracksim.cli.{COMMANDS[name]}")
+
+
+def build_parser() -> Parser:
+    """The argument parser (exposed for docs and tests)."""
+    parser = Parser(prog="tracksim", description="3D physics test bench for path-following controllers of tracked "
+                                                "UGVs (Tisland et al., SPIE 2022).")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
+    sub.required = True
+    for name in COMMANDS:
+        module = _command(name)
+        module.add_arguments(sub.add_parser(name, help=module.HELP, description=module.HELP))
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point. Returns the exit code (0 ok, 1 a run failed, 2 bad input, 130 interrupted)."""
+    from tracksim.experiments.scenario import ScenarioError
+
+    parser = build_parser()
+    try:
+        args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+        return _command(args.command).main(args)
+    except SystemExit as exc:  # --help, --version
+        return exc.code if isinstance(exc.code, int) else EXIT_OK
+    except (UsageError, ScenarioError) as exc:
+        err(str(exc))
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        err("tracksim: interrupted")
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

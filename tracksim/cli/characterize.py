@@ -1,0 +1,48 @@
+"""``tracksim characterize --material NAME``: the MuJoCo vehicle's ICRs and slip on one material."""
+
+from __future__ import annotations
+
+import argparse
+
+from tracksim.cli.common import (
+    EXIT_OK,
+    UsageError,
+    check_json_target,
+    nonnegative_float,
+    positive_float,
+    write_json_file,
+)
+
+HELP = "ICRs and slip of the MuJoCo vehicle on one material"
+
+
+def add_arguments(char: argparse.ArgumentParser) -> None:
+    char.add_argument("--material", required=True, metavar="NAME", help="terrain material")
+    char.add_argument("--json", metavar="FILE", help="also write the report as JSON")
+    char.add_argument("--friction", type=positive_float, metavar="MU", help="override the friction coefficient")
+    char.add_argument("--motion-resistance", type=nonnegative_float, metavar="F",
+                      help="override the motion resistance coefficient")
+    char.add_argument("--timestep", type=positive_float, metavar="S", help="physics time step [s]")
+
+
+def main(args: argparse.Namespace) -> int:
+    from tracksim.experiments import characterize as characterize_module
+    from tracksim.physics.materials import MATERIALS
+
+    check_json_target(args.json, "tracksim characterize")
+    if args.material not in MATERIALS:
+        raise UsageError(f"tracksim characterize: --material: {args.material!r} is unknown; choose one of "
+                         f"{', '.join(MATERIALS)}")
+    if args.timestep is not None and args.timestep > 0.01:
+        raise UsageError(f"tracksim characterize: --timestep: {args.timestep} must be ≤ 0.01 s")
+    try:
+        report = characterize_module.characterize(args.material, friction=args.friction,
+                                                  motion_resistance=args.motion_resistance,
+                                                  timestep_s=args.timestep)
+    except ValueError as exc:
+        raise UsageError(f"tracksim characterize: {exc}") from None
+    print(characterize_module.format_report(report))
+    if args.json:
+        write_json_file(args.json, report)
+        print(f"json: {args.json}")
+    return EXIT_OK

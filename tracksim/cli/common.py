@@ -1,0 +1,93 @@
+"""What every subcommand shares: exit codes, one-line usage errors, option parsers, JSON output."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Callable
+from pathlib import Path as FsPath
+from typing import Any, NoReturn
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+RERUN_MODES = ("save", "spawn", "connect", "off")
+
+
+class UsageError(Exception):
+    """Bad command-line input: printed as one line, exit code 2."""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage block) raised as :class:`UsageError`."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
+
+
+def option_type(convert: type, violated: Callable[[Any], str | None]) -> Callable[[str], Any]:
+    """An argparse ``type``: ``convert`` the text (``int`` or ``float``), then reject it if ``violated(value)``
+    names a rule (``"a finite number > 0"``)."""
+
+    def parse(text: str) -> Any:
+        try:
+            value = convert(text)
+        except ValueError:
+            kind = "an integer" if convert is int else "a number"
+            raise argparse.ArgumentTypeError(f"{text!r} is not {kind}") from None
+        rule = violated(value)
+        if rule:
+            raise argparse.ArgumentTypeError(f"{value} must be {rule}")
+        return value
+
+    return parse
+
+
+def outside_scenario_interval(name: str) -> Callable[[int], str | None]:
+    """The rule of the loader's ``scenario.<name>``, so ``--runs``/``--seed`` match the file's keys."""
+
+    def violated(value: int) -> str | None:
+        from tracksim.experiments import scenario  # when parsing, not at import: `tracksim --help` stays fast
+
+        interval = getattr(scenario, name)
+        return None if value in interval else f"in {interval.text}"
+
+    return violated
+
+
+runs_option = option_type(int, outside_scenario_interval("RUNS_INTERVAL"))
+seed_option = option_type(int, outside_scenario_interval("SEED_INTERVAL"))
+positive_float = option_type(float, lambda value: None if 0 < value < math.inf else "a finite number > 0")
+nonnegative_float = option_type(float, lambda value: None if 0 <= value < math.inf else "a finite number ≥ 0")
+
+
+def err(message: str) -> None:
+    print(" ".join(str(message).split()), file=sys.stderr)
+
+
+def progress_callback() -> Any:
+    if not sys.stderr.isatty():
+        return None
+
+    def show(text: str) -> None:
+        print(f"\r\x1b[K{text}", end="", file=sys.stderr, flush=True)
+
+    return show
+
+
+def write_json_file(path: str, obj: Any) -> None:
+    from tracksim.output.files import write_json
+
+    write_json(FsPath(path), obj)
+
+
+def check_json_target(path: str | None, prog: str) -> None:
+    if path is None:
+        return
+    parent = FsPath(path).parent
+    if not parent.is_dir():
+        raise UsageError(f"{prog}: --json: {path!r}: directory {str(parent)!r} does not exist")
+
+

@@ -1,0 +1,35 @@
+"""``tracksim list``: the shipped scenarios, one line each."""
+
+from __future__ import annotations
+
+import argparse
+
+from tracksim.cli.common import EXIT_FAILED, EXIT_OK, err
+
+HELP = "list the shipped scenarios"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """No options."""
+
+
+def main(args: argparse.Namespace) -> int:
+    from tracksim.experiments.scenario import SCENARIOS_DIR, ScenarioError, read_scenario_header, shipped_scenarios
+
+    files = shipped_scenarios()
+    if not files:
+        err(f"tracksim list: no scenarios in {SCENARIOS_DIR}")
+        return EXIT_FAILED
+    width = max(len(f.stem) for f in files)
+    for file in files:
+        try:
+            head = read_scenario_header(file)
+        except ScenarioError as exc:
+            print(f"{file.stem:<{width}}  (invalid: {exc})")
+            continue
+        rel = file.relative_to(SCENARIOS_DIR.parent)
+        ctrl = ",".join(head["controllers"])
+        description = " ".join(str(head["description"]).split())  # a multi-line TOML string stays on one line
+        print(f"{file.stem:<{width}}  {head['plant']!s:<9}  k={head['runs']!s:<2}  {ctrl:<15}  {description}"
+              f"  [{rel}]")
+    return EXIT_OK

@@ -1,0 +1,114 @@
+"""``tracksim run SCENARIO``: every controller of a scenario file × k runs.
+
+Prints the summary table (mRMS/mSTD of y_e and θ_e, paper eq. 72; max |y_e|; time to finish), then where the
+results, the ``.rrd`` and the plots are. Exits with 1 if a run raised (status ``error``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Sequence
+from pathlib import Path as FsPath
+
+from tracksim.cli.common import (
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    UsageError,
+    err,
+    positive_float,
+    runs_option,
+    seed_option,
+)
+
+HELP = "run a scenario file: its controllers × k runs"
+RERUN_MODES = ("save", "spawn", "connect", "off")
+
+
+def add_arguments(run: argparse.ArgumentParser) -> None:
+    run.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML), e.g. scenarios/sand-curved.toml")
+    run.add_argument("--controllers", nargs="+", metavar="NAME",
+                     help="subset of the scenario's controllers (space or comma separated)")
+    run.add_argument("--runs", type=runs_option, metavar="K", help="number of runs per controller")
+    run.add_argument("--seed", type=seed_option, metavar="S", help="root seed")
+    run.add_argument("--out", metavar="DIR", help="output directory (default runs/<scenario>-<YYYYmmdd-HHMMSS>)")
+    run.add_argument("--rerun", nargs="+", metavar="MODE", default=["save"],
+                     help="save (default: DIR/recording.rrd) | spawn | connect [URL] | off")
+    run.add_argument("--max-time", type=positive_float, metavar="SECONDS",
+                     help="cap the simulated time of each run [s] (quick looks)")
+    run.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+
+
+def _parse_rerun(values: Sequence[str]) -> tuple[str, str | None]:
+    mode, rest = values[0], list(values[1:])
+    if mode not in RERUN_MODES:
+        raise UsageError(f"tracksim run: --rerun: {mode!r} must be one of {', '.join(RERUN_MODES)}")
+    if mode == "connect":
+        if len(rest) > 1:
+            raise UsageError(f"tracksim run: --rerun connect takes at most one URL, got {' '.join(rest)}")
+        return mode, rest[0] if rest else None
+    if rest:
+        raise UsageError(f"tracksim run: --rerun {mode} takes no argument, got {' '.join(rest)}")
+    return mode, None
+
+
+def _split_names(values: Sequence[str] | None) -> list[str] | None:
+    if not values:
+        return None
+    names = [n.strip() for v in values for n in v.split(",") if n.strip()]
+    if not names:
+        raise UsageError("tracksim run: --controllers: no controller named")
+    return names
+
+
+def main(args: argparse.Namespace) -> int:
+    from tracksim.experiments.runner import run_scenario, select_controllers, summary_rows
+    from tracksim.experiments.scenario import load_scenario
+    from tracksim.output.files import format_summary_table
+
+    rerun_mode, rerun_url = _parse_rerun(args.rerun)
+    names = _split_names(args.controllers)
+    scenario = load_scenario(args.scenario)
+    specs = select_controllers(scenario, names)  # raises ScenarioError before anything is written
+    if args.out == "":
+        raise UsageError("tracksim run: --out: '' is not a directory name")
+    out_dir = FsPath(args.out) if args.out else FsPath("runs") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    _make_out_dir(out_dir)
+    err(f"tracksim: {scenario.name}: {len(specs)} controller(s) × {args.runs or scenario.runs} run(s) → {out_dir}")
+    try:
+        results = run_scenario(scenario, out_dir, rerun_mode, controllers=names, runs=args.runs, seed=args.seed,
+                               progress=True, max_time_s=args.max_time, rerun_url=rerun_url,
+                               plots=not args.no_plots)
+    except KeyboardInterrupt:
+        err(f"tracksim: interrupted; the finished runs are in {out_dir} (summary.csv, recording.rrd)")
+        return EXIT_INTERRUPTED
+    print(format_summary_table(summary_rows(results, scenario.path.build(), scenario.metrics)))
+    for r in results:
+        if r.status in ("diverged", "error"):
+            print(f"  {r.controller} run {r.run_index}: {r.status}: {r.reason}")
+    print(f"summary: {out_dir / 'summary.csv'}")
+    rrd = out_dir / "recording.rrd"
+    if rerun_mode != "off" and rrd.exists():
+        print(f"rerun:   {rrd}  (view with: rerun {rrd})")
+    pngs = sorted(out_dir.glob("*.png"))
+    if pngs:
+        print("plots:   " + ", ".join(str(p) for p in pngs))
+    print(f"results: {out_dir}")  # last, so scripts can take the run directory from the final line
+    errors = [r for r in results if r.status == "error"]
+    if errors:
+        # A diverged run is a result about the controller; an exception is a bug: make it visible to scripts.
+        index = out_dir / "runs" / "index.csv"
+        err(f"tracksim: {len(errors)} run(s) raised an exception (status 'error'); see {index}")
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _make_out_dir(out_dir: FsPath) -> None:
+    """Create the run directory up front, so a bad ``--out`` is a one-line usage error, not a traceback later."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UsageError(f"tracksim run: --out: {str(out_dir)!r} exists and is not a directory")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"tracksim run: --out: {str(out_dir)!r}: cannot create it ({exc.strerror or exc})") from None
