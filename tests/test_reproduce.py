@@ -16,6 +16,23 @@ def table():
     return reproduce.table3(runs=1)
 
 
+#: `tracksim reproduce table3 --json` of the default reconstruction (mRMS [m]); cells may move by 2 % at most.
+TABLE3_PINNED_MRMS_M = {
+    "morin": {"ideal": 0.0025742, "outward": 0.27045, "forward": 0.074622, "combined": 0.19158},
+    "adrc": {"ideal": 0.0025079, "outward": 0.0037243, "forward": 0.075019, "combined": 0.058131},
+    "hbz": {"ideal": 0.010323, "outward": 0.12297, "forward": 0.074605, "combined": 0.1765},
+}
+
+
+def test_table3_cells_stay_within_two_percent_of_the_pinned_values(table):
+    """A regression gate on every cell: a change of the maths that moves any cell by more than 2 % fails."""
+    for controller, cells in TABLE3_PINNED_MRMS_M.items():
+        for condition, pinned in cells.items():
+            cell = table.cells[controller][condition]
+            assert cell["cross_track_mrms_m"] == pytest.approx(pinned, rel=0.02), (controller, condition)
+            assert cell["cross_track_mstd_m"] < 1e-12, (controller, condition)
+
+
 def test_physics_of_the_conditions_holds(table):
     m = {c: {k: table.cells[c][k]["cross_track_mrms_m"] for k in reproduce.CONDITIONS} for c in reproduce.CONTROLLERS}
     assert all(m[c]["ideal"] < 0.05 for c in reproduce.CONTROLLERS)
