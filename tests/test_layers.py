@@ -21,7 +21,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 LAYERS = ("tracksim_controllers", "tracksim.core", "tracksim.physics", "tracksim.output", "tracksim.experiments",
-          "tracksim.cli")
+          "tracksim.envs", "tracksim.cli")
 # Top-level modules of the tracksim package that belong to no layer: they import nothing of tracksim.
 UNLAYERED = ("tracksim", "tracksim.__main__")
 FORBIDDEN_IN_CONTROLLERS = ("mujoco", "dm_control", "rerun", "tracksim")

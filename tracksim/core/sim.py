@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from tracksim_controllers.types import Controller
+from tracksim_controllers.types import Command, Controller, Observation
 
 from tracksim.core.paths import Course
 from tracksim.core.plant import Plant, PlantDiverged, PlantState
@@ -115,6 +115,110 @@ def _diag_columns(rows: list[dict[str, float]], keys: list[str]) -> list[np.ndar
     return [table[:, j].copy() for j in range(len(keys))]
 
 
+def _row_errors(path: Course, state: PlantState, s_hint: float, window: float) -> tuple[float, float, float]:
+    x, y, yaw = state.pose
+    s, _, y_e, th_e = path.errors(x, y, yaw, s_hint, window)
+    return s, y_e, th_e
+
+
+class ClosedLoop:
+    """One run of the closed loop, one control step at a time: the per-step code of :func:`run_closed_loop` and of
+    the Gymnasium environment (:mod:`tracksim.envs`), which differ only in who computes the command.
+
+    After construction (and after each :meth:`apply`), :attr:`state` is the true state at the start of the next
+    control step, :attr:`observation` what the sensor delivers then and :attr:`errors` = (s [m], y_e [m], θ_e [rad])
+    to the closest path point. :meth:`apply` records that step's row with the command, checks the stop
+    conditions at that state (see the module docstring), and unless the run stops holds the command on the plant
+    for one control period. :attr:`status` is ``None`` while the run goes on.
+
+    Args:
+        plant: The vehicle (reset here to ``initial_pose``).
+        path: The course.
+        sensor: Navigation sensor (reset here).
+        initial_pose: (x [m], y [m], yaw [rad]).
+        config: Loop settings.
+    """
+
+    def __init__(self, plant: Plant, path: Course, sensor: NavSensor, initial_pose: npt.ArrayLike,
+                 config: LoopConfig = LoopConfig()) -> None:
+        self.plant, self.path, self.sensor, self.config = plant, path, sensor, config
+        self.dt_s = config.dt_s
+        self.gauge_m = plant.gauge_m
+        self.max_steps = int(math.ceil(config.timeout_s / self.dt_s))
+        self.steps = 0
+        self.status: str | None = None
+        self.reason = ""
+        self.finish_time_s: float | None = None
+        self._rec = _Recorder()
+        sensor.reset()
+        self.state: PlantState = plant.reset(np.asarray(initial_pose, dtype=float))
+        self._s_hint = path.project_global(*self.state.pose[:2])
+        self._observe()
+
+    def _observe(self) -> None:
+        self.errors = _row_errors(self.path, self.state, self._s_hint, self.config.projection_window_m)
+        self._s_hint = self.errors[0]
+        self.observation: Observation = self.sensor.observe(self.state)
+
+    def ends_here(self) -> bool:
+        """Whether the current state ends the run (finished or lost the path) whatever the command."""
+        s, y_e, _ = self.errors
+        return (self.path.length_m - s <= self.config.finish_tolerance_m or abs(y_e) > self.config.max_cross_track_m
+                or not math.isfinite(y_e))
+
+    def apply(self, command: Command | None, diagnostics: dict[str, float] | None = None) -> None:
+        """Record the current step with ``command`` (None: no command, NaN in the row), check the stop
+        conditions, and unless the run stops step the plant one control period and observe.
+
+        Raises:
+            RuntimeError: the run has already stopped.
+        """
+        if self.status is not None:
+            raise RuntimeError(f"the run has stopped ({self.status})")
+        state, (s, y_e, th_e), obs = self.state, self.errors, self.observation
+        if command is None:
+            speed = yaw_rate = v_left = v_right = math.nan
+        else:
+            speed, yaw_rate = command.speed_mps, command.yaw_rate_radps
+            v_left, v_right = command.track_speeds(self.gauge_m)
+        x, y, yaw = state.pose
+        q = state.quat_wxyz
+        self._rec.rows.append((
+            state.time_s, x, y, yaw, state.z_m, q[0], q[1], q[2], q[3], *state.twist, *state.belt_speeds_mps,
+            *obs.pose, speed, yaw_rate, v_left, v_right, s, y_e, th_e,
+        ))
+        self._rec.diag_rows.append(diagnostics or {})
+        if self.path.length_m - s <= self.config.finish_tolerance_m:
+            self.status, self.finish_time_s = "finished", state.time_s
+        elif abs(y_e) > self.config.max_cross_track_m or not math.isfinite(y_e):
+            self.status = "diverged"
+            self.reason = f"lost the path: |y_e| = {abs(y_e):.1f} m at t = {state.time_s:.2f} s"
+        elif not (math.isfinite(v_left) and math.isfinite(v_right)):
+            self.status, self.reason = "diverged", f"non-finite command at t = {state.time_s:.2f} s"
+        else:
+            try:
+                self.state = self.plant.step(v_left, v_right, self.dt_s)
+            except PlantDiverged as exc:
+                self.status, self.reason = "diverged", str(exc)
+                return
+            self.steps += 1
+            if self.steps >= self.max_steps:
+                self.status, self.reason = "timeout", f"timeout after {self.config.timeout_s:g} s"
+            else:
+                self._observe()
+
+    def fail(self, exc: Exception) -> None:
+        """End the run as ``error`` (a controller or plant raised)."""
+        self.status, self.reason = "error", f"{type(exc).__name__}: {exc}"
+
+    def result(self, controller: str, run_index: int = 0, seed: int = 0) -> RunResult:
+        """The run so far as a :class:`RunResult` (status ``timeout`` if it has not stopped)."""
+        status = self.status or "timeout"
+        reason = self.reason if self.status else f"stopped after {self.steps * self.dt_s:g} s"
+        return RunResult(controller=controller, run_index=run_index, seed=seed, status=status, reason=reason,
+                         trajectory=self._rec.trajectory(), time_to_finish_s=self.finish_time_s)
+
+
 def run_closed_loop(
     plant: Plant,
     controller: Controller,
@@ -134,51 +238,15 @@ def run_closed_loop(
         the step and the command applied during it).
     """
     name = controller_name or getattr(controller, "name", type(controller).__name__)
-    dt = config.dt_s
     controller.reset()
-    sensor.reset()
-    state: PlantState = plant.reset(np.asarray(initial_pose, dtype=float))
-    gauge = plant.gauge_m
-    rec = _Recorder()
-    s_hint = path.project_global(*state.pose[:2])
-    status, reason, finish_time = "timeout", f"timeout after {config.timeout_s:g} s", None
-    n_steps = int(math.ceil(config.timeout_s / dt))
+    loop = ClosedLoop(plant, path, sensor, initial_pose, config)
     try:
-        # Bound methods and settings hoisted out of the per-step loop (attribute look-ups are a visible share of it).
-        path_errors, observe, compute = path.errors, sensor.observe, controller.compute
-        diagnostics, add_row, add_diag = controller.diagnostics, rec.rows.append, rec.diag_rows.append
-        window, length = config.projection_window_m, path.length_m
-        finish_tolerance, max_cross_track = config.finish_tolerance_m, config.max_cross_track_m
-        for _ in range(n_steps):
-            x, y, yaw = state.pose
-            s, _, y_e, th_e = path_errors(x, y, yaw, s_hint, window)
-            s_hint = s
-            obs = observe(state)
-            cmd = compute(obs, path, dt)
-            v_left, v_right = cmd.track_speeds(gauge)
-            q = state.quat_wxyz
-            add_row((
-                state.time_s, x, y, yaw, state.z_m, q[0], q[1], q[2], q[3], *state.twist, *state.belt_speeds_mps,
-                *obs.pose, cmd.speed_mps, cmd.yaw_rate_radps, v_left, v_right, s, y_e, th_e,
-            ))
-            add_diag(diagnostics())
-            if length - s <= finish_tolerance:
-                status, reason, finish_time = "finished", "", state.time_s
-                break
-            if abs(y_e) > max_cross_track or not math.isfinite(y_e):
-                status, reason = "diverged", f"lost the path: |y_e| = {abs(y_e):.1f} m at t = {state.time_s:.2f} s"
-                break
-            if not (math.isfinite(v_left) and math.isfinite(v_right)):
-                status, reason = "diverged", f"non-finite command at t = {state.time_s:.2f} s"
-                break
-            state = plant.step(v_left, v_right, dt)
-    except PlantDiverged as exc:
-        status, reason = "diverged", str(exc)
+        # Bound methods hoisted out of the per-step loop (attribute look-ups are a visible share of it).
+        compute, diagnostics, apply, dt = controller.compute, controller.diagnostics, loop.apply, loop.dt_s
+        while loop.status is None:
+            apply(compute(loop.observation, path, dt), diagnostics())
     except KeyboardInterrupt:
         raise
     except Exception as exc:  # a bug or a numerical failure stops only this run
-        status, reason = "error", f"{type(exc).__name__}: {exc}"
-    return RunResult(
-        controller=name, run_index=run_index, seed=seed, status=status, reason=reason,
-        trajectory=rec.trajectory(), time_to_finish_s=finish_time,
-    )
+        loop.fail(exc)
+    return loop.result(name, run_index, seed)

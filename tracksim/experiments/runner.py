@@ -44,7 +44,8 @@ from tracksim.output.files import write_json, write_run_csv, write_runs_index, w
 if TYPE_CHECKING:
     from tracksim.output.recording import VehicleGeometry
 
-__all__ = ["run_scenario", "summary_rows", "select_controllers", "TERRAIN_SPAWN_KEY"]
+__all__ = ["run_scenario", "summary_rows", "select_controllers", "TERRAIN_SPAWN_KEY", "loop_config", "build_terrain",
+           "initial_pose"]
 
 #: Spawn key of the terrain's SeedSequence child; run seeds use keys 0 … k−1.
 TERRAIN_SPAWN_KEY = 2**20
@@ -145,6 +146,28 @@ def _progress_bar(total: int, enabled: bool) -> Any:
                 dynamic_ncols=True, leave=False)
 
 
+def loop_config(scenario: Scenario, max_time_s: float | None = None) -> Any:
+    """The scenario's :class:`tracksim.core.sim.LoopConfig`, its timeout capped at ``max_time_s`` [s] if given."""
+    from tracksim.core.sim import LoopConfig
+
+    timeout_s = scenario.stop.timeout_s if max_time_s is None else min(scenario.stop.timeout_s, max_time_s)
+    return LoopConfig(control_rate_hz=scenario.control.rate_hz, timeout_s=timeout_s,
+                      finish_tolerance_m=scenario.stop.finish_tolerance_m,
+                      max_cross_track_m=scenario.stop.max_cross_track_m)
+
+
+def build_terrain(scenario: Scenario, root_seed: int) -> Any:
+    """The scenario's terrain, from the root seed's own SeedSequence child (the same for every run)."""
+    return scenario.plant.build_terrain(
+        np.random.default_rng(np.random.SeedSequence(root_seed, spawn_key=(TERRAIN_SPAWN_KEY,))))
+
+
+def initial_pose(scenario: Scenario, path: Any, run_seed: int) -> np.ndarray:
+    """Start pose (x [m], y [m], yaw [rad]) of the run with seed ``run_seed`` (its own SeedSequence child)."""
+    return scenario.initial.pose_for(
+        path, np.random.default_rng(np.random.SeedSequence(run_seed, spawn_key=(_INITIAL_SPAWN_KEY,))))
+
+
 def vehicle_geometry(plant: PlantSpec) -> VehicleGeometry:
     """Boxes to draw the vehicle in Rerun: the MuJoCo vehicle's own dimensions, or the default boxes at the gauge."""
     from tracksim.output.recording import VehicleGeometry
@@ -197,7 +220,7 @@ def run_scenario(
         ScenarioError: ``controllers`` names one the scenario does not configure, or ``runs``/``seed`` invalid.
         KeyboardInterrupt: after writing what finished.
     """
-    from tracksim.core.sim import LoopConfig, run_closed_loop
+    from tracksim.core.sim import run_closed_loop
     from tracksim.output.recording import RerunLog
 
     specs = select_controllers(scenario, controllers)
@@ -211,14 +234,10 @@ def run_scenario(
         raise ValueError(f"max_time_s: {max_time_s!r} must be > 0")
     out = FsPath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    timeout_s = scenario.stop.timeout_s if max_time_s is None else min(scenario.stop.timeout_s, max_time_s)
-    loop = LoopConfig(control_rate_hz=scenario.control.rate_hz, timeout_s=timeout_s,
-                      finish_tolerance_m=scenario.stop.finish_tolerance_m,
-                      max_cross_track_m=scenario.stop.max_cross_track_m)
+    loop = loop_config(scenario, max_time_s)
 
     path = scenario.path.build()
-    terrain_rng = np.random.default_rng(np.random.SeedSequence(root_seed, spawn_key=(TERRAIN_SPAWN_KEY,)))
-    terrain = scenario.plant.build_terrain(terrain_rng)
+    terrain = build_terrain(scenario, root_seed)
     seeds = run_seeds(root_seed, n_runs)
 
     if scenario.file.is_file():
@@ -242,11 +261,10 @@ def run_scenario(
         try:
             log.log_scene(path, terrain, vehicle_geometry(scenario.plant))
             for run_index, run_seed in enumerate(seeds):
-                initial_rng = np.random.default_rng(np.random.SeedSequence(run_seed, spawn_key=(_INITIAL_SPAWN_KEY,)))
-                initial_pose = scenario.initial.pose_for(path, initial_rng)
+                start_pose = initial_pose(scenario, path, run_seed)
                 for spec in specs:
                     bar.set_description(f"{spec.name} run {run_index + 1}/{n_runs}")
-                    result = _one_run(scenario, spec, terrain, path, initial_pose, loop, run_index, run_seed,
+                    result = _one_run(scenario, spec, terrain, path, start_pose, loop, run_index, run_seed,
                                       run_closed_loop)
                     results.append(result)
                     write_run_csv(out, result)
