@@ -10,6 +10,21 @@ interval is split: while |u − v| > a_max τ the belt ramps at a_max, then the 
 The actual belt speeds are what the plant reports as the "measured track speeds" (encoders) for the EKFs.
 
 State: belt speeds (v_L, v_R) [m/s]. Input: commanded (v_L, v_R) [m/s]. Parameters: :class:`DriveParams`.
+
+Drive imperfections (:class:`DriveErrors`, off by default; field variability, not a property of the vehicle):
+
+* **Belt-speed tracking error**: per track, the speed the drive settles at is (1 + g_i) times the command, g_i a
+  first-order Gauss–Markov process (stationary σ ``gain_error_sigma``, correlation time ``gain_error_correlation_s``,
+  stepped exactly every update, starting from its stationary distribution; left and right independent). Causes:
+  the effective sprocket radius changes with track tension, sag and grouser engagement, and a speed loop closed
+  on the motor, not the belt, does not see it. Plausible range σ 0.005–0.03 (reasoning: a 1–3 % effective-radius
+  change of a rubber track; left/right mismatch of the same order), correlation 5–60 s (tension and soil change
+  over metres to tens of metres) [estimate].
+* **Dead band**: a command with |u| < ``dead_band_mps`` gives zero belt speed (static friction of motor and
+  gearbox, controller threshold); above it the command is tracked. Plausible 0.02–0.1 m/s, 0.5–2 % of the
+  5.56 m/s top speed (reasoning: typical motor-controller deadbands of 1–2 % of full scale) [estimate].
+
+Randomness only from the generator handed in (one per run).
 """
 
 from __future__ import annotations
@@ -41,6 +56,34 @@ class DriveParams:
                 raise ValueError(f"DriveParams.{name} must be a finite number > 0, got {value!r}")
 
 
+@dataclass(frozen=True)
+class DriveErrors:
+    """Drive imperfections (module docstring); the defaults are off.
+
+    Attributes:
+        gain_error_sigma: Stationary σ of the multiplicative belt-speed error g_i of each track [-].
+        gain_error_correlation_s: Correlation time of g_i [s].
+        dead_band_mps: Commands below this magnitude give zero belt speed [m/s].
+    """
+
+    gain_error_sigma: float = 0.0
+    gain_error_correlation_s: float = 20.0
+    dead_band_mps: float = 0.0
+
+    def __post_init__(self) -> None:
+        rules = {"gain_error_sigma": (0.0 <= self.gain_error_sigma <= 0.5, "must be in [0, 0.5]"),
+                 "gain_error_correlation_s": (self.gain_error_correlation_s > 0.0, "must be > 0"),
+                 "dead_band_mps": (0.0 <= self.dead_band_mps <= 1.0, "must be in [0, 1] m/s")}
+        for key, (ok, rule) in rules.items():
+            if not (ok and math.isfinite(getattr(self, key))):
+                raise ValueError(f"{key}: {getattr(self, key)!r} is out of range ({rule})")
+
+    @property
+    def active(self) -> bool:
+        """Whether any imperfection is on."""
+        return self.gain_error_sigma > 0.0 or self.dead_band_mps > 0.0
+
+
 def lag_rate_limited_step(v: float, target: float, dt: float, time_constant_s: float, max_accel: float) -> float:
     """Exact belt speed after ``dt`` [s] under a held ``target`` [m/s] (rate-limited first-order lag)."""
     error = target - v
@@ -56,16 +99,35 @@ def lag_rate_limited_step(v: float, target: float, dt: float, time_constant_s: f
 
 
 class TrackDrive:
-    """Both track drives of a vehicle (see module docstring)."""
+    """Both track drives of a vehicle (see module docstring).
 
-    def __init__(self, params: DriveParams | None = None) -> None:
+    Args:
+        params: Limits and lag.
+        errors: Drive imperfections (None: none).
+        rng: Generator of the gain errors (required if ``errors.gain_error_sigma`` > 0).
+    """
+
+    def __init__(self, params: DriveParams | None = None, errors: DriveErrors | None = None,
+                 rng: np.random.Generator | None = None) -> None:
         self.params = params if params is not None else DriveParams()
+        self.errors = errors if errors is not None and errors.active else None
+        if self.errors is not None and self.errors.gain_error_sigma > 0.0 and rng is None:
+            raise ValueError("rng: None is invalid with gain_error_sigma > 0 (must be a numpy.random.Generator)")
+        self._rng = rng
         self._speeds = np.zeros(2)
+        self._gain_error = np.zeros(2)
 
     def reset(self, v_left_mps: float = 0.0, v_right_mps: float = 0.0) -> None:
-        """Set the belt speeds [m/s] (clipped to the speed limit)."""
+        """Set the belt speeds [m/s] (clipped to the speed limit) and draw new gain errors."""
         limit = self.params.max_speed_mps
         self._speeds[:] = np.clip([v_left_mps, v_right_mps], -limit, limit)
+        if self.errors is not None and self.errors.gain_error_sigma > 0.0:
+            self._gain_error = self._rng.standard_normal(2) * self.errors.gain_error_sigma  # type: ignore[union-attr]
+
+    @property
+    def gain_error(self) -> tuple[float, float]:
+        """Current multiplicative belt-speed errors (g_L, g_R) [-]."""
+        return float(self._gain_error[0]), float(self._gain_error[1])
 
     @property
     def speeds_mps(self) -> tuple[float, float]:
@@ -77,9 +139,16 @@ class TrackDrive:
         p = self.params
         if not (dt_s >= 0.0):
             raise ValueError(f"dt_s must be >= 0, got {dt_s!r}")
+        errors = self.errors
+        if errors is not None and errors.gain_error_sigma > 0.0 and dt_s > 0.0:
+            phi = math.exp(-dt_s / errors.gain_error_correlation_s)
+            self._gain_error = (phi * self._gain_error + errors.gain_error_sigma * math.sqrt(1.0 - phi * phi)
+                                * self._rng.standard_normal(2))  # type: ignore[union-attr]
         for i, cmd in enumerate((cmd_left_mps, cmd_right_mps)):
             if not math.isfinite(cmd):
                 raise ValueError(f"track speed command must be finite, got {cmd!r}")
+            if errors is not None:
+                cmd = 0.0 if abs(cmd) < errors.dead_band_mps else cmd * (1.0 + self._gain_error[i])
             target = min(max(cmd, -p.max_speed_mps), p.max_speed_mps)
             self._speeds[i] = lag_rate_limited_step(float(self._speeds[i]), target, dt_s, p.time_constant_s,
                                                     p.max_accel_mps2)

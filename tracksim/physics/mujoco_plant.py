@@ -8,7 +8,8 @@ Per physics step MuJoCo does everything in C (``mj_step`` with ``nstep``). A *te
 ``layer_period_s`` (default 10 ms = 5 steps at dt = 2 ms) and holds its outputs over the period:
 
 1. drive model (``tracksim/drive.py``, exact over the period) -> belt speeds -> pad and roller surfacevel;
-2. per-pad material lookup (material map of the terrain) -> Coulomb μ, f_r, Janosi K;
+2. per-pad material lookup (material map of the terrain) -> Coulomb μ, f_r, Janosi K, each μ and f_r times the
+   local factor of the spatially varying soil (``tracksim/physics/soil.py``) if one is given;
 3. Janosi–Hanamoto shear state j_i per pad (``track-model.md`` §7.2), integrated exactly over the period:
    dj/dt = |u_i| − j_i |V|/s_i (u_i: belt-ground slip velocity at the pad, s_i: distance behind the patch's leading
    edge), then μ_i = μ_eff [f₀ + (1 − f₀)(1 − exp(−j_i/K))] written to ``geom_friction``;
@@ -36,11 +37,12 @@ import numpy.typing as npt
 from dm_control import mjcf
 
 from tracksim.core.plant import PlantDiverged, PlantState
-from tracksim.physics.drive import TrackDrive
+from tracksim.physics.drive import DriveErrors, TrackDrive
 from tracksim.physics.materials import MATERIALS, Material
 from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS, VEHICLE_NAMESCOPE, BuiltModel, VehicleParams, build_physics
 
 if TYPE_CHECKING:
+    from tracksim.physics.soil import SoilField
     from tracksim.physics.terrain import Terrain
 
 #: Speed scale of the tanh smoothing of the motion resistance [m/s] (track-model.md §7.1).
@@ -68,6 +70,9 @@ class MujocoPlant:
         layer_period_s: Period of the numpy terrain layer [s], rounded to whole physics steps.
         settle_s: Settling time at zero belt speed in :meth:`reset` [s].
         janosi: Enable the Janosi–Hanamoto shear modulation (False: plain Coulomb μ on every pad).
+        soil: Spatially varying soil: factors on μ and f_r at each point (None: uniform materials).
+        drive_errors: Drive imperfections (belt-speed gain error, dead band; None: an ideal drive).
+        rng: Generator of the drive's gain errors (required if ``drive_errors`` has a gain error).
     """
 
     def __init__(
@@ -83,6 +88,9 @@ class MujocoPlant:
         layer_period_s: float = 0.01,
         settle_s: float = 0.6,
         janosi: bool = True,
+        soil: SoilField | None = None,
+        drive_errors: DriveErrors | None = None,
+        rng: np.random.Generator | None = None,
     ) -> None:
         if not (timestep_s > 0.0 and math.isfinite(timestep_s)):
             raise ValueError(f"timestep_s must be > 0, got {timestep_s!r}")
@@ -149,7 +157,8 @@ class MujocoPlant:
 
         self._single_material = terrain is None or (len(mats) == 1 and not np.any(terrain.material_index))
         self._zero_index = np.zeros(len(self._pad_ids), dtype=np.int64)
-        self._drive = TrackDrive(vehicle.drive)
+        self.soil = soil
+        self._drive = TrackDrive(vehicle.drive, drive_errors, rng)
         self._shear_m = np.zeros(len(self._pad_ids))
         self._drawbar_n = 0.0
         self._pad_mu = np.zeros(len(self._pad_ids))
@@ -395,6 +404,10 @@ class MujocoPlant:
             idx = np.asarray(self.terrain.material_index_at(contact_pos[:, 0], contact_pos[:, 1]), dtype=np.int64)
         mu_eff = self._mat_mu[idx]
         self._pad_fr = self._mat_fr[idx]
+        if self.soil is not None:
+            friction_factor, resistance_factor = self.soil.factors_at(contact_pos[:, 0], contact_pos[:, 1])
+            mu_eff = mu_eff * friction_factor
+            self._pad_fr = self._pad_fr * resistance_factor
 
         if self.janosi:
             belt = np.where(self._pad_side == 0, v_left, v_right)

@@ -67,6 +67,9 @@ __all__ = [
     "uniform",
     "with_bump",
     "with_flat_pad",
+    "with_iso8608_roughness",
+    "iso8608_heights",
+    "ISO8608_GD_N0_M3",
     "with_material_regions",
     "with_slope",
     "with_step",
@@ -553,6 +556,75 @@ def fractal(
     else:
         heights *= amplitude_m / math.sqrt(2.0) / rms
     return Terrain(heights, half_x, half_y, (material,), np.zeros((1, 1), dtype=_MATERIAL_DTYPE))
+
+
+#: ISO 8608 road-roughness classes: geometric-mean displacement PSD G_d(n0) at n0 = 0.1 cycles/m [m³]
+#: (ISO 8608:2016, Table C.1; class boundaries are a factor 4 apart, classes A–H = 16·4^i × 10⁻⁶ m³).
+ISO8608_GD_N0_M3: dict[str, float] = {c: 16e-6 * 4.0**i for i, c in enumerate("ABCDEFGH")}
+#: ISO 8608 reference spatial frequency n0 [cycles/m] and the waviness w of its PSD.
+ISO8608_N0_CPM = 0.1
+ISO8608_WAVINESS = 2.0
+
+
+def iso8608_heights(
+    rng: np.random.Generator,
+    shape: tuple[int, int],
+    cell_size_m: tuple[float, float],
+    gd_n0_m3: float,
+    *,
+    longest_wavelength_m: float = 20.0,
+) -> FloatArray:
+    """Isotropic Gaussian heights (rows → y, columns → x) whose profile along any line has an ISO 8608 spectrum.
+
+    ISO 8608 specifies the one-sided displacement PSD of a *profile*, G_d(n) = G_d(n0)(n/n0)^(−w) with
+    n0 = 0.1 cycles/m and w = 2 (n [cycles/m]). The isotropic surface whose every straight profile has that
+    spectrum has the two-sided 2D PSD S₂(ν) = G_d(n0) n0² / (4 ν³) (ν = |(n_x, n_y)|): integrating S₂ over n_y
+    gives the two-sided profile PSD G_d(n0) n0² n⁻² ∫(1 + u²)^(−3/2) du / 4 = G_d(n0) n0² n⁻² / 2, i.e.
+    G_d(n) one-sided. Unit white noise on a grid of cells dx·dy has the two-sided PSD dx·dy, so the noise is
+    filtered by √(S₂/(dx dy)). Wavelengths longer than ``longest_wavelength_m`` (ν below its inverse) are removed:
+    they are the course's shape, not roughness at vehicle scale, and without the cut the variance diverges as n → 0.
+    Profile spectra are exact for 1/longest_wavelength_m ≤ n well below the Nyquist frequency (near it, the n_y
+    integral is cut by the grid and the profile PSD falls short: about 2.5 % at 1/4 of Nyquist, 20 % at 3/4).
+    The field is periodic over the grid and has zero mean.
+
+    Args:
+        rng: Source of randomness.
+        shape: (n_y, n_x) vertices.
+        cell_size_m: (dx, dy) [m].
+        gd_n0_m3: G_d(n0) [m³], e.g. ``ISO8608_GD_N0_M3["E"]``.
+        longest_wavelength_m: Longest wavelength kept [m].
+    """
+    n_y, n_x = shape
+    dx, dy = cell_size_m
+    nu = np.hypot(np.fft.fftfreq(n_y, d=dy)[:, None], np.fft.rfftfreq(n_x, d=dx)[None, :])
+    keep = nu >= (1.0 - 1e-9) / longest_wavelength_m
+    psd = np.zeros_like(nu)
+    psd[keep] = gd_n0_m3 * ISO8608_N0_CPM**ISO8608_WAVINESS / (4.0 * nu[keep] ** (ISO8608_WAVINESS + 1.0))
+    noise = rng.standard_normal((n_y, n_x))
+    return np.fft.irfft2(np.fft.rfft2(noise) * np.sqrt(psd / (dx * dy)), s=(n_y, n_x))
+
+
+def with_iso8608_roughness(
+    terrain: Terrain,
+    rng: np.random.Generator,
+    roughness_class: str,
+    *,
+    longest_wavelength_m: float = 20.0,
+) -> Terrain:
+    """``terrain`` with ISO 8608 roughness of class A–H added to its heights (:func:`iso8608_heights`).
+
+    Classes for the ground under a slow tracked vehicle (reasoning; ISO 8608 classifies roads, off-road surfaces are
+    usually placed in its upper classes): D–E for a levelled sand test area, F–G for driven-over, uneven sand,
+    H for rough tracks. The fBm of :func:`fractal` describes the longer undulation; this adds the vehicle-scale
+    content (0.5–5 m wavelengths) with a spectrum a user can name.
+    """
+    roughness_class = _choice("roughness_class", roughness_class, ISO8608_GD_N0_M3)
+    dx, dy = terrain.cell_size_m
+    _check_range("longest_wavelength_m", _number("longest_wavelength_m", longest_wavelength_m),
+                 low=2.0 * max(dx, dy), high=2.0 * max(terrain.half_size_x_m, terrain.half_size_y_m))
+    added = iso8608_heights(rng, terrain.shape, (dx, dy), ISO8608_GD_N0_M3[roughness_class],
+                            longest_wavelength_m=longest_wavelength_m)
+    return terrain.with_heights(terrain.heights_m + added)
 
 
 # ---------------------------------------------------------------------------------------------------------------
