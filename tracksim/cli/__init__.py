@@ -19,6 +19,7 @@ COMMANDS = {
     "list": "listing",
     "reproduce": "reproduce",
     "characterize": "characterize",
+    "field-check": "field_check",
 }
 
 

@@ -301,8 +301,11 @@ class PlantSpec:
         """Gauge the controllers split (v, ω) with [m]: the vehicle's for MuJoCo, ``gauge_m`` for kinematic."""
         return float(self.vehicle_params.gauge_m) if self.vehicle_params is not None else self.gauge_m
 
-    def build(self, terrain: Any = None) -> Any:
-        """A fresh plant (``tracksim.core.plant.Plant``); ``terrain`` is the built terrain for MuJoCo."""
+    def build(self, terrain: Any = None, **field_variability: Any) -> Any:
+        """A fresh plant (``tracksim.core.plant.Plant``); ``terrain`` is the built terrain for MuJoCo.
+
+        ``field_variability``: the MuJoCo plant's ``soil``, ``drive_errors`` and ``rng`` (issue 10 sources).
+        """
         if self.kind == "kinematic":
             from tracksim.core.kinematic import KinematicPlant
 
@@ -313,7 +316,8 @@ class PlantSpec:
         return MujocoPlant(terrain, vehicle=self.vehicle_params, timestep_s=self.timestep_s,
                            layer_period_s=self.layer_period_s,
                            friction_override=self.friction_override,
-                           motion_resistance_override=self.motion_resistance_override, materials=self.materials)
+                           motion_resistance_override=self.motion_resistance_override, materials=self.materials,
+                           **field_variability)
 
     def build_terrain(self, rng: np.random.Generator) -> Any:
         """The terrain for a MuJoCo plant (``tracksim.physics.terrain.build``), None for the kinematic plant."""

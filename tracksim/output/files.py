@@ -149,6 +149,11 @@ def _write_csv_rows(path: FsPath, header: Sequence[str], rows: Sequence[Mapping[
     return write_text_atomic(path, buf.getvalue())
 
 
+def write_table_csv(path: FsPath | str, header: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> FsPath:
+    """Write ``rows`` (dicts) as a CSV with the columns ``header`` (missing keys and non-finite floats: empty)."""
+    return _write_csv_rows(FsPath(path), header, rows)
+
+
 def write_runs_index(directory: FsPath | str, results: Sequence[RunResult]) -> FsPath:
     """Write ``DIR/runs/index.csv``: one row per run (outcome and the name of its trajectory CSV)."""
     rows = [

@@ -323,6 +323,44 @@ def plot_estimates(
     return _save(fig, out_png)
 
 
+def plot_field_check(summary: Any, out_png: FsPath | str) -> FsPath:
+    """The field check's figure: per experiment (rows) and metric (columns) each controller's simulated 5–95 % band
+    (bar), median (tick) and the paper's field value (diamond: black inside the band, red outside)."""
+    plt = _pyplot()
+    metrics = ("y_e_mrms_m", "y_e_mstd_m", "theta_e_mrms_rad", "theta_e_mstd_rad")
+    titles = ("y_e mRMS [m]", "y_e mSTD [m]", "θ_e mRMS [rad]", "θ_e mSTD [rad]")
+    names = list(summary)
+    fig, axes = plt.subplots(len(names), len(metrics), figsize=(13, 2.4 * len(names) + 0.6), squeeze=False)
+    for row, name in enumerate(names):
+        entry = summary[name]
+        controllers = list(entry["cells"])
+        for col, metric in enumerate(metrics):
+            ax = axes[row][col]
+            for y, controller in enumerate(controllers):
+                cell = entry["cells"][controller][metric]
+                color = _mpl_color(controller)
+                if cell["p5"] is not None:
+                    ax.plot([cell["p5"], cell["p95"]], [y, y], color=color, linewidth=6, alpha=0.45,
+                            solid_capstyle="butt")
+                    ax.plot([cell["median"]], [y], marker="|", markersize=14, color=color)
+                if cell["field"] is not None:
+                    ax.plot([cell["field"]], [y], marker="D", markersize=6,
+                            color="red" if cell["inside"] is False else "black")
+            ax.set_yticks(range(len(controllers)), controllers)
+            ax.set_ylim(-0.6, len(controllers) - 0.4)
+            ax.set_xlim(left=0.0)
+            ax.grid(axis="x", alpha=0.3)
+            if row == 0:
+                ax.set_title(titles[col], fontsize=10)
+            if col == 0:
+                inside = f", {entry['inside']}/{entry['cells_with_band']} inside" if "inside" in entry else ""
+                ax.set_ylabel(f"{name}\n{entry['table']}, N = {entry['replications']}{inside}", fontsize=9)
+    fig.suptitle("Field check: simulated 5–95 % band (bar), median (tick), paper's field value (◆, red: outside)",
+                 fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out_png)
+
+
 def plot_all(out_dir: FsPath | str, results: Sequence[RunResult], path: Any, terrain: Any = None) -> list[FsPath]:
     """Write every figure that has data into ``out_dir``; return the written files.
 

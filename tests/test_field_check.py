@@ -1,0 +1,88 @@
+"""The field check (issue 10): replications reproducible from their seed, the band/coverage logic, the CLI."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from tracksim.cli import main
+from tracksim.experiments import field_check as fc
+
+
+def _rows(values, experiment="straight-1m", controller="morin"):
+    return [{"experiment": experiment, "replication": i, "seed": i, "controller": controller,
+             "y_e_mrms_m": v, "y_e_mstd_m": v, "theta_e_mrms_rad": v, "theta_e_mstd_rad": np.nan, "cpu_s": 1.0}
+            for i, v in enumerate(values)]
+
+
+def test_cell_summary_band_median_inside_and_coverage():
+    values = np.linspace(0.0, 1.0, 101)  # percentiles are exact: p5 = 0.05, median = 0.5, p95 = 0.95
+    summary = fc.cell_summary(_rows(values))["straight-1m"]
+    cell = summary["cells"]["morin"]["y_e_mrms_m"]
+    assert (cell["p5"], cell["median"], cell["p95"]) == pytest.approx((0.05, 0.5, 0.95))
+    assert cell["field"] == fc.TABLE4["morin"][0] and cell["inside"] is True
+    outside = fc.cell_summary(_rows(values * 0.1))["straight-1m"]  # band [0.005, 0.095]: 0.303 and 0.149 outside
+    assert outside["cells"]["morin"]["y_e_mrms_m"]["inside"] is False
+    assert outside["cells"]["morin"]["theta_e_mrms_rad"]["inside"] is True  # 0.047 in [0.005, 0.095]
+    assert outside["cells"]["morin"]["theta_e_mstd_rad"]["inside"] is None  # no finite values: no band
+    assert (outside["inside"], outside["cells_with_band"]) == (1, 3)
+    # field 0.303 within 30 % of the median 0.05? no; of 0.5? |0.303 - 0.5| = 0.197 > 0.15: no
+    assert summary["y_e_mrms_within_30pct"]["morin"] is False
+    near = fc.cell_summary(_rows(np.full(5, 0.28)))["straight-1m"]
+    assert near["y_e_mrms_within_30pct"]["morin"] is True
+    no_field = fc.cell_summary(_rows(values, experiment="straight-2m"))["straight-2m"]
+    assert "inside" not in no_field and no_field["cells"]["morin"]["y_e_mrms_m"]["inside"] is None
+
+
+def test_replication_seeds_are_distinct_and_stable():
+    seeds = {fc.replication_seed(0, e, r) for e in fc.EXPERIMENTS for r in range(20)}
+    assert len(seeds) == 60
+    assert fc.replication_seed(0, "curved", 3) == fc.replication_seed(0, "curved", 3)
+    assert fc.replication_seed(1, "curved", 3) != fc.replication_seed(0, "curved", 3)
+
+
+def test_without_switches_each_source_off():
+    v = fc.PLAUSIBLE
+    assert v.without("nav").nav == {} and v.nav
+    assert not v.without("soil").soil.active and v.soil.active
+    assert v.without("roughness").roughness_class is None and v.roughness_class
+    assert not v.without("drive").drive.active and v.drive.active
+    assert v.without("start").start_position_sigma_m == 0.0
+    with pytest.raises(ValueError, match="source"):
+        v.without("weather")
+
+
+@pytest.mark.slow
+def test_a_replication_is_a_pure_function_of_its_seed():
+    a = fc.replicate("straight-2m", 11, fc.PLAUSIBLE, max_time_s=2.0)
+    b = fc.replicate("straight-2m", 11, fc.PLAUSIBLE, max_time_s=2.0)
+    c = fc.replicate("straight-2m", 12, fc.PLAUSIBLE, max_time_s=2.0)
+    strip = [{k: v for k, v in row.items() if k != "cpu_s"} for row in a]
+    assert strip == [{k: v for k, v in row.items() if k != "cpu_s"} for row in b]
+    assert [r["y_e_mrms_m"] for r in a] != [r["y_e_mrms_m"] for r in c]
+    assert [r["controller"] for r in a] == ["morin", "adrc", "hbz"]
+    # the variability changes the run: with every source off the same seed gives other numbers
+    d = fc.replicate("straight-2m", 11, fc.Variability(), max_time_s=2.0)
+    assert [r["theta_e_mrms_rad"] for r in a] != [r["theta_e_mrms_rad"] for r in d]
+
+
+@pytest.mark.slow
+def test_cli_writes_the_replications_csv_with_the_issue_columns(tmp_path, capsys):
+    code = main(["field-check", "--replications", "1", "--first-replication", "4", "--experiments", "straight-2m",
+                 "--max-time", "1", "--jobs", "1", "--out", str(tmp_path / "fc")])
+    assert code == 0
+    with (tmp_path / "fc" / "replications.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert tuple(rows[0]) == fc.CSV_COLUMNS
+    assert {r["replication"] for r in rows} == {"4"}
+    assert rows[0]["seed"] == str(fc.replication_seed(0, "straight-2m", 4))
+    assert (tmp_path / "fc" / "field_check.json").is_file() and (tmp_path / "fc" / "field_check.png").is_file()
+    assert "CPU time per replication" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv", [["--replications", "0"], ["--without", "weather"], ["--experiments", "zigzag"]])
+def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv):
+    assert main(["field-check", "--out", str(tmp_path / "x"), *argv]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1

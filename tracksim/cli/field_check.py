@@ -1,0 +1,58 @@
+"""``tracksim field-check``: the paper's field experiments replicated N times in varied worlds (issue 10)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from tracksim.cli.common import EXIT_OK, UsageError, option_type, positive_float, progress_callback, seed_option
+
+HELP = "replicate the paper's field experiments (Tables 4–5) and check the field values against the spread"
+
+_count = option_type(int, lambda value: None if 1 <= value <= 10_000 else "in [1, 10000]")
+_index = option_type(int, lambda value: None if 0 <= value <= 1_000_000 else "in [0, 1000000]")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from tracksim.experiments.field_check import EXPERIMENTS, SOURCES, VARIABILITY_PRESETS
+
+    parser.add_argument("--replications", type=_count, default=30, metavar="N",
+                        help="replications of each experiment (default 30)")
+    parser.add_argument("--first-replication", type=_index, default=0, metavar="I",
+                        help="index of the first replication (default 0): split a check over machines")
+    parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    parser.add_argument("--experiments", nargs="+", choices=list(EXPERIMENTS), default=list(EXPERIMENTS),
+                        metavar="NAME", help=f"subset of {', '.join(EXPERIMENTS)} (default: all)")
+    parser.add_argument("--variability", choices=list(VARIABILITY_PRESETS), default="plausible",
+                        help="variability preset (default: plausible)")
+    parser.add_argument("--without", choices=list(SOURCES), action="append", default=[], metavar="SOURCE",
+                        help=f"switch a source off (repeatable; ablation): {', '.join(SOURCES)}")
+    parser.add_argument("--seed", type=seed_option, default=0, metavar="S", help="root seed (default 0)")
+    parser.add_argument("--jobs", type=_count, default=None, metavar="J", help="processes (default: all cores)")
+    parser.add_argument("--max-time", type=positive_float, default=None, metavar="S",
+                        help="cap on each run's simulated time [s] (smoke tests; the metrics are then partial)")
+
+
+def main(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from tracksim.experiments import field_check
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"tracksim field-check: --out: {args.out!r} exists and is not a directory")
+    variability = field_check.VARIABILITY_PRESETS[args.variability]
+    for source in args.without:
+        variability = variability.without(source)
+    document = field_check.run_field_check(out, args.replications, args.first_replication,
+                                           experiments=args.experiments, variability=variability,
+                                           root_seed=args.seed, jobs=args.jobs, max_time_s=args.max_time,
+                                           progress=progress_callback())
+    print()
+    print(field_check.format_summary(document["summary"]))
+    cpu = ", ".join(f"{name} {seconds:g} s" for name, seconds in document["meta"]["cpu_s_per_replication"].items()
+                    if math.isfinite(seconds))
+    print(f"CPU time per replication: {cpu}; wall {document['meta']['wall_time_s']:g} s on "
+          f"{document['meta']['jobs']} process(es)")
+    print(f"results: {out / 'replications.csv'}, {out / 'field_check.json'}, {out / 'field_check.png'}")
+    return EXIT_OK

@@ -1,0 +1,378 @@
+"""Predictive check of the 3D simulator against the paper's field trials (issue 10; Tisland et al. 2022, §4.2).
+
+Each of the paper's three field experiments is *replicated* N times: one replication draws a new world from its
+seed (fBm terrain, ISO 8608 roughness, soil fields, navigation errors, drive errors, start poses) and repeats the
+experiment in it as the paper did, every controller k times on the same ground:
+
+=============  ===============================  ==  ======================  ==================
+experiment     scenario                          k   metric window           field values
+=============  ===============================  ==  ======================  ==================
+straight-1m    ``scenarios/sand-straight-1m``    5   whole path              Table 4
+curved         ``scenarios/sand-curved``         3   x ≥ −20 m               Table 5
+straight-2m    ``scenarios/sand-straight-2m``    1   whole path              none (Fig. 6–8)
+=============  ===============================  ==  ======================  ==================
+
+and computes the table's 12 numbers (per controller y_e and θ_e mRMS and mSTD, eq. 72 over its k runs). Over the
+replications each cell has a distribution; the check reports the field value, the simulated median and 5–95 %
+band, and whether the field value lies in the band. The gains, presets and controllers are the scenarios'.
+
+Seeds: replication r of experiment e has the seed ``SeedSequence(root_seed, spawn_key=(e, r))`` (e = 0, 1, 2 in
+the order above); inside it everything follows the runner's scheme (``tracksim/experiments/runner.py``: run seeds
+``run_seeds(seed, k)``, start pose from the run seed's child 1, fBm terrain from the seed's child 2**20) and each
+variability source has its own stream (``tracksim.core.seeding.source_rng``). :func:`replicate` is a pure function
+of (experiment, seed, variability): a replication is reproduced from its seed alone, in any process.
+
+The variability sources and their plausible ranges are documented where they are modelled:
+``tracksim/core/sensors.py`` (GNSS/INS errors), ``tracksim/physics/soil.py`` (soil random fields),
+``tracksim/physics/terrain.py`` (ISO 8608 roughness), ``tracksim/physics/drive.py`` (drive errors); the start-pose
+spread is the scenario's ``[initial]`` jitter (straight-1m: 0.05 m and 0.02 rad, curved: 0.3 m and 0.1 rad,
+straight-2m: none), replaced by :attr:`Variability.start_position_sigma_m` / ``start_yaw_sigma_rad`` if set.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path as FsPath
+from typing import Any
+
+import numpy as np
+
+from tracksim.core.seeding import run_seeds, source_rng
+from tracksim.physics.drive import DriveErrors
+from tracksim.physics.soil import SoilVariation
+
+#: The paper's field values, controller -> (y_e mRMS [m], y_e mSTD [m], θ_e mRMS [rad], θ_e mSTD [rad]).
+TABLE4 = {"morin": (0.303, 0.149, 0.047, 0.033), "adrc": (0.255, 0.121, 0.030, 0.019),
+          "hbz": (0.189, 0.061, 0.060, 0.023)}
+TABLE5 = {"morin": (0.230, 0.045, 0.122, 0.026), "adrc": (0.173, 0.076, 0.100, 0.053),
+          "hbz": (0.195, 0.046, 0.100, 0.030)}
+METRICS = ("y_e_mrms_m", "y_e_mstd_m", "theta_e_mrms_rad", "theta_e_mstd_rad")
+CSV_COLUMNS = ("experiment", "replication", "seed", "controller", *METRICS)
+#: Columns of ``details.csv``: run outcomes, CPU time and the EKF estimates (medians over the second half of runs).
+DETAIL_COLUMNS = ("experiment", "replication", "seed", "controller", "runs", "finished", "status", "cpu_s",
+                  "icr_y_left_m", "icr_y_right_m", "alpha_3", "fit_icr_y_left_m", "fit_icr_y_right_m")
+_SUMMARY_KEYS = ("cross_track_mrms_m", "cross_track_mstd_m", "heading_mrms_rad", "heading_mstd_rad")
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One of the paper's field experiments."""
+
+    name: str
+    scenario_file: str
+    runs: int
+    field_values: Mapping[str, tuple[float, float, float, float]] | None
+    table: str
+
+
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
+    Experiment("straight-1m", "sand-straight-1m.toml", 5, TABLE4, "Table 4"),
+    Experiment("curved", "sand-curved.toml", 3, TABLE5, "Table 5"),
+    Experiment("straight-2m", "sand-straight-2m.toml", 1, None, "Fig. 6–8"),
+)}
+_EXPERIMENT_INDEX = {name: i for i, name in enumerate(EXPERIMENTS)}
+
+SOURCES = ("nav", "soil", "roughness", "drive", "start")
+
+
+@dataclass(frozen=True)
+class Variability:
+    """The field variability of a check; every source is off at its defaults.
+
+    Attributes:
+        nav: ``tracksim.core.sensors.NavSensorConfig`` fields set on top of the scenario's sensor (GNSS/INS errors).
+        soil: Soil random fields.
+        roughness_class: ISO 8608 class (A–H) added to the scenario's fBm terrain, or None.
+        roughness_longest_wavelength_m: Longest roughness wavelength [m].
+        drive: Drive imperfections.
+        start_position_sigma_m: Start position spread [m] replacing the scenario's jitter, or None (keep it).
+        start_yaw_sigma_rad: Start heading spread [rad] replacing the scenario's jitter, or None (keep it).
+    """
+
+    nav: Mapping[str, float] = field(default_factory=dict)
+    soil: SoilVariation = SoilVariation()
+    roughness_class: str | None = None
+    roughness_longest_wavelength_m: float = 5.0
+    drive: DriveErrors = DriveErrors()
+    start_position_sigma_m: float | None = None
+    start_yaw_sigma_rad: float | None = None
+
+    def without(self, source: str) -> Variability:
+        """This variability with ``source`` (one of :data:`SOURCES`) switched off (the start spread to none)."""
+        off: dict[str, dict[str, Any]] = {
+            "nav": {"nav": {}}, "soil": {"soil": SoilVariation()}, "roughness": {"roughness_class": None},
+            "drive": {"drive": DriveErrors()}, "start": {"start_position_sigma_m": 0.0, "start_yaw_sigma_rad": 0.0},
+        }
+        if source not in off:
+            raise ValueError(f"source: {source!r} is unknown (choices: {', '.join(SOURCES)})")
+        return dataclasses.replace(self, **off[source])
+
+
+#: Mid-range values of each source's documented plausible range (not calibrated: see ``bench/field_calibrate.py``).
+PLAUSIBLE = Variability(
+    nav={"position_error_sigma_m": 0.05, "position_error_correlation_s": 30.0, "heading_bias_sigma_rad": 0.005,
+         "heading_drift_sigma_rad": 0.005, "heading_drift_correlation_s": 60.0, "outage_rate_hz": 1.0 / 120.0,
+         "outage_mean_duration_s": 1.0},
+    soil=SoilVariation(friction_cv=0.07, resistance_cv=0.2, correlation_length_m=5.0),
+    roughness_class="E",
+    drive=DriveErrors(gain_error_sigma=0.02, gain_error_correlation_s=20.0, dead_band_mps=0.05),
+)
+VARIABILITY_PRESETS: dict[str, Variability] = {"none": Variability(), "plausible": PLAUSIBLE}
+
+
+def replication_seed(root_seed: int, experiment: str, replication: int) -> int:
+    """The 32-bit seed of replication ``replication`` of ``experiment`` under ``root_seed``."""
+    sequence = np.random.SeedSequence(root_seed, spawn_key=(_EXPERIMENT_INDEX[experiment], replication))
+    return int(sequence.generate_state(1)[0])
+
+
+def _scenario(experiment: Experiment) -> Any:
+    from tracksim.experiments.scenario import SCENARIOS_DIR, load_scenario
+
+    return load_scenario(SCENARIOS_DIR / experiment.scenario_file)
+
+
+def _terrain(scenario: Any, seed: int, variability: Variability) -> Any:
+    """The scenario's fBm terrain drawn from ``seed`` (the runner's stream), with ISO 8608 roughness added before the
+    scenario's features (the levelled start pad stays level)."""
+    from tracksim.experiments.runner import TERRAIN_SPAWN_KEY, build_terrain
+    from tracksim.physics import terrain as T
+
+    if variability.roughness_class is None:
+        return build_terrain(scenario, seed)
+    spec = scenario.plant.terrain
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(TERRAIN_SPAWN_KEY,)))
+    ground = T.build(dataclasses.replace(spec, features=()), rng)
+    ground = T.with_iso8608_roughness(ground, source_rng(seed, "roughness"), variability.roughness_class,
+                                      longest_wavelength_m=variability.roughness_longest_wavelength_m)
+    for feature in spec.features:
+        ground = feature.apply(ground)
+    return ground
+
+
+def _median_second_half(values: np.ndarray) -> float:
+    half = values[len(values) // 2:]
+    half = half[np.isfinite(half)]
+    return float(np.median(half)) if len(half) else math.nan
+
+
+def _estimates(results: Sequence[Any]) -> dict[str, float]:
+    """EKF estimates and true fitted ICRs (medians over the second half of each run, then over runs)."""
+    out = {}
+    for key, column in (("icr_y_left_m", "diag_icr_y_left_m"), ("icr_y_right_m", "diag_icr_y_right_m"),
+                        ("alpha_3", "diag_alpha_3"), ("fit_icr_y_left_m", "icr_fit_y_left_m"),
+                        ("fit_icr_y_right_m", "icr_fit_y_right_m")):
+        per_run = [_median_second_half(r.trajectory[column]) for r in results
+                   if len(r.trajectory) and column in r.trajectory]
+        per_run = [v for v in per_run if math.isfinite(v)]
+        out[key] = float(np.median(per_run)) if per_run else math.nan
+    return out
+
+
+def replicate(experiment: str, seed: int, variability: Variability = Variability(), *, replication: int = 0,
+              max_time_s: float | None = None) -> list[dict[str, Any]]:
+    """One replication of ``experiment``: every controller k times in a world drawn from ``seed``.
+
+    Args:
+        experiment: A key of :data:`EXPERIMENTS`.
+        seed: The replication's seed (:func:`replication_seed`).
+        variability: The variability sources.
+        replication: Index written into the rows.
+        max_time_s: Cap on each run's simulated time [s] (shortens the check for tests).
+
+    Returns:
+        One row per controller: the ``replications.csv`` columns followed by the ``details.csv`` ones.
+    """
+    from tracksim.core.metrics import summarize
+    from tracksim.core.sensors import NavSensor
+    from tracksim.core.sim import run_closed_loop
+    from tracksim.experiments.runner import initial_pose, loop_config
+    from tracksim.physics.soil import SoilField
+
+    cpu_start = time.process_time()
+    spec = EXPERIMENTS[experiment]
+    scenario = _scenario(spec)
+    path = scenario.path.build()
+    ground = _terrain(scenario, seed, variability)
+    soil = (SoilField(variability.soil, (ground.half_size_x_m, ground.half_size_y_m), source_rng(seed, "soil-field"))
+            if variability.soil.active else None)
+    initial = scenario.initial
+    if variability.start_position_sigma_m is not None:
+        initial = dataclasses.replace(initial, jitter_position_m=variability.start_position_sigma_m)
+    if variability.start_yaw_sigma_rad is not None:
+        initial = dataclasses.replace(initial, jitter_yaw_rad=variability.start_yaw_sigma_rad)
+    scenario = dataclasses.replace(scenario, initial=initial)
+    nav = dataclasses.replace(scenario.sensors.nav, **variability.nav)
+    loop = loop_config(scenario, max_time_s)
+    by_controller: dict[str, list[Any]] = {c.name: [] for c in scenario.controllers}
+    cpu_by_controller = dict.fromkeys(by_controller, 0.0)
+    for run_index, run_seed in enumerate(run_seeds(seed, spec.runs)):
+        pose = initial_pose(scenario, path, run_seed)
+        for controller_spec in scenario.controllers:
+            cpu_run = time.process_time()
+            plant = scenario.plant.build(ground, soil=soil, drive_errors=variability.drive,
+                                         rng=source_rng(run_seed, "drive-errors"))
+            controller = controller_spec.build(plant.gauge_m)
+            sensor = NavSensor(nav, np.random.default_rng(run_seed))
+            result = run_closed_loop(plant, controller, path, sensor, pose, loop, run_index=run_index,
+                                     seed=run_seed, controller_name=controller_spec.name)
+            by_controller[controller_spec.name].append(result)
+            cpu_by_controller[controller_spec.name] += time.process_time() - cpu_run
+    rows = []
+    for name, results in by_controller.items():
+        summary = summarize([r for r in results if len(r.trajectory) >= 2] or results, path, scenario.metrics) \
+            if any(len(r.trajectory) >= 2 for r in results) else {}
+        row: dict[str, Any] = {"experiment": experiment, "replication": replication, "seed": seed, "controller": name}
+        for metric, key in zip(METRICS, _SUMMARY_KEYS, strict=True):
+            row[metric] = float(summary.get(key, math.nan))
+        row |= {"runs": len(results), "finished": sum(r.ok for r in results),
+                "status": ", ".join(sorted({r.status for r in results})), "cpu_s": round(cpu_by_controller[name], 3)}
+        row |= _estimates(results)
+        rows.append(row)
+    rows[0]["cpu_s"] += round(time.process_time() - cpu_start - sum(cpu_by_controller.values()), 3)  # set-up
+    return rows
+
+
+def _replicate_task(task: tuple[str, int, int, Variability, float | None]) -> list[dict[str, Any]]:
+    experiment, replication, seed, variability, max_time_s = task
+    return replicate(experiment, seed, variability, replication=replication, max_time_s=max_time_s)
+
+
+def cell_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Per experiment and controller and metric: field value, median, 5–95 % band, inside; plus coverage counts.
+
+    The band is ``numpy.percentile`` (linear interpolation) of the finite replication values; a cell without at
+    least two finite values has no band (inside = None).
+    """
+    out: dict[str, Any] = {}
+    for name, spec in EXPERIMENTS.items():
+        mine = [r for r in rows if r["experiment"] == name]
+        if not mine:
+            continue
+        cells: dict[str, Any] = {}
+        inside_count, cell_count = 0, 0
+        for controller in dict.fromkeys(r["controller"] for r in mine):
+            values = [r for r in mine if r["controller"] == controller]
+            cells[controller] = {}
+            for i, metric in enumerate(METRICS):
+                data = np.array([float(r[metric]) for r in values], dtype=float)
+                data = data[np.isfinite(data)]
+                field_value = None if spec.field_values is None else spec.field_values.get(controller, (None,) * 4)[i]
+                cell: dict[str, Any] = {"field": field_value, "n": int(len(data)), "median": None, "p5": None,
+                                        "p95": None, "inside": None}
+                if len(data) >= 2:
+                    p5, median, p95 = (float(v) for v in np.percentile(data, [5.0, 50.0, 95.0]))
+                    cell |= {"median": median, "p5": p5, "p95": p95}
+                    if field_value is not None:
+                        cell["inside"] = bool(p5 <= field_value <= p95)
+                        inside_count += cell["inside"]
+                        cell_count += 1
+                cells[controller][metric] = cell
+        entry: dict[str, Any] = {"table": spec.table, "replications": len({r["replication"] for r in mine}),
+                                 "cells": cells}
+        if spec.field_values is not None:
+            entry["inside"] = inside_count
+            entry["cells_with_band"] = cell_count
+            entry["y_e_mrms_within_30pct"] = {
+                c: (None if cells[c]["y_e_mrms_m"]["median"] is None or c not in spec.field_values else
+                    bool(abs(spec.field_values[c][0] - cells[c]["y_e_mrms_m"]["median"])
+                         <= 0.3 * cells[c]["y_e_mrms_m"]["median"]))
+                for c in cells}
+        out[name] = entry
+    return out
+
+
+def run_field_check(out_dir: str | FsPath, replications: int, first_replication: int = 0, *,
+                    experiments: Sequence[str] = tuple(EXPERIMENTS), variability: Variability = PLAUSIBLE,
+                    root_seed: int = 0, jobs: int | None = None, max_time_s: float | None = None,
+                    progress: Any = None, plots: bool = True) -> dict[str, Any]:
+    """Run replications ``first_replication`` … ``first_replication + replications − 1`` of each experiment on
+    ``jobs`` processes (default: all cores) and write ``replications.csv``, ``details.csv``, ``field_check.json``
+    and ``field_check.png`` to ``out_dir``.
+
+    The CSVs are rewritten (atomically) after every finished replication, so an interrupted check keeps what
+    finished; the JSON and the figure are written at the end (also after an interrupt, from what finished).
+
+    Returns:
+        The JSON document (meta, variability, per-cell summary).
+    """
+    import os
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    from tracksim.output.files import write_json, write_table_csv
+
+    out = FsPath(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    tasks = [(name, r, replication_seed(root_seed, name, r), variability, max_time_s)
+             for r in range(first_replication, first_replication + replications) for name in experiments]
+    rows: list[dict[str, Any]] = []
+    wall_start = time.perf_counter()
+    status = "done"
+
+    def save() -> None:
+        ordered = sorted(rows, key=lambda r: (_EXPERIMENT_INDEX[r["experiment"]], r["replication"]))
+        write_table_csv(out / "replications.csv", CSV_COLUMNS, ordered)
+        write_table_csv(out / "details.csv", DETAIL_COLUMNS, ordered)
+
+    workers = max(1, min(jobs or os.cpu_count() or 1, len(tasks)))
+    pool = ProcessPoolExecutor(max_workers=workers)
+    try:
+        pending = {pool.submit(_replicate_task, task): task for task in tasks}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                task = pending.pop(future)
+                rows.extend(future.result())
+                save()
+                if progress is not None:
+                    progress(f"{task[0]} replication {task[1]} done ({len(tasks) - len(pending)}/{len(tasks)})")
+    except KeyboardInterrupt:
+        status = "interrupted"
+        raise
+    finally:
+        pool.shutdown(wait=status == "done", cancel_futures=True)
+        document = {
+            "meta": {"root_seed": root_seed, "first_replication": first_replication, "replications": replications,
+                     "experiments": list(experiments), "jobs": workers, "status": status,
+                     "wall_time_s": round(time.perf_counter() - wall_start, 3),
+                     "cpu_s_per_replication": _cpu_per_replication(rows)},
+            "variability": dataclasses.asdict(variability),
+            "summary": cell_summary(rows),
+        }
+        write_json(out / "field_check.json", document)
+        if plots and rows:
+            from tracksim.output.plots import plot_field_check
+
+            plot_field_check(document["summary"], out / "field_check.png")
+    return document
+
+
+def _cpu_per_replication(rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+    """Mean CPU time of one replication per experiment [s] (sum over its controllers)."""
+    totals: dict[str, dict[int, float]] = {}
+    for r in rows:
+        totals.setdefault(r["experiment"], {}).setdefault(r["replication"], 0.0)
+        totals[r["experiment"]][r["replication"]] += float(r["cpu_s"])
+    return {name: round(float(np.mean(list(per.values()))), 2) for name, per in totals.items()}
+
+
+def format_summary(summary: Mapping[str, Any]) -> str:
+    """The coverage table as text: one line per cell."""
+    lines = []
+    for name, entry in summary.items():
+        head = f"{name} ({entry['table']}, {entry['replications']} replications)"
+        if "inside" in entry:
+            head += f": {entry['inside']}/{entry['cells_with_band']} field values inside the 5–95 % band"
+        lines.append(head)
+        for controller, metrics in entry["cells"].items():
+            for metric, cell in metrics.items():
+                def fmt(v: Any) -> str:
+                    return "   —  " if v is None else f"{v:6.3f}"
+                inside = {None: "", True: "inside", False: "OUTSIDE"}[cell["inside"]]
+                lines.append(f"  {controller:6s} {metric:17s} field {fmt(cell['field'])}  median {fmt(cell['median'])}"
+                             f"  band [{fmt(cell['p5'])}, {fmt(cell['p95'])}]  {inside}")
+    return "\n".join(lines)
