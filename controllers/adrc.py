@@ -145,6 +145,9 @@ class AdrcController:
         self._diag.update({
             "uncompensated_speed_mps": nominal.speed_mps,
             "uncompensated_yaw_rate_radps": nominal.yaw_rate_radps,
+            "ekf_x_m": float(self.ekf.x[0, 0]),
+            "ekf_y_m": float(self.ekf.x[1, 0]),
+            "ekf_yaw_rad": float(self.ekf.x[2, 0]),
             "alpha_1": alpha_raw[0],
             "alpha_2": alpha_raw[1],
             "alpha_3": alpha_raw[2],
@@ -158,5 +161,6 @@ class AdrcController:
         return Command(speed_mps=v_prime, yaw_rate_radps=omega_prime)
 
     def diagnostics(self) -> dict[str, float]:
-        """Inner Morin diagnostics plus Morin's U and the EKF's α̂ (raw and clamped) and β̂ of the last step."""
+        """Inner Morin diagnostics plus Morin's U, the EKF's pose (``ekf_x_m``, ``ekf_y_m``, ``ekf_yaw_rad``), α̂
+        (raw and clamped) and β̂ of the last step."""
         return dict(self._diag)

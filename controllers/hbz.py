@@ -202,6 +202,9 @@ class HbzController:
             "icr_y_left_m": y_left,
             "icr_y_right_m": y_right,
             "icr_x_c_m": x_c,
+            "ekf_x_m": float(self.ekf.x[0, 0]),
+            "ekf_y_m": float(self.ekf.x[1, 0]),
+            "ekf_yaw_rad": float(self.ekf.x[2, 0]),
             "approach_angle_rad": psi,
             "lyapunov_value": lyapunov,
         }
@@ -211,7 +214,7 @@ class HbzController:
         return Command(speed_mps=v, yaw_rate_radps=omega)
 
     def diagnostics(self) -> dict[str, float]:
-        """Virtual-vehicle reference, errors, ICR estimates, ψ and V of the last step.
+        """Virtual-vehicle reference, errors, ICR and pose estimates (``ekf_*``), ψ and V of the last step.
 
         ``nominal_speed_mps`` is the virtual vehicle's ṡ and ``nominal_yaw_rate_radps`` = ṡ c(s).
         """

@@ -104,19 +104,20 @@ def test_save_writes_expected_entities_and_metadata(two_by_two: tuple[Path, list
     rrd, results = two_by_two
     reader = RrdReader(rrd)
     assert reader.recordings()[0].application_id == "tracksim"
-    assert len(reader.blueprints()) == 1
+    assert len(reader.blueprints()) == 2  # the layout for a live viewer, then the one with the runs
     reader.store()  # needs the footer written by close()
     entities = {c.entity_path for c in reader.stream().to_chunks()}
-    expected = {"/world", "/world/terrain", "/world/path", "/events", "/events/hbz", "/events/adrc"}
+    expected = {"/", "/world/terrain", "/world/path", "/events", "/events/hbz", "/events/adrc"}
     for r in results:
         run = f"{r.controller}/run{r.run_index}"
-        expected |= {f"/world/vehicle/{run}", f"/world/vehicle/{run}/hull", f"/world/vehicle/{run}/track_left",
-                     f"/world/vehicle/{run}/track_right", f"/world/trails/{run}", f"/world/reference/{run}",
-                     f"/plots/cross_track/{run}", f"/plots/heading_error/{run}", f"/plots/speed/{run}",
-                     f"/plots/yaw_rate/{run}", f"/plots/belt_speed/{run}", f"/plots/icr/{run}"}
-    expected |= {"/plots/alpha_beta/adrc/run0", "/plots/alpha_beta/adrc/run1"}
+        expected |= {f"/runs/{run}/vehicle", f"/runs/{run}/vehicle/hull", f"/runs/{run}/vehicle/track_left",
+                     f"/runs/{run}/vehicle/track_right", f"/runs/{run}/trail", f"/runs/{run}/reference",
+                     f"/runs/{run}/plots/cross_track", f"/runs/{run}/plots/heading_error", f"/runs/{run}/plots/speed",
+                     f"/runs/{run}/plots/yaw_rate", f"/runs/{run}/plots/belt_speed", f"/runs/{run}/plots/icr"}
+    expected |= {"/runs/adrc/run0/plots/alpha_beta", "/runs/adrc/run1/plots/alpha_beta"}
     assert expected <= entities, sorted(expected - entities)
-    assert not any(e.startswith("/plots/alpha_beta/hbz") for e in entities)  # hbz has no α/β columns
+    # hbz has no α/β columns
+    assert not any(e.endswith("/plots/alpha_beta") and e.startswith("/runs/hbz") for e in entities)
     names = [v for c in _chunks(rrd, "/__properties") for n in c.to_record_batch().schema.names
              if n == "RecordingInfo:name" for v in c.to_record_batch().column(n).to_pylist()]
     assert names == [["test-session"]]
@@ -127,20 +128,20 @@ def test_runs_keep_their_own_time_range_and_values(two_by_two: tuple[Path, list[
     for r in results:
         run = f"{r.controller}/run{r.run_index}"
         t = r.trajectory["time_s"]
-        for entity in (f"/world/vehicle/{run}", f"/plots/cross_track/{run}"):
+        for entity in (f"/runs/{run}/vehicle", f"/runs/{run}/plots/cross_track"):
             times = _sim_times_s(rrd, entity)
             assert len(times) == len(t)
             np.testing.assert_allclose(times, t, atol=1e-9)
-        scalars = np.asarray(_column(rrd, f"/plots/cross_track/{run}", "Scalars:scalars"), dtype=float).ravel()
+        scalars = np.asarray(_column(rrd, f"/runs/{run}/plots/cross_track", "Scalars:scalars"), dtype=float).ravel()
         np.testing.assert_allclose(np.sort(scalars), np.sort(r.trajectory["cross_track_error_m"]), rtol=1e-12)
-        trail_times = _sim_times_s(rrd, f"/world/trails/{run}")
+        trail_times = _sim_times_s(rrd, f"/runs/{run}/trail")
         assert trail_times[0] > t[0] and trail_times[-1] == pytest.approx(t[-1])
 
 
 def test_vehicle_pose_is_xyzw_and_translation_matches(two_by_two: tuple[Path, list[RunResult]]) -> None:
     rrd, results = two_by_two
     r = results[0]
-    entity = f"/world/vehicle/{r.controller}/run{r.run_index}"
+    entity = f"/runs/{r.controller}/run{r.run_index}/vehicle"
     chunk = _chunks(rrd, entity, static=False)[0].to_record_batch()
     order = np.argsort(chunk.column("sim_time").cast("int64").to_numpy())
     quat = np.asarray([q[0] for q in chunk.column("Transform3D:quaternion").to_pylist()])[order]
@@ -156,7 +157,7 @@ def test_path_and_trail_lie_on_the_terrain(two_by_two: tuple[Path, list[RunResul
     strip = np.asarray(_chunks(rrd, "/world/path")[0].to_record_batch().column("LineStrips3D:strips")
                        .to_pylist()[0][0])
     np.testing.assert_allclose(strip[:, 2], 0.2 + 0.1 * strip[:, 0] - 0.05 * strip[:, 1] + 0.05, atol=1e-5)
-    segments = np.asarray([s[0] for s in _column(rrd, "/world/trails/hbz/run0", "LineStrips3D:strips")])
+    segments = np.asarray([s[0] for s in _column(rrd, "/runs/hbz/run0/trail", "LineStrips3D:strips")])
     pts = segments.reshape(-1, 3)
     np.testing.assert_allclose(pts[:, 2], 0.2 + 0.1 * pts[:, 0] - 0.05 * pts[:, 1] + 0.05, atol=1e-4)
     # consecutive segments join: the trail is continuous
@@ -177,7 +178,7 @@ def test_series_styles_are_static_with_one_colour_per_controller(two_by_two: tup
     rrd, _ = two_by_two
     colors = {}
     for run in ("hbz/run0", "hbz/run1", "adrc/run0"):
-        (chunk,) = _chunks(rrd, f"/plots/cross_track/{run}", static=True)
+        (chunk,) = _chunks(rrd, f"/runs/{run}/plots/cross_track", static=True)
         colors[run] = chunk.to_record_batch().column("SeriesLines:colors").to_pylist()[0][0]
     assert colors["hbz/run0"] == colors["hbz/run1"] != colors["adrc/run0"]
 
@@ -203,7 +204,7 @@ def test_close_after_interrupt_leaves_readable_file(tmp_path: Path) -> None:
     log.close()  # idempotent
     reader = RrdReader(tmp_path / "recording.rrd")
     reader.store()
-    assert len(_sim_times_s(tmp_path / "recording.rrd", "/world/vehicle/morin/run0")) == 200
+    assert len(_sim_times_s(tmp_path / "recording.rrd", "/runs/morin/run0/vehicle")) == 200
     with pytest.raises(RuntimeError, match="closed"):
         log.log_event("late", "info", 0.0)
 
@@ -220,7 +221,7 @@ def test_empty_and_planar_runs(tmp_path: Path) -> None:
         log.log_run(planar)
     rrd = tmp_path / "recording.rrd"
     assert any("controller raised" in t[0] for t in _column(rrd, "/events/morin", "TextLog:text"))
-    trans = np.asarray([p[0] for p in _column(rrd, "/world/vehicle/morin/run0", "Transform3D:translation")])
+    trans = np.asarray([p[0] for p in _column(rrd, "/runs/morin/run0/vehicle", "Transform3D:translation")])
     np.testing.assert_allclose(trans[:, 2], 0.25)  # planar plant: tracks stand on z = 0
 
 
@@ -275,10 +276,10 @@ def test_connect_streams_to_viewer_and_saves(tmp_path: Path) -> None:
     finally:
         server.terminate()
         server.wait(timeout=10)
-    local_times = _sim_times_s(tmp_path / "local" / "recording.rrd", "/world/vehicle/adrc/run0")
+    local_times = _sim_times_s(tmp_path / "local" / "recording.rrd", "/runs/adrc/run0/vehicle")
     assert len(local_times) == 30
     remote = {c.entity_path for c in RrdReader(received).stream().to_chunks()}
-    assert "/world/vehicle/adrc/run0" in remote
+    assert "/runs/adrc/run0/vehicle" in remote
 
 
 def test_quaternion_helpers_and_ground_height() -> None:
@@ -310,18 +311,22 @@ def test_real_terrain_mesh_and_exact_surface(tmp_path: Path) -> None:
     assert np.ptp(strip[:, 2]) > 0.5  # the path climbs the ramp
 
 
-def _blueprint_views(rrd: Path) -> set[tuple[str, str, str]]:
-    """(class, display name, origin) of every view in the file's blueprint store."""
+def _blueprint_views(rrd: Path) -> dict[str, tuple[str, str, tuple[str, ...]]]:
+    """View entity -> (class, display name, content query) of the file's blueprint stores (the layout sent at the
+    start for a live viewer, and the one with the runs sent at the end and made active)."""
     reader = RrdReader(rrd)
-    (store,) = reader.blueprints()
-    views = set()
-    for chunk in reader.stream(store=store).to_chunks():
+    views: dict[str, dict[str, object]] = {}
+    for chunk in (c for store in reader.blueprints() for c in reader.stream(store=store).to_chunks()):
         batch = chunk.to_record_batch()
-        if "ViewBlueprint:class_identifier" in batch.schema.names:
-            views.add((batch.column("ViewBlueprint:class_identifier").to_pylist()[0][0],
-                       batch.column("ViewBlueprint:display_name").to_pylist()[0][0],
-                       batch.column("ViewBlueprint:space_origin").to_pylist()[0][0]))
-    return views
+        path = chunk.entity_path.removesuffix("/ViewContents")
+        names = batch.schema.names
+        if "ViewBlueprint:class_identifier" in names:
+            views.setdefault(path, {}).update(
+                cls=batch.column("ViewBlueprint:class_identifier").to_pylist()[0][0],
+                name=batch.column("ViewBlueprint:display_name").to_pylist()[0][0])
+        if "ViewContents:query" in names:
+            views.setdefault(path, {})["query"] = tuple(batch.column("ViewContents:query").to_pylist()[0])
+    return {p: (v["cls"], v["name"], v.get("query", ())) for p, v in views.items() if "cls" in v}  # type: ignore
 
 
 def test_every_recording_of_a_process_gets_the_full_blueprint(tmp_path: Path) -> None:
@@ -329,13 +334,30 @@ def test_every_recording_of_a_process_gets_the_full_blueprint(tmp_path: Path) ->
     for k in range(2):
         with RerunLog("save", tmp_path / f"s{k}") as log:
             log.log_event("x", "info", 0.0)
-    views = [_blueprint_views(tmp_path / f"s{k}" / "recording.rrd") for k in range(2)]
+    views = [sorted(_blueprint_views(tmp_path / f"s{k}" / "recording.rrd").values()) for k in range(2)]
     assert views[0] == views[1]
-    classes = sorted(c for c, _, _ in views[0])
-    assert classes == ["3D", "TextLog"] + ["TimeSeries"] * 8
-    assert ("3D", "3D", "/world") in views[0] and ("TextLog", "events", "/events") in views[0]
-    assert {o for c, _, o in views[0] if c == "TimeSeries"} >= {"/plots/cross_track", "/plots/belt_speed",
-                                                                  "/plots/icr", "/plots/diag"}
+    assert [(c, n) for c, n, _ in views[0]] == [("3D", "3D"), ("TextLog", "events"), ("TimeSeries", "all series")]
+    assert len(RrdReader(tmp_path / "s0" / "recording.rrd").blueprints()) == 1  # no runs: no run layout
+
+
+def test_blueprint_has_a_3d_tab_per_run_and_per_seed(two_by_two: tuple[Path, list[RunResult]]) -> None:
+    rrd, results = two_by_two
+    views = _blueprint_views(rrd)
+    spatial = {name: query for cls, name, query in views.values() if cls == "3D" and name != "3D"}
+    assert set(spatial) == {"hbz run0", "hbz run1", "adrc run0", "adrc run1", "run0: all controllers",
+                            "run1: all controllers"}
+    for r in results:
+        root = f"/runs/{r.controller}/run{r.run_index}"
+        query = spatial[f"{r.controller} run{r.run_index}"]
+        # the scene and this run only, without its time series
+        assert "+ /world/**" in query and f"+ {root}/**" in query and f"- {root}/plots/**" in query
+        assert [q for q in query if q.startswith("+ /runs/")] == [f"+ {root}/**"]
+    assert [q for q in spatial["run1: all controllers"] if q.startswith("+ /runs/")] == [
+        "+ /runs/hbz/run1/**", "+ /runs/adrc/run1/**"]
+    series = {name: query for cls, name, query in views.values() if cls == "TimeSeries" and name != "all series"}
+    assert set(series["cross-track error y_e [m]"]) == {f"+ /runs/{r.controller}/run{r.run_index}/plots/cross_track"
+                                                        for r in results}
+    assert {"track slip [-]", "EKF pose error", "navigation fix age [s]", "ICR estimate vs fit [m]"} <= set(series)
 
 
 def test_other_diagnostics_are_named_series_of_one_entity(tmp_path: Path) -> None:
@@ -346,10 +368,10 @@ def test_other_diagnostics_are_named_series_of_one_entity(tmp_path: Path) -> Non
     with RerunLog("save", tmp_path) as log:
         log.log_run(run)
     rrd = tmp_path / "recording.rrd"
-    (style,) = _chunks(rrd, "/plots/diag/morin/run0", static=True)
+    (style,) = _chunks(rrd, "/runs/morin/run0/plots/diag", static=True)
     assert style.to_record_batch().column("SeriesLines:names").to_pylist()[0] == [
         "morin run0 lyapunov_value", "morin run0 ref_s_m"]  # all-NaN columns are left out
-    (data,) = _chunks(rrd, "/plots/diag/morin/run0", static=False)
+    (data,) = _chunks(rrd, "/runs/morin/run0/plots/diag", static=False)
     batch = data.to_record_batch()
     order = np.argsort(batch.column("sim_time").cast("int64").to_numpy())
     values = np.asarray(batch.column("Scalars:scalars").to_pylist())[order]
@@ -360,6 +382,143 @@ def test_sim_time_is_rounded_to_the_nanosecond(tmp_path: Path) -> None:
     run = synthetic_run("morin", 0, n=250, dt_s=0.02)  # 205 * 0.02 * 1e9 = 4_099_999_999.99…: truncation loses 1 ns
     with RerunLog("save", tmp_path) as log:
         log.log_run(run)
-    chunk = _chunks(tmp_path / "recording.rrd", "/world/vehicle/morin/run0", static=False)[0]
+    chunk = _chunks(tmp_path / "recording.rrd", "/runs/morin/run0/vehicle", static=False)[0]
     ns = np.sort(chunk.to_record_batch().column("sim_time").cast("int64").to_numpy())
     np.testing.assert_array_equal(ns, np.arange(250) * 20_000_000)
+
+
+def _with_sensor_and_ekf(run: RunResult, dropout: slice = slice(20, 35)) -> RunResult:
+    """Fixes at 10 Hz (every 5th row) held in between, none in ``dropout`` (rows), and an EKF pose estimate."""
+    traj = run.trajectory.columns
+    n = len(traj["time_s"])
+    held = np.arange(n) // 5 * 5
+    lost = (held >= dropout.start) & (held < dropout.stop)
+    held[lost] = dropout.start - 5
+    traj["meas_x_m"] = traj["x_m"][held] + 0.01
+    traj["meas_y_m"] = traj["y_m"][held] - 0.02
+    traj["meas_yaw_rad"] = traj["yaw_rad"][held]
+    traj["diag_ekf_x_m"] = traj["x_m"] + 0.03
+    traj["diag_ekf_y_m"] = traj["y_m"] - 0.04
+    traj["diag_ekf_yaw_rad"] = traj["yaw_rad"] + 0.05
+    return run
+
+
+def test_measurements_arrive_as_points_with_dropouts_as_gaps_and_estimates_as_poses(tmp_path: Path) -> None:
+    run = _with_sensor_and_ekf(synthetic_run("hbz", 0, n=100))
+    t = run.trajectory["time_s"]
+    with RerunLog("save", tmp_path) as log:
+        log.log_run(run)
+    rrd = tmp_path / "recording.rrd"
+    fixes = np.setdiff1d(np.arange(0, 100, 5), np.arange(20, 35, 5))
+    np.testing.assert_allclose(_sim_times_s(rrd, "/runs/hbz/run0/measurement"), t[fixes], atol=1e-9)
+    points = np.asarray([p[0] for p in _column(rrd, "/runs/hbz/run0/measurement", "Points3D:positions")])
+    np.testing.assert_allclose(points[:, :2], np.column_stack([run.trajectory["x_m"][fixes] + 0.01,
+                                                                run.trajectory["y_m"][fixes] - 0.02]), atol=1e-5)
+    # the age of the held fix grows through the dropout: 0.3 s lost + 0.08 s to the next sample
+    age = np.asarray(_column(rrd, "/runs/hbz/run0/plots/fix_age", "Scalars:scalars"), dtype=float).ravel()
+    assert age.max() == pytest.approx(t[34] - t[15], abs=1e-9)
+    error = np.asarray(_column(rrd, "/runs/hbz/run0/plots/estimate_error", "Scalars:scalars"), dtype=float)
+    np.testing.assert_allclose(error, np.tile([0.03, -0.04, 0.05], (100, 1)), atol=1e-9)
+    pose = np.asarray([p[0] for p in _column(rrd, "/runs/hbz/run0/estimate", "Transform3D:translation")])
+    np.testing.assert_allclose(pose[:, 0], run.trajectory["x_m"] + 0.03, atol=1e-5)
+
+
+def test_track_slip_is_belt_minus_ground_speed_over_belt_speed() -> None:
+    from tracksim.output.recording import track_slip
+
+    cols = {c: np.zeros(3) for c in STANDARD_COLUMNS}
+    cols.update(v_x_mps=np.array([1.0, 1.0, 0.0]), omega_radps=np.array([0.0, 0.5, 0.0]),
+                belt_v_left_mps=np.array([1.25, 1.0, 0.01]), belt_v_right_mps=np.array([1.0, 2.0, 0.0]))
+    left, right = track_slip(Trajectory(cols), gauge_m=2.0)
+    # row 1: ground under the left track 1 − 0.5 = 0.5 m/s, right 1.5 m/s
+    np.testing.assert_allclose(left[:2], [0.2, 0.5])
+    np.testing.assert_allclose(right[:2], [0.0, 0.25])
+    assert np.isnan(left[2]) and np.isnan(right[2])  # belts (nearly) at rest: undefined
+
+
+def test_vehicle_is_drawn_from_the_mjcf_geoms(tmp_path: Path) -> None:
+    from tracksim.physics.vehicle import THEMIS, visual_geoms
+
+    parts = tuple(visual_geoms(THEMIS))
+    with RerunLog("save", tmp_path) as log:
+        log.log_scene(_Path(), vehicle=VehicleGeometry(gauge_m=THEMIS.gauge_m, parts=parts))
+        log.log_run(synthetic_run("morin", 0, n=20))
+    rrd = tmp_path / "recording.rrd"
+    (pads,) = _chunks(rrd, "/runs/morin/run0/vehicle/pads", static=True)
+    centers = np.asarray(pads.to_record_batch().column("Ellipsoids3D:centers").to_pylist()[0])
+    assert len(centers) == 2 * THEMIS.stations_per_track
+    assert set(np.round(centers[:, 1], 6)) == {THEMIS.gauge_m / 2, -THEMIS.gauge_m / 2}
+    (rollers,) = _chunks(rrd, "/runs/morin/run0/vehicle/rollers", static=True)
+    assert len(rollers.to_record_batch().column("Cylinders3D:centers").to_pylist()[0]) == 4
+    (belts,) = _chunks(rrd, "/runs/morin/run0/vehicle/belts", static=True)
+    loops = [np.asarray(loop) for loop in belts.to_record_batch().column("LineStrips3D:strips").to_pylist()[0]]
+    assert len(loops) == 2
+    pad_bottom = min(p.pos[2] - p.size[0] for p in parts if p.kind == "sphere")
+    roller_front = max(p.pos[0] + p.size[0] for p in parts if p.kind == "cylinder")
+    for loop in loops:  # closed, wrapped around the pads' bottoms and the front rollers
+        np.testing.assert_allclose(loop[0], loop[-1])
+        assert loop[:, 2].min() == pytest.approx(pad_bottom, abs=0.01)
+        assert loop[:, 0].max() == pytest.approx(roller_front, abs=0.01)
+
+
+def test_terrain_update_hook_logs_the_deformed_heights_and_hides_the_shared_terrain(tmp_path: Path) -> None:
+    from tracksim.physics.terrain import flat
+
+    terrain = flat(half_size_m=(10.0, 5.0), resolution=(21, 11), material="dry-sand")
+    rut = np.zeros_like(terrain.heights_m)
+    rut[5, 4:12] = -0.07  # a rut along y = 0, x ∈ [−6, 1] m
+    with RerunLog("save", tmp_path) as log:
+        log.log_scene(_Path(), terrain=terrain, terrain_stride=1)
+        log.log_run(synthetic_run("hbz", 0, n=50))
+        run = synthetic_run("adrc", 0, n=50)
+        run.terrain_updates.append((0.5, rut))
+        log.log_run(run)
+        with pytest.raises(ValueError, match="shape"):
+            log.log_terrain_update("adrc", 0, 0.6, rut[:, :5])
+    rrd = tmp_path / "recording.rrd"
+    assert _sim_times_s(rrd, "/runs/adrc/run0/terrain").tolist() == [0.0, 0.5]
+    first, deformed = (np.asarray(v) for v in _column(rrd, "/runs/adrc/run0/terrain", "Mesh3D:vertex_positions"))
+    assert np.all(first[:, 2] == 0.0)
+    np.testing.assert_allclose(deformed[:, 2], rut.ravel(), atol=1e-6)  # row-major vertices of the grid
+    assert not _chunks(rrd, "/runs/hbz/run0/terrain")
+    spatial = {name: query for cls, name, query in _blueprint_views(rrd).values() if cls == "3D"}
+    assert "- /world/terrain" in spatial["adrc run0"] and "- /world/terrain" not in spatial["hbz run0"]
+
+
+def test_contact_forces_are_arrows_per_sample(tmp_path: Path) -> None:
+    from tracksim.output.recording import CONTACT_ARROW_M_PER_N
+
+    points = [np.zeros((2, 3)), np.ones((3, 3))]
+    forces = [np.tile([0.0, 0.0, 1000.0], (2, 1)), np.tile([100.0, 0.0, 2000.0], (3, 1))]
+    with RerunLog("save", tmp_path) as log:
+        log.log_contacts("morin", 0, [0.0, 0.1], points, forces)
+    vectors = _column(tmp_path / "recording.rrd", "/runs/morin/run0/contacts", "Arrows3D:vectors")
+    assert [len(v) for v in vectors] == [2, 3]
+    np.testing.assert_allclose(vectors[1][0], np.array([100.0, 0.0, 2000.0]) * CONTACT_ARROW_M_PER_N, rtol=1e-6)
+
+
+def test_a_scenario_recording_has_truth_measurement_estimate_and_a_tab_per_run(tmp_path: Path) -> None:
+    """Acceptance (issue 14): read back a real session and find each run's entities and its 3D tab."""
+    from test_scenario import KINEMATIC, mutated, write
+
+    from tracksim.experiments.runner import run_scenario
+    from tracksim.experiments.scenario import load_scenario
+
+    data = mutated(KINEMATIC, "controllers", {"morin": {"preset": "paper-sim"}, "adrc": {"preset": "paper-sim"},
+                                              "hbz": {"preset": "paper-sim"}})
+    data = mutated(data, "sensors", {"rate_hz": 10.0, "dropout_probability": 0.3, "noise": True})
+    data = mutated(data, "path", {"shape": "straight", "length_m": 40.0})
+    scenario = load_scenario(write(tmp_path, data))
+    results = run_scenario(scenario, tmp_path / "out", "save", runs=2, progress=False, max_time_s=2.0,
+                           plots=False)
+    rrd = tmp_path / "out" / "recording.rrd"
+    entities = {c.entity_path for c in RrdReader(rrd).stream().to_chunks()}
+    spatial = {name: query for cls, name, query in _blueprint_views(rrd).values() if cls == "3D"}
+    for r in results:
+        root = f"/runs/{r.controller}/run{r.run_index}"
+        assert {f"{root}/vehicle", f"{root}/measurement", f"{root}/plots/slip", f"{root}/plots/fix_age"} <= entities
+        assert (f"{root}/estimate" in entities) == (r.controller != "morin")  # Morin has no EKF
+        assert f"+ {root}/**" in spatial[f"{r.controller} run{r.run_index}"]
+        # dropouts: fewer fixes than the 21 samples of 2 s at 10 Hz
+        assert 5 < len(_sim_times_s(rrd, f"{root}/measurement")) < 21
+    assert {"run0: all controllers", "run1: all controllers"} <= set(spatial)

@@ -10,6 +10,7 @@ twist and belt speeds (NaN while |ω| is too small to define them).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -72,6 +73,10 @@ class RunResult:
         reason: Human-readable reason for a non-finished status ("" otherwise).
         trajectory: The time series up to where the run stopped.
         time_to_finish_s: Time at which the end of the path was reached [s], or None.
+        terrain_updates: (time [s], vertex heights (nrow, ncol) [m]) of a terrain that deforms during the run,
+            on the scene terrain's grid; the Rerun log draws them (``RerunLog.log_terrain_update``).
+        contacts: (times (T,) [s], T contact-point arrays (n_i, 3) [m], T force arrays (n_i, 3) [N]) of the pad
+            contacts, if the plant recorded them; drawn as arrows (``RerunLog.log_contacts``).
     """
 
     controller: str
@@ -81,6 +86,8 @@ class RunResult:
     reason: str
     trajectory: Trajectory
     time_to_finish_s: float | None = None
+    terrain_updates: list[tuple[float, npt.NDArray[np.float64]]] = field(default_factory=list)
+    contacts: tuple[Any, Any, Any] | None = None
 
     @property
     def ok(self) -> bool:

@@ -169,8 +169,9 @@ def initial_pose(scenario: Scenario, path: Any, run_seed: int) -> np.ndarray:
 
 
 def vehicle_geometry(plant: PlantSpec) -> VehicleGeometry:
-    """Boxes to draw the vehicle in Rerun: the MuJoCo vehicle's own dimensions, or the default boxes at the gauge."""
+    """What to draw of the vehicle in Rerun: the MuJoCo vehicle's geoms, or the default boxes at the gauge."""
     from tracksim.output.recording import VehicleGeometry
+    from tracksim.physics.vehicle import visual_geoms
 
     p = plant.vehicle_params
     if p is None:
@@ -181,7 +182,7 @@ def vehicle_geometry(plant: PlantSpec) -> VehicleGeometry:
         hull_center_z_m=0.5 * (hull_top + hull_bottom),
         track_half_length_m=0.5 * p.contact_length_m + p.roller_radius_m, track_half_width_m=0.5 * p.track_width_m,
         track_half_height_m=p.roller_radius_m, track_center_z_m=-p.com_height_m + p.roller_radius_m,
-        gauge_m=p.gauge_m)
+        gauge_m=p.gauge_m, parts=tuple(visual_geoms(p)))
 
 
 def run_scenario(

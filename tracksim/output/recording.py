@@ -1,27 +1,38 @@
 """Rerun (rerun-sdk 0.41) streaming of the scene, closed-loop runs and events; the only module importing rerun.
 
-What is logged (world frame RIGHT_HAND_Z_UP, one ``sim_time`` duration timeline, all runs starting at 0 s so the
-viewer replays every run of every controller side by side):
+What is logged (world frame RIGHT_HAND_Z_UP, one ``sim_time`` duration timeline, every run starting at 0 s); every
+run has its own subtree ``/runs/<controller>/run<k>`` (``<run>`` below):
 
 ==============================================  =============================================================
 ``/world/terrain``                              static Mesh3D coloured by material (if a terrain is given)
 ``/world/path``                                 static LineStrips3D of the reference path, lifted onto terrain
-``/world/vehicle/<controller>/run<k>``          Transform3D body pose over time; static ``hull``,
-                                                ``track_left``, ``track_right`` Boxes3D children
-``/world/reference/<controller>/run<k>``        Transform3D of the controller's reference point (paper §3,
+``<run>/vehicle``                               Transform3D of the true pose over time; static children: the
+                                                MJCF's hull, rollers, pads and belt outlines
+                                                (:func:`tracksim.physics.vehicle.visual_geoms`), or boxes
+``<run>/measurement``                           Points3D of each navigation fix when it arrives (a lost or
+                                                delayed fix is a gap in the dotted trail)
+``<run>/estimate``                              Transform3D of the EKF's pose estimate (``diag_ekf_*``) with a
+                                                static arrow child
+``<run>/reference``                             Transform3D of the controller's reference point (paper §3,
                                                 ``diag_ref_x_m``/``diag_ref_y_m``) with a static point child
-``/world/trails/<controller>/run<k>``           one LineStrips3D segment per time step; the 3D view shows all
-                                                data up to the time cursor, so the trail grows
-``/plots/<quantity>/<controller>/run<k>``       Scalars: cross_track, heading_error, speed, yaw_rate,
-                                                belt_speed, icr (EKF estimate beside the fit from truth, paper
-                                                eq. 1–2), alpha_beta (ADRC states, eq. 45–47), diag (all other
+``<run>/trail``                                 one LineStrips3D segment per time step (the trail grows)
+``<run>/contacts``                              Arrows3D of the pad contact forces (if the run carries them)
+``<run>/terrain``                               the deformed terrain, if the soil deforms
+                                                (:meth:`RerunLog.log_terrain_update`)
+``<run>/plots/<quantity>``                      Scalars: cross_track, heading_error, speed, yaw_rate,
+                                                belt_speed (commanded and actual), slip (per track), icr (EKF
+                                                estimate beside the fit from truth, paper eq. 1–2), alpha_beta
+                                                (ADRC states, eq. 45–47), estimate_error (EKF − truth),
+                                                fix_age (time since the last navigation fix), diag (all other
                                                 ``diag_*`` columns, one series each)
 ``/events[/<controller>]``                      TextLog: run start / end / divergence with reason
 ==============================================  =============================================================
 
 Everything per run goes out with ``send_columns`` (a few ms for a 300 s run at 50 Hz), never row by row. The
-blueprint (3D view, time-series views, text log) is the default blueprint of the saved ``.rrd``. Series styles
-(``SeriesLines`` names and colours, one colour per controller) are static.
+blueprint written when the log closes (:func:`runs_blueprint`) has one 3D tab per run (the scene and that run
+only) and one per run index with every controller (the same seed: controllers compared on the same noise), and
+time-series views that overlay every run (the legend toggles them). Series styles (``SeriesLines`` names and
+colours, one colour per controller) are static.
 
 Transforms are always resolved "latest at" the time cursor, also in a view with a visible time range, which is
 why the vehicles and reference points are transforms with static geometry while the trails are temporal segments.
@@ -64,6 +75,8 @@ _LEVELS = {"trace": "TRACE", "debug": "DEBUG", "info": "INFO", "warn": "WARN", "
            "error": "ERROR", "critical": "CRITICAL"}
 
 # (entity group, [(column, series label)]); a group is logged when any of its columns is present and finite.
+RUNS_ROOT = "/runs"
+
 _SERIES_GROUPS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
     ("cross_track", (("cross_track_error_m", "y_e [m]"),)),
     ("heading_error", (("heading_error_rad", "θ_e [rad]"),)),
@@ -76,12 +89,27 @@ _SERIES_GROUPS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
     ("icr", (("diag_icr_y_left_m", "y_ICRl EKF [m]"), ("diag_icr_y_right_m", "y_ICRr EKF [m]"),
              ("diag_icr_x_c_m", "x_ICR EKF [m]"), ("icr_fit_y_left_m", "y_ICRl fit [m]"),
              ("icr_fit_y_right_m", "y_ICRr fit [m]"), ("icr_fit_x_c_m", "x_ICR fit [m]"))),
+    ("slip", (("slip_left", "slip L [-]"), ("slip_right", "slip R [-]"))),
     ("alpha_beta", (("diag_alpha_1", "α1 [-]"), ("diag_alpha_2", "α2 [-]"), ("diag_alpha_3", "α3 [-]"),
                     ("diag_beta_1", "β1 [m/s]"), ("diag_beta_2", "β2 [m/s]"), ("diag_beta_3", "β3 [rad/s]"))),
+    ("estimate_error", (("ekf_error_x_m", "x̂ − x [m]"), ("ekf_error_y_m", "ŷ − y [m]"),
+                        ("ekf_error_yaw_rad", "θ̂ − θ [rad]"))),
+    ("fix_age", (("fix_age_s", "time since fix [s]"),)),
 )
+#: Series groups in the order of the time-series tabs, with their titles.
+_SERIES_TITLES = {
+    "speed": "speed [m/s]", "yaw_rate": "yaw rate [rad/s]", "belt_speed": "belt speeds [m/s]",
+    "slip": "track slip [-]", "icr": "ICR estimate vs fit [m]", "alpha_beta": "ADRC α/β",
+    "estimate_error": "EKF pose error", "fix_age": "navigation fix age [s]", "diag": "other diagnostics",
+}
 _GROUPED_COLUMNS = {col for _, cols in _SERIES_GROUPS for col, _ in cols}
 # Diagnostics drawn in the 3D view rather than as time series.
-_SPATIAL_DIAGNOSTICS = {"diag_ref_x_m", "diag_ref_y_m"}
+_SPATIAL_DIAGNOSTICS = {"diag_ref_x_m", "diag_ref_y_m", "diag_ekf_x_m", "diag_ekf_y_m", "diag_ekf_yaw_rad"}
+_MEASUREMENT_COLOR = (230, 40, 200)
+_ESTIMATE_COLOR = (0, 200, 230)
+_CONTACT_COLOR = (255, 120, 0)
+#: Contact-force arrows are drawn this long per newton [m/N] (1 m per 2 kN).
+CONTACT_ARROW_M_PER_N = 5e-4
 
 
 @dataclass(frozen=True)
@@ -97,6 +125,9 @@ class VehicleGeometry:
             so the tracks stand on the ground.
         track_center_z_m: Height of the track box centres above the body origin [m].
         hull_center_z_m: Height of the hull box centre above the body origin [m].
+        parts: The vehicle model's geoms (:class:`tracksim.physics.vehicle.VisualGeom`: ``kind``, ``size``,
+            ``pos``, ``quat_wxyz``, ``rgba``); when given they are drawn instead of the three boxes, with a belt
+            outline around each side's rollers and pads.
     """
 
     hull_half_size_m: tuple[float, float, float] = (1.2, 0.6, 0.3)
@@ -106,6 +137,7 @@ class VehicleGeometry:
     track_half_height_m: float = 0.3
     track_center_z_m: float = 0.0
     hull_center_z_m: float = 0.0
+    parts: tuple[Any, ...] = ()
 
     def __post_init__(self) -> None:
         if len(self.hull_half_size_m) != 3 or not all(h > 0 for h in self.hull_half_size_m):
@@ -123,6 +155,56 @@ def entity_name(controller: str) -> str:
 def run_entity(controller: str, run_index: int) -> str:
     """Entity-path suffix of one run: ``<controller>/run<k>``."""
     return f"{entity_name(controller)}/run{run_index}"
+
+
+def run_root(controller: str, run_index: int) -> str:
+    """Root of one run's entity subtree: ``/runs/<controller>/run<k>``."""
+    return f"{RUNS_ROOT}/{run_entity(controller, run_index)}"
+
+
+def belt_outline(parts: Sequence[Any], side_y_sign: float, samples: int = 16) -> npt.NDArray[np.float64]:
+    """Closed loop (N, 3) around one side's rollers and pads in the body x–z plane: the belt as drawn [m].
+
+    The convex hull of the circles of the rollers (cylinders) and pads (spheres) whose centre has y of sign
+    ``side_y_sign``, at the mean y of those parts.
+    """
+    from scipy.spatial import ConvexHull
+
+    circles = [(p.pos, p.size[0]) for p in parts if p.kind in ("cylinder", "sphere") and p.pos[1] * side_y_sign > 0]
+    if not circles:
+        return np.zeros((0, 3))
+    angles = np.linspace(0.0, 2.0 * np.pi, samples, endpoint=False)
+    xz = np.concatenate([np.column_stack([c[0] + r * np.cos(angles), c[2] + r * np.sin(angles)]) for c, r in circles])
+    loop = xz[ConvexHull(xz).vertices]
+    loop = np.vstack([loop, loop[:1]])
+    y = float(np.mean([c[1] for c, _ in circles]))
+    return np.column_stack([loop[:, 0], np.full(len(loop), y), loop[:, 1]])
+
+
+def track_slip(traj: Trajectory, gauge_m: float, min_belt_speed_mps: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """Longitudinal slip of each track, s = (v_belt − v_ground) / v_belt [-] (NaN where |v_belt| < the minimum).
+
+    v_ground = v_x ∓ ω·gauge/2 is the true ground speed at the track's centreline (left −, right +); s > 0 when
+    the belt runs faster than the ground passes (traction), s < 0 when slower (braking, or dragged along).
+    """
+    v_x, omega = np.asarray(traj["v_x_mps"], float), np.asarray(traj["omega_radps"], float)
+    out = []
+    for belt, sign in ((np.asarray(traj["belt_v_left_mps"], float), -1.0),
+                       (np.asarray(traj["belt_v_right_mps"], float), 1.0)):
+        ground = v_x + sign * omega * 0.5 * gauge_m
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slip = (belt - ground) / belt
+        slip[~(np.abs(belt) >= min_belt_speed_mps)] = np.nan
+        out.append(slip)
+    return out[0], out[1]
+
+
+def new_fix_rows(traj: Trajectory) -> npt.NDArray[np.bool_]:
+    """Rows at which a new navigation pose arrived (the held measurement changed; row 0 always)."""
+    meas = np.column_stack([traj["meas_x_m"], traj["meas_y_m"], traj["meas_yaw_rad"]])
+    if len(meas) == 0:
+        return np.zeros(0, dtype=bool)
+    return np.concatenate([[True], np.any(meas[1:] != meas[:-1], axis=1)])
 
 
 def wxyz_to_xyzw(quat_wxyz: npt.ArrayLike) -> npt.NDArray[np.float64]:
@@ -333,6 +415,11 @@ class RerunLog:
         self._vehicle = VehicleGeometry()
         self._ground: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
         self._closed = False
+        self._terrain: Any = None
+        self._terrain_stride: int | None = None
+        # (controller, run index) of every logged run, and the runs with a deformed terrain, for the blueprint.
+        self._runs: list[tuple[str, int]] = []
+        self._deformed: set[tuple[str, int]] = set()
         self._rr: Any = None
         self._rec: rr.RecordingStream | None = None
         if mode == "off":
@@ -351,7 +438,8 @@ class RerunLog:
             self.rrd_path = FsPath(out_dir) / RRD_FILE_NAME
         self._open_sinks(mode, url, blueprint, spawn_port)
         self._rec.send_recording_name(recording_name)
-        self._rec.log("/world", rr_module.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        # At the root: the 3D views show /world and /runs together.
+        self._rec.log("/", rr_module.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
 
     # ------------------------------------------------------------------ sinks
 
@@ -417,6 +505,9 @@ class RerunLog:
         if self._rec is None:
             return
         try:
+            if self._runs:
+                self._rec.send_blueprint(runs_blueprint(self._runs, self._deformed), make_active=True,
+                                         make_default=True)
             self._rec.flush(timeout_sec=10.0)
         except Exception as exc:  # noqa: BLE001 - still finalise the file
             logger.warning("rerun: flush failed (%s)", exc)
@@ -455,6 +546,7 @@ class RerunLog:
         if vehicle is not None:
             self._vehicle = vehicle
         if terrain is not None:
+            self._terrain, self._terrain_stride = terrain, terrain_stride
             vertices, triangles, colors = _terrain_arrays(terrain, terrain_stride)
             self._ground = terrain.height_at if hasattr(terrain, "height_at") else GroundHeight(vertices)
         if not self._active():
@@ -503,17 +595,27 @@ class RerunLog:
         rr_module, rec = self._require()
         traj = result.trajectory
         name = run_entity(result.controller, result.run_index)
+        root = run_root(result.controller, result.run_index)
+        if (result.controller, result.run_index) not in self._runs:
+            self._runs.append((result.controller, result.run_index))
         color = controller_color(result.controller)
         n = len(traj)
         t = np.asarray(traj["time_s"], dtype=np.float64) if "time_s" in traj else np.zeros(n)
         # One time column for every entity whose rows are all finite (the usual case): converted once.
         index = [rr_module.TimeColumn(TIMELINE, duration=_duration_index(t))]
         if n and all(c in traj for c in ("x_m", "y_m")):
-            self._log_vehicle(rr_module, rec, name, color, traj, t, index)
-            self._log_trail(rr_module, rec, name, color, traj, t)
+            self._log_vehicle(rr_module, rec, root, color, traj, t, index)
+            self._log_trail(rr_module, rec, root, color, traj, t)
         if n:
-            self._log_reference(rr_module, rec, name, color, traj, t, index)
-            self._log_series(rr_module, rec, result, name, color, traj, index)
+            self._log_reference(rr_module, rec, root, color, traj, t, index)
+            self._log_measurement(rr_module, rec, root, traj, t)
+            self._log_estimate(rr_module, rec, root, traj, t, index)
+            self._log_series(rr_module, rec, result, root, color, self._derived_columns(traj), index)
+        for time_s, heights_m in result.terrain_updates:
+            self.log_terrain_update(result.controller, result.run_index, time_s, heights_m)
+        contacts = result.contacts
+        if contacts is not None:
+            self.log_contacts(result.controller, result.run_index, *contacts)
         if events:
             text = f"{name}: {result.status}"
             if result.time_to_finish_s is not None:
@@ -525,6 +627,116 @@ class RerunLog:
             self._send_events(entity_name(result.controller),
                               [float(t[0]) if n else 0.0, float(t[-1]) if n else 0.0],
                               [f"{name}: start (seed {result.seed})", text], ["info", level])
+
+    def _derived_columns(self, traj: Trajectory) -> Trajectory:
+        """``traj`` plus the series computed for the log: per-track slip, EKF pose error, time since the last fix."""
+        cols = dict(traj.columns)
+        if all(c in traj for c in ("v_x_mps", "omega_radps", "belt_v_left_mps", "belt_v_right_mps")):
+            cols["slip_left"], cols["slip_right"] = track_slip(traj, self._vehicle.gauge_m)
+        if all(c in traj for c in ("diag_ekf_x_m", "diag_ekf_y_m", "diag_ekf_yaw_rad", "x_m", "y_m", "yaw_rad")):
+            cols["ekf_error_x_m"] = traj["diag_ekf_x_m"] - traj["x_m"]
+            cols["ekf_error_y_m"] = traj["diag_ekf_y_m"] - traj["y_m"]
+            cols["ekf_error_yaw_rad"] = np.angle(np.exp(1j * (traj["diag_ekf_yaw_rad"] - traj["yaw_rad"])))
+        if all(c in traj for c in ("meas_x_m", "meas_y_m", "meas_yaw_rad", "time_s")):
+            t = np.asarray(traj["time_s"], float)
+            last_fix = np.maximum.accumulate(np.where(new_fix_rows(traj), np.arange(len(t)), 0))
+            cols["fix_age_s"] = t - t[last_fix]
+        return Trajectory(cols)
+
+    def _log_measurement(self, rr_module: Any, rec: Any, root: str, traj: Trajectory, t: np.ndarray) -> None:
+        """Each navigation fix as a point at its arrival time; the 3D view keeps the points up to the cursor."""
+        if not all(c in traj for c in ("meas_x_m", "meas_y_m", "meas_yaw_rad")):
+            return
+        rows = new_fix_rows(traj) & np.isfinite(traj["meas_x_m"]) & np.isfinite(traj["meas_y_m"])
+        if not rows.any():
+            return
+        xy = np.column_stack([traj["meas_x_m"][rows], traj["meas_y_m"][rows]])
+        entity = f"{root}/measurement"
+        rec.log(entity, self._static(("measurement",), lambda: rr_module.Points3D.from_fields(
+            colors=[_MEASUREMENT_COLOR], radii=[0.06])), static=True)
+        rec.send_columns(entity, indexes=[rr_module.TimeColumn(TIMELINE, duration=_duration_index(t[rows]))],
+                         columns=rr_module.Points3D.columns(positions=self._lift(xy) + [0.0, 0.0, 0.02]))
+
+    def _log_estimate(self, rr_module: Any, rec: Any, root: str, traj: Trajectory, t: np.ndarray,
+                      index: list[Any]) -> None:
+        """The EKF's pose estimate as a moving arrow (pose-measured EKFs: HBZ's ICR EKF, ADRC's disturbance EKF)."""
+        if not all(c in traj for c in ("diag_ekf_x_m", "diag_ekf_y_m", "diag_ekf_yaw_rad")):
+            return
+        pose = np.column_stack([traj["diag_ekf_x_m"], traj["diag_ekf_y_m"], traj["diag_ekf_yaw_rad"]])
+        finite = np.all(np.isfinite(pose), axis=1)
+        if not finite.any():
+            return
+        entity = f"{root}/estimate"
+        rec.send_columns(entity, indexes=self._rows(rr_module, t, finite, index),
+                         columns=rr_module.Transform3D.columns(translation=self._lift(pose[finite, :2]),
+                                                               quaternion=yaw_to_xyzw(pose[finite, 2])))
+        rec.log(f"{entity}/arrow", self._static(("estimate",), lambda: rr_module.Arrows3D(
+            origins=[[0.0, 0.0, 0.05]], vectors=[[1.5, 0.0, 0.0]], radii=[0.04], colors=[_ESTIMATE_COLOR],
+            labels=["EKF"])), static=True)
+
+    def log_contacts(self, controller: str, run_index: int, times_s: npt.ArrayLike, points_m: Sequence[Any],
+                     forces_n: Sequence[Any]) -> None:
+        """Pad contact forces of one run as arrows at their contact points (world frame).
+
+        Args:
+            controller, run_index: The run.
+            times_s: (T,) sample times [s].
+            points_m: T arrays (n_i, 3) of contact points [m].
+            forces_n: T arrays (n_i, 3) of contact forces on the vehicle [N]; drawn at
+                :data:`CONTACT_ARROW_M_PER_N`.
+        """
+        if not self._active():
+            return
+        rr_module, rec = self._require()
+        counts = np.array([len(p) for p in points_m], dtype=np.int64)
+        if counts.sum() == 0:
+            return
+        origins = np.concatenate([np.asarray(p, float).reshape(-1, 3) for p in points_m])
+        vectors = np.concatenate([np.asarray(f, float).reshape(-1, 3) for f in forces_n]) * CONTACT_ARROW_M_PER_N
+        entity = f"{run_root(controller, run_index)}/contacts"
+        rec.log(entity, self._static(("contacts",), lambda: rr_module.Arrows3D.from_fields(
+            colors=[_CONTACT_COLOR], radii=[0.02])), static=True)
+        rec.send_columns(entity, indexes=[rr_module.TimeColumn(TIMELINE, duration=_duration_index(times_s))],
+                         columns=rr_module.Arrows3D.columns(origins=origins, vectors=vectors).partition(lengths=counts))
+
+    def log_terrain_update(self, controller: str, run_index: int, time_s: float, heights_m: npt.ArrayLike) -> None:
+        """The terrain of one run after the soil deformed, at ``time_s`` [s] (the hook of a deformable terrain).
+
+        ``heights_m`` (nrow, ncol) [m] are the vertex heights on the grid of the scene's terrain (the
+        ``heights_m`` layout of :class:`tracksim.physics.terrain.Terrain`). The run's ``terrain`` entity gets the
+        decimated mesh's vertex positions at ``time_s`` (triangles and colours are static, logged with the first
+        update together with the undeformed heights at t = 0), and that run's 3D views hide the shared
+        undeformed terrain. Each update costs 12 bytes per drawn vertex (≈ 100 kB for a 256² grid at stride 2):
+        call it about once per simulated second, not every step.
+
+        Raises:
+            ValueError: no terrain in the scene (:meth:`log_scene`) or heights of another shape.
+        """
+        if not self._active():
+            return
+        if self._terrain is None or not hasattr(self._terrain, "heights_m"):
+            raise ValueError("log_terrain_update: the scene has no grid terrain (call log_scene with a Terrain first)")
+        heights = np.asarray(heights_m, dtype=np.float64)
+        if heights.shape != self._terrain.heights_m.shape:
+            raise ValueError(f"heights_m: shape {heights.shape}, the terrain grid is {self._terrain.heights_m.shape}")
+        import dataclasses
+
+        rr_module, rec = self._require()
+        entity = f"{run_root(controller, run_index)}/terrain"
+        stride = self._terrain_stride if self._terrain_stride is not None else auto_stride(self._terrain)
+        deformed = dataclasses.replace(self._terrain, heights_m=heights)
+        vertices, triangles, colors = _terrain_arrays(deformed, stride)
+        key = (controller, run_index)
+        if key not in self._deformed:
+            self._deformed.add(key)
+            base, _, base_colors = _terrain_arrays(self._terrain, stride)
+            rec.log(entity, rr_module.Mesh3D.from_fields(triangle_indices=triangles, vertex_colors=base_colors),
+                    static=True)
+            rec.set_time(TIMELINE, duration=np.timedelta64(0, "ns"))
+            rec.log(entity, rr_module.Mesh3D.from_fields(vertex_positions=base))
+        rec.set_time(TIMELINE, duration=_duration_index([time_s])[0])
+        rec.log(entity, rr_module.Mesh3D.from_fields(vertex_positions=vertices))
+        rec.reset_time()
 
     @staticmethod
     def _static(key: tuple[Any, ...], make: Callable[[], Any]) -> list[Any]:
@@ -558,9 +770,9 @@ class RerunLog:
             quat = yaw_to_xyzw(yaw)
         return np.column_stack([x, y, z]), quat
 
-    def _log_vehicle(self, rr_module: Any, rec: Any, name: str, color: tuple[int, int, int], traj: Trajectory,
+    def _log_vehicle(self, rr_module: Any, rec: Any, root: str, color: tuple[int, int, int], traj: Trajectory,
                      t: np.ndarray, index: list[Any]) -> None:
-        base = f"/world/vehicle/{name}"
+        base = f"{root}/vehicle"
         pos, quat = self._pose_xyz_quat(traj)
         finite = np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(quat), axis=1)
         rec.send_columns(
@@ -570,6 +782,10 @@ class RerunLog:
         )
         g = self._vehicle
         solid = rr_module.components.FillMode.Solid
+        if g.parts:
+            for entity, make in self._part_archetypes(rr_module, g, color).items():
+                rec.log(f"{base}/{entity}", self._static(("part", entity, g, color), make), static=True)
+            return
         rec.log(f"{base}/hull", self._static(("hull", g, color), lambda: rr_module.Boxes3D(
             half_sizes=[g.hull_half_size_m], centers=[[0.0, 0.0, g.hull_center_z_m]], colors=[color],
             fill_mode=solid)), static=True)
@@ -579,7 +795,38 @@ class RerunLog:
                 half_sizes=[half], centers=[[0.0, sign * g.gauge_m / 2, g.track_center_z_m]], colors=[_TRACK_COLOR],
                 fill_mode=solid)), static=True)
 
-    def _log_trail(self, rr_module: Any, rec: Any, name: str, color: tuple[int, int, int], traj: Trajectory,
+    @staticmethod
+    def _part_archetypes(rr_module: Any, g: VehicleGeometry, color: tuple[int, int, int]) -> dict[str, Any]:
+        """Factories of the static archetypes drawing the model's geoms: hull (in the controller's colour),
+        rollers, pads and the belt outlines."""
+        def rgb(part: Any) -> list[int]:
+            return [int(round(255 * c)) for c in part.rgba[:3]]
+
+        boxes = [p for p in g.parts if p.kind == "box"]
+        cylinders = [p for p in g.parts if p.kind == "cylinder"]
+        spheres = [p for p in g.parts if p.kind == "sphere"]
+        solid = rr_module.components.FillMode.Solid
+        out: dict[str, Any] = {}
+        if boxes:
+            out["hull"] = lambda: rr_module.Boxes3D(
+                half_sizes=[p.size for p in boxes], centers=[p.pos for p in boxes],
+                quaternions=[wxyz_to_xyzw(p.quat_wxyz) for p in boxes], colors=[color] * len(boxes), fill_mode=solid)
+        if cylinders:
+            out["rollers"] = lambda: rr_module.Cylinders3D(
+                lengths=[2.0 * p.size[1] for p in cylinders], radii=[p.size[0] for p in cylinders],
+                centers=[p.pos for p in cylinders], quaternions=[wxyz_to_xyzw(p.quat_wxyz) for p in cylinders],
+                colors=[rgb(p) for p in cylinders], fill_mode=solid)
+        if spheres:
+            out["pads"] = lambda: rr_module.Ellipsoids3D(
+                half_sizes=[[p.size[0]] * 3 for p in spheres], centers=[p.pos for p in spheres],
+                colors=[rgb(p) for p in spheres], fill_mode=solid)
+        loops = [belt_outline(g.parts, sign) for sign in (1.0, -1.0)]
+        loops = [loop for loop in loops if len(loop)]
+        if loops:
+            out["belts"] = lambda: rr_module.LineStrips3D(loops, radii=[0.025], colors=[_TRACK_COLOR])
+        return out
+
+    def _log_trail(self, rr_module: Any, rec: Any, root: str, color: tuple[int, int, int], traj: Trajectory,
                    t: np.ndarray) -> None:
         xy = np.column_stack([traj["x_m"], traj["y_m"]]).astype(np.float64)
         z = np.asarray(traj["z_m"], np.float64) if "z_m" in traj else np.zeros(len(xy))
@@ -596,13 +843,13 @@ class RerunLog:
         if len(keep) < 2:
             return
         segments = np.stack([pts[keep[:-1]], pts[keep[1:]]], axis=1)
-        entity = f"/world/trails/{name}"
+        entity = f"{root}/trail"
         rec.log(entity, self._static(("trail", color), lambda: rr_module.LineStrips3D.from_fields(
             colors=[color], radii=[0.03])), static=True)
         rec.send_columns(entity, indexes=[rr_module.TimeColumn(TIMELINE, duration=_duration_index(tf[keep[1:]]))],
                          columns=rr_module.LineStrips3D.columns(strips=segments))
 
-    def _log_reference(self, rr_module: Any, rec: Any, name: str, color: tuple[int, int, int], traj: Trajectory,
+    def _log_reference(self, rr_module: Any, rec: Any, root: str, color: tuple[int, int, int], traj: Trajectory,
                        t: np.ndarray, index: list[Any]) -> None:
         if not ("diag_ref_x_m" in traj and "diag_ref_y_m" in traj):
             return
@@ -610,27 +857,27 @@ class RerunLog:
         finite = np.all(np.isfinite(xy), axis=1)
         if not np.any(finite):
             return
-        base = f"/world/reference/{name}"
+        base = f"{root}/reference"
         rec.send_columns(base, indexes=self._rows(rr_module, t, finite, index),
                          columns=rr_module.Transform3D.columns(translation=self._lift(xy[finite])))
         rec.log(f"{base}/point", self._static(("reference", color), lambda: rr_module.Points3D(
             [[0.0, 0.0, 0.0]], radii=[0.12], colors=[_shade(color, 2, 2)])), static=True)
 
-    def _log_series(self, rr_module: Any, rec: Any, result: RunResult, name: str, color: tuple[int, int, int],
+    def _log_series(self, rr_module: Any, rec: Any, result: RunResult, root: str, color: tuple[int, int, int],
                     traj: Trajectory, index: list[Any]) -> None:
         label = f"{result.controller} run{result.run_index}"
         groups: list[tuple[str, list[tuple[str, str]]]] = []
         for group, cols in _SERIES_GROUPS:
             present = [(c, lab) for c, lab in cols if c in traj and np.any(np.isfinite(traj[c]))]
             if present:
-                groups.append((f"/plots/{group}/{name}", present))
+                groups.append((f"{root}/plots/{group}", present))
         # The remaining diagnostics share one view anyway, so they share one entity too: one series each (their
         # legend toggles them) rather than an entity each, which would cost two chunks per diagnostic and run.
         other = [(col, col[5:]) for col in traj.names
                  if col.startswith("diag_") and col not in _GROUPED_COLUMNS and col not in _SPATIAL_DIAGNOSTICS
                  and np.any(np.isfinite(traj[col]))]
         if other:
-            groups.append((f"/plots/diag/{name}", other))
+            groups.append((f"{root}/plots/diag", other))
         for entity, present in groups:
             k = len(present)
             # Colours and widths depend only on the controller and the series count: converted once per process.
@@ -675,27 +922,72 @@ class RerunLog:
             self.log_run(result)
 
 
-def default_blueprint() -> Any:
-    """The layout: 3D scene (trails up to the cursor) | time series tabs over the event log."""
+def _up_to_cursor() -> Any:
     import rerun.blueprint as rrb
 
-    up_to_cursor = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
-                                        end=rrb.TimeRangeBoundary.cursor_relative())
-    series = [
-        rrb.TimeSeriesView(origin="/plots/speed", name="speed [m/s]"),
-        rrb.TimeSeriesView(origin="/plots/yaw_rate", name="yaw rate [rad/s]"),
-        rrb.TimeSeriesView(origin="/plots/belt_speed", name="belt speeds [m/s]"),
-        rrb.TimeSeriesView(origin="/plots/icr", name="ICR estimate vs fit [m]"),
-        rrb.TimeSeriesView(origin="/plots/alpha_beta", name="ADRC α/β"),
-        rrb.TimeSeriesView(origin="/plots/diag", name="other diagnostics"),
-    ]
+    return rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
+                                end=rrb.TimeRangeBoundary.cursor_relative())
+
+
+def default_blueprint() -> Any:
+    """The layout before any run is known (a live viewer): 3D scene | every series | event log."""
+    import rerun.blueprint as rrb
+
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin="/world", name="3D", time_ranges=up_to_cursor),
+            rrb.Spatial3DView(origin="/", name="3D", time_ranges=_up_to_cursor(),
+                              contents=["+ /world/**", f"+ {RUNS_ROOT}/**", f"- {RUNS_ROOT}/*/*/plots/**"]),
+            rrb.Vertical(rrb.TimeSeriesView(origin=RUNS_ROOT, name="all series"),
+                         rrb.TextLogView(origin="/events", name="events"), row_shares=[3, 1]),
+            column_shares=[3, 2],
+        ),
+        collapse_panels=True,
+    )
+
+
+def run_view_contents(runs: Sequence[tuple[str, int]], deformed: set[tuple[str, int]] | frozenset = frozenset()
+                      ) -> list[str]:
+    """Query of a 3D view showing the scene and these runs only (without their series; without the undeformed
+    terrain if one of them deforms it)."""
+    contents = ["+ /world/**"]
+    for controller, k in runs:
+        root = run_root(controller, k)
+        contents += [f"+ {root}/**", f"- {root}/plots/**"]
+    if any(run in deformed for run in runs):
+        contents.append("- /world/terrain")
+    return contents
+
+
+def runs_blueprint(runs: Sequence[tuple[str, int]], deformed: set[tuple[str, int]] | frozenset = frozenset()) -> Any:
+    """The layout of a finished session: 3D tabs, one per run and one per run index with every controller (the
+    same seed), beside time-series views overlaying every run, over the event log.
+
+    Args:
+        runs: (controller, run index) of each logged run, in order.
+        deformed: The runs with a deformed terrain of their own.
+    """
+    import rerun.blueprint as rrb
+
+    views = [rrb.Spatial3DView(origin="/", name=f"{c} run{k}", time_ranges=_up_to_cursor(),
+                               contents=run_view_contents([(c, k)], deformed)) for c, k in runs]
+    indices = sorted({k for _, k in runs})
+    controllers = list(dict.fromkeys(c for c, _ in runs))
+    if len(controllers) > 1:
+        views += [rrb.Spatial3DView(origin="/", name=f"run{k}: all controllers", time_ranges=_up_to_cursor(),
+                                    contents=run_view_contents([(c, j) for c, j in runs if j == k], deformed))
+                  for k in indices]
+
+    def series(group: str, title: str) -> Any:
+        return rrb.TimeSeriesView(origin=RUNS_ROOT, name=title,
+                                  contents=[f"+ {run_root(c, k)}/plots/{group}" for c, k in runs])
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Tabs(*views, active_tab=0),
             rrb.Vertical(
-                rrb.TimeSeriesView(origin="/plots/cross_track", name="cross-track error y_e [m]"),
-                rrb.TimeSeriesView(origin="/plots/heading_error", name="heading error θ_e [rad]"),
-                rrb.Tabs(*series),
+                series("cross_track", "cross-track error y_e [m]"),
+                series("heading_error", "heading error θ_e [rad]"),
+                rrb.Tabs(*[series(group, title) for group, title in _SERIES_TITLES.items()]),
                 rrb.TextLogView(origin="/events", name="events"),
                 row_shares=[2, 2, 2, 1],
             ),

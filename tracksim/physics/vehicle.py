@@ -294,6 +294,55 @@ def build_physics(params: VehicleParams = THEMIS, terrain: Terrain | None = None
     return BuiltModel(physics=physics, mjcf_model=arena, params=params, hfield_id=hfield_id)
 
 
+@dataclass(frozen=True)
+class VisualGeom:
+    """One geom of the vehicle as drawn, in the chassis frame (x forward, y left, z up; origin at the CoM).
+
+    Attributes:
+        name: Geom name in the vehicle model (``hull``, ``roller_fL``, ``pad_L0`` …).
+        kind: ``"box"``, ``"cylinder"`` or ``"sphere"``.
+        size: MuJoCo ``geom_size``: box half extents, (radius, half length) of a cylinder, (radius,) of a sphere [m].
+        pos: Centre [m].
+        quat_wxyz: Orientation (w, x, y, z); a cylinder's axis is its local z.
+        rgba: Colour in [0, 1].
+    """
+
+    name: str
+    kind: str
+    size: tuple[float, ...]
+    pos: tuple[float, float, float]
+    quat_wxyz: tuple[float, float, float, float]
+    rgba: tuple[float, float, float, float]
+
+
+def visual_geoms(params: VehicleParams = THEMIS) -> list[VisualGeom]:
+    """The hull, rollers and pads of :func:`build_vehicle` where the compiled model puts them (suspension at rest).
+
+    The vehicle is compiled alone, so its chassis sits at the world origin and the world poses of the geoms are
+    their chassis-frame poses.
+    """
+    import mujoco
+
+    physics = mjcf.Physics.from_mjcf_model(build_vehicle(params))
+    m, d = physics.model.ptr, physics.data.ptr
+    mujoco.mj_forward(m, d)
+    kinds = {int(mujoco.mjtGeom.mjGEOM_BOX): "box", int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
+             int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere"}
+    geoms = []
+    for g in range(m.ngeom):
+        kind = kinds.get(int(m.geom_type[g]))
+        if kind is None:
+            continue
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, d.geom_xmat[g])
+        size = m.geom_size[g][:{"box": 3, "cylinder": 2, "sphere": 1}[kind]]
+        geoms.append(VisualGeom(
+            name=mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g).rsplit("/", 1)[-1], kind=kind,
+            size=tuple(float(v) for v in size), pos=tuple(float(v) for v in d.geom_xpos[g]),  # type: ignore[arg-type]
+            quat_wxyz=tuple(float(v) for v in quat), rgba=tuple(float(v) for v in m.geom_rgba[g])))  # type: ignore[arg-type]
+    return geoms
+
+
 def write_model_xml(path: str | Path = MODEL_DIR / "themis.xml", params: VehicleParams = THEMIS) -> Path:
     """Write the vehicle on a flat plane as a standalone MJCF file (for viewing, e.g. ``python -m mujoco.viewer``)."""
     arena = build_arena(params, None)
