@@ -240,3 +240,45 @@ def test_run_exits_1_when_a_run_raises(tmp_path: Path, capsys: pytest.CaptureFix
     assert "hbz run 0: error: RuntimeError: boom" in out
     assert "Traceback" not in err and "raised an exception" in err
     assert (tmp_path / "o" / "runs" / "morin_run0.csv").exists()
+
+
+def test_list_shows_names_and_descriptions_and_path_gives_the_files(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run_cli(capsys, ["list"])
+    assert code == 0 and ".toml" not in out and "scenarios/" not in out
+    code, out, _ = run_cli(capsys, ["list", "--path"])
+    assert code == 0
+    files = {line.split()[0]: Path(line.split()[1]) for line in out.splitlines()}
+    assert files == {f.stem: f for f in shipped_scenarios()} and all(f.is_file() for f in files.values())
+
+
+def test_show_prints_the_scenario_file_to_copy(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run_cli(capsys, ["show", "table3-ideal"])
+    assert code == 0
+    assert out == (REPO / "scenarios" / "table3-ideal.toml").read_text(encoding="utf-8")
+    code, out, _ = run_cli(capsys, ["show", "table3-ideal", "--path"])
+    assert code == 0 and Path(out.strip()) == REPO / "scenarios" / "table3-ideal.toml"
+    code, _, err = run_cli(capsys, ["show", "table9"])
+    assert code == 2
+    assert_one_line_error(err, "'table9'", "not a shipped scenario", "table3-ideal")
+
+
+def test_run_takes_a_shipped_scenario_by_name_from_any_directory(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_cli(capsys, ["run", "table3-ideal", "--runs", "1", "--controllers", "morin", "--out", "o",
+                                      "--rerun", "off", "--no-plots"])
+    assert code == 0, err
+    assert (tmp_path / "o" / "scenario.toml").read_text() == (REPO / "scenarios" / "table3-ideal.toml").read_text()
+    code, _, err = run_cli(capsys, ["run", "table3-idael"])
+    assert code == 2
+    assert_one_line_error(err, "'table3-idael'", "not a shipped scenario")
+    code, _, err = run_cli(capsys, ["run", "table3-idael.toml"])
+    assert code == 2
+    assert_one_line_error(err, "table3-idael.toml", "not found")
+
+
+def test_version(capsys: pytest.CaptureFixture[str]) -> None:
+    from importlib import metadata
+
+    code, out, _ = run_cli(capsys, ["--version"])
+    assert code == 0 and out.strip() == f"tracksim {metadata.version('tracksim')}"

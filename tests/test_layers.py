@@ -22,15 +22,21 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 LAYERS = ("tracksim_controllers", "tracksim.core", "tracksim.physics", "tracksim.output", "tracksim.experiments",
           "tracksim.envs", "tracksim.cli")
-# Top-level modules of the tracksim package that belong to no layer: they import nothing of tracksim.
-UNLAYERED = ("tracksim", "tracksim.__main__")
+# Modules of the tracksim package that belong to no layer: they import nothing of tracksim (the package root and the
+# data packages of the shipped scenarios and vehicle models).
+UNLAYERED = ("tracksim", "tracksim.__main__", "tracksim.scenarios", "tracksim.models")
 FORBIDDEN_IN_CONTROLLERS = ("mujoco", "dm_control", "rerun", "tracksim")
 
 
+SETUPTOOLS = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+
+
 def _source_modules() -> dict[str, Path]:
-    """Module name -> file for every module of tracksim/ and controllers/ (installed as tracksim_controllers)."""
+    """Module name -> file for every module of tracksim/ and of the directories that pyproject.toml's package-dir
+    maps to other import names (controllers/ as tracksim_controllers, scenarios/ and models/ as data packages)."""
     found = {}
-    for root, package in ((REPO / "tracksim", "tracksim"), (REPO / "controllers", "tracksim_controllers")):
+    roots = [(REPO / "tracksim", "tracksim")] + [(REPO / d, p) for p, d in SETUPTOOLS["package-dir"].items()]
+    for root, package in roots:
         for file in sorted(root.rglob("*.py")):
             parts = file.relative_to(root).with_suffix("").parts
             if parts[-1] == "__init__":
@@ -163,6 +169,5 @@ def test_the_check_catches_a_controller_importing_the_simulator(tmp_path: Path, 
 
 def test_pyproject_lists_every_package() -> None:
     """setuptools gets an explicit package list (the controllers are mapped to another import name)."""
-    config = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
     packages = {name for name, file in MODULES.items() if file.name == "__init__.py"}
-    assert set(config["packages"]) == packages
+    assert set(SETUPTOOLS["packages"]) == packages

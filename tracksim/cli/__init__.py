@@ -17,6 +17,7 @@ from tracksim.cli.common import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, Parser, U
 COMMANDS = {
     "run": "run",
     "list": "listing",
+    "show": "show",
     "reproduce": "reproduce",
     "characterize": "characterize",
     "field-check": "field_check",
@@ -27,10 +28,20 @@ def _command(name: str):  # noqa: ANN202 - a module
     return importlib.import_module(f"tracksim.cli.{COMMANDS[name]}")
 
 
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("tracksim")
+    except metadata.PackageNotFoundError:  # run from a source tree that is not installed
+        return "unknown (not installed)"
+
+
 def build_parser() -> Parser:
     """The argument parser (exposed for docs and tests)."""
     parser = Parser(prog="tracksim", description="3D physics test bench for path-following controllers of tracked "
                                                 "UGVs (Tisland et al., SPIE 2022).")
+    parser.add_argument("--version", action="version", version=f"tracksim {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
     for name in COMMANDS:

@@ -83,6 +83,25 @@ def write_json_file(path: str, obj: Any) -> None:
     write_json(FsPath(path), obj)
 
 
+def shipped_scenario_file(name: str, prog: str) -> FsPath:
+    """The shipped scenario ``name`` (see ``tracksim list``), or a :class:`UsageError` naming the choices."""
+    from tracksim.experiments.scenario import shipped_scenario, shipped_scenarios
+
+    file = shipped_scenario(name)
+    if file is None:
+        names = ", ".join(f.stem for f in shipped_scenarios())
+        raise UsageError(f"{prog}: {name!r} is not a shipped scenario; choose one of {names}")
+    return file
+
+
+def scenario_argument(text: str, prog: str) -> FsPath:
+    """A scenario given on the command line: an existing file, else the name of a shipped scenario."""
+    path = FsPath(text)
+    if path.exists() or path.suffix == ".toml" or len(path.parts) > 1:
+        return path  # a file: the loader reports a missing or unreadable one in its own words
+    return shipped_scenario_file(text, prog)
+
+
 def check_json_target(path: str | None, prog: str) -> None:
     if path is None:
         return

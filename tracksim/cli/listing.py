@@ -1,4 +1,4 @@
-"""``tracksim list``: the shipped scenarios, one line each."""
+"""``tracksim list``: the shipped scenarios, one line each (name, plant, k, controllers, description)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ HELP = "list the shipped scenarios"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """No options."""
+    parser.add_argument("--path", action="store_true",
+                        help="print each scenario's file instead of its description (to copy and edit)")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -22,14 +23,15 @@ def main(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     width = max(len(f.stem) for f in files)
     for file in files:
+        if args.path:
+            print(f"{file.stem:<{width}}  {file}")
+            continue
         try:
             head = read_scenario_header(file)
         except ScenarioError as exc:
             print(f"{file.stem:<{width}}  (invalid: {exc})")
             continue
-        rel = file.relative_to(SCENARIOS_DIR.parent)
         ctrl = ",".join(head["controllers"])
         description = " ".join(str(head["description"]).split())  # a multi-line TOML string stays on one line
-        print(f"{file.stem:<{width}}  {head['plant']!s:<9}  k={head['runs']!s:<2}  {ctrl:<15}  {description}"
-              f"  [{rel}]")
+        print(f"{file.stem:<{width}}  {head['plant']!s:<9}  k={head['runs']!s:<2}  {ctrl:<15}  {description}")
     return EXIT_OK

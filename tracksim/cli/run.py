@@ -19,6 +19,7 @@ from tracksim.cli.common import (
     err,
     positive_float,
     runs_option,
+    scenario_argument,
     seed_option,
 )
 
@@ -27,7 +28,8 @@ RERUN_MODES = ("save", "spawn", "connect", "off")
 
 
 def add_arguments(run: argparse.ArgumentParser) -> None:
-    run.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML), e.g. scenarios/sand-curved.toml")
+    run.add_argument("scenario", metavar="SCENARIO",
+                     help="a shipped scenario's name (see tracksim list) or a scenario file (TOML)")
     run.add_argument("--controllers", nargs="+", metavar="NAME",
                      help="subset of the scenario's controllers (space or comma separated)")
     run.add_argument("--runs", type=runs_option, metavar="K", help="number of runs per controller")
@@ -69,7 +71,7 @@ def main(args: argparse.Namespace) -> int:
 
     rerun_mode, rerun_url = _parse_rerun(args.rerun)
     names = _split_names(args.controllers)
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(scenario_argument(args.scenario, "tracksim run"))
     specs = select_controllers(scenario, names)  # raises ScenarioError before anything is written
     if args.out == "":
         raise UsageError("tracksim run: --out: '' is not a directory name")

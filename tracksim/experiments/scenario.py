@@ -70,6 +70,7 @@ import types
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path as FsPath
 from typing import Any, Literal
 
@@ -91,6 +92,7 @@ __all__ = [
     "StopSpec",
     "load_scenario",
     "read_scenario_header",
+    "shipped_scenario",
     "shipped_scenarios",
     "SCENARIOS_DIR",
     "MAX_RUNS",
@@ -98,8 +100,9 @@ __all__ = [
     "SEED_INTERVAL",
 ]
 
-#: The shipped scenarios (``scenarios/`` at the repository root).
-SCENARIOS_DIR = FsPath(__file__).resolve().parents[2] / "scenarios"
+#: The shipped scenarios: ``scenarios/`` of the repository, installed as package data of ``tracksim.scenarios`` (a
+#: directory on disk in an editable and in a wheel install alike).
+SCENARIOS_DIR = FsPath(resources.files("tracksim.scenarios"))
 
 _MISSING: Any = object()
 PATH_SHAPES = ("straight", "circle", "segments", "figure3", "curved", "waypoints")
@@ -738,6 +741,11 @@ def read_scenario_header(path: str | FsPath) -> dict[str, Any]:
 def shipped_scenarios() -> list[FsPath]:
     """The scenario files shipped in ``scenarios/``, sorted by name."""
     return sorted(SCENARIOS_DIR.glob("*.toml"))
+
+
+def shipped_scenario(name: str) -> FsPath | None:
+    """The shipped scenario file called ``name`` (its file name without ``.toml``), or None."""
+    return next((file for file in shipped_scenarios() if file.stem == name), None)
 
 
 def _read_toml(file: str) -> dict[str, Any]:

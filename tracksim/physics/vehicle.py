@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -31,7 +32,9 @@ if TYPE_CHECKING:
     from tracksim.physics.terrain import Terrain
 
 GRAVITY_MPS2 = 9.81
-MODEL_DIR = Path(__file__).resolve().parents[2] / "models" / "themis"
+#: The vehicle model's files: ``models/themis`` of the repository, installed as package data of ``tracksim.models``
+#: (a directory on disk in an editable and in a wheel install alike).
+MODEL_DIR = Path(resources.files("tracksim.models")) / "themis"
 DEFAULT_PARAMS_FILE = MODEL_DIR / "params.toml"
 VEHICLE_NAMESCOPE = "themis"
 
