@@ -5,12 +5,16 @@
   Figure-3-like path.
 * physics_rtf: the same for ``MujocoPlant.step`` alone (MuJoCo + the numpy terrain layer), replaying that run's
   belt-speed commands open loop, so both figures cover the same manoeuvres.
+* bare_mujoco_rtf: the limit: the same compiled model (same solver options) stepped by ``mj_step`` alone, the
+  commands written straight to the belts' surfacevel (no drive, no terrain layer, no divergence check).
+* bare_mujoco_rtf_by_solver: bare_mujoco_rtf with each of MuJoCo's CG and Newton solvers, for the solver choice.
 
 Both are measured in one run on one core, ``--repeats`` times alternately (default 5). Times are this process's
 CPU time (``time.process_time``: everything here is single-threaded and does no I/O, so on an idle core it equals
 wall time, and other processes on the shared 2-core machines do not distort it); wall-clock factors are in the JSON
 too. The ratio is the median over repeats of each closed loop against the physics replay next to it; the reported
-factors are medians. Usage: ``python bench/realtime.py [--json FILE] [--repeats N]``.
+factors are medians; closed_loop_over_bare is the median per-repeat ratio of the closed loop to the bare model.
+Usage: ``python bench/realtime.py [--json FILE] [--repeats N]``.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
+import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import tracksim_controllers as controllers  # noqa: E402  (imported here so that no repeat pays for imports)
 
@@ -73,29 +78,59 @@ def physics_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray,
     return len(commands) * dt_s / cpu, len(commands) * dt_s / wall
 
 
+def bare_mujoco_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, dt_s: float = 0.02,
+                    solver: str | None = None) -> float:
+    """CPU RTF of ``mj_step`` alone on the plant's compiled model, the commands held as belt speeds for ``dt_s``."""
+    plant = MujocoPlant(terrain)
+    if solver is not None:
+        plant.model.opt.solver = getattr(mujoco.mjtSolver, f"mjSOL_{solver.upper()}")
+    plant.reset(pose)
+    m, d, belts = plant.model, plant.data, plant.terrain_layer.set_belt_speeds
+    nstep = round(dt_s / plant.timestep_s)
+    start_cpu = time.process_time()
+    for v_left, v_right in commands:
+        belts(float(v_left), float(v_right))
+        mujoco.mj_step(m, d, nstep=nstep)
+    return len(commands) * dt_s / (time.process_time() - start_cpu)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--json", metavar="FILE", help="write the result as JSON")
     parser.add_argument("--repeats", type=int, default=5, help="alternate measurements; medians are reported")
     args = parser.parse_args(argv)
     terrain = rough_sand()
-    physics_runs, loop_runs = [], []
+    physics_runs, loop_runs, bare_runs = [], [], []
+    by_solver: dict[str, list[float]] = {"CG": [], "Newton": []}
     for _ in range(max(1, args.repeats)):
         loop_runs.append(closed_loop_run(terrain))
-        physics_runs.append(physics_rtf(terrain, loop_runs[-1][4], loop_runs[-1][5]))
+        pose, commands = loop_runs[-1][4], loop_runs[-1][5]
+        physics_runs.append(physics_rtf(terrain, pose, commands))
+        bare_runs.append(bare_mujoco_rtf(terrain, pose, commands))
+        for solver, runs in by_solver.items():
+            runs.append(bare_mujoco_rtf(terrain, pose, commands, solver=solver))
     phys = float(np.median([p[0] for p in physics_runs]))
     loop = float(np.median([r[0] for r in loop_runs]))
+    bare = float(np.median(bare_runs))
     ratio = float(np.median([r[0] / p[0] for r, p in zip(loop_runs, physics_runs, strict=True)]))
+    over_bare = float(np.median([r[0] / b for r, b in zip(loop_runs, bare_runs, strict=True)]))
     loop_sim_s, status = loop_runs[0][2], loop_runs[0][3]
     result = {"physics_rtf": phys, "closed_loop_rtf": loop, "closed_loop_over_physics": ratio,
+              "bare_mujoco_rtf": bare, "closed_loop_over_bare": over_bare, "bare_mujoco_rtf_runs": bare_runs,
+              "bare_mujoco_rtf_by_solver": {k: float(np.median(v)) for k, v in by_solver.items()},
+              "bare_mujoco_rtf_by_solver_runs": by_solver,
               "physics_rtf_runs": [p[0] for p in physics_runs], "closed_loop_rtf_runs": [r[0] for r in loop_runs],
               "physics_rtf_wall_runs": [p[1] for p in physics_runs],
               "closed_loop_rtf_wall_runs": [r[1] for r in loop_runs],
               "closed_loop_sim_s": loop_sim_s, "closed_loop_status": status,
               "terrain": repr(terrain), "controller": "hbz paper-real", "timestep_s": 0.002,
+              "solver": mujoco.mjtSolver(MujocoPlant(None).model.opt.solver).name,
               "cpu_count": os.cpu_count(), "load_average": os.getloadavg()}
     print(f"physics RTF      {phys:6.1f}x  (the closed loop's commands replayed open loop)")
     print(f"closed-loop RTF  {loop:6.1f}x  ({loop_sim_s:.1f} s simulated, run {status}); ratio {ratio:.2f}")
+    print(f"bare mj_step RTF {bare:6.1f}x  (same model, no Python layer); closed loop / bare {over_bare:.2f}")
+    by_solver_text = ", ".join(f"{k} {v:.1f}x" for k, v in result["bare_mujoco_rtf_by_solver"].items())
+    print(f"bare mj_step by solver: {by_solver_text}")
     print(f"(CPU time; wall clock: physics {np.median(result['physics_rtf_wall_runs']):.1f}x, closed loop "
           f"{np.median(result['closed_loop_rtf_wall_runs']):.1f}x)")
     if args.json:

@@ -145,3 +145,35 @@ def test_climbs_a_step_on_its_driven_rollers():
     state = plant.step(2.0, 2.0, 8.0)
     assert state.pose[0] > 6.0
     assert state.z_m == pytest.approx(THEMIS.com_height_m + 0.25, abs=0.02)
+
+
+def test_time_is_exact_for_any_call_duration():
+    # 300 calls of 1/30 s (a 30 Hz loop) are 10 s to within one physics step, whatever the layer period.
+    plant = MujocoPlant(None)
+    for _ in range(300):
+        state = plant.step(1.0, 1.0, 1.0 / 30.0)
+    assert abs(state.time_s - 10.0) <= 0.5 * plant.timestep_s + 1e-9
+    # dt = 4 ms and a 50 Hz loop: 50 calls are 1 s (the 10 ms layer period is not a multiple of 4 ms).
+    coarse = MujocoPlant(None, timestep_s=0.004)
+    times = [coarse.step(1.0, 1.0, 0.02).time_s for _ in range(50)]
+    assert np.allclose(np.diff(times), 0.02, atol=1e-9) and times[-1] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_belts_follow_the_drive_over_the_simulated_time_and_splitting_a_call_changes_nothing(plane_plant):
+    drive = TrackDrive(THEMIS.drive)
+    plane_plant.reset((0.0, 0.0, 0.0))
+    t_prev = 0.0
+    for k in range(12):                       # calls ending inside layer periods, changing commands
+        cmd = (2.0 - 0.3 * k, -1.0 + 0.2 * k)
+        state = plane_plant.step(*cmd, 1.0 / 30.0)
+        expected = drive.update(*cmd, state.time_s - t_prev)
+        t_prev = state.time_s
+        assert state.belt_speeds_mps == pytest.approx(expected, abs=1e-12)
+    # The same 0.1 s as one call or as three 1/30 s calls: the layer holds its outputs over a split period.
+    plane_plant.reset((0.0, 0.0, 0.0))
+    one = plane_plant.step(1.5, 0.5, 0.1)
+    plane_plant.reset((0.0, 0.0, 0.0))
+    for _ in range(3):
+        three = plane_plant.step(1.5, 0.5, 0.1 / 3.0)
+    assert three.time_s == pytest.approx(one.time_s, abs=1e-12)
+    assert np.allclose(three.pose, one.pose, atol=1e-9) and np.allclose(three.twist, one.twist, atol=1e-8)

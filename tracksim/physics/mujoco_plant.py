@@ -4,18 +4,18 @@ Implements :class:`tracksim.core.plant.Plant` (same interface as the kinematic p
 and EKFs run on it unchanged. There is no ICR, steering-efficiency or slip parameter: belt speeds drive the pads'
 ``surfacevel``; turning and slip come from the contact constraints, masses, friction and motion resistance.
 
-Per physics step MuJoCo does everything in C (``mj_step`` with ``nstep``). A *terrain layer* runs in numpy every
-``layer_period_s`` (default 10 ms = 5 steps at dt = 2 ms) and holds its outputs over the period:
+Per physics step MuJoCo does everything in C (``mj_step`` with ``nstep``). The *terrain layer*
+(:mod:`tracksim.physics.terrain_layer`: belt surfacevel, material under each pad times the local factors of a
+spatially varying soil (``tracksim/physics/soil.py``) if one is given, Janosi–Hanamoto shear, motion resistance)
+runs in numpy every ``layer_period_s`` (default 10 ms = 5 steps at dt = 2 ms) and holds its outputs
+over the period. The drive model (``tracksim/physics/drive.py``, exact for any interval) turns commands into belt
+speeds.
 
-1. drive model (``tracksim/drive.py``, exact over the period) -> belt speeds -> pad and roller surfacevel;
-2. per-pad material lookup (material map of the terrain) -> Coulomb μ, f_r, Janosi K, each μ and f_r times the
-   local factor of the spatially varying soil (``tracksim/physics/soil.py``) if one is given;
-3. Janosi–Hanamoto shear state j_i per pad (``track-model.md`` §7.2), integrated exactly over the period:
-   dj/dt = |u_i| − j_i |V|/s_i (u_i: belt-ground slip velocity at the pad, s_i: distance behind the patch's leading
-   edge), then μ_i = μ_eff [f₀ + (1 − f₀)(1 − exp(−j_i/K))] written to ``geom_friction``;
-4. motion resistance (``track-model.md`` §7.1): F_i = −f_r N_i tanh(v_i/0.05 m/s) along the chassis x axis at
-   each pad's contact point (v_i its longitudinal ground speed, N_i its measured normal load), summed into the
-   chassis ``xfrc_applied`` (plus an optional drawbar force for experiments).
+**Time.** :meth:`MujocoPlant.step` advances the simulation to the absolute time t₀ + Σ durations, rounded to whole
+physics steps (the rounding never accumulates: after any sequence of calls the plant is within half a step of the
+requested time). Layer periods run on their own grid of whole periods: a call that ends inside a period advances
+the drive (and so the reported belt speeds) exactly to the end of the call, while the layer's outputs, belt
+surfacevel included, are held until the period completes, so splitting a call changes nothing.
 
 The explicit parts are stable with a 10 ms hold: the resistance slope f_r N/0.05 gives c·Δt/m ≈ 0.1–0.3.
 
@@ -39,20 +39,25 @@ from dm_control import mjcf
 from tracksim.core.plant import PlantDiverged, PlantState
 from tracksim.physics.drive import DriveErrors, TrackDrive
 from tracksim.physics.materials import MATERIALS, Material
+from tracksim.physics.terrain_layer import JANOSI_FLOOR_FRACTION, RESISTANCE_SMOOTHING_MPS, TerrainLayer
 from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS, VEHICLE_NAMESCOPE, BuiltModel, VehicleParams, build_physics
 
 if TYPE_CHECKING:
     from tracksim.physics.soil import SoilField
     from tracksim.physics.terrain import Terrain
 
-#: Speed scale of the tanh smoothing of the motion resistance [m/s] (track-model.md §7.1).
-RESISTANCE_SMOOTHING_MPS = 0.05
-#: Friction fraction available at zero shear displacement, f₀ (keeps the contact well posed at j = 0).
-JANOSI_FLOOR_FRACTION = 0.1
+__all__ = ["JANOSI_FLOOR_FRACTION", "MAX_TILT_RAD", "RESISTANCE_SMOOTHING_MPS", "MujocoPlant"]
+
 #: Roll or pitch beyond this is a rollover [rad].
 MAX_TILT_RAD = math.radians(60.0)
 _INSTABILITY_WARNINGS = ((mujoco.mjtWarning.mjWARN_BADQPOS, "bad qpos"), (mujoco.mjtWarning.mjWARN_BADQVEL, "bad qvel"),
                          (mujoco.mjtWarning.mjWARN_BADQACC, "bad qacc"))
+_WARNING_SLICE = slice(min(int(w) for w, _ in _INSTABILITY_WARNINGS), max(int(w) for w, _ in _INSTABILITY_WARNINGS) + 1)
+#: Within one long step() call the divergence check runs every this many layer periods (and always at its end).
+_CHECK_EVERY_LAYERS = 10
+_COS_MAX_TILT = math.cos(MAX_TILT_RAD)
+#: A chassis faster than this has exploded [m/s].
+_MAX_SPEED_MPS = 20.0
 
 
 class MujocoPlant:
@@ -126,7 +131,6 @@ class MujocoPlant:
         # geom id -> pad index (-1: not a pad), for vectorised contact bookkeeping.
         self._pad_of_geom = np.full(m.ngeom, -1, dtype=np.int64)
         self._pad_of_geom[self._pad_ids] = np.arange(len(self._pad_ids))
-        self._pad_side = np.repeat([0, 1], n)                  # 0 = left, 1 = right
         self._pad_body_xy = np.column_stack([np.tile(vehicle.station_x_m, 2),
                                              np.repeat([0.5 * vehicle.gauge_m, -0.5 * vehicle.gauge_m], n)])
 
@@ -155,16 +159,23 @@ class MujocoPlant:
         self._mat_fr = fr
         self._mat_k = np.array([mt.janosi_k_m for mt in mats])
 
-        self._single_material = terrain is None or (len(mats) == 1 and not np.any(terrain.material_index))
-        self._zero_index = np.zeros(len(self._pad_ids), dtype=np.int64)
         self.soil = soil
         self._drive = TrackDrive(vehicle.drive, drive_errors, rng)
-        self._shear_m = np.zeros(len(self._pad_ids))
         self._drawbar_n = 0.0
-        self._pad_mu = np.zeros(len(self._pad_ids))
-        self._pad_fr = np.zeros(len(self._pad_ids))
-        self._loads = np.zeros(len(self._pad_ids))
+        if terrain is not None:
+            self._inside_x_m = terrain.half_size_x_m - self._edge_margin_m
+            self._inside_y_m = terrain.half_size_y_m - self._edge_margin_m
+        load_adr = np.array([m.sensor_adr[m.sensor(f"{ns}/load_{s}{i}").id] for s in "LR" for i in range(n)])
+        self._layer = TerrainLayer(m, self._d, params=vehicle, pad_ids=self._pad_ids,
+                                   roller_ids=np.concatenate([self._roller_ids["L"], self._roller_ids["R"]]),
+                                   chassis_id=self._chassis_id, root_dof=self._root_dof, susp_qpos=self._susp_qpos,
+                                   load_sensor_adr=load_adr, terrain=terrain, material_friction=mu,
+                                   material_resistance=fr, material_janosi_k_m=self._mat_k, janosi=self.janosi,
+                                   soil=soil)
         self._time0 = 0.0
+        self._steps = 0              # physics steps since reset
+        self._requested_s = 0.0      # simulated time requested since reset (sum of step durations) [s]
+        self._phase = 0              # physics steps into the current layer period
         self.reset(np.zeros(3))
 
     # ------------------------------------------------------------------ accessors
@@ -208,12 +219,17 @@ class MujocoPlant:
     @property
     def pad_friction(self) -> npt.NDArray[np.float64]:
         """Current per-pad Coulomb μ after material lookup and Janosi modulation [-]."""
-        return self._pad_mu.copy()
+        return self._layer.soil.friction.copy()
 
     @property
     def pad_motion_resistance(self) -> npt.NDArray[np.float64]:
-        """Current per-pad motion resistance coefficient f_r [-]."""
-        return self._pad_fr.copy()
+        """Current per-pad motion resistance coefficient (track internal + soil f_r) [-]."""
+        return self._layer.track_resistance + self._layer.soil.resistance_coefficient
+
+    @property
+    def terrain_layer(self) -> TerrainLayer:
+        """The terrain layer; ``terrain_layer.soil`` holds the per-pad soil quantities of its last update."""
+        return self._layer
 
     @property
     def drawbar_force_n(self) -> float:
@@ -238,8 +254,7 @@ class MujocoPlant:
         m, d = self._m, self._d
         mujoco.mj_resetData(m, d)
         self._drive.reset()
-        self._shear_m[:] = 0.0
-        self._loads[:] = 0.0
+        self._layer.reset()
         self._drawbar_n_saved, self._drawbar_n = self._drawbar_n, 0.0
         if self.terrain is not None and not bool(np.all(self.terrain.contains(np.array([x]), np.array([y]),
                                                                               margin_m=self._edge_margin_m))):
@@ -248,21 +263,22 @@ class MujocoPlant:
         d.qpos[self._root_qpos:self._root_qpos + 3] = (x, y, z)
         d.qpos[self._root_qpos + 3:self._root_qpos + 7] = quat
         mujoco.mj_forward(m, d)
-        self._apply_layer(0.0, 0.0, 0.0)
+        self._layer.update(0.0, 0.0, 0.0)
         n_settle = round(self.settle_s / self.layer_period_s)
         for _ in range(n_settle):
             mujoco.mj_step(m, d, nstep=self._layer_steps)
-            self._apply_layer(0.0, 0.0, self.layer_period_s)
+            self._layer.update(0.0, 0.0, self.layer_period_s)
+        self._time0, self._steps = 0.0, n_settle * self._layer_steps
         self._check_divergence()
         self._drawbar_n = self._drawbar_n_saved
         self._time0 = d.time
+        self._steps, self._requested_s, self._phase = 0, 0.0, 0
         return self.state()
 
     def step(self, v_left_mps: float, v_right_mps: float, duration_s: float) -> PlantState:
         """Hold the belt-speed command for ``duration_s`` [s]; return the new state.
 
-        The duration is rounded to whole layer periods (10 ms by default), tracked against absolute time so that
-        rounding does not accumulate.
+        Time is exact: the plant advances to t₀ + Σ durations rounded to whole physics steps (module docstring).
 
         Raises:
             PlantDiverged: NaN/inf state, MuJoCo instability warning, roll or pitch beyond 60°, or off the terrain.
@@ -271,40 +287,49 @@ class MujocoPlant:
             raise ValueError(f"track speed commands must be finite, got ({v_left_mps!r}, {v_right_mps!r})")
         if not duration_s >= 0.0:
             raise ValueError(f"duration_s must be >= 0, got {duration_s!r}")
-        d = self._d
-        t_end = (d.time - self._time0) + duration_s
-        n_layers = round(t_end / self.layer_period_s) - round((d.time - self._time0) / self.layer_period_s)
-        for _ in range(max(0, n_layers)):
-            mujoco.mj_step(self._m, d, nstep=self._layer_steps)
-            self._apply_layer(v_left_mps, v_right_mps, self.layer_period_s)
-            self._check_divergence()
+        m, d, layer, drive = self._m, self._d, self._layer, self._drive
+        self._requested_s += duration_s
+        remaining = round(self._requested_s / self.timestep_s) - self._steps
+        per_layer, dt = self._layer_steps, self.timestep_s
+        layers = 0
+        while remaining > 0:
+            n = min(remaining, per_layer - self._phase)
+            mujoco.mj_step(m, d, nstep=n)
+            remaining -= n
+            self._steps += n
+            self._phase += n
+            v_left, v_right = drive.update(v_left_mps, v_right_mps, n * dt)
+            if self._phase == per_layer:
+                layer.update(v_left, v_right, self.layer_period_s, self._drawbar_n)
+                self._phase = 0
+                layers += 1
+                if layers % _CHECK_EVERY_LAYERS == 0 and remaining > 0:
+                    self._check_divergence()
+        self._check_divergence()
         return self.state()
 
     def state(self) -> PlantState:
         """Current true state (see module docstring for the frames)."""
         d = self._d
-        q = self._root_qpos
-        x, y, z = d.qpos[q:q + 3]
-        rot = d.xmat[self._chassis_id].reshape(3, 3)
-        yaw = math.atan2(rot[1, 0], rot[0, 0])
-        v_world = d.qvel[self._root_dof:self._root_dof + 3]
-        omega_world = rot @ d.qvel[self._root_dof + 3:self._root_dof + 6]
+        q, dof = self._root_qpos, self._root_dof
+        x, y, z, qw, qx, qy, qz = d.qpos[q:q + 7].tolist()
+        r00, _, _, r10, _, _, r20, r21, r22 = d.xmat[self._chassis_id].tolist()
+        vx_w, vy_w, _, wx, wy, wz = d.qvel[dof:dof + 6].tolist()
+        yaw = math.atan2(r10, r00)
         c, s = math.cos(yaw), math.sin(yaw)
-        v_x = c * v_world[0] + s * v_world[1]
-        v_y = -s * v_world[0] + c * v_world[1]
         return PlantState(
             time_s=float(d.time - self._time0),
             pose=np.array([x, y, yaw]),
-            twist=np.array([v_x, v_y, omega_world[2]]),
+            twist=np.array([c * vx_w + s * vy_w, -s * vx_w + c * vy_w, r20 * wx + r21 * wy + r22 * wz]),
             belt_speeds_mps=self._drive.speeds_mps,
-            z_m=float(z),
-            quat_wxyz=tuple(float(v) for v in d.qpos[q + 3:q + 7]),
+            z_m=z,
+            quat_wxyz=(qw, qx, qy, qz),
         )
 
     # ------------------------------------------------------------------ diagnostics
     def station_loads_n(self) -> npt.NDArray[np.float64]:
         """Normal contact load per pad [N] (left rear to front, then right), from the last constraint solve."""
-        return self._measure_loads()
+        return self._d.sensordata[self._layer.load_sensor_adr].copy()
 
     def contact_points(self) -> npt.NDArray[np.float64]:
         """Load-weighted contact position per pad in world coordinates (n_pads, 3) [m]; NaN where unloaded."""
@@ -324,7 +349,7 @@ class MujocoPlant:
 
     def pad_belt_speeds_mps(self) -> npt.NDArray[np.float64]:
         """Belt speed at each pad [m/s] (the drive's actual speed of its track)."""
-        return np.asarray(self._drive.speeds_mps)[self._pad_side]
+        return np.asarray(self._drive.speeds_mps)[self._layer.side]
 
     # ------------------------------------------------------------------ internals
     @property
@@ -366,112 +391,31 @@ class MujocoPlant:
         normal = np.where(active, d.efc_force[np.where(active, adr, 0)], 0.0)
         return np.where(active, pad, -1), normal
 
-    def _measure_loads(self) -> npt.NDArray[np.float64]:
-        if self._d.ncon == 0:
-            return np.zeros(len(self._pad_ids))
-        pad, normal = self._pad_contacts()
-        keep = pad >= 0
-        return np.bincount(pad[keep], weights=normal[keep], minlength=len(self._pad_ids))
-
-    def _apply_layer(self, cmd_left: float, cmd_right: float, dt: float) -> None:
-        """The numpy terrain layer (module docstring, items 1–4), held for the next period."""
-        m, d, p = self._m, self._d, self.params
-        v_left, v_right = self._drive.update(cmd_left, cmd_right, dt)
-        pads = self._pad_ids
-        n = p.stations_per_track
-        m.geom_surfacevel[pads[:n], 0] = -v_left
-        m.geom_surfacevel[pads[n:], 0] = -v_right
-        m.geom_surfacevel[self._roller_ids["L"], 5] = -v_left / p.roller_radius_m
-        m.geom_surfacevel[self._roller_ids["R"], 5] = -v_right / p.roller_radius_m
-        m.flg_surfacevel = 1
-
-        # Pad kinematics from the chassis twist (the station slide is along chassis z: no tangential part).
-        rot = d.xmat[self._chassis_id].reshape(3, 3)
-        com = d.xipos[self._chassis_id]
-        pad_pos = d.geom_xpos[pads]
-        contact_pos = pad_pos - p.pad_radius_m * rot[:, 2]
-        v_lin = d.qvel[self._root_dof:self._root_dof + 3]
-        omega = rot @ d.qvel[self._root_dof + 3:self._root_dof + 6]
-        arm = contact_pos - com
-        v_pad = v_lin + _cross(omega, arm)
-        x_axis = rot[:, 0]
-        v_long = v_pad @ x_axis
-
-        # Material under each pad.
-        if self._single_material:
-            idx = self._zero_index
-        else:
-            idx = np.asarray(self.terrain.material_index_at(contact_pos[:, 0], contact_pos[:, 1]), dtype=np.int64)
-        mu_eff = self._mat_mu[idx]
-        self._pad_fr = self._mat_fr[idx]
-        if self.soil is not None:
-            friction_factor, resistance_factor = self.soil.factors_at(contact_pos[:, 0], contact_pos[:, 1])
-            mu_eff = mu_eff * friction_factor
-            self._pad_fr = self._pad_fr * resistance_factor
-
-        if self.janosi:
-            belt = np.where(self._pad_side == 0, v_left, v_right)
-            slip = v_pad - belt[:, None] * x_axis
-            slip -= np.outer(slip @ rot[:, 2], rot[:, 2])
-            slip_speed = np.sqrt(np.einsum("ij,ij->i", slip, slip))
-            station_x = self._pad_body_xy[:, 0] + p.com_x_m
-            behind_edge = 0.5 * p.contact_length_m - np.where(belt >= 0.0, station_x, -station_x)
-            rate = np.abs(belt) / behind_edge
-            if dt > 0.0:
-                decay = np.exp(-rate * dt)
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    steady = np.where(rate > 1e-9, slip_speed / np.maximum(rate, 1e-12), 0.0)
-                    grown = np.where(rate > 1e-9, steady + (self._shear_m - steady) * decay,
-                                     self._shear_m + slip_speed * dt)
-                self._shear_m = np.minimum(grown, 50.0 * self._mat_k[idx])
-            f0 = JANOSI_FLOOR_FRACTION
-            self._pad_mu = mu_eff * (f0 + (1.0 - f0) * (1.0 - np.exp(-self._shear_m / self._mat_k[idx])))
-        else:
-            self._pad_mu = mu_eff
-        m.geom_friction[pads, 0] = self._pad_mu
-
-        # Motion resistance and drawbar into the chassis wrench (world frame, at the CoM).
-        self._loads = self._measure_loads()
-        resist = -self._pad_fr * self._loads * np.tanh(v_long / RESISTANCE_SMOOTHING_MPS)
-        forces = np.outer(resist, x_axis)
-        force = forces.sum(axis=0) - self._drawbar_n * x_axis
-        torque = _cross_rows(arm, forces).sum(axis=0)
-        d.xfrc_applied[self._chassis_id, :3] = force
-        d.xfrc_applied[self._chassis_id, 3:] = torque
-
     def _check_divergence(self) -> None:
         d = self._d
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
-            raise PlantDiverged(f"non-finite state at t = {d.time - self._time0:.3f} s")
+        t = d.time - self._time0
+        if not (math.isfinite(d.qpos.sum()) and math.isfinite(d.qvel.sum())):
+            raise PlantDiverged(f"non-finite state at t = {t:.3f} s")
         # MuJoCo resets mjData itself when it meets NaN/huge qpos, qvel or qacc; its warning counters record it.
-        for warning, what in _INSTABILITY_WARNINGS:
-            if d.warning[warning].number > 0:
-                raise PlantDiverged(f"non-finite or exploding state ({what}; MuJoCo reset the simulation) "
-                                    f"at t = {d.time - self._time0:.3f} s")
-        z_axis_up = d.xmat[self._chassis_id][8]
-        if z_axis_up < math.cos(MAX_TILT_RAD):
+        if d.warning.number[_WARNING_SLICE].any():
+            what = ", ".join(name for w, name in _INSTABILITY_WARNINGS if d.warning[w].number > 0)
+            raise PlantDiverged(f"non-finite or exploding state ({what}; MuJoCo reset the simulation) "
+                                f"at t = {self._steps * self.timestep_s:.3f} s")
+        z_axis_up = d.xmat[self._chassis_id, 8]
+        if z_axis_up < _COS_MAX_TILT:
             tilt = math.degrees(math.acos(max(-1.0, min(1.0, z_axis_up))))
-            raise PlantDiverged(f"rolled over: tilt {tilt:.0f}° > {math.degrees(MAX_TILT_RAD):.0f}° "
-                                f"at t = {d.time - self._time0:.3f} s")
-        speed = float(np.linalg.norm(d.qvel[self._root_dof:self._root_dof + 3]))
-        if speed > 20.0:
-            raise PlantDiverged(f"exploded: chassis speed {speed:.1f} m/s at t = {d.time - self._time0:.3f} s")
-        if self.terrain is not None:
-            x, y = d.qpos[self._root_qpos], d.qpos[self._root_qpos + 1]
-            if not bool(np.all(self.terrain.contains(np.array([x]), np.array([y]), margin_m=self._edge_margin_m))):
-                raise PlantDiverged(f"off the terrain edge at ({x:.1f}, {y:.1f}) m, t = {d.time - self._time0:.3f} s")
+            raise PlantDiverged(f"rolled over: tilt {tilt:.0f}° > {math.degrees(MAX_TILT_RAD):.0f}° at t = {t:.3f} s")
+        x, y, _, vx, vy, vz = self._root_xyz_v()
+        if vx * vx + vy * vy + vz * vz > _MAX_SPEED_MPS ** 2:
+            speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+            raise PlantDiverged(f"exploded: chassis speed {speed:.1f} m/s at t = {t:.3f} s")
+        if self.terrain is not None and (abs(x) > self._inside_x_m or abs(y) > self._inside_y_m):
+            raise PlantDiverged(f"off the terrain edge at ({x:.1f}, {y:.1f}) m, t = {t:.3f} s")
 
-
-def _cross(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    """a × b_i for one vector a and rows b_i (np.cross is slow for small arrays)."""
-    return np.column_stack([a[1] * b[:, 2] - a[2] * b[:, 1], a[2] * b[:, 0] - a[0] * b[:, 2],
-                            a[0] * b[:, 1] - a[1] * b[:, 0]])
-
-
-def _cross_rows(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    """Row-wise a_i × b_i."""
-    return np.column_stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-                            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]])
+    def _root_xyz_v(self) -> list[float]:
+        """(x, y, z) [m] and world velocity (v_x, v_y, v_z) [m/s] of the chassis origin."""
+        q, dof = self._root_qpos, self._root_dof
+        return self._d.qpos[q:q + 3].tolist() + self._d.qvel[dof:dof + 3].tolist()
 
 
 def _lookup(registry: Mapping[str, Material], name: str) -> Material:

@@ -232,6 +232,12 @@ def build_vehicle(params: VehicleParams = THEMIS) -> mjcf.RootElement:
             body.add("joint", name=f"susp_{side}{i}")
             body.add("geom", name=f"pad_{side}{i}", dclass="track", type="sphere", size=[params.pad_radius_m],
                      mass=params.pad_mass_kg, surfacevel=[0, 0, 0, 0, 0, 0])
+            # The touch sensor sums the normal force of every contact of the station inside this sphere: the pad
+            # load, read in one array by the terrain layer instead of parsing the contact list.
+            body.add("site", name=f"touch_{side}{i}", type="sphere", size=[1.5 * params.pad_radius_m], group=4)
+    for side in SIDES:
+        for i in range(params.stations_per_track):
+            veh.sensor.add("touch", name=f"load_{side}{i}", site=f"touch_{side}{i}")
     return veh
 
 
@@ -258,7 +264,9 @@ def build_arena(params: VehicleParams = THEMIS, terrain: Terrain | None = None, 
     arena.compiler.angle = "radian"
     arena.compiler.autolimits = True
     # tolerance 1e-6 instead of 1e-8: ~20 % faster, ICRs and drawbar slip unchanged to 1e-3 (README step 12).
-    arena.option.set_attributes(timestep=timestep_s, integrator="implicitfast", cone="elliptic", solver="CG",
+    # Newton instead of CG: bare mj_step ×1.14 faster on the rough-sand bench (`bench/realtime.py`,
+    # bare_mujoco_rtf_by_solver), ICRs and drawbar slip unchanged to 1e-4.
+    arena.option.set_attributes(timestep=timestep_s, integrator="implicitfast", cone="elliptic", solver="Newton",
                                 iterations=50, tolerance=1e-6)
     arena.visual.get_children("global").set_attributes(offwidth=1280, offheight=720)
     arena.worldbody.add("light", pos=[0, 0, 20], dir=[0, 0, -1], directional=True)

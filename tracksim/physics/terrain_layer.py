@@ -1,0 +1,264 @@
+"""The terrain layer of the MuJoCo plant: belt speeds, per-pad soil quantities, friction and motion resistance.
+
+MuJoCo steps the vehicle in C; between those steps this layer runs in numpy once per layer period and holds its
+outputs over the period (``tracksim/physics/mujoco_plant.py`` calls it):
+
+1. **Belts** (:meth:`TerrainLayer.set_belt_speeds`): pad ``surfacevel`` x = −V (the belt bottom runs backwards),
+   roller angular surfacevel z = −V/r (their local z is −y_body), written through one precomputed flat index.
+2. **Per-pad soil quantities** (:meth:`TerrainLayer._pad_soil`, the one place that computes them, all vectorised
+   across pads into :class:`PadSoil`): the material under each pad (times the local factors of a spatially
+   varying soil, ``tracksim/physics/soil.py``, if one is given), its normal load N_i (one touch sensor per
+   station), the contact point's velocity in the chassis frame from the chassis twist, the belt–ground slip
+   velocity u_i, the Janosi–Hanamoto shear state j_i and the motion resistance, kept in named parts:
+   the track's internal/rolling resistance (coefficient :attr:`TerrainLayer.track_resistance`) and the soil
+   resistance (coefficient f_r of the material under the pad).
+3. **Friction** (``track-model.md`` §7.2): dj/dt = |u_i| − j_i |V|/s_i (s_i: distance behind the patch's leading
+   edge), integrated exactly over the period, then μ_i = μ_eff [f₀ + (1 − f₀)(1 − exp(−j_i/K))] to
+   ``geom_friction``.
+4. **Resistance** (``track-model.md`` §7.1): F_i = −f N_i tanh(v_i/0.05 m/s) along the chassis x axis at each
+   pad's contact point (v_i: its longitudinal ground speed), summed with the drawbar pull into the chassis
+   ``xfrc_applied`` (force and torque about the CoM).
+
+The pad kinematics use the free joint's velocity directly: with v_b = Rᵀ v_world and ω_b the body-frame angular
+velocity, the contact point r_i = (x_i, y_i, −h) (h: CoM height) moves at v_b + ω_b × r_i; one constant matrix
+maps (v_b, ω_b, V_L, V_R) to every pad's ground and slip velocity. The station deflection q_i (a few cm, zero at
+static load) is left out of the lever arm: it changes v_x by ω_y q_i, a few mm/s. Index arrays, kinematic
+constants and output buffers are built once in the constructor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+
+from tracksim.physics.vehicle import VehicleParams
+
+if TYPE_CHECKING:
+    from tracksim.physics.soil import SoilField
+    from tracksim.physics.terrain import Terrain
+
+#: Speed scale of the tanh smoothing of the motion resistance [m/s] (track-model.md §7.1).
+RESISTANCE_SMOOTHING_MPS = 0.05
+#: Friction fraction available at zero shear displacement, f₀ (keeps the contact well posed at j = 0).
+JANOSI_FLOOR_FRACTION = 0.1
+#: Cap of the shear state in units of K: exp(−50) is zero in double precision, so this changes no friction.
+_MAX_SHEAR_OVER_K = 50.0
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass
+class PadSoil:
+    """Per-pad soil quantities of the last layer update (arrays over pads: left rear to front, then right).
+
+    Attributes:
+        material_index: Index of the material under each pad's contact point.
+        resistance_coefficient: Soil motion resistance coefficient f_r under each pad (after soil factors) [-].
+        load_n: Normal load N_i [N].
+        ground_speed_mps: Longitudinal ground speed of the contact point along the chassis x axis [m/s].
+        slip_mps: Belt–ground slip velocity u_i in the chassis plane, as (u_x, u_y) arrays [m/s].
+        slip_speed_mps: |u_i| [m/s].
+        shear_m: Janosi–Hanamoto shear displacement j_i [m].
+        friction: Coulomb μ written to the pad [-].
+        resistance_internal_n: Track internal/rolling resistance force along chassis x [N] (signed).
+        resistance_soil_n: Soil motion resistance force along chassis x [N] (signed).
+    """
+
+    material_index: npt.NDArray[np.intp]
+    resistance_coefficient: FloatArray
+    load_n: FloatArray
+    ground_speed_mps: FloatArray
+    slip_mps: tuple[FloatArray, FloatArray]
+    slip_speed_mps: FloatArray
+    shear_m: FloatArray
+    friction: FloatArray
+    resistance_internal_n: FloatArray
+    resistance_soil_n: FloatArray
+
+    @classmethod
+    def zeros(cls, n: int) -> PadSoil:
+        return cls(material_index=np.zeros(n, dtype=np.intp), resistance_coefficient=np.zeros(n), load_n=np.zeros(n), ground_speed_mps=np.zeros(n),
+                   slip_mps=(np.zeros(n), np.zeros(n)), slip_speed_mps=np.zeros(n), shear_m=np.zeros(n),
+                   friction=np.zeros(n), resistance_internal_n=np.zeros(n), resistance_soil_n=np.zeros(n))
+
+    @property
+    def resistance_n(self) -> FloatArray:
+        """Total motion resistance force per pad along chassis x [N]."""
+        return self.resistance_internal_n + self.resistance_soil_n
+
+
+class TerrainLayer:
+    """Per-period numpy layer between MuJoCo steps (see module docstring).
+
+    Args:
+        model, data: The compiled plant model and its data.
+        params: Vehicle parameters.
+        pad_ids: Pad geom ids (left rear to front, then right).
+        roller_ids: Roller geom ids of the left track, then of the right track (two each).
+        chassis_id: Chassis body id (its origin is the CoM).
+        root_dof: First dof of the vehicle's free joint.
+        susp_qpos: qpos address of each station's slide joint (pad order).
+        load_sensor_adr: sensordata address of each station's touch sensor (pad order).
+        terrain: Terrain with a material map (None: one material everywhere).
+        material_friction, material_resistance, material_janosi_k_m: Per material index: μ_eff (incl. cohesion),
+            soil resistance coefficient f_r and Janosi K [m].
+        janosi: Apply the Janosi–Hanamoto shear modulation (False: μ_eff on every pad).
+        track_resistance: The track's internal/rolling resistance coefficient [-] (resistance / load; 0: the
+            calibrated material f_r carries all of the motion resistance).
+        soil: Spatially varying soil: factors on μ and f_r at each point (None: uniform materials).
+    """
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, *, params: VehicleParams,
+                 pad_ids: npt.NDArray[np.int64], roller_ids: npt.NDArray[np.int64], chassis_id: int, root_dof: int,
+                 susp_qpos: npt.NDArray[np.int64], load_sensor_adr: npt.NDArray[np.int64], terrain: Terrain | None,
+                 material_friction: FloatArray, material_resistance: FloatArray, material_janosi_k_m: FloatArray,
+                 janosi: bool = True, track_resistance: float = 0.0, soil: SoilField | None = None) -> None:
+        self._m, self._d = model, data
+        n = len(pad_ids)
+        per_track = n // 2
+        self.n_pads = n
+        self._pad_ids = np.asarray(pad_ids)
+        self._chassis_id = int(chassis_id)
+        self._susp_qpos = np.asarray(susp_qpos)
+        self.load_sensor_adr = np.asarray(load_sensor_adr)
+        self._terrain = terrain
+        self._mu = np.asarray(material_friction, dtype=float)
+        self._fr = np.asarray(material_resistance, dtype=float)
+        self._k = np.asarray(material_janosi_k_m, dtype=float)
+        self.janosi = bool(janosi)
+        self.track_resistance = float(track_resistance)
+        self._soil_field = soil
+        self._uniform = soil is None and (terrain is None or (len(self._mu) == 1 and not np.any(terrain.material_index)))
+
+        # Views into mjModel/mjData (their memory does not move for the life of the model and data).
+        self._qvel_lin = data.qvel[root_dof:root_dof + 3]
+        self._qvel_ang = data.qvel[root_dof + 3:root_dof + 6]
+        self._qpos = data.qpos
+        self._sensordata = data.sensordata
+        self._rot = data.xmat[self._chassis_id].reshape(3, 3)
+        self._com = data.xipos[self._chassis_id]
+        self._xfrc = data.xfrc_applied[self._chassis_id].reshape(2, 3)
+        self._friction_flat = model.geom_friction.reshape(-1)
+        self._surfacevel_flat = model.geom_surfacevel.reshape(-1)
+        self._pad_friction_flat = self._pad_ids * 3
+
+        # Belts: one flat write per period into geom_surfacevel (pads x, rollers angular z).
+        self.side = np.repeat([0, 1], per_track)                       # 0 = left, 1 = right
+        roller_ids = np.asarray(roller_ids)
+        n_roll = len(roller_ids) // 2
+        self._sv_flat = np.concatenate([self._pad_ids * 6, roller_ids * 6 + 5])
+        self._sv_side = np.concatenate([self.side, np.repeat([0, 1], n_roll)])
+        self._sv_scale = np.concatenate([np.full(n, -1.0), np.full(2 * n_roll, -1.0 / params.roller_radius_m)])
+        self._sv_buf = np.zeros(len(self._sv_flat))
+
+        # Contact points in the chassis frame r_i = (x_i, y_i, −h). One matrix product of the state vector
+        # (v_b, ω_b, V_L, V_R) gives every pad's ground velocity v_x and slip velocity (u_x, u_y) = (v_x − V, v_y).
+        self.pad_x_m = np.tile(params.station_x_m, 2)
+        self.pad_y_m = np.repeat([0.5 * params.gauge_m, -0.5 * params.gauge_m], per_track)
+        self.pad_z_m = np.full(n, -params.com_height_m)
+        x, y, z = self.pad_x_m, self.pad_y_m, self.pad_z_m
+        one, zero = np.ones(n), np.zeros(n)
+        left, right = (self.side == 0).astype(float), (self.side == 1).astype(float)
+        ground_x = np.column_stack([one, zero, zero, zero, z, -y, zero, zero])
+        slip_y = np.column_stack([zero, one, zero, -z, zero, x, zero, zero])
+        slip_x = ground_x - np.column_stack([zero] * 6 + [left, right])
+        self._kinematics = np.vstack([ground_x, slip_x, slip_y])
+        self._state = np.zeros(8)
+        self._belts = self._state[6:]                   # (V_L, V_R), written by set_belt_speeds
+        self._wrench = np.zeros((2, 3))                 # body frame: (force; torque) about the CoM
+        self._sides = np.column_stack([left, right])
+        station_x = self.pad_x_m + params.com_x_m
+        # 1/(distance behind the patch's leading edge) for forward and for backward belt motion [1/m].
+        inv_behind = 1.0 / np.stack([0.5 * params.contact_length_m - station_x,
+                                     0.5 * params.contact_length_m + station_x])
+        # Janosi decay rate |V|/s_i = this (n, 2) matrix @ (|V_L|, |V_R|), per direction of the two belts.
+        self._inv_behind = {(fwd_l, fwd_r): self._sides * np.column_stack([inv_behind[0 if fwd_l else 1],
+                                                                           inv_behind[0 if fwd_r else 1]])
+                            for fwd_l in (True, False) for fwd_r in (True, False)}
+        self._no_resistance = np.zeros(n)
+        self.soil = PadSoil.zeros(n)
+
+    # ------------------------------------------------------------------ public
+    def reset(self) -> None:
+        """Zero the shear state and the held outputs."""
+        self.soil = PadSoil.zeros(self.n_pads)
+        self._xfrc[:] = 0.0
+
+    def set_belt_speeds(self, v_left_mps: float, v_right_mps: float) -> None:
+        """Write the belt speeds [m/s] to the pads' and rollers' surfacevel."""
+        belts = self._belts
+        belts[0], belts[1] = v_left_mps, v_right_mps
+        np.multiply(belts[self._sv_side], self._sv_scale, out=self._sv_buf)
+        self._surfacevel_flat[self._sv_flat] = self._sv_buf
+        self._m.flg_surfacevel = 1
+
+    def update(self, v_left_mps: float, v_right_mps: float, dt_s: float, drawbar_n: float = 0.0) -> None:
+        """One layer period: belts, soil quantities over the past ``dt_s`` [s], friction and resistance wrench."""
+        self.set_belt_speeds(v_left_mps, v_right_mps)
+        soil = self._pad_soil(dt_s)
+        self._friction_flat[self._pad_friction_flat] = soil.friction
+        # Resistance along chassis x at the contact points: Σ r_i × (F_i e_x) = (0, Σ F_i z_i, −Σ F_i y_i).
+        force = soil.resistance_soil_n
+        if self.track_resistance:
+            force = force + soil.resistance_internal_n
+        wrench = self._wrench
+        wrench[0, 0] = force.sum() - drawbar_n
+        wrench[1, 1] = force @ self.pad_z_m
+        wrench[1, 2] = -(force @ self.pad_y_m)
+        np.dot(wrench, self._rot.T, out=self._xfrc)      # rows: world force, world torque
+
+    # ------------------------------------------------------------------ the per-pad soil quantities
+    def _pad_soil(self, dt_s: float) -> PadSoil:
+        """Every per-pad soil quantity, vectorised across pads (module docstring, item 2)."""
+        soil, n = self.soil, self.n_pads
+        state = self._state
+        np.dot(self._qvel_lin, self._rot, out=state[:3])        # Rᵀ v: chassis-frame velocity of the CoM
+        state[3:6] = self._qvel_ang                              # free joint: angular velocity in the body frame
+        vel = self._kinematics @ state
+        v_x, u_x, u_y = vel[:n], vel[n:2 * n], vel[2 * n:]
+
+        if self._uniform:
+            idx = soil.material_index
+            mu, k, fr = self._mu[0], self._k[0], self._fr[0]
+        else:
+            rot, com = self._rot, self._com
+            x, y, z = self.pad_x_m, self.pad_y_m, self.pad_z_m
+            px = com[0] + rot[0, 0] * x + rot[0, 1] * y + rot[0, 2] * z
+            py = com[1] + rot[1, 0] * x + rot[1, 1] * y + rot[1, 2] * z
+            idx = (soil.material_index if self._terrain is None
+                   else np.asarray(self._terrain.material_index_at(px, py), dtype=np.intp))
+            mu, k, fr = self._mu[idx], self._k[idx], self._fr[idx]
+            if self._soil_field is not None:
+                friction_factor, resistance_factor = self._soil_field.factors_at(px, py)
+                mu, fr = mu * friction_factor, fr * resistance_factor
+        load = self._sensordata[self.load_sensor_adr]
+
+        slip_speed = np.hypot(u_x, u_y)
+        shear = soil.shear_m
+        if self.janosi:
+            if dt_s > 0.0:
+                v_left, v_right = float(state[6]), float(state[7])
+                rate = self._inv_behind[v_left >= 0.0, v_right >= 0.0] @ np.abs(state[6:])
+                if min(abs(v_left), abs(v_right)) > 1e-9:
+                    steady = slip_speed / rate
+                    shear = steady + (shear - steady) * np.exp(rate * -dt_s)
+                else:                                            # a stopped belt: shear accumulates (Chrono kshear)
+                    moving = rate > 1e-9
+                    steady = slip_speed / np.where(moving, rate, 1.0)
+                    shear = np.where(moving, steady + (shear - steady) * np.exp(rate * -dt_s),
+                                     np.minimum(shear + slip_speed * dt_s, _MAX_SHEAR_OVER_K * k))
+            friction = mu - (mu * (1.0 - JANOSI_FLOOR_FRACTION)) * np.exp(shear / -k)
+        else:
+            friction = np.broadcast_to(mu, (n,))
+        smooth = np.tanh(v_x * (1.0 / RESISTANCE_SMOOTHING_MPS)) * load
+        soil.material_index, soil.load_n, soil.ground_speed_mps = idx, load, v_x
+        soil.resistance_coefficient = np.broadcast_to(fr, (n,))
+        soil.slip_mps, soil.slip_speed_mps, soil.shear_m, soil.friction = (u_x, u_y), slip_speed, shear, friction
+        soil.resistance_soil_n = smooth * -fr
+        soil.resistance_internal_n = (smooth * -self.track_resistance if self.track_resistance
+                                      else self._no_resistance)
+        return soil
