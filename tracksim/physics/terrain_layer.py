@@ -81,7 +81,8 @@ class PadSoil:
 
     @classmethod
     def zeros(cls, n: int) -> PadSoil:
-        return cls(material_index=np.zeros(n, dtype=np.intp), resistance_coefficient=np.zeros(n), load_n=np.zeros(n), ground_speed_mps=np.zeros(n),
+        return cls(material_index=np.zeros(n, dtype=np.intp), resistance_coefficient=np.zeros(n), load_n=np.zeros(n),
+                   ground_speed_mps=np.zeros(n),
                    slip_mps=(np.zeros(n), np.zeros(n)), slip_speed_mps=np.zeros(n), shear_m=np.zeros(n),
                    friction=np.zeros(n), resistance_internal_n=np.zeros(n), resistance_soil_n=np.zeros(n))
 
@@ -132,7 +133,8 @@ class TerrainLayer:
         self.janosi = bool(janosi)
         self.track_resistance = float(track_resistance)
         self._soil_field = soil
-        self._uniform = soil is None and (terrain is None or (len(self._mu) == 1 and not np.any(terrain.material_index)))
+        one_material = terrain is None or (len(self._mu) == 1 and not np.any(terrain.material_index))
+        self._uniform = soil is None and one_material
 
         # Views into mjModel/mjData (their memory does not move for the life of the model and data).
         self._qvel_lin = data.qvel[root_dof:root_dof + 3]
