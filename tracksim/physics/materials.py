@@ -9,6 +9,9 @@ How the MuJoCo plant uses a material under a contact station (``tracksim/mujoco_
   pad's shear displacement j, μ_pad = μ_eff [f₀ + (1 − f₀)(1 − exp(−j/K))], with K = ``janosi_k_m``.
 * Motion resistance (compaction, bulldozing and the track's internal losses): a force f_r·N opposing each station's
   longitudinal ground speed (smoothed), with f_r = ``motion_resistance``.
+* Soft soils carry Bekker–Wong parameters (``bekker``, :class:`tracksim.physics.deformable_soil.BekkerSoil`: n,
+  k_c, k_φ and the unloading–reloading stiffness k₀, A_u) for the deformable-terrain model of
+  :mod:`tracksim.physics.deformable_soil`; firm materials (``bekker`` None) are rigid.
 
 Numbers and sources are in :data:`MATERIALS` (``source``) and ``models/themis/README.md``. The motion resistance
 values are calibrated (README step 13), within the literature ranges where those exist.
@@ -19,6 +22,8 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+
+from tracksim.physics.deformable_soil import BekkerSoil
 
 
 @dataclass(frozen=True)
@@ -34,6 +39,7 @@ class Material:
         cohesion_pa: Soil cohesion c [Pa].
         rgb: Display colour (r, g, b) in [0, 1].
         source: Where the numbers come from.
+        bekker: Bekker–Wong pressure–sinkage and repetitive-loading parameters of a soft soil; None = rigid.
     """
 
     name: str
@@ -44,6 +50,12 @@ class Material:
     cohesion_pa: float
     rgb: tuple[float, float, float] = (0.6, 0.6, 0.6)
     source: str = ""
+    bekker: BekkerSoil | None = None
+
+    @property
+    def deformable(self) -> bool:
+        """True for a soft soil (one with Bekker parameters)."""
+        return self.bekker is not None
 
     def __post_init__(self) -> None:
         checks = {
@@ -93,14 +105,45 @@ MATERIALS: dict[str, Material] = {
             source="φ = 28°, c = 1.04 kPa: Land Locomotion Lab dry sand (Wong Table 2.3, as transcribed in public "
                    "code tables); K ≈ 0.025 m typical for dry sand [unverified]; f_r calibrated so the pivot-turn "
                    "ICRs match the paper's field estimate |y| ≈ 1.3 m (README step 13); 0.05–0.1 is the realistic "
-                   "range for total track resistance on sand (track-model.md §8) [unverified].",
+                   "range for total track resistance on sand (track-model.md §8) [unverified]. Bekker n = 1.1, "
+                   "k_c = 0.99 kN/m^(n+1), k_φ = 1528.43 kN/m^(n+2): the same LLL dry-sand row of Wong Table 2.3 "
+                   "(track-model.md §8); unloading k₀ = 0, A_u = 503,000 kN/m⁴: Wong's repetitive-loading value "
+                   "for LETE sand (Terramechanics and Off-Road Vehicle Engineering, ch. 2) [unverified "
+                   "transcription].",
+            bekker=BekkerSoil(n=1.1, k_c=0.99e3, k_phi=1528.43e3, unload_k0=0.0, unload_au=5.03e8),
         ),
         Material(
             name="loose-sand", friction=math.tan(math.radians(25.0)), motion_resistance=0.13, janosi_k_m=0.040,
             internal_friction_rad=math.radians(25.0), cohesion_pa=0.0, rgb=(0.88, 0.80, 0.58),
             source="φ ≈ 25°, c = 0 for loose dry sand (lower end of sand φ 25–35°) [unverified]; K ≈ 0.04 m "
                    "(softer than dry sand, estimate); f_r 0.13 within the 0.08–0.15 loose-sand range "
-                   "(track-model.md §6) [unverified range]: sinkage and bulldozing.",
+                   "(track-model.md §6) [unverified range]: sinkage and bulldozing. Bekker n = 1.1, k_c = 0, "
+                   "k_φ = 0.2 MN/m^(n+2): Chrono SCM's soft soil (SCMTerrain InitializeParametersAsSoft, "
+                   "track-model.md §8), used here for loose dry sand [the assignment is an estimate]; unloading "
+                   "A_u as for dry sand [unverified transcription].",
+            bekker=BekkerSoil(n=1.1, k_c=0.0, k_phi=0.2e6, unload_k0=0.0, unload_au=5.03e8),
+        ),
+        Material(
+            name="sandy-loam", friction=math.tan(math.radians(29.0)), motion_resistance=0.03, janosi_k_m=0.025,
+            internal_friction_rad=math.radians(29.0), cohesion_pa=1.72e3, rgb=(0.55, 0.45, 0.33),
+            source="Cohesive soft soil. Sandy loam at 15 % moisture, Land Locomotion Lab (Wong, Theory of Ground "
+                   "Vehicles, Table 2.3, as transcribed in public code tables; track-model.md §8): n = 0.7, "
+                   "k_c = 5.27 kN/m^(n+1), k_φ = 1515.04 kN/m^(n+2), c = 1.72 kPa, φ = 29°; unloading k₀ = 0, "
+                   "A_u = 86,000 kN/m⁴: Wong's value for Rubicon sandy loam [unverified transcription]; "
+                   "K = 0.025 m typical for sandy loam [estimate]; motion_resistance (used only where the terrain "
+                   "is rigid) 0.03: the Bekker compaction at the THEMIS ground pressure (≈ 3e-4) is negligible.",
+            bekker=BekkerSoil(n=0.7, k_c=5.27e3, k_phi=1515.04e3, unload_k0=0.0, unload_au=8.6e7),
+        ),
+        Material(
+            name="snow", friction=math.tan(math.radians(19.7)), motion_resistance=0.064, janosi_k_m=0.03,
+            internal_friction_rad=math.radians(19.7), cohesion_pa=1.03e3, rgb=(0.94, 0.95, 0.97),
+            source="Snow (U.S.), Wong, Theory of Ground Vehicles, Table 2.3 (Bekker's data) [unverified "
+                   "transcription]: n = 1.6, k_c = 4.37 kN/m^(n+1), k_φ = 196.72 kN/m^(n+2), c = 1.03 kPa, "
+                   "φ = 19.7°; unloading k₀ = 0, A_u = 109,000 kN/m⁴: Wong's repetitive-loading value for "
+                   "Petawawa snow [unverified transcription]; K = 0.03 m [estimate]; motion_resistance (used only "
+                   "where the terrain is rigid) = 0.03 + the Bekker compaction R_c/W ≈ 0.034 at the THEMIS ground "
+                   "pressure (13.3 kPa, z₀ ≈ 0.18 m).",
+            bekker=BekkerSoil(n=1.6, k_c=4.37e3, k_phi=196.72e3, unload_k0=0.0, unload_au=1.09e8),
         ),
     )
 }

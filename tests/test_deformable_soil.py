@@ -1,0 +1,166 @@
+"""Soil model (tracksim.physics.deformable_soil) against Bekker–Wong closed forms: static sinkage, compaction work and
+resistance, plastic ruts, repetitive loading, Lyasko slip-sinkage, grid-resolution independence."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from tracksim.physics import deformable_soil as S
+from tracksim.physics.materials import MATERIALS
+
+SOFT = [name for name, m in MATERIALS.items() if m.deformable]
+WIDTH_M, PITCH_M, LENGTH_M = 0.3, 0.25, 2.0
+LOAD_N = 1630.0 * 9.81 / 2.0          # one track of the THEMIS-like vehicle
+PRESSURE_PA = LOAD_N / (WIDTH_M * LENGTH_M)
+STATIONS_X_M = (np.arange(8) + 0.5) * PITCH_M - 0.5 * LENGTH_M
+
+
+def _grid(soil: S.BekkerSoil, cell_m: float = 0.1, half_x_m: float = 8.0, lag_s: float = 0.05,
+          rigid_x_above_m: float | None = None) -> S.SoilGrid:
+    ncol, nrow = round(2 * half_x_m / cell_m) + 1, round(2.0 / cell_m) + 1
+    index = np.zeros((nrow, ncol), dtype=int)
+    if rigid_x_above_m is not None:
+        index[:, -half_x_m + np.arange(ncol) * cell_m > rigid_x_above_m] = -1
+    return S.SoilGrid((nrow, ncol), (-half_x_m, -1.0), (cell_m, cell_m), index, (soil,), width_m=WIDTH_M,
+                      lag_s=lag_s)
+
+
+def _press(grid: S.SoilGrid, x_m: float, pressure_pa: float = PRESSURE_PA, slip: float = 0.0,
+           dt_s: float = 0.01, direction: float = 1.0) -> S.PressResult:
+    centres = np.column_stack([x_m + STATIONS_X_M, np.full(8, 0.03)])
+    return grid.press(centres, np.tile([1.0, 0.0], (8, 1)), np.full(8, pressure_pa), np.full(8, slip),
+                      np.full(8, direction), dt_s, length_m=PITCH_M)
+
+
+def _drive(grid: S.SoilGrid, speed_mps: float = 1.0, dt_s: float = 0.01, slip: float = 0.0,
+           window_m: tuple[float, float] = (-2.0, 2.0)) -> tuple[float, float, float]:
+    """One track from x = −5 to 5 m; means over the window of (resistance [N], sinkage [m], work per metre [N])."""
+    x, res, sink, work0, x0 = -5.0, [], [], None, None
+    while x < 5.0:
+        r = _press(grid, x, slip=slip, dt_s=dt_s)
+        if window_m[0] <= x <= window_m[1]:
+            if work0 is None:
+                work0, x0 = grid.work_j, x
+            res.append(float(r.resistance_n.sum()))
+            sink.append(float(r.depth_m.mean()))
+        x += speed_mps * dt_s
+    return float(np.mean(res)), float(np.mean(sink)), (grid.work_j - work0) / (x - speed_mps * dt_s - x0)
+
+
+@pytest.mark.parametrize("name", SOFT)
+def test_virgin_curve_closed_forms(name: str) -> None:
+    soil = MATERIALS[name].bekker
+    k = soil.k_c / WIDTH_M + soil.k_phi
+    z0 = float(S.static_sinkage_m(PRESSURE_PA, soil, WIDTH_M))
+    assert z0 == pytest.approx((PRESSURE_PA / k) ** (1.0 / soil.n), rel=1e-12)
+    assert float(S.virgin_pressure_pa(z0, soil, WIDTH_M)) == pytest.approx(PRESSURE_PA, rel=1e-12)
+    # ∫ p dz by quadrature of the pressure–sinkage law, against the closed form used by the grid.
+    numeric, _ = quad(lambda z: float(S.virgin_pressure_pa(z, soil, WIDTH_M)), 0.0, z0)
+    closed = float(S.compaction_work_per_area(0.0, z0, 0.0, 0.0, soil, WIDTH_M))
+    assert closed == pytest.approx(numeric, rel=1e-8)
+    assert float(S.compaction_resistance_n(LOAD_N, soil, WIDTH_M, LENGTH_M)) == pytest.approx(
+        WIDTH_M * k * z0 ** (soil.n + 1) / (soil.n + 1), rel=1e-12)
+
+
+def test_lyasko_slip_sinkage_factor() -> None:
+    assert S.slip_sinkage_factor([0.0, 0.5, 1.0, 2.0, -1.0]).tolist() == [1.0, 2.0, 4.0, 4.0, 1.0]
+    soil = MATERIALS["loose-sand"].bekker
+    assert float(S.static_sinkage_m(PRESSURE_PA, soil, WIDTH_M, slip=0.5)) == pytest.approx(
+        2.0 * float(S.static_sinkage_m(PRESSURE_PA, soil, WIDTH_M)), rel=1e-12)
+
+
+@pytest.mark.parametrize("name", SOFT)
+def test_static_sinkage_on_the_grid_and_rut_stays(name: str) -> None:
+    soil = MATERIALS[name].bekker
+    grid = _grid(soil, half_x_m=3.0)
+    z0 = float(S.static_sinkage_m(PRESSURE_PA, soil, WIDTH_M))
+    depths = [float(_press(grid, 0.0).depth_m.mean()) for _ in range(100)]   # 1 s at rest, lag 0.05 s
+    assert np.all(np.diff(depths) >= 0.0)                                   # soil only compacts
+    assert depths[0] < 0.5 * z0                                             # lagged, not a jump
+    assert depths[-1] == pytest.approx(z0, rel=1e-6)
+    # A lighter load on the same spot does not lift the soil above the elastic line, nor compact it further.
+    lighter = float(_press(grid, 0.0, pressure_pa=0.5 * PRESSURE_PA).depth_m.mean())
+    assert lighter <= z0 and grid.z_u_m.max() == pytest.approx(z0, rel=1e-6)
+    # Unloaded (the track moves away), the rut springs back only by p_u/k_u (Wong's unloading line).
+    _press(grid, 30.0)
+    rut = grid.depth_grid()[grid.shape[0] // 2 + 0, grid.shape[1] // 2]
+    k_u = max(soil.unload_k0 + soil.unload_au * z0, PRESSURE_PA / z0)
+    assert rut == pytest.approx(max(z0 - PRESSURE_PA / k_u, 0.0), rel=1e-6, abs=1e-12)
+
+
+def test_rigid_vertices_never_deform() -> None:
+    grid = _grid(MATERIALS["loose-sand"].bekker, rigid_x_above_m=0.0)
+    _drive(grid)
+    depth = grid.depth_grid()
+    x = -8.0 + np.arange(grid.shape[1]) * 0.1
+    assert np.all(depth[:, x > 0.0] == 0.0) and depth[:, x < -1.0].max() > 0.05
+
+
+@pytest.mark.parametrize("name", SOFT)
+@pytest.mark.parametrize("cell_m", [0.1, 0.05])
+def test_moving_track_meets_bekker_compaction_resistance(name: str, cell_m: float) -> None:
+    soil = MATERIALS[name].bekker
+    grid = _grid(soil, cell_m=cell_m)
+    resistance, sinkage, work_per_m = _drive(grid)
+    closed = float(S.compaction_resistance_n(LOAD_N, soil, WIDTH_M, LENGTH_M))
+    assert resistance == pytest.approx(closed, rel=0.01)                   # force from the terrain state
+    assert work_per_m == pytest.approx(closed, rel=0.02)                   # energy actually spent on the grid
+    z0 = float(S.static_sinkage_m(PRESSURE_PA, soil, WIDTH_M))
+    assert sinkage == pytest.approx(z0, rel=0.03)                           # front pad still sinking (lag)
+    rut = grid.depth_grid()[:, grid.shape[1] // 2]
+    assert rut.max() == pytest.approx(float(S.rebound_depth_m(z0, PRESSURE_PA, soil)), rel=1e-3)
+
+
+@pytest.mark.parametrize("name", SOFT)
+def test_second_pass_meets_the_reload_resistance(name: str) -> None:
+    soil = MATERIALS[name].bekker
+    grid = _grid(soil)
+    first, _, _ = _drive(grid)
+    second, _, _ = _drive(grid)
+    z0 = float(S.static_sinkage_m(PRESSURE_PA, soil, WIDTH_M))
+    k_u = max(soil.unload_k0 + soil.unload_au * z0, PRESSURE_PA / z0)
+    rebound = min(PRESSURE_PA / k_u, z0)
+    # Reload along Wong's line from the sprung-back surface to z_u: a triangle (or trapezoid if it rebounds fully).
+    reload_per_area = rebound * (PRESSURE_PA - 0.5 * k_u * rebound)
+    assert second == pytest.approx(WIDTH_M * reload_per_area, rel=0.02)
+    assert second < first
+
+
+def test_slip_sinkage_on_the_grid() -> None:
+    soil = MATERIALS["loose-sand"].bekker
+    z0 = float(S.static_sinkage_m(PRESSURE_PA, soil, WIDTH_M))
+    slipping = _grid(soil)
+    resistance, sinkage, _ = _drive(slipping, slip=0.5)
+    assert sinkage == pytest.approx(2.0 * z0, rel=0.03)
+    # Softer virgin curve p = k (z/K_s)^n: the compaction work grows with K_s (here by K_s = 2 exactly for n = 1.1).
+    rolling = float(S.compaction_resistance_n(LOAD_N, soil, WIDTH_M, LENGTH_M))
+    assert resistance == pytest.approx(2.0 * rolling, rel=0.01)
+    # A track spinning in place digs in over time, to K_s(1) = 4 times the static sinkage.
+    spinning = _grid(soil, half_x_m=3.0)
+    depth = [float(_press(spinning, 0.0, slip=1.0).depth_m.mean()) for _ in range(200)]
+    assert np.all(np.diff(depth) >= 0.0) and depth[2] < 2.0 * z0
+    assert depth[-1] == pytest.approx(4.0 * z0, rel=1e-4)
+
+
+def test_reload_never_costs_more_than_virgin_loading() -> None:
+    # Small sinkage with k0 = 0: Wong's line would lie above the secant; the secant slope caps it (module docstring).
+    soil = MATERIALS["sandy-loam"].bekker
+    z0 = float(S.static_sinkage_m(PRESSURE_PA, soil, WIDTH_M))
+    virgin = float(S.compaction_work_per_area(0.0, z0, 0.0, 0.0, soil, WIDTH_M))
+    rebound = float(S.rebound_depth_m(z0, PRESSURE_PA, soil))
+    reload = float(S.compaction_work_per_area(rebound, z0, z0, PRESSURE_PA, soil, WIDTH_M))
+    assert 0.0 <= rebound < z0 and 0.0 < reload < virgin
+    assert math.isfinite(float(S.unload_stiffness(0.0, 0.0, soil)))
+
+
+def test_bad_parameters_are_refused() -> None:
+    with pytest.raises(ValueError, match="n="):
+        S.BekkerSoil(n=0.0, k_c=0.0, k_phi=1e6)
+    with pytest.raises(ValueError, match="both be 0"):
+        S.BekkerSoil(n=1.0, k_c=0.0, k_phi=1e6, unload_k0=0.0, unload_au=0.0)
+    with pytest.raises(ValueError, match="must be > 0"):
+        S.BekkerSoil(n=1.0, k_c=-1e6, k_phi=1e3).modulus(0.3)

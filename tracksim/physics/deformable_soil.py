@@ -1,0 +1,364 @@
+"""Deformable soil: Bekker–Wong pressure–sinkage on a height grid, repetitive loading, slip-sinkage (pure numpy).
+
+What it models (independent of MuJoCo; :mod:`tracksim.physics.mujoco_plant` feeds it pad loads and writes its
+depths into the heightfield):
+
+* **Pressure–sinkage** (Bekker 1956; Wong, *Theory of Ground Vehicles*, eq. 2.46): on virgin soil under a plate of
+  width b, p = (k_c/b + k_φ) zⁿ, so a track at mean ground pressure p sinks z₀ = (p/(k_c/b + k_φ))^{1/n}.
+  Deformation is plastic: the soil only compacts, so the largest sinkage z_u ever reached stays in the grid (ruts).
+* **Repetitive loading** (Wong, Harrison and Garber's unloading–reloading model, Wong, *Theory of Ground Vehicles*
+  §2.4 / *Terramechanics and Off-Road Vehicle Engineering* ch. 2): after loading to (z_u, p_u) the soil unloads and
+  reloads along a straight line p = p_u − k_u (z_u − z) with k_u = k₀ + A_u z_u; past z_u it follows the virgin
+  curve again. Unloaded, the surface springs back to z_u − p_u/k_u. Where that line would lie above the secant
+  p = p_u z/z_u (small sinkage with k₀ = 0: a full rebound and a pressure jump at zero sinkage), k_u is raised to
+  the secant's slope p_u/z_u, so the soil rebounds at most to the undisturbed surface and the reload path stays
+  at or below the virgin curve for n ≤ 1. A second pass at the same pressure therefore
+  only re-compresses the elastic rebound and meets far less compaction resistance than the first.
+* **Compaction resistance** (Bekker): the work of compacting the soil per unit of travel. For one track of width b
+  on virgin soil, R_c = b ∫₀^{z₀} p dz = b (k_c/b + k_φ) z₀^{n+1}/(n + 1). Here each contact footprint (one pad's
+  share of the track, ``length × width``) pays the work per unit area of bringing the soil just ahead of it down to
+  the depth under it, times its width: summed over a track the terms telescope to b·∫p dz from the undisturbed
+  depth to the final rut depth, i.e. Bekker's R_c on fresh soil and the reload work on an old rut.
+* **Slip-sinkage** (Lyasko, "Slip sinkage effect in soil–vehicle mechanics", *J. Terramechanics* 47(1), 2010):
+  a slipping track sinks deeper than a rolling one, z = K_s(i) z₀ with K_s(i) = (1 + i)/(1 − 0.5 i) for slip
+  i ∈ [0, 1] (K_s = 1 at no slip, 2 at 50 %, 4 for a track spinning in place) [transcribed from memory of the
+  paper; not re-checked against the original]. It is applied as a softer virgin curve,
+  p = (k_c/b + k_φ)(z/K_s)ⁿ, so the extra sinkage of a spinning track is also plastic and costs compaction work.
+* Sinkage develops with a first-order lag of ``lag_s`` (track-model.md §7.4: "rate-limited so normal forces do not
+  jump"); it does not change the final sinkage at rest nor, as long as a rut forms within the contact length, the
+  compaction resistance (the telescoping sum only sees the final depth). Rebound on unloading is immediate.
+
+Bulldozing (soil pushed ahead of a deep-sinking track) is not modelled: Bekker's bulldozing formula is for blades and
+wheels whose sinkage is comparable to their width, and no validated track model was at hand.
+
+Grid: the soil state lives on the heightfield's vertices (row → y, column → x, as in :class:`~.terrain.Terrain`).
+A vertex belongs to a footprint when its position, in the footprint's frame (s along the track heading, w across
+it), satisfies −length/2 ≤ s < length/2 and |w| ≤ width/2; the half-open interval along s makes footprints that
+tile a track (station pitch = footprint length) share no vertex.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Largest slip the slip-sinkage factor accepts (K_s(1) = 4).
+MAX_SLIP = 1.0
+
+
+@dataclass(frozen=True)
+class BekkerSoil:
+    """Bekker–Wong parameters of one soft soil (SI units).
+
+    Attributes:
+        n: Sinkage exponent n [-].
+        k_c: Cohesive modulus k_c [Pa/m^(n−1)] (tabulated kN/m^(n+1) × 1e3).
+        k_phi: Frictional modulus k_φ [Pa/m^n] (tabulated kN/m^(n+2) × 1e3).
+        unload_k0: Unloading–reloading stiffness at zero sinkage k₀ [Pa/m].
+        unload_au: Growth of the unloading–reloading stiffness with sinkage A_u [Pa/m²].
+    """
+
+    n: float
+    k_c: float
+    k_phi: float
+    unload_k0: float = 0.0
+    unload_au: float = 5.03e8
+
+    def __post_init__(self) -> None:
+        checks = {"n": (self.n, 0.05, 3.0), "k_c": (self.k_c, -1e9, 1e9), "k_phi": (self.k_phi, 0.0, 1e10),
+                  "unload_k0": (self.unload_k0, 0.0, 1e12), "unload_au": (self.unload_au, 0.0, 1e14)}
+        for name, (value, lo, hi) in checks.items():
+            if not (math.isfinite(value) and lo <= value <= hi):
+                raise ValueError(f"BekkerSoil: {name}={value!r} outside [{lo}, {hi}]")
+        if self.unload_k0 == 0.0 and self.unload_au == 0.0:
+            raise ValueError("BekkerSoil: unload_k0 and unload_au cannot both be 0 (no unloading stiffness)")
+
+    def modulus(self, width_m: float) -> float:
+        """k = k_c/b + k_φ [Pa/m^n] for a plate (track) of width b [m]."""
+        k = self.k_c / width_m + self.k_phi
+        if not k > 0.0:
+            raise ValueError(f"k_c/b + k_phi = {k!r} must be > 0 (width {width_m} m)")
+        return k
+
+
+def slip_sinkage_factor(slip: npt.ArrayLike) -> FloatArray:
+    """Lyasko's slip-sinkage factor K_s(i) = (1 + i)/(1 − 0.5 i) [-], slip clipped to [0, 1]."""
+    i = np.clip(np.asarray(slip, dtype=float), 0.0, MAX_SLIP)
+    return (1.0 + i) / (1.0 - 0.5 * i)
+
+
+def static_sinkage_m(pressure_pa: npt.ArrayLike, soil: BekkerSoil, width_m: float,
+                     slip: npt.ArrayLike = 0.0) -> FloatArray:
+    """Plastic sinkage on virgin soil, z = K_s(i) (p/k)^{1/n} [m] (p ≤ 0 gives 0)."""
+    p = np.maximum(np.asarray(pressure_pa, dtype=float), 0.0)
+    return slip_sinkage_factor(slip) * (p / soil.modulus(width_m)) ** (1.0 / soil.n)
+
+
+def virgin_pressure_pa(depth_m: npt.ArrayLike, soil: BekkerSoil, width_m: float,
+                       slip_factor: npt.ArrayLike = 1.0) -> FloatArray:
+    """Pressure on the virgin curve at a sinkage, p = k (z/K_s)ⁿ [Pa]."""
+    z = np.maximum(np.asarray(depth_m, dtype=float), 0.0)
+    return soil.modulus(width_m) * (z / np.asarray(slip_factor, dtype=float)) ** soil.n
+
+
+def unload_stiffness(z_u_m: npt.ArrayLike, p_u_pa: npt.ArrayLike, soil: BekkerSoil) -> FloatArray:
+    """Unloading–reloading slope k_u = max(k₀ + A_u z_u, p_u/z_u) [Pa/m] (module docstring)."""
+    return _unload_k(np.asarray(z_u_m, dtype=float), np.asarray(p_u_pa, dtype=float), soil.unload_k0,
+                     soil.unload_au)
+
+
+def rebound_depth_m(z_u_m: npt.ArrayLike, p_u_pa: npt.ArrayLike, soil: BekkerSoil) -> FloatArray:
+    """Depth of the unloaded surface after loading to (z_u, p_u): z_u − p_u/k_u ≥ 0 [m]."""
+    z_u, p_u = np.asarray(z_u_m, dtype=float), np.asarray(p_u_pa, dtype=float)
+    return _rebound(z_u, p_u, unload_stiffness(z_u, p_u, soil))
+
+
+def compaction_work_per_area(depth_from_m: npt.ArrayLike, depth_to_m: npt.ArrayLike, z_u_m: npt.ArrayLike,
+                             p_u_pa: npt.ArrayLike, soil: BekkerSoil, width_m: float,
+                             slip_factor: npt.ArrayLike = 1.0) -> FloatArray:
+    """∫ p dz [J/m²] to push the surface from one depth down to a deeper one, for soil loaded before to (z_u, p_u).
+
+    Reloading line up to z_u (p = p_u − k_u (z_u − z), never negative), virgin curve p = k (z/K_s)ⁿ beyond. Zero if
+    the surface does not go down.
+    """
+    d0, d1, z_u, p_u, ks = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in
+                                                 (depth_from_m, depth_to_m, z_u_m, p_u_pa, slip_factor)))
+    return _work_per_area(d0, d1, z_u, p_u, unload_stiffness(z_u, p_u, soil), np.full(d0.shape, soil.modulus(width_m)),
+                          np.full(d0.shape, soil.n), ks)
+
+
+def compaction_resistance_n(load_n: npt.ArrayLike, soil: BekkerSoil, width_m: float, length_m: float) -> FloatArray:
+    """Bekker's compaction resistance of one track on virgin soil [N]: R_c = b k z₀^{n+1}/(n + 1), z₀ at p = W/(bL)."""
+    z0 = static_sinkage_m(np.asarray(load_n, dtype=float) / (width_m * length_m), soil, width_m)
+    return width_m * soil.modulus(width_m) * z0 ** (soil.n + 1.0) / (soil.n + 1.0)
+
+
+@dataclass(frozen=True)
+class PressResult:
+    """What one :meth:`SoilGrid.press` call did, per footprint.
+
+    Attributes:
+        depth_m: Mean surface depth under each footprint after the update [m] (its sinkage).
+        resistance_n: Compaction resistance of each footprint [N] (≥ 0; width × work per area of bringing the soil
+            just ahead of it, in its direction of motion, down to its depth).
+        work_j: Compaction work done under the footprints in this call [J].
+        changed: Flat vertex indices whose depth changed (lowered, reloaded or sprung back).
+    """
+
+    depth_m: FloatArray
+    resistance_n: FloatArray
+    work_j: float
+    changed: npt.NDArray[np.intp]
+
+
+class SoilGrid:
+    """Plastic soil state on a regular vertex grid (module docstring).
+
+    Args:
+        shape: (nrow, ncol) vertices; row → y, column → x.
+        origin_xy_m: World (x, y) of vertex (0, 0) [m].
+        cell_m: Vertex spacing (dx, dy) [m].
+        soil_index: (nrow, ncol) index into ``soils`` per vertex, −1 where the ground is rigid.
+        soils: The soft soils.
+        width_m: Track width b [m] (the plate width of the pressure–sinkage law).
+        lag_s: Time constant of the sinkage lag [s].
+        max_depth_m: Sinkage cap [m] (the room the heightfield has below the terrain).
+    """
+
+    def __init__(self, shape: tuple[int, int], origin_xy_m: tuple[float, float], cell_m: tuple[float, float],
+                 soil_index: npt.ArrayLike, soils: tuple[BekkerSoil, ...], *, width_m: float,
+                 lag_s: float = 0.05, max_depth_m: float = 0.5) -> None:
+        nrow, ncol = (int(v) for v in shape)
+        index = np.asarray(soil_index, dtype=np.int16)
+        if index.shape != (nrow, ncol):
+            raise ValueError(f"soil_index has shape {index.shape}, expected {(nrow, ncol)}")
+        if index.size and (index.max() >= len(soils) or index.min() < -1):
+            raise ValueError("soil_index entries must be -1 or index a soil")
+        if not (width_m > 0.0 and lag_s >= 0.0 and max_depth_m > 0.0 and min(cell_m) > 0.0):
+            raise ValueError("width_m, cell_m and max_depth_m must be > 0 and lag_s >= 0")
+        self.shape = (nrow, ncol)
+        self.origin_xy_m = (float(origin_xy_m[0]), float(origin_xy_m[1]))
+        self.cell_m = (float(cell_m[0]), float(cell_m[1]))
+        self.soils = tuple(soils)
+        self.width_m = float(width_m)
+        self.lag_s = float(lag_s)
+        self.max_depth_m = float(max_depth_m)
+        self._index = index.ravel()
+        n = nrow * ncol
+        #: Current surface depth below the undisturbed terrain [m], flat (row-major).
+        self.depth_m = np.zeros(n)
+        #: Largest plastic sinkage reached z_u [m] and the pressure it was reached at p_u [Pa], flat.
+        self.z_u_m = np.zeros(n)
+        self.p_u_pa = np.zeros(n)
+        #: Total compaction work done [J].
+        self.work_j = 0.0
+        self._loaded = np.zeros(0, dtype=np.intp)
+        self._mark = np.zeros(n, dtype=bool)
+        # Per-soil constant arrays indexed by vertex (rigid vertices get dummy values and are masked out).
+        k = np.array([s.modulus(self.width_m) for s in self.soils] + [1.0])
+        self._k = k[self._index]
+        self._n = np.array([s.n for s in self.soils] + [1.0])[self._index]
+        self._k0 = np.array([s.unload_k0 for s in self.soils] + [1.0])[self._index]
+        self._au = np.array([s.unload_au for s in self.soils] + [0.0])[self._index]
+        self._soft = self._index >= 0
+        self._stencil: tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]] | None = None
+        self._stencil_key: tuple[float, float] | None = None
+
+    @property
+    def deformable(self) -> bool:
+        """True if any vertex is soft."""
+        return bool(self._soft.any())
+
+    def depth_grid(self) -> FloatArray:
+        """Current depth as an (nrow, ncol) array [m] (a view)."""
+        return self.depth_m.reshape(self.shape)
+
+    def soft_at(self, x: npt.ArrayLike, y: npt.ArrayLike) -> npt.NDArray[np.bool_]:
+        """Whether the nearest vertex of each point is soft."""
+        return self._soft[self._nearest(np.asarray(x, dtype=float), np.asarray(y, dtype=float))]
+
+    def _nearest(self, x: FloatArray, y: FloatArray) -> npt.NDArray[np.intp]:
+        nrow, ncol = self.shape
+        col = np.clip(np.rint((x - self.origin_xy_m[0]) / self.cell_m[0]), 0, ncol - 1).astype(np.intp)
+        row = np.clip(np.rint((y - self.origin_xy_m[1]) / self.cell_m[1]), 0, nrow - 1).astype(np.intp)
+        return row * ncol + col
+
+    def _offsets(self, half_length_m: float, half_width_m: float) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
+        """(drow, dcol) of every vertex that can lie in a footprint or the strip just ahead of or behind it."""
+        key = (half_length_m, half_width_m)
+        if self._stencil is None or self._stencil_key != key:
+            reach = math.hypot(half_length_m + max(self.cell_m), half_width_m) + max(self.cell_m)
+            nc, nr = math.ceil(reach / self.cell_m[0]), math.ceil(reach / self.cell_m[1])
+            dr, dc = np.meshgrid(np.arange(-nr, nr + 1), np.arange(-nc, nc + 1), indexing="ij")
+            self._stencil = (dr.ravel(), dc.ravel())
+            self._stencil_key = key
+        return self._stencil
+
+    def press(self, center_xy_m: FloatArray, heading_xy: FloatArray, pressure_pa: FloatArray,
+              slip: FloatArray, direction: FloatArray, dt_s: float, *, length_m: float) -> PressResult:
+        """Load the soil under footprints for ``dt_s`` and compute their sinkage and compaction resistance.
+
+        Args:
+            center_xy_m: (k, 2) footprint centres [m].
+            heading_xy: (k, 2) unit track headings (the footprints' s axes).
+            pressure_pa: (k,) mean ground pressure of each footprint [Pa] (0: not in contact).
+            slip: (k,) longitudinal slip of each footprint [-] (clipped to [0, 1]).
+            direction: (k,) sign of each footprint's longitudinal ground velocity (+1 forward along the heading,
+                −1 backward); it says which side is "ahead" for the resistance.
+            dt_s: Duration of the loading step [s] (for the sinkage lag).
+            length_m: Footprint length along the heading [m] (station pitch); the width is the track width.
+        """
+        k = len(pressure_pa)
+        nrow, ncol = self.shape
+        half_l, half_w = 0.5 * length_m, 0.5 * self.width_m
+        dr, dc = self._offsets(half_l, half_w)
+        cx, cy = center_xy_m[:, 0], center_xy_m[:, 1]
+        col0 = np.rint((cx - self.origin_xy_m[0]) / self.cell_m[0]).astype(np.intp)
+        row0 = np.rint((cy - self.origin_xy_m[1]) / self.cell_m[1]).astype(np.intp)
+        rows = row0[:, None] + dr[None, :]
+        cols = col0[:, None] + dc[None, :]
+        inside_grid = (rows >= 0) & (rows < nrow) & (cols >= 0) & (cols < ncol)
+        rows = np.clip(rows, 0, nrow - 1)
+        cols = np.clip(cols, 0, ncol - 1)
+        flat = rows * ncol + cols
+        ex = self.origin_xy_m[0] + cols * self.cell_m[0] - cx[:, None]
+        ey = self.origin_xy_m[1] + rows * self.cell_m[1] - cy[:, None]
+        hx, hy = heading_xy[:, 0:1], heading_xy[:, 1:2]
+        s = ex * hx + ey * hy
+        w = -ex * hy + ey * hx
+        across = np.abs(w) <= half_w
+        soft = self._soft[flat] & inside_grid
+        contact = (pressure_pa > 0.0)[:, None]
+        under = across & (s >= -half_l) & (s < half_l) & soft & contact
+        sd = s * np.asarray(direction, dtype=float)[:, None]
+        strip = max(self.cell_m)
+        ahead = across & (sd >= half_l) & (sd < half_l + strip) & soft & contact
+
+        # Vertices under a footprint: target depth, lagged lowering, plastic state.
+        pad_index = np.broadcast_to(np.arange(k)[:, None], flat.shape)
+        pad_of = pad_index[under]
+        idx = flat[under]
+        idx, first = np.unique(idx, return_index=True)   # a vertex in two footprints is loaded by one of them
+        pad_of = pad_of[first]
+        ks = slip_sinkage_factor(np.asarray(slip, dtype=float))
+        ks_v = ks[pad_of]
+        p = np.asarray(pressure_pa, dtype=float)[pad_of]
+        kv, nv = self._k[idx], self._n[idx]
+        z_u, p_u = self.z_u_m[idx], self.p_u_pa[idx]
+        k_u = _unload_k(z_u, p_u, self._k0[idx], self._au[idx])
+        z_plastic = ks_v * (p / kv) ** (1.0 / nv)
+        z_elastic = np.clip(z_u - (p_u - p) / k_u, 0.0, z_u)
+        target = np.minimum(np.where(z_plastic > z_u, z_plastic, z_elastic), self.max_depth_m)
+        d_old = self.depth_m[idx]
+        decay = math.exp(-dt_s / self.lag_s) if self.lag_s > 0.0 else 0.0
+        d_new = np.where(target > d_old, target + (d_old - target) * decay, target)
+        d_new = np.maximum(d_new, _rebound(z_u, p_u, k_u))
+        work_area = _work_per_area(d_old, d_new, z_u, p_u, k_u, kv, nv, ks_v)
+        cell_area = self.cell_m[0] * self.cell_m[1]
+        work = float(work_area.sum()) * cell_area
+        grown = d_new > z_u
+        self.z_u_m[idx] = np.where(grown, d_new, z_u)
+        self.p_u_pa[idx] = np.where(grown, kv * (d_new / ks_v) ** nv, p_u)
+        self.depth_m[idx] = d_new
+        self.work_j += work
+
+        # Vertices no longer under any footprint spring back.
+        self._mark[idx] = True
+        left = self._loaded[~self._mark[self._loaded]]
+        self._mark[idx] = False
+        if left.size:
+            zl, pl = self.z_u_m[left], self.p_u_pa[left]
+            self.depth_m[left] = _rebound(zl, pl, _unload_k(zl, pl, self._k0[left], self._au[left]))
+        self._loaded = idx
+        changed = np.concatenate([idx, left])
+
+        # Per footprint: mean depth, and resistance = width × work per area of bringing the strip just ahead of it
+        # down to the depth of its own rear strip. The strip ahead of a footprint is the rear strip of the one in
+        # front of it, so along a track the terms telescope to the work from the undisturbed soil to the final rut.
+        count = np.bincount(pad_of, minlength=k)
+        depth = np.bincount(pad_of, weights=d_new, minlength=k) / np.maximum(count, 1)
+        rear = under & (sd < -half_l + strip)
+        r_pad = pad_index[rear]
+        rear_depth = (np.bincount(r_pad, weights=self.depth_m[flat[rear]], minlength=k)
+                      / np.maximum(np.bincount(r_pad, minlength=k), 1))
+        a_pad = pad_index[ahead]
+        a_idx = flat[ahead]
+        za, pa = self.z_u_m[a_idx], self.p_u_pa[a_idx]
+        a_work = _work_per_area(self.depth_m[a_idx], rear_depth[a_pad], za, pa,
+                                _unload_k(za, pa, self._k0[a_idx], self._au[a_idx]), self._k[a_idx],
+                                self._n[a_idx], ks[a_pad])
+        a_count = np.bincount(a_pad, minlength=k)
+        resistance = self.width_m * np.bincount(a_pad, weights=a_work, minlength=k) / np.maximum(a_count, 1)
+        return PressResult(depth_m=depth, resistance_n=resistance, work_j=work, changed=changed)
+
+
+def _unload_k(z_u: FloatArray, p_u: FloatArray, k0: npt.ArrayLike, au: npt.ArrayLike) -> FloatArray:
+    """k_u = max(k₀ + A_u z_u, p_u/z_u, 1 Pa/m) [Pa/m] (the floor only keeps untouched soil, z_u = p_u = 0, finite)."""
+    return np.maximum(np.maximum(k0 + au * z_u, p_u / np.maximum(z_u, 1e-12)), 1.0)
+
+
+def _rebound(z_u: FloatArray, p_u: FloatArray, k_u: FloatArray) -> FloatArray:
+    """:func:`rebound_depth_m` with the unloading stiffness k_u [Pa/m] already evaluated."""
+    return np.maximum(z_u - p_u / k_u, 0.0)
+
+
+def _work_per_area(d0: FloatArray, d1: FloatArray, z_u: FloatArray, p_u: FloatArray, k_u: FloatArray,
+                   k: FloatArray, n: FloatArray, ks: FloatArray) -> FloatArray:
+    """:func:`compaction_work_per_area` on per-vertex arrays (k_u, k, n, K_s evaluated) [J/m²]."""
+    d1 = np.maximum(d1, d0)
+    # Reload segment [a, b] inside [d0, min(d1, z_u)], where the line is positive (z ≥ z_u − p_u/k_u).
+    a = np.maximum(d0, _rebound(z_u, p_u, k_u))
+    b = np.minimum(d1, z_u)
+    seg = np.maximum(b - a, 0.0)
+    reload = seg * np.maximum(p_u - k_u * (z_u - 0.5 * (a + b)), 0.0)
+    # Virgin segment [max(d0, z_u), d1]: ∫ k (z/K_s)^n dz = k K_s/(n+1) [(z/K_s)^(n+1)].
+    lo = np.maximum(d0, z_u)
+    hi = np.maximum(d1, lo)
+    n1 = n + 1.0
+    virgin = k * ks / n1 * ((hi / ks) ** n1 - (lo / ks) ** n1)
+    return reload + virgin
