@@ -21,6 +21,7 @@ COMMANDS = {
     "reproduce": "reproduce",
     "characterize": "characterize",
     "field-check": "field_check",
+    "sweep": "sweep",
 }
 
 

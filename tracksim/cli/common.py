@@ -59,6 +59,7 @@ def outside_scenario_interval(name: str) -> Callable[[int], str | None]:
 
 runs_option = option_type(int, outside_scenario_interval("RUNS_INTERVAL"))
 seed_option = option_type(int, outside_scenario_interval("SEED_INTERVAL"))
+workers_option = option_type(int, lambda value: None if 1 <= value <= 1024 else "in [1, 1024]")
 positive_float = option_type(float, lambda value: None if 0 < value < math.inf else "a finite number > 0")
 nonnegative_float = option_type(float, lambda value: None if 0 <= value < math.inf else "a finite number ≥ 0")
 

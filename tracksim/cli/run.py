@@ -21,6 +21,7 @@ from tracksim.cli.common import (
     runs_option,
     scenario_argument,
     seed_option,
+    workers_option,
 )
 
 HELP = "run a scenario file: its controllers × k runs"
@@ -40,6 +41,8 @@ def add_arguments(run: argparse.ArgumentParser) -> None:
     run.add_argument("--max-time", type=positive_float, metavar="SECONDS",
                      help="cap the simulated time of each run [s] (quick looks)")
     run.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    run.add_argument("--workers", type=workers_option, default=1, metavar="N",
+                     help="processes to run the runs in (default 1: in this process); same results for any N")
 
 
 def _parse_rerun(values: Sequence[str]) -> tuple[str, str | None]:
@@ -81,7 +84,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         results = run_scenario(scenario, out_dir, rerun_mode, controllers=names, runs=args.runs, seed=args.seed,
                                progress=True, max_time_s=args.max_time, rerun_url=rerun_url,
-                               plots=not args.no_plots)
+                               plots=not args.no_plots, workers=args.workers)
     except KeyboardInterrupt:
         err(f"tracksim: interrupted; the finished runs are in {out_dir} (summary.csv, recording.rrd)")
         return EXIT_INTERRUPTED

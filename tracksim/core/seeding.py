@@ -2,7 +2,8 @@
 
 Every run of a cell gets its own integer seed drawn from ``np.random.SeedSequence(root_seed).spawn(n)``, so runs
 are independent, the whole set is reproducible from the root seed, and any single run can be replayed from the
-seed recorded in its results.
+seed recorded in its results. Child i of the spawn is ``SeedSequence(root_seed, spawn_key=(i,))``, so run i's seed
+depends only on (root seed, i): not on the number of runs, nor on which process runs it or when.
 
 Each source of field variability (``tracksim.core.sensors``, ``tracksim.physics.drive``, ``tracksim.physics.terrain``)
 draws from its own child of a seed, :func:`source_rng`, keyed by the source's name in :data:`SOURCE_SPAWN_KEYS`.
@@ -26,7 +27,13 @@ SOURCE_SPAWN_KEYS: dict[str, int] = {
 
 def run_seeds(root_seed: int, n_runs: int) -> list[int]:
     """``n_runs`` independent 32-bit seeds derived from ``root_seed``."""
-    return [int(child.generate_state(1)[0]) for child in np.random.SeedSequence(root_seed).spawn(n_runs)]
+    return [run_seed(root_seed, i) for i in range(n_runs)]
+
+
+def run_seed(root_seed: int, run_index: int) -> int:
+    """The seed of run ``run_index`` (= ``run_seeds(root_seed, n)[run_index]`` for any n > run_index)."""
+    child = np.random.SeedSequence(root_seed, spawn_key=(run_index,))
+    return int(child.generate_state(1)[0])
 
 
 def run_rng(run_seed: int) -> np.random.Generator:

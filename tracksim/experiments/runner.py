@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import pickle
 import platform
 import shutil
 import subprocess
@@ -36,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tracksim.core import seeding
 from tracksim.core.seeding import run_seeds
 from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
 from tracksim.experiments.scenario import RUNS_INTERVAL, SEED_INTERVAL, PlantSpec, Scenario, ScenarioError
@@ -44,8 +46,8 @@ from tracksim.output.files import write_json, write_run_csv, write_runs_index, w
 if TYPE_CHECKING:
     from tracksim.output.recording import VehicleGeometry
 
-__all__ = ["run_scenario", "summary_rows", "select_controllers", "TERRAIN_SPAWN_KEY", "loop_config", "build_terrain",
-           "initial_pose"]
+__all__ = ["RunTask", "run_task", "scenario_world", "run_scenario", "summary_rows", "select_controllers",
+           "TERRAIN_SPAWN_KEY", "loop_config", "build_terrain", "initial_pose"]
 
 #: Spawn key of the terrain's SeedSequence child; run seeds use keys 0 … k−1.
 TERRAIN_SPAWN_KEY = 2**20
@@ -198,6 +200,7 @@ def run_scenario(
     rerun_url: str | None = None,
     plots: bool = True,
     on_run: Callable[[RunResult], None] | None = None,
+    workers: int = 1,
 ) -> list[RunResult]:
     """Run every selected controller ``runs`` times on the scenario and write the results to ``out_dir``.
 
@@ -212,7 +215,9 @@ def run_scenario(
         max_time_s: Cap on the simulated time of each run [s] (shortens a scenario for tests).
         rerun_url: gRPC URL for ``rerun_mode="connect"``.
         plots: Write the PNG plots at the end.
-        on_run: Called with each result as it finishes.
+        on_run: Called with each result, in task order.
+        workers: Processes to run the runs in (``tracksim.experiments.parallel``); 1 runs them in this process.
+            Results and files are the same for any number.
 
     Returns:
         The results in the order run (run-major: run 0 of every controller, then run 1, ...).
@@ -221,7 +226,7 @@ def run_scenario(
         ScenarioError: ``controllers`` names one the scenario does not configure, or ``runs``/``seed`` invalid.
         KeyboardInterrupt: after writing what finished.
     """
-    from tracksim.core.sim import run_closed_loop
+    from tracksim.experiments.parallel import run_parallel
     from tracksim.output.recording import RerunLog
 
     specs = select_controllers(scenario, controllers)
@@ -237,8 +242,7 @@ def run_scenario(
     out.mkdir(parents=True, exist_ok=True)
     loop = loop_config(scenario, max_time_s)
 
-    path = scenario.path.build()
-    terrain = build_terrain(scenario, root_seed)
+    path, terrain = scenario_world(scenario, root_seed)
     seeds = run_seeds(root_seed, n_runs)
 
     if scenario.file.is_file():
@@ -257,24 +261,30 @@ def run_scenario(
     results: list[RunResult] = []
     wall_start = time.perf_counter()
     recording_name = f"{scenario.name} (seed {root_seed})"
+    tasks = [RunTask(scenario, spec.name, run_index, root_seed, max_time_s)
+             for run_index in range(n_runs) for spec in specs]
     with RerunLog(rerun_mode, out, rerun_url, recording_name=recording_name) as log:  # type: ignore[arg-type]
-        bar = _progress_bar(n_runs * len(specs), progress)
+        bar = _progress_bar(len(tasks), progress)
+        # Results arrive in any order from a pool; they are logged and returned in task order, so the recording
+        # and the summary do not depend on the number of workers.
+        arrived: dict[int, RunResult] = {}
         try:
             log.log_scene(path, terrain, vehicle_geometry(scenario.plant))
-            for run_index, run_seed in enumerate(seeds):
-                start_pose = initial_pose(scenario, path, run_seed)
-                for spec in specs:
-                    bar.set_description(f"{spec.name} run {run_index + 1}/{n_runs}")
-                    result = _one_run(scenario, spec, terrain, path, start_pose, loop, run_index, run_seed,
-                                      run_closed_loop)
-                    results.append(result)
-                    write_run_csv(out, result)
-                    _best_effort(f"rerun: logging {spec.name} run {run_index}", log.log_run, result)
+            for index, result in run_parallel(run_task, tasks, workers=workers):
+                write_run_csv(out, result)
+                arrived[index] = result
+                while len(results) in arrived:
+                    ordered = arrived.pop(len(results))
+                    results.append(ordered)
+                    _best_effort(f"rerun: logging {ordered.controller} run {ordered.run_index}", log.log_run,
+                                 ordered)
                     if on_run is not None:
-                        on_run(result)
-                    bar.update(1)
+                        on_run(ordered)
+                bar.set_description(f"{result.controller} run {result.run_index + 1}/{n_runs}")
+                bar.update(1)
         except KeyboardInterrupt:
             bar.close()
+            results.extend(arrived[i] for i in sorted(arrived))
             _finish(out, meta, results, path, scenario, "interrupted", wall_start)
             raise
         bar.close()
@@ -297,21 +307,64 @@ def _best_effort(what: str, function: Callable[..., Any], *args: Any, **kwargs: 
               file=sys.stderr)
 
 
-def _one_run(scenario: Scenario, spec: Any, terrain: Any, path: Any, initial_pose: np.ndarray, loop: Any,
-             run_index: int, run_seed: int, run_closed_loop: Callable[..., RunResult]) -> RunResult:
-    """One closed-loop run; anything but KeyboardInterrupt ends only this run, as ``error``."""
+@dataclasses.dataclass(frozen=True)
+class RunTask:
+    """One (controller, run) of a scenario: all a worker process needs to run it, and picklable.
+
+    The task carries the declarative scenario only; the terrain, the MuJoCo model, the controller and the sensor
+    are built from it where the task runs, so no MuJoCo object crosses a process boundary.
+
+    Attributes:
+        scenario: The loaded scenario.
+        controller: Name of one of its controllers.
+        run_index: Run i; its seed is ``tracksim.core.seeding.run_seed(root_seed, i)``, whatever the number of runs.
+        root_seed: Root seed (the terrain's and the runs').
+        max_time_s: Cap on the simulated time [s], or None.
+    """
+
+    scenario: Scenario
+    controller: str
+    run_index: int
+    root_seed: int
+    max_time_s: float | None = None
+
+
+# The course and terrain of the last scenario built in this process: a worker runs many tasks of one scenario.
+_WORLD_CACHE: dict[bytes, tuple[Any, Any]] = {}
+
+
+def scenario_world(scenario: Scenario, root_seed: int) -> tuple[Any, Any]:
+    """The scenario's course and terrain (None for the kinematic plant); the terrain from its own child of the
+    root seed (spawn key :data:`TERRAIN_SPAWN_KEY`). Cached for the last (scenario, seed) of this process."""
+    key = pickle.dumps((scenario, root_seed))
+    if key not in _WORLD_CACHE:
+        world = (scenario.path.build(), build_terrain(scenario, root_seed))
+        _WORLD_CACHE.clear()
+        _WORLD_CACHE[key] = world
+    return _WORLD_CACHE[key]
+
+
+def run_task(task: RunTask) -> RunResult:
+    """Run one task; anything but KeyboardInterrupt ends only this run, as ``error`` with the reason."""
+    from tracksim.core.sim import run_closed_loop
+
+    scenario = task.scenario
+    run_seed = seeding.run_seed(task.root_seed, task.run_index)
     try:
+        spec = next(c for c in scenario.controllers if c.name == task.controller)
+        path, terrain = scenario_world(scenario, task.root_seed)
+        start_pose = initial_pose(scenario, path, run_seed)
         plant = scenario.plant.build(terrain)
         controller = spec.build(plant.gauge_m)
         sensor = scenario.sensors.build(np.random.default_rng(run_seed))
-        return run_closed_loop(plant, controller, path, sensor, initial_pose, loop, run_index=run_index,
-                               seed=run_seed, controller_name=spec.name)
+        return run_closed_loop(plant, controller, path, sensor, start_pose, loop_config(scenario, task.max_time_s),
+                               run_index=task.run_index, seed=run_seed, controller_name=spec.name)
     except KeyboardInterrupt:
         raise
     except Exception as exc:  # a failure to build or run stops only this run
         reason = " ".join(f"{type(exc).__name__}: {exc}".split())
-        return RunResult(controller=spec.name, run_index=run_index, seed=run_seed, status="error", reason=reason,
-                         trajectory=_empty_trajectory())
+        return RunResult(controller=task.controller, run_index=task.run_index, seed=run_seed, status="error",
+                         reason=reason, trajectory=_empty_trajectory())
 
 
 def _finish(out: FsPath, meta: dict[str, Any], results: list[RunResult], path: Any, scenario: Scenario,

@@ -91,6 +91,7 @@ __all__ = [
     "SensorSpec",
     "StopSpec",
     "load_scenario",
+    "load_scenario_data",
     "read_scenario_header",
     "shipped_scenario",
     "shipped_scenarios",
@@ -774,8 +775,13 @@ def load_scenario(path: str | FsPath) -> Scenario:
         ScenarioError: on any problem (missing file, bad TOML, unknown key, wrong type, out-of-range value,
             unknown controller or preset, bad override, missing or degenerate waypoint file).
     """
+    return load_scenario_data(_read_toml(str(path)), path)
+
+
+def load_scenario_data(data: Mapping[str, Any], path: str | FsPath) -> Scenario:
+    """Validate the parsed TOML ``data`` of the scenario file ``path`` (named in errors; relative file names in
+    it resolve from its directory): :func:`load_scenario` after reading the file."""
     file = str(path)
-    data = _read_toml(file)
     coerce = _Coerce(file)
     _check_keys(file, "", data, _TOP_KEYS)
     for required in ("name", "plant", "path", "controllers"):

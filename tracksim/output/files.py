@@ -251,3 +251,28 @@ def write_json(path: FsPath | str, obj: Any) -> FsPath:
     """Write ``obj`` as indented, strict JSON (NaN/inf → null, numpy types converted) atomically."""
     text = json.dumps(_jsonable(obj), indent=2, ensure_ascii=False, allow_nan=False) + "\n"
     return write_text_atomic(path, text)
+
+
+def write_table(stem: FsPath | str, columns: Sequence[str], rows: Sequence[Mapping[str, Any]], *,
+                parquet: bool = False) -> list[FsPath]:
+    """Write a tidy table to ``<stem>.csv`` (missing values and NaN as empty cells) and, with ``parquet``, to
+    ``<stem>.parquet`` (pyarrow; NaN kept, missing values null). Both atomically. Returns the files written."""
+    target = FsPath(stem)
+    written = [_write_csv_rows(target.with_suffix(".csv"), columns, rows)]
+    if parquet:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        table = pa.table({c: pa.array([_parquet_value(row.get(c)) for row in rows]) for c in columns})
+        with atomic_output(target.with_suffix(".parquet")) as tmp:
+            pq.write_table(table, tmp)
+        written.append(target.with_suffix(".parquet"))
+    return written
+
+
+def _parquet_value(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, list | tuple):  # an axis whose values are arrays (a pose, a region): one text cell
+        return json.dumps(_jsonable(value))
+    return value

@@ -1,0 +1,280 @@
+"""Sweeps: the file format, bit-identical results for any worker count and backend, restart after kill -9,
+failure records, the statistics of the summary and comparison, and the transition metrics."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tracksim.cli import main as cli_main
+from tracksim.experiments import sweep as sweep_module
+from tracksim.experiments.scenario import ScenarioError
+from tracksim.experiments.sweep import load_sweep, run_sweep, transition_response, with_overrides
+from tracksim.experiments.sweep_results import mean_ci, paired_test, results_rows, summary_rows
+
+# A short kinematic course with a turn, noisy sensor and a jittered start: runs take milliseconds and differ by seed.
+BASE = """
+name = "kin"
+runs = 1
+seed = 3
+[plant]
+kind = "kinematic"
+[path]
+shape = "segments"
+segments = [{length_m = 3.0}, {radius_m = 3.0, angle_rad = 1.5708}, {length_m = 2.0}]
+[initial]
+offset_m = 0.5
+jitter_position_m = 0.1
+[controllers.morin]
+preset = "paper-sim"
+reference_speed_mps = 2.0
+[controllers.hbz]
+preset = "paper-sim"
+[sensors]
+rate_hz = 20.0
+position_noise_m = 0.02
+[stop]
+timeout_s = 20.0
+"""
+
+SWEEP = """
+base = "base.toml"
+seeds = 2
+[set]
+"stop.timeout_s" = 15.0
+[axes]
+"plant.y_left_m" = [1.0, 1.4]
+"controllers.*.max_yaw_rate_radps" = [2.0, 50.0]
+"""
+
+
+def _files(tmp_path: Path, sweep: str = SWEEP) -> Path:
+    (tmp_path / "base.toml").write_text(BASE)
+    file = tmp_path / "sweep.toml"
+    file.write_text(sweep)
+    return file
+
+
+def _table(out: Path) -> str:
+    return (out / "results.csv").read_text()
+
+
+def test_cells_are_the_grid_with_overrides_applied_and_wildcards_expanded(tmp_path: Path) -> None:
+    sweep = load_sweep(_files(tmp_path))
+    assert [c.name for c in sweep.cells] == ["c0000", "c0001", "c0002", "c0003"]
+    assert sweep.axes == ("plant.y_left_m", "controllers.*.max_yaw_rate_radps")
+    last = sweep.cells[3]
+    assert last.values == {"plant.y_left_m": 1.4, "controllers.*.max_yaw_rate_radps": 50.0}
+    assert last.scenario.plant.y_left_m == 1.4 and last.scenario.stop.timeout_s == 15.0
+    limits = {c.name: c.overrides.get("max_yaw_rate_radps") for c in sweep.cells[2].scenario.controllers}
+    assert limits == {"morin": 2.0, "hbz": 2.0}
+    assert sweep.cells[0].scenario.plant.y_left_m == 1.0  # the base itself is not changed by a cell
+
+
+def test_zipped_axis_and_latin_hypercube(tmp_path: Path) -> None:
+    text = SWEEP[:SWEEP.index("[axes]")] + """
+[zip.icr]
+"plant.y_left_m" = [1.0, 1.2, 1.4]
+"plant.y_right_m" = [-1.0, -1.2, -1.4]
+[zip.gains]
+"controllers.morin.k2" = [4.0, 6.0]
+"controllers.hbz.k2" = [90.0, 110.0]
+[sample]
+kind = "lhs"
+n = 5
+seed = 1
+ranges = { "sensors.position_noise_m" = [0.0, 0.05], "initial.offset_m" = [-1.0, 1.0] }
+"""
+    sweep = load_sweep(_files(tmp_path, text))
+    assert len(sweep.cells) == 30
+    assert {(c.values["controllers.morin.k2"], c.values["controllers.hbz.k2"]) for c in sweep.cells} == {
+        (4.0, 90.0), (6.0, 110.0)}
+    pairs = {(c.values["plant.y_left_m"], c.values["plant.y_right_m"]) for c in sweep.cells}
+    assert pairs == {(1.0, -1.0), (1.2, -1.2), (1.4, -1.4)}
+    noise = np.array([c.values["sensors.position_noise_m"] for c in sweep.cells[:5]])
+    offset = np.array([c.values["initial.offset_m"] for c in sweep.cells[:5]])
+    # Latin hypercube: each of the n equal strata of each range holds exactly one point.
+    assert sorted(np.floor(noise / 0.05 * 5).astype(int)) == [0, 1, 2, 3, 4]
+    assert sorted(np.floor((offset + 1.0) / 2.0 * 5).astype(int)) == [0, 1, 2, 3, 4]
+    assert sweep.cells[0].scenario.sensors.nav.position_noise_m == pytest.approx(noise[0])
+
+
+@pytest.mark.parametrize(("axes", "expected"), [
+    ('"plant.y_left_mm" = [1.0]', "sweep.toml: plant.y_left_mm: 1.0 — unknown key"),
+    ('"plant.y_left_m" = [-500.0]', "sweep.toml: plant.y_left_m: -500.0 — must be in [-100, 100] m"),
+    ('"plant.y_left_m" = 1.0', "sweep.toml: axes.plant.y_left_m: 1.0 — must be a non-empty array"),
+    ('"controllers.adrc.k2" = [1.0]', "controller 'adrc' is not configured in the base scenario"),
+])
+def test_bad_input_is_one_line_naming_the_sweep_file_exit_2_before_anything_runs(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], axes: str, expected: str) -> None:
+    file = _files(tmp_path, f'base = "base.toml"\nseeds = 2\n[axes]\n{axes}\n')
+    out = tmp_path / "out"
+    assert cli_main(["sweep", str(file), "--out", str(out)]) == 2
+    message = capsys.readouterr().err.strip()
+    assert expected in message and "\n" not in message and message.startswith(str(file))
+    assert not out.exists()
+
+
+def test_with_overrides_reports_the_source_and_leaves_the_scenario_alone(tmp_path: Path) -> None:
+    sweep = load_sweep(_files(tmp_path))
+    changed = with_overrides(sweep.base, {"controllers.hbz.k2": 2.5}, source="s.toml")
+    assert dict(next(c for c in changed.controllers if c.name == "hbz").overrides)["k2"] == 2.5
+    assert "k2" not in next(c for c in sweep.base.controllers if c.name == "hbz").overrides
+    with pytest.raises(ScenarioError, match=r"^s\.toml: stop\.timeout_s: -1\.0 — must be in"):
+        with_overrides(sweep.base, {"stop.timeout_s": -1.0}, source="s.toml")
+
+
+def test_same_table_for_one_and_two_workers_and_a_restart_runs_only_what_is_missing(tmp_path: Path) -> None:
+    sweep = load_sweep(_files(tmp_path))
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert cli_main(["sweep", str(sweep.file), "--out", str(one), "--workers", "1"]) == 0
+    assert cli_main(["sweep", str(sweep.file), "--out", str(two), "--workers", "2"]) == 0
+    assert _table(one) == _table(two)
+    rows = _table(one).splitlines()
+    assert len(rows) == 1 + 4 * 2 * 2 and rows[0].startswith(
+        "cell,controller,seed,plant.y_left_m,controllers.*.max_yaw_rate_radps,status,reason,run_seed,"
+        "cross_track_mrms_m,heading_mrms_rad,max_abs_cross_track_m,time_to_finish_s")
+    # seeds differ from each other, and each seed is the same for both controllers (common random numbers)
+    records = run_sweep(sweep, one, progress=False)
+    by_seed = {(r["cell"], r["seed"]): set() for r in records}
+    for r in records:
+        by_seed[(r["cell"], r["seed"])].add(r["run_seed"])
+    assert all(len(s) == 1 for s in by_seed.values()) and len({r["run_seed"] for r in records}) == 2
+    assert len({r["cross_track_mrms_m"] for r in records}) == len(records)
+    # remove two records: a restart runs exactly those two
+    (one / "runs" / "c0001" / "hbz-seed1.json").unlink()
+    (one / "runs" / "c0003" / "morin-seed0.json").unlink()
+    rerun: list[tuple[str, str, int]] = []
+    run_sweep(sweep, one, progress=False, on_record=lambda r: rerun.append((r["cell"], r["controller"], r["seed"])))
+    assert sorted(rerun) == [("c0001", "hbz", 1), ("c0003", "morin", 0)]
+    assert cli_main(["sweep", str(sweep.file), "--out", str(one)]) == 0
+    assert _table(one) == _table(two)
+
+
+def test_another_sweep_in_the_same_out_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    file = _files(tmp_path, SWEEP.replace("seeds = 2", "seeds = 1").replace("[2.0, 50.0]", "[50.0]"))
+    out = tmp_path / "out"
+    assert cli_main(["sweep", str(file), "--out", str(out)]) == 0
+    file.write_text(file.read_text().replace("[1.0, 1.4]", "[1.0, 1.2]"))
+    capsys.readouterr()
+    assert cli_main(["sweep", str(file), "--out", str(out)]) == 2
+    assert "holds the runs of a different sweep" in capsys.readouterr().err
+
+
+def test_a_failing_run_is_recorded_with_its_reason_and_the_exit_code_is_1(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # Starting 0.5 m off the path, a 0.3 m divergence limit ends every run at once; a 0.9 m limit lets them finish.
+    text = 'base = "base.toml"\nseeds = 1\ncontrollers = ["morin"]\n[axes]\n"stop.max_cross_track_m" = [0.3, 0.9]\n'
+    out = tmp_path / "out"
+    assert cli_main(["sweep", str(_files(tmp_path, text)), "--out", str(out)]) == 1
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(out / "results.parquet").to_pylist()
+    assert [r["status"] for r in table] == ["diverged", "finished"]
+    assert "cross-track" in table[0]["reason"] or "path" in table[0]["reason"]
+    assert "c0000 morin seed 0: diverged" in capsys.readouterr().out
+
+
+def test_confidence_interval_and_paired_test_match_their_closed_forms() -> None:
+    from scipy import stats
+
+    values = [1.0, 2.0, 4.0, 7.0]
+    n, mean, low, high = mean_ci(values + [math.nan])
+    half = stats.t.ppf(0.975, 3) * np.std(values, ddof=1) / 2.0
+    assert (n, mean) == (4, 3.5) and low == pytest.approx(3.5 - half) and high == pytest.approx(3.5 + half)
+    base = [0.30, 0.32, 0.29, 0.35, 0.31]
+    other = [0.20, 0.25, 0.21, 0.30, 0.22]
+    test = paired_test(base, other)
+    assert test["p_value"] == pytest.approx(stats.ttest_rel(base, other).pvalue)
+    assert test["verdict"] == "better" and test["ci_low"] > 0
+    assert paired_test(other, base)["verdict"] == "worse"
+    assert paired_test(base, [b + e for b, e in zip(base, [0.01, -0.01, 0.02, -0.02, 0.0], strict=True)])[
+        "verdict"] == "n.s."
+
+
+def test_summary_groups_by_cell_and_controller(tmp_path: Path) -> None:
+    sweep = load_sweep(_files(tmp_path))
+    records = [{"cell": c.name, "controller": k, "seed": s, "status": "finished", "cross_track_mrms_m": float(s)}
+               for c in sweep.cells for s in range(3) for k in sweep.controllers]
+    summary = summary_rows(results_rows(sweep, records), sweep.axes)
+    assert len(summary) == 8 and all(r["cross_track_mrms_m_mean"] == 1.0 for r in summary)
+    assert summary[1]["plant.y_left_m"] == 1.0 and summary[-1]["controllers.*.max_yaw_rate_radps"] == 50.0
+
+
+def test_transition_response_peak_and_recovery() -> None:
+    t = np.arange(0.0, 10.0, 0.5)
+    s = t.copy()  # 1 m/s along the path
+    y = np.where(t < 4.0, 0.02, 0.0)
+    y[(t >= 4.0) & (t <= 6.0)] = [0.3, 0.2, 0.15, 0.12, 0.05]  # boundary at s = 4 m
+    peak, recovery = transition_response(t, s, y, boundary_s_m=4.0)
+    assert peak == 0.3 and recovery == 2.0  # last sample outside 0.1 m at t = 5.5 s; inside from t = 6.0 s
+    assert transition_response(t, s, y, boundary_s_m=20.0) == (pytest.approx(math.nan, nan_ok=True),) * 2
+    never = np.where(t >= 4.0, 0.5, 0.0)
+    assert math.isnan(transition_response(t, s, never, boundary_s_m=4.0)[1])
+    assert transition_response(t, s, np.zeros_like(t), boundary_s_m=4.0) == (0.0, 0.0)
+
+
+@pytest.mark.slow
+def test_kill_9_mid_sweep_then_restart_recomputes_nothing_written(tmp_path: Path) -> None:
+    text = SWEEP.replace("seeds = 2", "seeds = 4")
+    file = _files(tmp_path, text)
+    out, reference = tmp_path / "killed", tmp_path / "reference"
+    command = [sys.executable, "-m", "tracksim", "sweep", str(file), "--out", str(out), "--workers", "2"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120.0
+        while len(list((out / "runs").glob("*/*.json"))) < 4 and time.monotonic() < deadline:
+            assert process.poll() is None, "the sweep ended before it could be killed"
+            time.sleep(0.02)
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)  # the parent and its pool workers, at once
+        process.wait()
+    written = {p: p.stat().st_mtime_ns for p in (out / "runs").glob("*/*.json")}
+    assert 4 <= len(written) < 32
+    assert all(sweep_module.read_record(p) is not None for p in written)  # atomic: no half-written record
+    sweep = load_sweep(file)
+    rerun: list[dict] = []
+    run_sweep(sweep, out, workers=2, progress=False, on_record=rerun.append)
+    assert len(rerun) == 32 - len(written)
+    assert all(p.stat().st_mtime_ns == m for p, m in written.items())  # none of the written runs was redone
+    assert cli_main(["sweep", str(file), "--out", str(out)]) == 0
+    assert cli_main(["sweep", str(file), "--out", str(reference), "--workers", "1"]) == 0
+    assert _table(out) == _table(reference)
+
+
+@pytest.mark.slow
+def test_ray_backend_gives_the_same_table_as_the_local_one(tmp_path: Path) -> None:
+    pytest.importorskip("ray", reason="the ray backend needs the optional extra tracksim[ray]")
+    file = _files(tmp_path, SWEEP.replace("seeds = 2", "seeds = 1"))
+    local, ray_out = tmp_path / "local", tmp_path / "ray"
+    assert cli_main(["sweep", str(file), "--out", str(local), "--workers", "1"]) == 0
+    assert cli_main(["sweep", str(file), "--out", str(ray_out), "--backend", "ray", "--workers", "2"]) == 0
+    assert _table(local) == _table(ray_out)
+
+
+def test_run_with_two_workers_writes_the_same_files(tmp_path: Path) -> None:
+    scenario = tmp_path / "base.toml"
+    scenario.write_text(BASE.replace("runs = 1", "runs = 2"))
+    outputs = []
+    for workers in ("1", "2"):
+        out = tmp_path / f"w{workers}"
+        assert cli_main(["run", str(scenario), "--out", str(out), "--rerun", "off", "--no-plots",
+                         "--workers", workers]) == 0
+        outputs.append(out)
+    for name in ("summary.csv", "runs/index.csv", "runs/morin_run0.csv", "runs/hbz_run1.csv"):
+        assert (outputs[0] / name).read_bytes() == (outputs[1] / name).read_bytes(), name
+
+
+def test_a_runs_seed_depends_only_on_the_root_seed_and_its_index() -> None:
+    from tracksim.core.seeding import run_seed, run_seeds
+
+    assert [run_seed(7, i) for i in range(5)] == run_seeds(7, 5) == run_seeds(7, 9)[:5]
+    assert run_seeds(7, 5) == [int(c.generate_state(1)[0]) for c in np.random.SeedSequence(7).spawn(5)]

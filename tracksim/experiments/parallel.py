@@ -1,0 +1,119 @@
+"""Run independent tasks on every core (a process pool) or on a Ray cluster, yielding results as they finish.
+
+One function serves ``tracksim run`` (its controllers × runs) and ``tracksim sweep`` (cells × controllers × seeds).
+A task is a picklable description (a declarative scenario, a controller name, a seed index); the heavy objects
+(terrain, MuJoCo model, controller, sensor) are built from it inside the worker, never pickled. A task's result
+depends only on the task, so the order in which workers finish changes nothing but the order of arrival.
+
+Backends:
+    ``local`` with 1 worker: in this process, in order (no pool, as a plain loop).
+    ``local`` with N > 1: ``concurrent.futures.ProcessPoolExecutor`` on a ``forkserver`` context (``spawn`` where
+        there is none): the workers start from a clean interpreter, so no MuJoCo or Rerun state is inherited from
+        the parent by ``fork``. Workers ignore SIGINT; Ctrl-C in the parent cancels what has not started.
+    ``ray``: each task is a Ray task (``ray.init(num_cpus=N)`` on this machine, or ``ray.init(address=ADDR)`` for an
+        existing cluster). Ray is the optional extra ``tracksim[ray]``.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+__all__ = ["BACKENDS", "BackendError", "default_workers", "run_parallel"]
+
+BACKENDS = ("local", "ray")
+
+
+class BackendError(RuntimeError):
+    """A backend cannot be used here (Ray not installed, or the cluster cannot be reached)."""
+
+
+def default_workers() -> int:
+    """The cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def run_parallel(function: Callable[[Any], Any], tasks: Sequence[Any], *, workers: int = 1,
+                 backend: str = "local", address: str | None = None) -> Iterator[tuple[int, Any]]:
+    """Yield ``(i, function(tasks[i]))`` for every task, each as soon as it finishes (in any order).
+
+    Args:
+        function: A module-level (picklable) function of one task.
+        tasks: Picklable tasks.
+        workers: Processes (local) or CPUs of the local Ray instance; 1 runs locally in this process.
+        backend: ``"local"`` or ``"ray"``.
+        address: Address of an existing Ray cluster (``ray`` only); None starts a local one.
+
+    Raises:
+        BackendError: ``ray`` is not installed or cannot start or connect.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend: {backend!r} must be one of {', '.join(BACKENDS)}")
+    if workers < 1:
+        raise ValueError(f"workers: {workers!r} must be ≥ 1")
+    if backend == "ray":
+        yield from _run_ray(function, tasks, workers, address)
+    elif workers == 1 or len(tasks) <= 1:
+        for i, task in enumerate(tasks):
+            yield i, function(task)
+    else:
+        yield from _run_pool(function, tasks, workers)
+
+
+def _run_pool(function: Callable[[Any], Any], tasks: Sequence[Any], workers: int) -> Iterator[tuple[int, Any]]:
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+    executor = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), initializer=_ignore_sigint,
+                                   mp_context=multiprocessing.get_context(method))
+    try:
+        pending = {executor.submit(function, task): i for i, task in enumerate(tasks)}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield pending.pop(future), future.result()
+    finally:
+        # Normal end, Ctrl-C or the consumer stopping early: drop what has not started, wait for what has.
+        executor.shutdown(wait=True, cancel_futures=True)
+
+
+def _run_ray(function: Callable[[Any], Any], tasks: Sequence[Any], workers: int,
+             address: str | None) -> Iterator[tuple[int, Any]]:
+    try:
+        import ray
+    except ImportError:
+        raise BackendError("the ray backend needs the optional extra: pip install 'tracksim[ray]'") from None
+    started_here = False
+    if not ray.is_initialized():
+        try:
+            if address:
+                ray.init(address=address, include_dashboard=False, log_to_driver=False)
+            else:
+                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        except Exception as exc:  # ConnectionError, RuntimeError, ValueError: all mean "no cluster here"
+            where = f"the Ray cluster at {address}" if address else "a local Ray instance"
+            raise BackendError(f"cannot start or reach {where}: {' '.join(str(exc).split())}") from None
+        started_here = True
+    pending: dict[Any, int] = {}
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=0)(function)
+        pending = {remote.remote(task): i for i, task in enumerate(tasks)}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                yield pending.pop(ref), ray.get(ref)
+    finally:
+        for ref in pending:  # left only when the consumer stopped early or was interrupted
+            ray.cancel(ref, force=True)
+        if started_here:
+            ray.shutdown()
