@@ -74,6 +74,7 @@ from tracksim.experiments.scenario import (
     load_scenario,
     load_scenario_data,
 )
+from tracksim.experiments.sweep_results import RUN_METRICS, metric_names
 
 __all__ = ["Cell", "Sweep", "SweepTask", "load_sweep", "run_sweep", "run_sweep_task", "with_overrides",
            "RUN_METRICS", "MAX_CELLS"]
@@ -88,10 +89,6 @@ SAMPLE_KINDS = ("lhs", "random")
 MAX_RUNS_PER_SWEEP = 100_000
 MAX_CELLS = 10_000
 MAX_SEEDS = 1000
-#: Per-run metrics of the results table: the names of summary.csv (one run: mRMS = mean |e| along the path).
-RUN_METRICS = ("cross_track_mrms_m", "heading_mrms_rad", "max_abs_cross_track_m", "time_to_finish_s")
-#: Transition metrics, present when the course crosses a material boundary of the terrain.
-TRANSITION_METRICS = ("transition_s_m", "transition_peak_cross_track_m", "transition_recovery_s")
 #: A run has recovered from a transition once |y_e| stays within this [m] (issue 11).
 RECOVERY_TOLERANCE_M = 0.1
 
@@ -210,6 +207,7 @@ class Sweep:
     axes: tuple[str, ...]
     cells: tuple[Cell, ...]
     report: Report = field(default_factory=Report)
+    groups: tuple[tuple[str, ...], ...] = ()
 
     def root_seed(self, seed: int) -> int:
         """Root seed of seed index ``seed`` (the base's, or one per seed with ``vary_terrain``)."""
@@ -223,6 +221,7 @@ class Sweep:
         """What identifies the sweep's runs (written to ``sweep.json``, compared on a restart)."""
         return {"base": str(self.base.file), "controllers": list(self.controllers), "seeds": self.seeds,
                 "vary_terrain": self.vary_terrain, "max_time_s": self.max_time_s, "axes": list(self.axes),
+                "groups": [list(g) for g in self.groups],
                 "cells": [{"cell": c.name, "values": c.values, "overrides": c.overrides} for c in self.cells]}
 
 
@@ -395,12 +394,10 @@ def load_sweep(path: str | FsPath) -> Sweep:
     report = _load_report(file, data.get("report", {}), axis_keys, controllers)
     return Sweep(file=FsPath(file), base=base, controllers=tuple(controllers), seeds=seeds, vary_terrain=vary_terrain,
                  max_time_s=None if max_time_s is None else float(max_time_s), axes=tuple(axis_keys),
-                 cells=tuple(cells), report=report)
+                 cells=tuple(cells), report=report, groups=tuple(tuple(keys) for keys, _ in axes))
 
 
 def _load_report(file: str, table: Any, axis_keys: Sequence[str], controllers: Sequence[str]) -> Report:
-    from tracksim.experiments.sweep_results import metric_names
-
     if not isinstance(table, dict):
         raise ScenarioError(file, "report", table, "must be a table")
     for key in table:

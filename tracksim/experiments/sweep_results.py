@@ -1,7 +1,7 @@
 """A sweep's results: the tidy table, per-cell means with confidence intervals, and paired controller comparisons.
 
 Results table: one row per (cell, controller, seed) with the cell's axis values (a column per dotted key), the run's
-status and reason and its metrics (``tracksim.experiments.sweep.RUN_METRICS``, the names of ``summary.csv``; for
+status and reason and its metrics (:data:`RUN_METRICS`, the names of ``summary.csv``; for
 one run mRMS is the mean |e| along the path, paper eq. 72 with k = 1).
 
 Summary: per (cell, controller) and metric, the mean over the seeds whose value is finite, and the 95 % confidence
@@ -32,9 +32,14 @@ __all__ = ["ALPHA", "comparison_rows", "mean_ci", "metric_names", "results_rows"
 ALPHA = 0.05
 
 
-def metric_names() -> tuple[str, ...]:
-    from tracksim.experiments.sweep import RUN_METRICS, TRANSITION_METRICS
+#: Per-run metrics of the results table: the names of summary.csv (one run: mRMS = mean |e| along the path).
+RUN_METRICS = ("cross_track_mrms_m", "heading_mrms_rad", "max_abs_cross_track_m", "time_to_finish_s")
+#: Transition metrics (``tracksim.experiments.sweep.transition_response``), present when the course crosses a
+#: material boundary of the terrain.
+TRANSITION_METRICS = ("transition_s_m", "transition_peak_cross_track_m", "transition_recovery_s")
 
+
+def metric_names() -> tuple[str, ...]:
     return RUN_METRICS + TRANSITION_METRICS
 
 
@@ -146,7 +151,7 @@ def write_results(out: FsPath, sweep: Any, records: Sequence[Mapping[str, Any]])
         else []
     if comparison:
         write_table(out / "comparison", list(comparison[0]), comparison)
-    plots = plot_sweep(out, summary, comparison, axes=report.axes, all_axes=sweep.axes, metric=report.metric,
+    plots = plot_sweep(out, summary, comparison, axes=report.axes, groups=sweep.groups, metric=report.metric,
                        baseline=report.baseline,
                        controllers=sweep.controllers)
     return {"rows": rows, "summary": summary, "comparison": comparison, "plots": plots}
