@@ -1,6 +1,6 @@
 # make run   : create .venv if missing, install tracksim into it, run the main job headless:
 #              the paper's Table 3 reproduced, then the 3D demo (curved sand course, three controllers)
-# make test  : same set-up, then the test suite
+# make test  : same set-up (with the optional ray extra, so that the Ray backend is tested), then the test suite
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -11,9 +11,9 @@ STAMP  := $(VENV)/.installed
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
-$(STAMP): pyproject.toml | $(BIN)/python
+$(STAMP): pyproject.toml Makefile | $(BIN)/python
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	$(BIN)/python -m pip install --quiet -e ".[dev,ray]"
 	touch $(STAMP)
 
 run: $(STAMP)

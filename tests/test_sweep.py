@@ -278,3 +278,16 @@ def test_a_runs_seed_depends_only_on_the_root_seed_and_its_index() -> None:
 
     assert [run_seed(7, i) for i in range(5)] == run_seeds(7, 5) == run_seeds(7, 9)[:5]
     assert run_seeds(7, 5) == [int(c.generate_state(1)[0]) for c in np.random.SeedSequence(7).spawn(5)]
+
+
+def test_transition_boundary_is_where_the_course_enters_the_region() -> None:
+    from tracksim.experiments.sweep import region_boundaries_along
+
+    sweep = load_sweep(Path(__file__).resolve().parents[1] / "scenarios" / "sweeps" / "transitions.toml")
+    for cell in sweep.cells[:: len(sweep.cells) // 4]:
+        path = cell.scenario.path.build()
+        (boundary,) = region_boundaries_along(path, cell.scenario.plant.terrain)
+        x, _, _ = path.pose_at(boundary)
+        assert abs(x) < 0.05  # the half plane x >= 0 of transitions-base.toml
+        assert boundary == pytest.approx(15.0 if cell.values["description"] == "straight" else 6.0 + 8.0 * math.asin(
+            0.75), abs=0.05)

@@ -9,7 +9,8 @@ Backends:
     ``local`` with 1 worker: in this process, in order (no pool, as a plain loop).
     ``local`` with N > 1: ``concurrent.futures.ProcessPoolExecutor`` on a ``forkserver`` context (``spawn`` where
         there is none): the workers start from a clean interpreter, so no MuJoCo or Rerun state is inherited from
-        the parent by ``fork``. Workers ignore SIGINT; Ctrl-C in the parent cancels what has not started.
+        the parent by ``fork``. Workers ignore SIGINT; Ctrl-C in the parent stops them and cancels what has not
+        started.
     ``ray``: each task is a Ray task (``ray.init(num_cpus=N)`` on this machine, or ``ray.init(address=ADDR)`` for an
         existing cluster). Ray is the optional extra ``tracksim[ray]``.
 """
@@ -82,9 +83,15 @@ def _run_pool(function: Callable[[Any], Any], tasks: Sequence[Any], workers: int
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
                 yield pending.pop(future), future.result()
-    finally:
-        # Normal end, Ctrl-C or the consumer stopping early: drop what has not started, wait for what has.
-        executor.shutdown(wait=True, cancel_futures=True)
+    except BaseException:
+        # Ctrl-C, an error or the consumer stopping early: the runs under way are abandoned (their results would be
+        # thrown away), so the workers are stopped rather than waited for.
+        processes = getattr(executor, "_processes", None) or {}
+        for process in list(processes.values()):
+            process.terminate()
+        executor.shutdown(wait=False, cancel_futures=True)
+        raise
+    executor.shutdown(wait=True)
 
 
 def _run_ray(function: Callable[[Any], Any], tasks: Sequence[Any], workers: int,

@@ -70,7 +70,6 @@ from tracksim.experiments.scenario import (
     SCENARIOS_DIR,
     Scenario,
     ScenarioError,
-    format_value,
     load_scenario,
     load_scenario_data,
 )
@@ -430,15 +429,18 @@ class SweepTask:
     run: RunTask
 
 
-def _boundaries_along(path: Any, terrain: Any) -> np.ndarray:
-    """Arc lengths [m] where the course passes from one material to another (empty without regions)."""
-    if terrain is None or len(terrain.material_names) < 2:
-        return np.zeros(0)
-    xy = path.points_xy
-    index = terrain.material_index_at(xy[:, 0], xy[:, 1])
-    changes = np.flatnonzero(np.diff(index) != 0)
-    s = path.s_m
-    return 0.5 * (s[changes] + s[changes + 1])
+def region_boundaries_along(path: Any, terrain_spec: Any) -> np.ndarray:
+    """Arc lengths [m] where the course enters or leaves one of the terrain's material regions, sorted (empty
+    without regions). Taken from the regions' geometry, so a region of the base material still marks a boundary
+    (the no-transition reference of a transition study)."""
+    regions = getattr(terrain_spec, "regions", ()) if terrain_spec is not None else ()
+    xy, s = path.points_xy, path.s_m
+    found: list[float] = []
+    for region in regions:
+        inside = region.to_region().mask(xy[:, 0], xy[:, 1]).astype(np.int8)
+        changes = np.flatnonzero(np.diff(inside) != 0)
+        found.extend(0.5 * (s[changes] + s[changes + 1]))
+    return np.sort(np.asarray(found, dtype=float))
 
 
 def transition_response(time_s: np.ndarray, s_m: np.ndarray, cross_track_m: np.ndarray, boundary_s_m: float,
@@ -475,11 +477,11 @@ def run_sweep_task(task: SweepTask) -> dict[str, Any]:
     metrics = dict.fromkeys(RUN_METRICS, math.nan)
     trajectory = result.trajectory
     if len(trajectory) >= 2:
-        path, terrain = scenario_world(scenario, task.run.root_seed)
+        path, _ = scenario_world(scenario, task.run.root_seed)
         row = summarize([result], path, scenario.metrics)
         for name in ("cross_track_mrms_m", "heading_mrms_rad", "max_abs_cross_track_m"):
             metrics[name] = float(row[name])
-        boundaries = _boundaries_along(path, terrain)
+        boundaries = region_boundaries_along(path, scenario.plant.terrain)
         if len(boundaries):
             end = float(boundaries[1]) if len(boundaries) > 1 else math.inf
             peak, recovery = transition_response(trajectory["time_s"], trajectory["s_m"],
@@ -597,8 +599,3 @@ def run_sweep(sweep: Sweep, out: str | FsPath, *, workers: int = 1, backend: str
     finally:
         bar.close()
     return [r for r in records if r is not None]
-
-
-def describe_value(value: Any) -> str:
-    """An axis value as it is written in the sweep file."""
-    return format_value(value)

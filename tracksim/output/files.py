@@ -137,6 +137,8 @@ def _cell(value: Any) -> str:
         return "" if not math.isfinite(value) else repr(float(value))
     if isinstance(value, np.integer):
         return str(int(value))
+    if isinstance(value, list | tuple | Mapping):  # an array or table (a sweep axis of poses or regions): as JSON
+        return json.dumps(_jsonable(value))
     return str(value)
 
 
@@ -273,6 +275,6 @@ def write_table(stem: FsPath | str, columns: Sequence[str], rows: Sequence[Mappi
 def _parquet_value(value: Any) -> Any:
     if isinstance(value, np.generic):
         return value.item()
-    if isinstance(value, list | tuple):  # an axis whose values are arrays (a pose, a region): one text cell
-        return json.dumps(_jsonable(value))
+    if isinstance(value, list | tuple | Mapping):  # an axis whose values are arrays or tables: as in the CSV
+        return _cell(value)
     return value

@@ -286,7 +286,7 @@ def _transitions(out: FsPath, summary: Sequence[Mapping[str, Any]], groups: Sequ
         ax.set_xticks(range(len(cells)), labels, fontsize=6)
         ax.grid(axis="y", alpha=0.3)
     axs[0].legend(fontsize=8)
-    axs[0].set_title("terrain transitions: mean over seeds, 95 % CI (n/a: no seed recovered within the stretch)",
+    axs[0].set_title("terrain transitions: mean over seeds with 95 % CI; n/a: not recovered by the end",
                      fontsize=9)
     path = out / "transitions.png"
     fig.savefig(path, dpi=110)
