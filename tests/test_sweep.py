@@ -283,7 +283,8 @@ def test_a_runs_seed_depends_only_on_the_root_seed_and_its_index() -> None:
 def test_transition_boundary_is_where_the_course_enters_the_region() -> None:
     from tracksim.experiments.sweep import region_boundaries_along
 
-    sweep = load_sweep(Path(__file__).resolve().parents[1] / "scenarios" / "sweeps" / "transitions.toml")
+    sweep = load_sweep("transitions")  # a shipped sweep by name
+    assert sweep.file == Path(__file__).resolve().parents[1] / "scenarios" / "sweeps" / "transitions.toml"
     for cell in sweep.cells[:: len(sweep.cells) // 4]:
         path = cell.scenario.path.build()
         (boundary,) = region_boundaries_along(path, cell.scenario.plant.terrain)

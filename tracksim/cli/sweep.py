@@ -22,7 +22,8 @@ _LISTED_FAILURES = 20
 def add_arguments(sweep: argparse.ArgumentParser) -> None:
     from tracksim.experiments.parallel import BACKENDS
 
-    sweep.add_argument("file", metavar="FILE.toml", help="sweep file, e.g. scenarios/sweeps/roughness.toml")
+    sweep.add_argument("file", metavar="FILE.toml",
+                       help="sweep file, e.g. scenarios/sweeps/roughness.toml, or a shipped one's name (roughness)")
     sweep.add_argument("--workers", type=workers_option, metavar="N",
                        help="processes (local) or CPUs (local Ray); default: every core of this machine")
     sweep.add_argument("--backend", choices=BACKENDS, default="local", help="local process pool (default) or ray")

@@ -300,12 +300,15 @@ def _read_sweep_toml(file: str) -> dict[str, Any]:
 
 
 def load_sweep(path: str | FsPath) -> Sweep:
-    """Load a sweep file and validate every cell's scenario.
+    """Load a sweep file (or a shipped one, ``scenarios/sweeps/<name>.toml``, by name) and validate every cell.
 
     Raises:
         ScenarioError: one line naming the sweep file, the key and the value.
     """
     file = str(path)
+    shipped = SCENARIOS_DIR / "sweeps" / f"{path}.toml"
+    if not FsPath(file).exists() and shipped.is_file():  # a shipped sweep by name: "roughness"
+        file = str(shipped)
     data = _read_sweep_toml(file)
     for key in data:
         if key not in _SWEEP_KEYS:
