@@ -292,7 +292,8 @@ class Course:
                 th_in, th_out = th[a], th[a + 1]
                 normal_side = math.copysign(math.pi / 2, th_out - th_in)
                 th_vehicle = th_in + wrap_angle(math.atan2(y_m - py, x_m - px) + normal_side - th_in)
-                t = min(max((th_vehicle - th_in) / (th_out - th_in), 0.0), 1.0)
+                # A waypoint between collinear legs is a pivot that does not turn: any t is the same point.
+                t = 0.0 if th_out == th_in else min(max((th_vehicle - th_in) / (th_out - th_in), 0.0), 1.0)
                 dd = (px - x_m) ** 2 + (py - y_m) ** 2
                 if dd <= best_d2 + 1e-12:
                     best_s, best_d2 = s_list[a] + t * ds, dd
