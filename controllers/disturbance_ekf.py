@@ -13,6 +13,19 @@ midpoint θ_r (eq. 57, with the bare ω) while eq. 61 and the Jacobian eq. 66 us
 * ``"euler"``: eq. 61 exactly; the Jacobian is eq. 66 (Φ(3,9) = Δt, the garbled entry).
 
 Q: Γ = Δt·I (eq. 62), so the covariance increment is ``Δt² · diag(q²)``.
+
+**Unexcited α's are held** (a choice; the paper is silent). α_i enters the pose only through its regressor
+φ = (v cos θ, v sin θ, ω)_i, always together with β_i: ẋ = α1 φ1 + β1. While φ_i is constant (a straight at
+constant speed; ω ≈ 0 for α3) α_i cannot be told from β_i, and the random walk of α_i and α̇_i grows the
+covariance without bound along that direction (an integrated random walk: P grows as t³) while the estimate drifts
+along it (``bench/ekf_health.py`` without the hold: α̂1 → 5, β̂1 → −20 m/s and a largest eigenvalue of P of 22
+after one simulated hour on a straight). So, as the ICR
+EKF does for its ICRs at v_L ≈ v_R, the filter holds α_i and α̇_i — α_i is not advanced by α̇_i and neither gets
+process noise — while the running standard deviation of φ_i over ``excitation_window_s`` (an exponential window) is
+below ``min_excitation_speed_mps`` (α1, α2) or ``min_excitation_yaw_rate_radps`` (α3). β_i keeps its random walk
+and absorbs what changes; the measurement update is unchanged. Nothing is held during the first window (no evidence
+yet), and on the Table 3 course, which always turns, nothing is held at all (Table 3 is bit-identical).
+Zero thresholds give the paper's filter.
 """
 
 from __future__ import annotations
@@ -53,6 +66,9 @@ class DisturbanceEkfParams:
         q_beta_std: Process noise σ on β̇ [m/s², rad/s²].
         q_rate_std: Process noise σ on the rates' derivatives.
         integrator: ``"midpoint"`` (RK2, eq. 50–51) or ``"euler"`` (eq. 61).
+        excitation_window_s: Time constant τ of the running standard deviation of each α's regressor [s].
+        min_excitation_speed_mps: Below this running σ of v cos θ (α1) or v sin θ (α2) [m/s] that α is held.
+        min_excitation_yaw_rate_radps: Below this running σ of ω (α3) [rad/s] α3 is held. 0 = never held.
     """
 
     r_position_std_m: float = 0.01
@@ -70,15 +86,19 @@ class DisturbanceEkfParams:
     q_beta_std: float = 0.1
     q_rate_std: float = 0.1
     integrator: str = "midpoint"
+    excitation_window_s: float = 2.0
+    min_excitation_speed_mps: float = 0.1
+    min_excitation_yaw_rate_radps: float = 0.05
 
     def __post_init__(self) -> None:
         for name in ("r_position_std_m", "r_yaw_std_rad"):
             check_real(name, getattr(self, name), 0.0, None, low_open=True)
         for name in ("p0_position_std_m", "p0_yaw_std_rad", "p0_alpha_xy_std", "p0_alpha_yaw_std", "p0_beta_std",
                      "p0_rate_std", "q_position_std_m", "q_yaw_std_rad", "q_alpha_xy_std", "q_alpha_yaw_std",
-                     "q_beta_std", "q_rate_std"):
+                     "q_beta_std", "q_rate_std", "min_excitation_speed_mps", "min_excitation_yaw_rate_radps"):
             check_real(name, getattr(self, name), 0.0, None)
         check_choice("integrator", self.integrator, INTEGRATORS)
+        check_real("excitation_window_s", self.excitation_window_s, 0.0, None, low_open=True)
 
 
 def _heading_for_translation(theta: float, alpha_3: float, beta_3: float, omega: float, dt_s: float,
@@ -88,14 +108,20 @@ def _heading_for_translation(theta: float, alpha_3: float, beta_3: float, omega:
     return theta + 0.5 * (alpha_3 * omega + beta_3) * dt_s
 
 
-def _model_from_list(st: list[float], v: float, omega: float, dt_s: float, theta_r: float) -> np.ndarray:
+#: No α held: the paper's model.
+NONE_HELD = (False, False, False)
+
+
+def _model_from_list(st: list[float], v: float, omega: float, dt_s: float, theta_r: float,
+                     held: tuple[bool, bool, bool] = NONE_HELD) -> np.ndarray:
     # Scalar code, term for term the former array expressions, so f is bit-identical.
     nxt = [
         st[0] + (st[3] * v * math.cos(theta_r) + st[6]) * dt_s,
         st[1] + (st[4] * v * math.sin(theta_r) + st[7]) * dt_s,
         wrap_angle(st[2] + (st[5] * omega + st[8]) * dt_s),
     ]
-    nxt += [st[i] + st[i + 6] * dt_s for i in range(3, 9)]  # disturbances with constant rates
+    nxt += [st[i] if i < 6 and held[i - 3] else st[i] + st[i + 6] * dt_s  # disturbances with constant rates
+            for i in range(3, 9)]
     nxt += st[9:]
     return np.array(nxt).reshape(DIM_X, 1)
 
@@ -111,9 +137,12 @@ def _jacobian_template(dt_s: float) -> np.ndarray:
 
 
 def _jacobian_from_list(st: list[float], v: float, omega: float, dt_s: float, theta_r: float,
-                        integrator: str) -> np.ndarray:
+                        integrator: str, held: tuple[bool, bool, bool] = NONE_HELD) -> np.ndarray:
     c, s = math.cos(theta_r), math.sin(theta_r)
     jac = _jacobian_template(float(dt_s)).copy()
+    for i, is_held in enumerate(held):
+        if is_held:
+            jac[3 + i, 9 + i] = 0.0
     a = -st[3] * v * s * dt_s  # ∂x⁺/∂θ_r
     c_entry = st[4] * v * c * dt_s  # ∂y⁺/∂θ_r
     jac[0, 2] = a
@@ -139,25 +168,29 @@ def _unpack(state: npt.ArrayLike, command: npt.ArrayLike, dt_s: float,
 
 
 def process_model(state: npt.NDArray[np.float64], command: npt.ArrayLike, dt_s: float,
-                  integrator: str = "midpoint") -> np.ndarray:
-    """f(x, u) of eq. 50–56 / 61 for u = (v′ [m/s], ω′ [rad/s]); returns shape (15, 1), heading wrapped."""
+                  integrator: str = "midpoint", held: tuple[bool, bool, bool] = NONE_HELD) -> np.ndarray:
+    """f(x, u) of eq. 50–56 / 61 for u = (v′ [m/s], ω′ [rad/s]); returns shape (15, 1), heading wrapped.
+
+    ``held[i]``: α_{i+1} is held (not advanced by its rate) over this step.
+    """
     st, v, omega, theta_r = _unpack(state, command, dt_s, integrator)
-    return _model_from_list(st, v, omega, dt_s, theta_r)
+    return _model_from_list(st, v, omega, dt_s, theta_r, held)
 
 
 def process_jacobian(state: npt.NDArray[np.float64], command: npt.ArrayLike, dt_s: float,
-                     integrator: str = "midpoint") -> np.ndarray:
+                     integrator: str = "midpoint", held: tuple[bool, bool, bool] = NONE_HELD) -> np.ndarray:
     """Φ = ∂f/∂xᵀ of :func:`process_model` (eq. 66), shape (15, 15)."""
     st, v, omega, theta_r = _unpack(state, command, dt_s, integrator)
-    return _jacobian_from_list(st, v, omega, dt_s, theta_r, integrator)
+    return _jacobian_from_list(st, v, omega, dt_s, theta_r, integrator, held)
 
 
 def process_model_and_jacobian(state: npt.NDArray[np.float64], command: npt.ArrayLike, dt_s: float,
-                               integrator: str = "midpoint") -> tuple[np.ndarray, np.ndarray]:
+                               integrator: str = "midpoint",
+                               held: tuple[bool, bool, bool] = NONE_HELD) -> tuple[np.ndarray, np.ndarray]:
     """(:func:`process_model`, :func:`process_jacobian`) from one unpacking of the state and θ_r."""
     st, v, omega, theta_r = _unpack(state, command, dt_s, integrator)
-    return (_model_from_list(st, v, omega, dt_s, theta_r),
-            _jacobian_from_list(st, v, omega, dt_s, theta_r, integrator))
+    return (_model_from_list(st, v, omega, dt_s, theta_r, held),
+            _jacobian_from_list(st, v, omega, dt_s, theta_r, integrator, held))
 
 
 class DisturbanceEkf(PoseMeasuredEkf):
@@ -172,16 +205,16 @@ class DisturbanceEkf(PoseMeasuredEkf):
         p = self.params
         integrator = p.integrator
         super().__init__(DIM_X, p.r_position_std_m, p.r_yaw_std_rad,
-                         lambda x, u, dt: process_model(x, u, dt, integrator),
-                         lambda x, u, dt: process_jacobian(x, u, dt, integrator),
-                         lambda x, u, dt: process_model_and_jacobian(x, u, dt, integrator))
+                         lambda x, u, dt: process_model(x, u, dt, integrator, self.held),
+                         lambda x, u, dt: process_jacobian(x, u, dt, integrator, self.held),
+                         lambda x, u, dt: process_model_and_jacobian(x, u, dt, integrator, self.held))
         self.q_table = np.diag(
             [p.q_position_std_m**2, p.q_position_std_m**2, p.q_yaw_std_rad**2]
             + [p.q_alpha_xy_std**2] * 2 + [p.q_alpha_yaw_std**2]
             + [p.q_beta_std**2] * 3 + [p.q_rate_std**2] * 6
         )
         self.q_table.setflags(write=False)  # the Q cache below is built from it
-        self._q_cache: dict[float, np.ndarray] = {}
+        self._q_cache: dict[tuple[float, tuple[bool, bool, bool]], np.ndarray] = {}
         self.initialize(np.zeros(3))
 
     def initialize(self, pose: npt.ArrayLike) -> None:
@@ -199,17 +232,47 @@ class DisturbanceEkf(PoseMeasuredEkf):
         )
         self.F = np.eye(DIM_X)
         self.Q = np.zeros((DIM_X, DIM_X))
+        #: Running mean and variance of the regressors (v cos θ, v sin θ, ω); None before the first prediction.
+        self._regressor_mean: list[float] | None = None
+        self._regressor_var = [0.0, 0.0, 0.0]
+        self._observed_s = 0.0
+        self.held: tuple[bool, bool, bool] = NONE_HELD
         self._check_shapes()
+
+    def _update_excitation(self, v: float, omega: float, dt_s: float) -> tuple[bool, bool, bool]:
+        """Which α's the recent motion does not excite: running σ of the regressor below its threshold."""
+        p = self.params
+        theta = float(self.x[2, 0])
+        phi = (v * math.cos(theta), v * math.sin(theta), omega)
+        if self._regressor_mean is None:
+            self._regressor_mean = list(phi)
+        else:
+            a = min(1.0, dt_s / p.excitation_window_s)
+            for i in range(3):
+                delta = phi[i] - self._regressor_mean[i]
+                self._regressor_mean[i] += a * delta
+                self._regressor_var[i] = (1.0 - a) * (self._regressor_var[i] + a * delta * delta)
+        self._observed_s += dt_s
+        if self._observed_s < p.excitation_window_s:
+            return NONE_HELD  # less than one window of motion seen: no evidence of a lack of excitation yet
+        limits = (p.min_excitation_speed_mps, p.min_excitation_speed_mps, p.min_excitation_yaw_rate_radps)
+        return tuple(var < limit * limit for var, limit in zip(self._regressor_var, limits, strict=True))
 
     def predict_step(self, command: tuple[float, float], dt_s: float) -> None:
         """Propagate over ``dt_s`` [s] with the applied (v′ [m/s], ω′ [rad/s]) of that interval."""
-        # dt is the same every step: Q is built once per dt and shared read-only.
-        q = self._q_cache.get(float(dt_s))
+        u = as_input_pair(command)
+        self.held = self._update_excitation(u[0], u[1], dt_s)
+        # dt is the same every step: Q is built once per (dt, held) and shared read-only.
+        key = (float(dt_s), self.held)
+        q = self._q_cache.get(key)
         if q is None:
             q = dt_s**2 * self.q_table
+            for i, is_held in enumerate(self.held):
+                if is_held:  # neither α_i nor its rate random-walks
+                    q[3 + i, 3 + i] = q[9 + i, 9 + i] = 0.0
             q.setflags(write=False)
-            self._q_cache[float(dt_s)] = q
-        self._propagate(as_input_pair(command), dt_s, q)
+            self._q_cache[key] = q
+        self._propagate(u, dt_s, q)
 
     @property
     def alpha(self) -> tuple[float, float, float]:
