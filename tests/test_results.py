@@ -175,11 +175,84 @@ def test_plot_xy_with_terrain_and_equal_axes(tmp_path: Path, runs: list[RunResul
 
 
 def test_plot_estimates_has_hbz_and_adrc_panels(tmp_path: Path, runs: list[RunResult]) -> None:
-    tall = _assert_png(plots.plot_estimates(runs, tmp_path / "est.png"))
-    short = _assert_png(plots.plot_estimates([r for r in runs if r.controller == "hbz"], tmp_path / "est_h.png"))
-    assert tall.shape[0] > 2 * short.shape[0]  # 3 panels (ICR, α, β) vs 1 (ICR)
+    _assert_png(plots.plot_estimates(runs, tmp_path / "est.png"))
+    fig = plots.figure_estimates(runs)
+    titles = [ax.get_title(loc="left") for ax in fig.axes]
+    # HBZ: one panel per estimated ICR coordinate (this run has y_ICRl, y_ICRr); ADRC: α and β
+    assert titles == ["hbz, ICR EKF: y_ICRl", "hbz, ICR EKF: y_ICRr", "adrc, disturbance EKF: α1, α2, α3",
+                      "adrc, disturbance EKF: β1, β2, β3"]
+    # every run in every panel: the lines of each run index carry its line style
+    for ax in fig.axes:
+        styles = {line.get_linestyle() for line in ax.get_lines()}
+        assert len(styles) == 2, ax.get_title(loc="left")  # runs 0 and 1
+    assert len(fig.axes[2].get_lines()) == 3 * 2  # α1..α3 × 2 runs
     assert plots.plot_estimates([r for r in runs if r.controller == "morin"], tmp_path / "none.png") is None
     assert not (tmp_path / "none.png").exists()
+
+
+def _turning_run(omega: np.ndarray, y_left: float, y_right: float, x_c: float, noise: float) -> RunResult:
+    n = len(omega)
+    rng = np.random.default_rng(3)
+    cols = {c: np.zeros(n) for c in STANDARD_COLUMNS}
+    v_x = np.full(n, 1.0)
+    cols.update(time_s=np.arange(n) * 0.02, v_x_mps=v_x, omega_radps=omega, v_y_mps=-x_c * omega + noise *
+                rng.normal(size=n), belt_v_left_mps=v_x - y_left * omega + noise * rng.normal(size=n),
+                belt_v_right_mps=v_x - y_right * omega + noise * rng.normal(size=n))
+    return RunResult("hbz", 0, 0, "finished", "", Trajectory(cols))
+
+
+def test_icr_fit_from_truth_recovers_the_icrs_where_turning_and_is_blank_on_straights() -> None:
+    # 10 s straight, 10 s turn at 0.3 rad/s, 10 s straight; eq. 1–2 with (y_L, y_R, x_c) = (1.2, −1.3, 0.1) m
+    omega = np.concatenate([np.zeros(500), np.full(500, 0.3), np.zeros(500)])
+    fit = plots.windowed_icr_fit(_turning_run(omega, 1.2, -1.3, 0.1, noise=0.01).trajectory)
+    turning = slice(600, 900)
+    np.testing.assert_allclose(fit["icr_y_left_m"][turning], 1.2, atol=0.02)
+    np.testing.assert_allclose(fit["icr_y_right_m"][turning], -1.3, atol=0.02)
+    np.testing.assert_allclose(fit["icr_x_c_m"][turning], 0.1, atol=0.02)
+    for values in fit.values():
+        assert np.all(np.isnan(values[:400])) and np.all(np.isnan(values[1100:]))  # not observable
+    # the per-sample quotient (the icr_fit_* columns) is noise where ω is small; the window is not
+    wiggle = np.concatenate([np.zeros(500), 0.3 * np.sin(np.arange(1000) * 0.02)])
+    smooth = plots.windowed_icr_fit(_turning_run(wiggle, 1.2, -1.3, 0.1, noise=0.01).trajectory)["icr_y_left_m"]
+    shown = np.isfinite(smooth)
+    assert shown.sum() > 300 and np.nanmax(np.abs(smooth - 1.2)) < 0.1
+
+
+class _Window:
+    x_min_m, x_max_m, s_min_m, s_max_m = 5.0, None, None, None
+
+
+def test_cross_track_marks_the_metrics_window_and_material_boundaries(runs: list[RunResult]) -> None:
+    from tracksim.physics import terrain as tt
+
+    path = _Path()
+    path.s_m = np.linspace(0.0, 20.0, 201)  # type: ignore[attr-defined]
+    ground = tt.with_material_regions(tt.flat(half_size_m=(30.0, 10.0), resolution=(16, 8)),
+                                      [tt.HalfPlane("loose-sand", (12.0, 0.0))], material_resolution=(240, 1))
+    fig = plots.figure_cross_track(runs, 20.0, path, _Window(), ground)
+    assert [ax.get_title(loc="left") for ax in fig.axes] == ["morin", "hbz", "adrc"]
+    for ax in fig.axes:
+        assert {line.get_linestyle() for line in ax.get_lines() if line.get_label().startswith("run")} == {
+            "-", "--"}  # both runs, each in its own style
+        (span,) = [p for p in ax.patches if p.get_label() == plots.WINDOW_LABEL]
+        x0, x1 = span.get_x(), span.get_x() + span.get_width()
+        assert x0 == 0.0 and x1 == pytest.approx(5.0, abs=0.11)  # outside: x < 5 m, i.e. s < 5 m here
+        (boundary,) = [line for line in ax.get_lines() if line.get_label() == plots.BOUNDARY_LABEL]
+        assert boundary.get_xdata()[0] == pytest.approx(12.0, abs=0.2)
+    assert any("loose-sand" in t.get_text() for t in fig.axes[0].texts)
+
+
+def test_xy_has_a_height_colour_bar_a_material_legend_and_frames_the_course(runs: list[RunResult]) -> None:
+    from tracksim.physics import terrain as tt
+
+    ground = tt.with_slope(tt.flat(half_size_m=(80.0, 40.0), resolution=(81, 41)), 0.1, start_x_m=5.0)
+    fig = plots.figure_xy(runs, _Path(), terrain=ground)
+    ax, bar = fig.axes
+    assert bar.get_ylabel() == "terrain height [m]"
+    labels = [t.get_text() for legend in fig.legends for t in legend.get_texts()]
+    assert {"morin", "hbz", "adrc", "run 0", "run 1", "reference path", "concrete (everywhere)"} <= set(labels)
+    # framed around the course (x 0–20 m, |y| <= 2.5 m), not the 160 m × 80 m field
+    assert ax.get_xlim()[0] > -5.0 and ax.get_xlim()[1] < 25.0
 
 
 def test_plots_tolerate_missing_columns_and_short_runs(tmp_path: Path) -> None:

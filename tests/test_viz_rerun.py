@@ -113,7 +113,9 @@ def test_save_writes_expected_entities_and_metadata(two_by_two: tuple[Path, list
         expected |= {f"/runs/{run}/vehicle", f"/runs/{run}/vehicle/hull", f"/runs/{run}/vehicle/track_left",
                      f"/runs/{run}/vehicle/track_right", f"/runs/{run}/trail", f"/runs/{run}/reference",
                      f"/runs/{run}/plots/cross_track", f"/runs/{run}/plots/heading_error", f"/runs/{run}/plots/speed",
-                     f"/runs/{run}/plots/yaw_rate", f"/runs/{run}/plots/belt_speed", f"/runs/{run}/plots/icr"}
+                     f"/runs/{run}/plots/yaw_rate", f"/runs/{run}/plots/belt_speed"}
+        if r.controller == "hbz":  # the EKF's ICRs; ω ≡ 0 here, so no fit from truth for the others
+            expected.add(f"/runs/{run}/plots/icr")
     expected |= {"/runs/adrc/run0/plots/alpha_beta", "/runs/adrc/run1/plots/alpha_beta"}
     assert expected <= entities, sorted(expected - entities)
     # hbz has no α/β columns

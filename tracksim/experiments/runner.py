@@ -292,7 +292,7 @@ def run_scenario(
     if plots and results:
         from tracksim.output.plots import plot_all
 
-        _best_effort("plots", plot_all, out, results, path, terrain=terrain)
+        _best_effort("plots", plot_all, out, results, path, terrain=terrain, window=scenario.metrics)
     return results
 
 

@@ -2,12 +2,18 @@
 
 - :func:`plot_cross_track`: cross-track error y_e along the path arc length s, one panel per controller, every run
   (paper Fig. 5 for simulation, Fig. 10 for the curved course).
-- :func:`plot_xy`: driven XY paths over the terrain (coloured by material, height contours), equal axes (Fig. 9).
-- :func:`plot_estimates`: EKF estimates over time: HBZ's track ICRs (y_ICRl, y_ICRr, x_ICR, paper eq. 1–2) beside
-  the ICRs fitted from ground truth (Fig. 8), ADRC's disturbance states α_i, β_i (eq. 45–47, Fig. 7).
+- :func:`plot_xy`: driven XY paths over the terrain (heights with a colour bar, materials with a legend), equal
+  axes, framed around the course (Fig. 9).
+- :func:`plot_estimates`: EKF estimates over time for every run: HBZ's track ICRs (y_ICRl, y_ICRr, x_ICR, paper
+  eq. 1–2) beside the ICRs fitted from ground truth (Fig. 8; smoothed, and only where the motion makes them
+  observable: :func:`observable_icr_fit`), ADRC's disturbance states α_i, β_i (eq. 45–47, Fig. 7).
 
-Every function skips panels whose columns are missing, never raises for empty or one-sample trajectories, and
-returns the written PNG path or None when there is nothing to draw. Files are written atomically.
+Every figure marks the metrics window (the part of the path that ``summary.csv`` covers: grey outside it) and the
+material boundaries the course crosses. Figures are sized for print: 3.5 in (one journal column) wide at 8 pt,
+written at 200 dpi. Runs are told apart by line style (solid, dashed, dotted, dash-dot) within a controller's
+colour. Each ``figure_*`` function returns the matplotlib Figure (tests inspect it), each ``plot_*`` function
+writes it and returns the PNG path, or None when there is nothing to draw; none raises for empty or one-sample
+trajectories. Files are written atomically.
 
 :func:`controller_color` is the one colour table shared with the Rerun log (:mod:`tracksim.output.recording`), so a
 controller has the same colour everywhere. matplotlib is imported lazily, on first plot.
@@ -15,13 +21,15 @@ controller has the same colour everywhere. matplotlib is imported lazily, on fir
 
 from __future__ import annotations
 
+import contextlib
 import zlib
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path as FsPath
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from tracksim.core.trajectory import RunResult
 from tracksim.output.files import atomic_output
@@ -35,7 +43,29 @@ _TAB10: tuple[tuple[int, int, int], ...] = (
     (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
 )
 _FIXED_COLORS = {"morin": 0, "hbz": 1, "adrc": 2}
-_DPI = 120
+_DPI = 200
+#: One journal column [in]; the figures are drawn at this width, so their 8 pt text prints at 8 pt.
+COLUMN_WIDTH_IN = 3.5
+_STYLE = {
+    "font.size": 8, "axes.titlesize": 8, "axes.labelsize": 8, "legend.fontsize": 7, "xtick.labelsize": 7,
+    "ytick.labelsize": 7, "lines.linewidth": 1.0, "legend.handlelength": 2.6, "legend.borderaxespad": 0.3,
+    "axes.titlelocation": "left",
+}
+#: Line style of run k (cycled): runs of one controller share its colour.
+RUN_LINESTYLES = ("-", (0, (5, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2)))
+#: Labels (``Artist.get_label``) of the markers, for tests and legends.
+WINDOW_LABEL = "outside the metrics window"
+BOUNDARY_LABEL = "material boundary"
+_OUTSIDE_COLOR = "0.88"
+# The path outside the window in the XY figure: a colour no controller has, visible on grey terrain.
+_OUTSIDE_PATH_COLOR = "tab:purple"
+_BOUNDARY_STYLE = {"color": "0.15", "lw": 0.8, "ls": (0, (4, 1, 1, 1))}
+
+#: RMS ω [rad/s] over the fit window below which the track ICRs fitted from the true motion are not shown: the
+#: fit divides speed differences by ω (at 0.1 rad/s, 1 cm/s becomes 0.1 m).
+ICR_FIT_MIN_OMEGA_RADPS = 0.1
+#: Window of the least-squares ICR fit from ground truth [s].
+ICR_FIT_WINDOW_S = 3.0
 
 
 def controller_color(controller: str) -> tuple[int, int, int]:
@@ -51,6 +81,11 @@ def _mpl_color(controller: str) -> tuple[float, float, float]:
     return (r / 255.0, g / 255.0, b / 255.0)
 
 
+def run_linestyle(run_index: int) -> Any:
+    """Line style of run ``run_index`` (:data:`RUN_LINESTYLES`, cycled)."""
+    return RUN_LINESTYLES[run_index % len(RUN_LINESTYLES)]
+
+
 def _pyplot() -> Any:
     import matplotlib
 
@@ -60,7 +95,16 @@ def _pyplot() -> Any:
     return plt
 
 
-def _save(fig: Figure, out_png: FsPath | str) -> FsPath:
+@contextlib.contextmanager
+def _style() -> Iterator[Any]:
+    plt = _pyplot()
+    with plt.rc_context(_STYLE):
+        yield plt
+
+
+def _save(fig: Figure | None, out_png: FsPath | str) -> FsPath | None:
+    if fig is None:
+        return None
     out = FsPath(out_png)
     plt = _pyplot()
     try:
@@ -92,235 +136,398 @@ def _status_suffix(result: RunResult) -> str:
     return "" if result.status == "finished" else f" ({result.status})"
 
 
+# ---------------------------------------------------------------------------------------------- path markers
+
+
+def window_intervals(path: Any, window: Any) -> list[tuple[float, float]]:
+    """Arc-length intervals [m] of the path *outside* the metrics window (``tracksim.core.metrics.MetricWindow``:
+    path points with x in [x_min_m, x_max_m] and s in [s_min_m, s_max_m]); [] without a window."""
+    if path is None or window is None or not hasattr(path, "s_m"):
+        return []
+    s = np.asarray(path.s_m, dtype=np.float64)
+    x = np.asarray(path.points_xy, dtype=np.float64)[:, 0]
+    inside = np.ones(len(s), dtype=bool)
+    for value, test in ((getattr(window, "x_min_m", None), lambda v: x >= v),
+                        (getattr(window, "x_max_m", None), lambda v: x <= v),
+                        (getattr(window, "s_min_m", None), lambda v: s >= v),
+                        (getattr(window, "s_max_m", None), lambda v: s <= v)):
+        if value is not None:
+            inside &= test(value)
+    return [(float(s[a]), float(s[b])) for a, b in _runs_of(~inside)]
+
+
+def _runs_of(mask: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """(first, last) indices of each run of True in ``mask``."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return list(zip(starts.tolist(), stops.tolist(), strict=True))
+
+
+def material_boundaries(path: Any, terrain: Any) -> list[tuple[float, str, str]]:
+    """(s [m], material before, material after) where the path crosses from one terrain material to another."""
+    if path is None or terrain is None or not hasattr(terrain, "material_index_at") or not hasattr(path, "s_m"):
+        return []
+    names = terrain.material_names
+    if len(names) < 2:
+        return []
+    s = np.asarray(path.s_m, dtype=np.float64)
+    xy = np.asarray(path.points_xy, dtype=np.float64)
+    index = np.asarray(terrain.material_index_at(xy[:, 0], xy[:, 1]))
+    change = np.flatnonzero(index[1:] != index[:-1])
+    return [(0.5 * (s[i] + s[i + 1]), names[index[i]], names[index[i + 1]]) for i in change]
+
+
+def _mark_s_axis(ax: Any, outside: list[tuple[float, float]], boundaries: list[tuple[float, str, str]],
+                 label_boundaries: bool) -> None:
+    for k, (a, b) in enumerate(outside):
+        ax.axvspan(a, b, color=_OUTSIDE_COLOR, zorder=0, lw=0, label=WINDOW_LABEL if k == 0 else None)
+    for k, (s, before, after) in enumerate(boundaries):
+        ax.axvline(s, zorder=1, label=BOUNDARY_LABEL if k == 0 else None, **_BOUNDARY_STYLE)
+        if label_boundaries:
+            ax.annotate(f"{before} → {after}", (s, 1.0), xycoords=("data", "axes fraction"), xytext=(2, -2),
+                        textcoords="offset points", ha="left", va="top", fontsize=6)
+
+
 # ---------------------------------------------------------------------------------------------- cross-track
 
 
-def plot_cross_track(
-    results: Sequence[RunResult], path_length_m: float | None, out_png: FsPath | str
-) -> FsPath | None:
-    """Cross-track error y_e [m] along the arc length s [m], one panel per controller, all runs (Fig. 5/10).
-
-    Falls back to time [s] on the x axis for runs without an ``s_m`` column.
-
-    Args:
-        results: Runs of one or more controllers.
-        path_length_m: Path length [m] (x-axis limit and end marker), or None.
-        out_png: Output file.
-
-    Returns:
-        The PNG path, or None if no run has a cross-track error column with data.
-    """
+def figure_cross_track(results: Sequence[RunResult], path_length_m: float | None, path: Any = None,
+                       window: Any = None, terrain: Any = None) -> Figure | None:
+    """Cross-track error y_e [m] along the arc length s [m], one panel per controller, every run (Fig. 5/10);
+    the metrics window and material boundaries marked. Falls back to time [s] for runs without ``s_m``."""
     groups = {c: [r for r in runs if _column(r, "cross_track_error_m") is not None]
               for c, runs in _by_controller(results).items()}
     groups = {c: runs for c, runs in groups.items() if runs}
     if not groups:
         return None
-    plt = _pyplot()
-    fig, axes = plt.subplots(len(groups), 1, sharex=True, sharey=True, squeeze=False,
-                             figsize=(8.0, 1.2 + 2.0 * len(groups)))
-    uses_time = False
-    for ax, (controller, runs) in zip(axes[:, 0], groups.items(), strict=True):
-        color = _mpl_color(controller)
-        for i, r in enumerate(runs):
-            y_e = _column(r, "cross_track_error_m")
-            s = _column(r, "s_m")
-            if s is None:
-                s = _column(r, "time_s")
-                uses_time = True
-            if s is None or y_e is None:
-                continue
-            ax.plot(s, y_e, color=color, lw=1.2, alpha=1.0 if i == 0 else 0.55,
-                    label=f"run {r.run_index}{_status_suffix(r)}")
-        ax.axhline(0.0, color="0.3", lw=0.7)
+    uses_time = any(_column(r, "s_m") is None for runs in groups.values() for r in runs)
+    outside = [] if uses_time else window_intervals(path, window)
+    boundaries = [] if uses_time else material_boundaries(path, terrain)
+    with _style() as plt:
+        fig, axes = plt.subplots(len(groups), 1, sharex=True, sharey=True, squeeze=False, layout="constrained",
+                                 figsize=(COLUMN_WIDTH_IN, 0.8 + 1.3 * len(groups)))
+        for k, (ax, (controller, runs)) in enumerate(zip(axes[:, 0], groups.items(), strict=True)):
+            color = _mpl_color(controller)
+            for r in runs:
+                y_e = _column(r, "cross_track_error_m")
+                s = _column(r, "time_s" if uses_time else "s_m")
+                if s is None or y_e is None:
+                    continue
+                ax.plot(s, y_e, color=color, ls=run_linestyle(r.run_index), label=f"run {r.run_index}"
+                        f"{_status_suffix(r)}")
+            ax.axhline(0.0, color="0.4", lw=0.5)
+            _mark_s_axis(ax, outside, boundaries, label_boundaries=k == 0)
+            ax.set_ylabel("y_e [m]")
+            stopped = [f"run {r.run_index} {r.status}" for r in runs if r.status != "finished"]
+            ax.set_title(controller + (f" ({', '.join(stopped)})" if stopped else ""))
+            ax.grid(True, alpha=0.3, lw=0.5)
+        indices = sorted({r.run_index for runs in groups.values() for r in runs})
+        fig.legend(handles=_style_handles(indices, boundary=bool(boundaries), window=bool(outside)),
+                   loc="outside upper center", ncol=3, fontsize=6, frameon=False)
+        axes[-1, 0].set_xlabel("time [s]" if uses_time else "arc length s [m]")
         if path_length_m is not None and not uses_time:
-            ax.axvline(path_length_m, color="0.3", lw=0.7, ls=":")
-        ax.set_ylabel("y_e [m]")
-        ax.set_title(controller, loc="left", fontsize=10)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, ncol=min(len(runs), 5), loc="upper right")
-    axes[-1, 0].set_xlabel("time [s]" if uses_time else "arc length s [m]")
-    if path_length_m is not None and not uses_time:
-        axes[-1, 0].set_xlim(0.0, path_length_m)
-    fig.suptitle("Cross-track error along the path")
-    fig.tight_layout()
-    return _save(fig, out_png)
+            axes[-1, 0].set_xlim(0.0, path_length_m)
+    return fig
+
+
+def plot_cross_track(results: Sequence[RunResult], path_length_m: float | None, out_png: FsPath | str,
+                     path: Any = None, window: Any = None, terrain: Any = None) -> FsPath | None:
+    """Write :func:`figure_cross_track`; returns the PNG path, or None if no run has a cross-track error."""
+    return _save(figure_cross_track(results, path_length_m, path, window, terrain), out_png)
 
 
 # ---------------------------------------------------------------------------------------------- XY
 
 
-def _terrain_arrays(terrain: Any) -> tuple[np.ndarray, np.ndarray | None] | None:
-    """(vertices (N, 3), colours (N, 3) uint8 or None) from a Terrain or a (V, T[, C]) tuple."""
+def _height_grid(terrain: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(xs, ys, z (len(ys), len(xs))) of a Terrain or a regular-grid (V, T[, C]) tuple, at most ~512 per side."""
     if terrain is None:
         return None
     if isinstance(terrain, tuple | list):
-        vertices = np.asarray(terrain[0], dtype=np.float64)
-        colors = np.asarray(terrain[2], dtype=np.uint8) if len(terrain) >= 3 and terrain[2] is not None else None
-        return vertices, colors
-    from tracksim.physics.terrain import terrain_mesh
+        v = np.asarray(terrain[0], dtype=np.float64)
+        xs, ys = np.unique(v[:, 0]), np.unique(v[:, 1])
+        if len(xs) < 2 or len(ys) < 2 or len(xs) * len(ys) != len(v):
+            return None
+        order = np.lexsort((v[:, 0], v[:, 1]))
+        return xs, ys, v[order, 2].reshape(len(ys), len(xs))
+    heights = np.asarray(terrain.heights_m, dtype=np.float64)
+    stride = max(1, -(-max(heights.shape) // 512))
+    xs, ys = terrain.grid_xy()
+    return np.asarray(xs)[::stride], np.asarray(ys)[::stride], heights[::stride, ::stride]
 
-    # An image of at most ~512 pixels per side is plenty for a figure.
-    stride = max(1, -(-max(np.shape(getattr(terrain, "heights_m", np.zeros((2, 2))))) // 512))
-    vertices, _, colors = terrain_mesh(terrain, stride)
-    return np.asarray(vertices, dtype=np.float64), np.asarray(colors, dtype=np.uint8)
 
+def _draw_terrain(fig: Any, ax: Any, terrain: Any) -> list[Any]:
+    """Heights as an image with a colour bar; materials (a Terrain's) as hatched regions; returns the material
+    legend entries."""
+    grid = _height_grid(terrain)
+    if grid is None:
+        return []
+    xs, ys, z = grid
+    extent = (xs[0], xs[-1], ys[0], ys[-1])
+    if float(np.ptp(z)) > 1e-3:
+        image = ax.imshow(z, origin="lower", extent=extent, cmap="bone", alpha=0.7, zorder=0,
+                          interpolation="bilinear", aspect="equal")
+        bar = fig.colorbar(image, ax=ax, location="right", shrink=0.6, aspect=20, pad=0.02)
+        bar.set_label("terrain height [m]")
+    names = getattr(terrain, "material_names", None)
+    if not names:
+        return []
+    from matplotlib.patches import Patch
 
-def _draw_terrain(ax: Any, terrain: Any) -> None:
-    arrays = _terrain_arrays(terrain)
-    if arrays is None:
-        return
-    vertices, colors = arrays
-    xs, ys = np.unique(vertices[:, 0]), np.unique(vertices[:, 1])
-    if len(xs) >= 2 and len(ys) >= 2 and len(xs) * len(ys) == len(vertices):
-        order = np.lexsort((vertices[:, 0], vertices[:, 1]))  # rows = y ascending, columns = x ascending
-        z = vertices[order, 2].reshape(len(ys), len(xs))
-        extent = (xs[0], xs[-1], ys[0], ys[-1])
-        if colors is not None:
-            image = colors[order].reshape(len(ys), len(xs), 3)
-            ax.imshow(image, origin="lower", extent=extent, interpolation="nearest", alpha=0.75, zorder=0)
-        else:
-            ax.imshow(z, origin="lower", extent=extent, cmap="terrain", alpha=0.75, zorder=0)
-        if np.ptp(z) > 1e-6:
-            cs = ax.contour(xs, ys, z, levels=8, colors="0.25", linewidths=0.5, alpha=0.6, zorder=1)
-            ax.clabel(cs, fontsize=6, fmt="%.1f m")
+    from tracksim.physics.terrain import material_rgb
+
+    colors = [tuple(material_rgb(name) / 255.0) for name in names]
+    handles = []
+    if len(names) == 1:
+        handles.append(Patch(facecolor=colors[0], edgecolor="0.3", label=f"{names[0]} (everywhere)"))
     else:
-        c = colors / 255.0 if colors is not None else vertices[:, 2]
-        ax.scatter(vertices[:, 0], vertices[:, 1], c=c, s=2, marker="s", linewidths=0, alpha=0.6, zorder=0)
+        gx, gy = np.meshgrid(xs, ys)
+        index = np.asarray(terrain.material_index_at(gx, gy))
+        hatches = ("", "////", "....", "\\\\\\\\", "xx", "oo")
+        levels = np.arange(len(names) + 1) - 0.5
+        ax.contourf(xs, ys, index, levels=levels, colors=colors, alpha=0.55, zorder=0.5)
+        hatch = ax.contourf(xs, ys, index, levels=levels, colors="none", zorder=0.6,
+                            hatches=[hatches[i % len(hatches)] for i in range(len(names))])
+        for collection in getattr(hatch, "collections", [hatch]):
+            collection.set_edgecolor("0.35")
+            collection.set_linewidth(0.0)
+        ax.contour(xs, ys, index, levels=levels[1:-1], zorder=0.7, colors=_BOUNDARY_STYLE["color"],
+                   linewidths=_BOUNDARY_STYLE["lw"], linestyles="-")
+        handles += [Patch(facecolor=colors[i], edgecolor="0.3", hatch=hatches[i % len(hatches)], alpha=0.8,
+                          label=name) for i, name in enumerate(names)]
+    return handles
 
 
-def plot_xy(results: Sequence[RunResult], path: Any, out_png: FsPath | str, terrain: Any = None) -> FsPath | None:
-    """Driven XY paths of all runs over the reference path and the terrain (Fig. 9), equal axes.
-
-    Args:
-        results: Runs of one or more controllers.
-        path: Reference path with ``.points_xy`` (M, 2) [m], or None.
-        out_png: Output file.
-        terrain: A :class:`tracksim.physics.terrain.Terrain`, a (vertices, triangles[, colours]) tuple, or None.
-
-    Returns:
-        The PNG path, or None if there is neither a path nor a run with positions.
-    """
+def figure_xy(results: Sequence[RunResult], path: Any, terrain: Any = None, window: Any = None) -> Figure | None:
+    """Driven XY paths of every run over the reference path and the terrain (Fig. 9), equal axes, framed around
+    the course; the path outside the metrics window is grey."""
     drawable = [r for r in results if _column(r, "x_m") is not None and _column(r, "y_m") is not None]
     path_xy = np.asarray(path.points_xy, dtype=np.float64) if path is not None else np.zeros((0, 2))
     if not drawable and len(path_xy) < 2:
         return None
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8.0, 7.0))
-    _draw_terrain(ax, terrain)
-    if len(path_xy) >= 2:
-        ax.plot(path_xy[:, 0], path_xy[:, 1], color="k", lw=1.2, ls="--", label="reference path", zorder=2)
-        ax.plot(*path_xy[0], marker="o", color="k", ms=5, zorder=4)
-    labelled: set[str] = set()
-    for r in sorted(drawable, key=lambda r: (r.controller, r.run_index)):
-        x, y = _column(r, "x_m"), _column(r, "y_m")
-        assert x is not None and y is not None
-        color = _mpl_color(r.controller)
-        label = None if r.controller in labelled else r.controller
-        labelled.add(r.controller)
-        ax.plot(x, y, color=color, lw=1.3, alpha=0.85, label=label, zorder=3)
-        if r.status != "finished":
-            finite = np.flatnonzero(np.isfinite(x) & np.isfinite(y))
-            if len(finite):
-                ax.plot(x[finite[-1]], y[finite[-1]], marker="x", color=color, ms=8, mew=2, zorder=5)
-    # Frame the path and the runs, not the whole terrain (a course is often much smaller than its field).
-    shown = [path_xy] + [np.column_stack([_column(r, "x_m"), _column(r, "y_m")]) for r in drawable]
-    pts = np.concatenate([p for p in shown if len(p)])
-    pts = pts[np.all(np.isfinite(pts), axis=1)]
-    if len(pts):
-        margin = 0.1 * float(np.ptp(pts, axis=0).max()) + 2.0
-        ax.set_xlim(pts[:, 0].min() - margin, pts[:, 0].max() + margin)
-        ax.set_ylim(pts[:, 1].min() - margin, pts[:, 1].max() + margin)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title("Driven paths (× = run stopped before the end)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    return _save(fig, out_png)
+    with _style() as plt:
+        fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, 3.0), layout="constrained")
+        materials = _draw_terrain(fig, ax, terrain)
+        if len(path_xy) >= 2:
+            ax.plot(path_xy[:, 0], path_xy[:, 1], color="k", lw=0.9, ls="--", label="reference path", zorder=2)
+            ax.plot(*path_xy[0], marker="o", color="k", ms=3, zorder=4)
+            s = np.asarray(path.s_m, dtype=np.float64) if hasattr(path, "s_m") else None
+            for k, (a, b) in enumerate(window_intervals(path, window)):
+                assert s is not None
+                seg = path_xy[(s >= a) & (s <= b)]
+                ax.plot(seg[:, 0], seg[:, 1], color=_OUTSIDE_PATH_COLOR, lw=4.0, alpha=0.35, solid_capstyle="butt",
+                        zorder=3.5,
+                        label=WINDOW_LABEL if k == 0 else None)
+                for edge in (a, b):  # where the window begins or ends, unless at a path end
+                    if 0.0 < edge < float(s[-1]):
+                        point = path_xy[int(np.argmin(np.abs(s - edge)))]
+                        ax.plot(*point, marker="o", ms=4, color=_OUTSIDE_PATH_COLOR, zorder=6)
+                        ax.annotate(f"window edge, s = {edge:.0f} m", point, xytext=(0, 6), textcoords="offset points",
+                                    ha="center", fontsize=6, zorder=6,
+                                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
+        for r in sorted(drawable, key=lambda r: (r.controller, r.run_index)):
+            x, y = _column(r, "x_m"), _column(r, "y_m")
+            assert x is not None and y is not None
+            color = _mpl_color(r.controller)
+            ax.plot(x, y, color=color, lw=0.9, ls=run_linestyle(r.run_index), zorder=3,
+                    label=f"{r.controller} run {r.run_index}")
+            if r.status != "finished":
+                finite = np.flatnonzero(np.isfinite(x) & np.isfinite(y))
+                if len(finite):
+                    ax.plot(x[finite[-1]], y[finite[-1]], marker="x", color=color, ms=5, mew=1.2, zorder=5)
+        # Frame the path and the runs, not the whole terrain (a course is often much smaller than its field).
+        shown = [path_xy] + [np.column_stack([_column(r, "x_m"), _column(r, "y_m")]) for r in drawable]
+        pts = np.concatenate([p for p in shown if len(p)])
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        if len(pts):
+            margin = 0.05 * float(np.ptp(pts, axis=0).max()) + 1.0
+            ax.set_xlim(pts[:, 0].min() - margin, pts[:, 0].max() + margin)
+            ax.set_ylim(pts[:, 1].min() - margin, pts[:, 1].max() + margin)
+            # Figure height from the course's aspect, so an elongated course leaves no empty bands.
+            aspect = (np.ptp(pts[:, 1]) + 2 * margin) / (np.ptp(pts[:, 0]) + 2 * margin)
+            fig.set_size_inches(COLUMN_WIDTH_IN, float(np.clip(0.8 * COLUMN_WIDTH_IN * aspect + 1.5, 2.4, 5.0)))
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_title("Driven paths (× = stopped before the end)")
+        ax.grid(True, alpha=0.3, lw=0.5)
+        fig.legend(handles=_xy_handles(drawable, len(path_xy) >= 2, window_intervals(path, window), materials),
+                   loc="outside lower center", ncol=3, fontsize=6, frameon=False)
+    return fig
+
+
+def _xy_handles(drawable: Sequence[RunResult], has_path: bool, outside: list[tuple[float, float]],
+                materials: list[Any]) -> list[Any]:
+    """Legend of the XY figure: controllers (colour), runs (line style), path, window, materials."""
+    from matplotlib.lines import Line2D
+
+    handles: list[Any] = [Line2D([], [], color=_mpl_color(c), label=c)
+                          for c in dict.fromkeys(r.controller for r in drawable)]
+    handles += _style_handles(sorted({r.run_index for r in drawable}))
+    if has_path:
+        handles.append(Line2D([], [], color="k", lw=0.9, ls="--", label="reference path"))
+    if outside:
+        handles.append(Line2D([], [], color=_OUTSIDE_PATH_COLOR, lw=4.0, alpha=0.35, label=WINDOW_LABEL))
+    return handles + [h for h in materials]
+
+
+def plot_xy(results: Sequence[RunResult], path: Any, out_png: FsPath | str, terrain: Any = None,
+            window: Any = None) -> FsPath | None:
+    """Write :func:`figure_xy`; returns the PNG path, or None if there is neither a path nor a run with positions."""
+    return _save(figure_xy(results, path, terrain, window), out_png)
 
 
 # ---------------------------------------------------------------------------------------------- estimates
 
-_ICR_SERIES = (("icr_y_left_m", "y_ICRl"), ("icr_y_right_m", "y_ICRr"), ("icr_x_c_m", "x_ICR"))
+
+def windowed_icr_fit(traj: Any, window_s: float = ICR_FIT_WINDOW_S,
+                     min_rms_omega_radps: float = ICR_FIT_MIN_OMEGA_RADPS) -> dict[str, npt.NDArray[np.float64]]:
+    """Track ICRs fitted from ground truth by least squares over a centred window, NaN where not observable.
+
+    Paper eq. 1–2 per sample: v_x − v_L = y_L ω, v_x − v_R = y_R ω, v_y = −x_c ω (true body twist, actual belt
+    speeds). Over the samples j of a window of ``window_s`` around each sample, y_L = Σ ω_j (v_x − v_L)_j / Σ ω_j²
+    (likewise y_R, and x_c = −Σ ω_j v_y,j / Σ ω_j²): the samples weigh by ω², so a moment of near-zero ω does not
+    blow the fit up as the per-sample quotient (the ``icr_fit_*`` columns) does. Not observable (NaN): the window's
+    RMS ω is below ``min_rms_omega_radps`` (on a straight the ICRs do not show in the motion) or the window reaches
+    past the run's ends.
+
+    Returns:
+        ``{"icr_y_left_m", "icr_y_right_m", "icr_x_c_m"}`` arrays, or {} if the columns are missing.
+    """
+    needed = ("time_s", "v_x_mps", "v_y_mps", "omega_radps", "belt_v_left_mps", "belt_v_right_mps")
+    if not all(c in traj for c in needed) or len(traj["time_s"]) < 3:
+        return {}
+    t = np.asarray(traj["time_s"], dtype=np.float64)
+    omega = np.asarray(traj["omega_radps"], dtype=np.float64)
+    v_x, v_y = np.asarray(traj["v_x_mps"], dtype=np.float64), np.asarray(traj["v_y_mps"], dtype=np.float64)
+    dt = float(np.median(np.diff(t)))
+    half = max(1, int(round(0.5 * window_s / dt))) if dt > 0 else 1
+    kernel = np.ones(2 * half + 1)
+
+    def window_sum(values: np.ndarray) -> np.ndarray:
+        out = np.full(len(values), np.nan)
+        if len(values) >= len(kernel):  # else no window fits in the run
+            out[half:len(values) - half] = np.convolve(np.nan_to_num(values), kernel, mode="valid")
+        return out
+
+    w = window_sum(omega**2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        observable = w / (2 * half + 1) >= min_rms_omega_radps**2
+        fits = {
+            "icr_y_left_m": window_sum(omega * (v_x - np.asarray(traj["belt_v_left_mps"], dtype=np.float64))) / w,
+            "icr_y_right_m": window_sum(omega * (v_x - np.asarray(traj["belt_v_right_mps"], dtype=np.float64))) / w,
+            "icr_x_c_m": -window_sum(omega * v_y) / w,
+        }
+    for values in fits.values():
+        values[~observable] = np.nan
+    return fits
 
 
-# (column, legend label, line style, colour index)
-_Series = tuple[str, str, str, int]
-_Panel = tuple[str, str, list[_Series]]
+_ICR_SERIES = (("icr_y_left_m", "y_ICRl [m]"), ("icr_y_right_m", "y_ICRr [m]"), ("icr_x_c_m", "x_ICR [m]"))
+_ADRC_SERIES = (("alpha", "α_i [-]", ("α1", "α2", "α3")), ("beta", "β_i [m/s, rad/s]", ("β1", "β2", "β3")))
 
 
-def _estimate_panels(r: RunResult) -> list[_Panel]:
-    """Panels (title, y label, series) available in one run."""
-    panels: list[_Panel] = []
-    icr: list[_Series] = []
-    for j, (key, label) in enumerate(_ICR_SERIES):
-        if _column(r, f"diag_{key}") is not None:
-            icr.append((f"diag_{key}", f"{label} EKF", "-", j))
-            # An EKF estimate and its ground-truth fit share a colour; the fit is dotted.
-            if _column(r, f"icr_fit_{key[4:]}") is not None:
-                icr.append((f"icr_fit_{key[4:]}", f"{label} fit from truth", ":", j))
-    if icr:
-        panels.append(("ICR estimates", "ICR coordinate [m]", icr))
-    # ADRC model (paper eq. 45–47): ẋ = α1 v cosθ + β1, ẏ = α2 v sinθ + β2, θ̇ = α3 ω + β3.
-    for name, title, ylabel, units in (
-        ("alpha", "input gains α_i", "α [-]", ("", "", "")),
-        ("beta", "offsets β_i", "β [m/s], β3 [rad/s]", (" [m/s]", " [m/s]", " [rad/s]")),
-    ):
-        columns = [(f"diag_{name}_{i}", i) for i in (1, 2, 3)]
-        series = [(col, f"{name}_{i}{units[i - 1]}", "-", i - 1) for col, i in columns if _column(r, col) is not None]
+def _estimate_panels(runs: list[RunResult]) -> list[tuple[str, str, list[tuple[RunResult, str, str | None, int]]]]:
+    """Panels (title, y label, [(run, EKF column, key of the fit from truth or None, colour index)]) of one
+    controller's runs."""
+    panels = []
+    for key, label in _ICR_SERIES:
+        series = [(r, f"diag_{key}", key, 0) for r in runs if _column(r, f"diag_{key}") is not None]
         if series:
-            panels.append((f"ADRC {title}", ylabel, series))
+            panels.append((f"ICR EKF: {label.split()[0]}", label, series))
+    for name, label, names in _ADRC_SERIES:
+        series = [(r, f"diag_{name}_{i}", None, i - 1) for r in runs for i in (1, 2, 3)
+                  if _column(r, f"diag_{name}_{i}") is not None]
+        if series:
+            panels.append((f"disturbance EKF: {', '.join(names)}", label, series))
     return panels
 
 
-def plot_estimates(
-    results: Sequence[RunResult], out_png: FsPath | str, run_index: int | None = None
-) -> FsPath | None:
-    """EKF estimates over time for one run per controller (Fig. 7 for ADRC α/β, Fig. 8 for HBZ ICRs).
-
-    Args:
-        results: Runs of one or more controllers; controllers without estimate columns are skipped.
-        out_png: Output file.
-        run_index: Run to show per controller (default: the lowest index that has estimates).
-
-    Returns:
-        The PNG path, or None if no run has estimator diagnostics.
-    """
-    chosen: list[tuple[RunResult, list[_Panel]]] = []
-    for runs in _by_controller(results).values():
-        for r in runs:
-            if run_index is not None and r.run_index != run_index:
-                continue
-            panels = _estimate_panels(r)
-            if panels and _column(r, "time_s") is not None:
-                chosen.append((r, panels))
-                break
-    n_panels = sum(len(p) for _, p in chosen)
-    if n_panels == 0:
+def figure_estimates(results: Sequence[RunResult], terrain: Any = None) -> Figure | None:
+    """EKF estimates over time of every run (Fig. 7 for ADRC α/β, Fig. 8 for HBZ ICRs): one panel per estimated
+    quantity and controller, one line style per run; HBZ's ICRs beside the fit from ground truth where it is
+    observable (:func:`windowed_icr_fit`, thin black, in the run's style); the times at which a run crosses a
+    material boundary marked."""
+    chosen = []
+    for controller, runs in _by_controller(results).items():
+        runs = [r for r in runs if _column(r, "time_s") is not None]
+        for panel in _estimate_panels(runs):
+            chosen.append((controller, panel))
+    if not chosen:
         return None
-    plt = _pyplot()
-    fig, axes = plt.subplots(n_panels, 1, squeeze=False, sharex=True, figsize=(8.0, 1.0 + 2.3 * n_panels))
-    k = 0
-    for r, panels in chosen:
-        t = _column(r, "time_s")
-        assert t is not None
-        for title, ylabel, series in panels:
-            ax = axes[k, 0]
-            k += 1
-            cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-            for col, label, style, color_index in series:
-                values = _column(r, col)
-                assert values is not None
-                ax.plot(t, values, ls=style, color=cycle[color_index % len(cycle)], lw=1.4 if style == "-" else 1.2,
-                        label=label)
-            ax.set_title(f"{r.controller} run {r.run_index}: {title}", loc="left", fontsize=10)
+    with _style() as plt:
+        fig, axes = plt.subplots(len(chosen), 1, squeeze=False, sharex=True, layout="constrained",
+                                 figsize=(COLUMN_WIDTH_IN, 0.7 + 1.25 * len(chosen)))
+        palette = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        fits = {id(r): windowed_icr_fit(r.trajectory) for r in results}
+        run_indices: set[int] = set()
+        any_fit = any_boundary = False
+        for ax, (controller, (title, ylabel, series)) in zip(axes[:, 0], chosen, strict=True):
+            base = _mpl_color(controller)
+            indices = sorted({i for _, _, _, i in series})
+            for r, column, fit_key, color_index in series:
+                run_indices.add(r.run_index)
+                t, values = _column(r, "time_s"), _column(r, column)
+                assert t is not None and values is not None
+                color = base if len(indices) == 1 else palette[color_index % len(palette)]
+                ax.plot(t, values, color=color, ls=run_linestyle(r.run_index),
+                        label=f"run {r.run_index}" if len(indices) == 1 else _ADRC_NAME[column])
+                fit = fits[id(r)].get(fit_key) if fit_key is not None else None
+                if fit is not None and np.any(np.isfinite(fit)):
+                    any_fit = True
+                    ax.plot(t, fit, color="k", lw=0.7, ls=run_linestyle(r.run_index), label="fit from truth")
+                for crossing in _boundary_times(r, terrain):
+                    any_boundary = True
+                    ax.axvline(crossing, zorder=1, label=BOUNDARY_LABEL, **_BOUNDARY_STYLE)
+            ax.set_title(f"{controller}, {title}")
             ax.set_ylabel(ylabel)
-            ax.grid(True, alpha=0.3)
-            ax.legend(fontsize=7, ncol=2, loc="best")
-    axes[-1, 0].set_xlabel("time [s]")
-    fig.tight_layout()
-    return _save(fig, out_png)
+            ax.grid(True, alpha=0.3, lw=0.5)
+            if len(indices) > 1:  # which colour is which component; the run styles are in the figure legend
+                from matplotlib.lines import Line2D
+
+                names = {i: _ADRC_NAME[column] for _, column, _, i in series}
+                ax.legend(handles=[Line2D([], [], color=palette[i % len(palette)], label=names[i]) for i in indices],
+                          ncol=len(indices), loc="best", fontsize=6, framealpha=0.8)
+        fig.legend(handles=_style_handles(sorted(run_indices), any_fit, any_boundary), loc="outside upper center",
+                   ncol=3, fontsize=6, frameon=False)
+        axes[-1, 0].set_xlabel("time [s]")
+    return fig
+
+
+def _style_handles(run_indices: Sequence[int], fit: bool = False, boundary: bool = False,
+                   window: bool = False) -> list[Any]:
+    """Legend entries shared by every panel: the run line styles (grey), and the markers in use."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles: list[Any] = [Line2D([], [], color="0.35", ls=run_linestyle(k), label=f"run {k}") for k in run_indices]
+    if fit:
+        handles.append(Line2D([], [], color="k", lw=0.7, label="fit from truth"))
+    if window:
+        handles.append(Patch(color=_OUTSIDE_COLOR, label=WINDOW_LABEL))
+    if boundary:
+        handles.append(Line2D([], [], label=BOUNDARY_LABEL, **_BOUNDARY_STYLE))
+    return handles
+
+
+_ADRC_NAME = {f"diag_{name}_{i}": f"{symbol}{i}" for name, symbol in (("alpha", "α"), ("beta", "β"))
+              for i in (1, 2, 3)}
+
+
+def _boundary_times(r: RunResult, terrain: Any) -> list[float]:
+    """Times [s] at which run ``r``'s true position passes from one terrain material to another."""
+    if terrain is None or not hasattr(terrain, "material_index_at") or len(terrain.material_names) < 2:
+        return []
+    x, y, t = _column(r, "x_m"), _column(r, "y_m"), _column(r, "time_s")
+    if x is None or y is None or t is None:
+        return []
+    index = np.asarray(terrain.material_index_at(x, y))
+    return [float(t[i + 1]) for i in np.flatnonzero(index[1:] != index[:-1])]
+
+
+def plot_estimates(results: Sequence[RunResult], out_png: FsPath | str, terrain: Any = None) -> FsPath | None:
+    """Write :func:`figure_estimates`; returns the PNG path, or None if no run has estimator diagnostics."""
+    return _save(figure_estimates(results, terrain), out_png)
 
 
 def plot_field_check(summary: Any, out_png: FsPath | str) -> FsPath:
@@ -361,17 +568,19 @@ def plot_field_check(summary: Any, out_png: FsPath | str) -> FsPath:
     return _save(fig, out_png)
 
 
-def plot_all(out_dir: FsPath | str, results: Sequence[RunResult], path: Any, terrain: Any = None) -> list[FsPath]:
+def plot_all(out_dir: FsPath | str, results: Sequence[RunResult], path: Any, terrain: Any = None,
+             window: Any = None) -> list[FsPath]:
     """Write every figure that has data into ``out_dir``; return the written files.
 
-    Files: ``cross_track.png``, ``xy.png``, ``estimates.png``.
+    Files: ``cross_track.png``, ``xy.png``, ``estimates.png``. ``window`` is the scenario's metrics window
+    (``tracksim.core.metrics.MetricWindow``).
     """
     out = FsPath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     length = float(path.length_m) if path is not None and hasattr(path, "length_m") else None
     written = [
-        plot_cross_track(results, length, out / "cross_track.png"),
-        plot_xy(results, path, out / "xy.png", terrain=terrain),
-        plot_estimates(results, out / "estimates.png"),
+        plot_cross_track(results, length, out / "cross_track.png", path=path, window=window, terrain=terrain),
+        plot_xy(results, path, out / "xy.png", terrain=terrain, window=window),
+        plot_estimates(results, out / "estimates.png", terrain=terrain),
     ]
     return [p for p in written if p is not None]

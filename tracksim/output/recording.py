@@ -54,7 +54,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tracksim.core.trajectory import RunResult, Trajectory
-from tracksim.output.plots import controller_color
+from tracksim.output.plots import controller_color, windowed_icr_fit
 
 if TYPE_CHECKING:
     import rerun as rr
@@ -629,8 +629,11 @@ class RerunLog:
                               [f"{name}: start (seed {result.seed})", text], ["info", level])
 
     def _derived_columns(self, traj: Trajectory) -> Trajectory:
-        """``traj`` plus the series computed for the log: per-track slip, EKF pose error, time since the last fix."""
+        """``traj`` plus the series computed for the log: per-track slip, EKF pose error, time since the last fix,
+        and the windowed ICR fit from truth (:func:`tracksim.output.plots.windowed_icr_fit`)."""
         cols = dict(traj.columns)
+        # The ICRs fitted from truth over a window, where observable, instead of the per-sample quotient.
+        cols |= {f"icr_fit_{key[4:]}": values for key, values in windowed_icr_fit(traj).items()}
         if all(c in traj for c in ("v_x_mps", "omega_radps", "belt_v_left_mps", "belt_v_right_mps")):
             cols["slip_left"], cols["slip_right"] = track_slip(traj, self._vehicle.gauge_m)
         if all(c in traj for c in ("diag_ekf_x_m", "diag_ekf_y_m", "diag_ekf_yaw_rad", "x_m", "y_m", "yaw_rad")):

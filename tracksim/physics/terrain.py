@@ -46,6 +46,7 @@ import numpy.typing as npt
 __all__ = [
     "DEFAULT_MATERIAL_NAMES",
     "MATERIAL_COLORS_RGB",
+    "material_rgb",
     "Disc",
     "FeatureSpec",
     "HalfPlane",
@@ -976,6 +977,11 @@ def _material_rgb(name: str, colors: Mapping[str, Sequence[float]] | None) -> np
         return np.asarray(MATERIAL_COLORS_RGB[name], dtype=np.float64)
     hue = zlib.crc32(name.encode()) & 0xFFFFFF  # stable colour for names without one
     return np.array([(hue >> 16) & 255, (hue >> 8) & 255, hue & 255], dtype=np.float64)
+
+
+def material_rgb(name: str) -> npt.NDArray[np.float64]:
+    """The drawing colour (0–255 RGB) of a material, as :func:`terrain_mesh` uses it."""
+    return _material_rgb(name, None)
 
 
 def _strided(n: int, stride: int) -> npt.NDArray[np.intp]:
