@@ -139,3 +139,15 @@ def test_held_model_jacobian_matches_finite_differences() -> None:
         col = (disturbance_ekf.process_model(x + dx, u, dt, "midpoint", held)
                - disturbance_ekf.process_model(x - dx, u, dt, "midpoint", held)).ravel() / (2 * step)
         np.testing.assert_allclose(jac[:, j], col, atol=1e-7)
+
+
+def test_icr_jacobian_with_the_spread_frozen_matches_finite_differences_in_x_c() -> None:
+    """|y_L − y_R| below the guard: D is frozen, and the x_c column is still the exact derivative (ω does not
+    depend on x_c, v_y does)."""
+    x = np.array([1.0, 2.0, 0.4, 0.05, -0.05, 0.3])
+    u, dt, step = (1.0, 1.6), 0.05, 1e-6
+    jac = icr_ekf.process_jacobian(x, u, dt)
+    dx = np.zeros(6)
+    dx[5] = step
+    col = (icr_ekf.process_model(x + dx, u, dt) - icr_ekf.process_model(x - dx, u, dt)).ravel() / (2 * step)
+    np.testing.assert_allclose(jac[:, 5], col, atol=1e-8)

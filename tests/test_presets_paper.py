@@ -142,3 +142,10 @@ def test_dataclass_defaults_are_the_simulation_column(controller: str) -> None:
     """The parameter classes' defaults (used when no preset is named) are ``paper-sim``."""
     params_cls = type(controllers.make_params(controller, "paper-sim"))
     assert params_cls() == controllers.make_params(controller, "paper-sim")
+
+
+def test_integer_overrides_become_floats_also_where_the_default_is_none() -> None:
+    """TOML writes ``2`` as an int: fields defaulting to a float or to None get a float."""
+    params = controllers.make_params("hbz", "paper-sim", {"ekf_initial_y_left_m": 2, "k2": 7})
+    assert type(params.ekf.initial_y_left_m) is float and type(params.k2) is float
+    assert controllers.make_params("hbz", "paper-sim", {"ekf_input": "measured"}).ekf_input == "measured"

@@ -1,9 +1,11 @@
 """Property-based tests (hypothesis) of the geometry: path projection, heading wrap-around, the track-speed split
-and the ICR kinematics (paper eq. 1), over random inputs. Examples are bounded so the file costs a few seconds."""
+and the ICR kinematics (paper eq. 1), over random inputs; and the scenario loader against randomly mutated shipped
+files. Examples are bounded so the file costs a few seconds."""
 
 from __future__ import annotations
 
 import math
+import tomllib
 
 import numpy as np
 from hypothesis import HealthCheck, assume, given, settings
@@ -19,6 +21,7 @@ from tracksim_controllers.conventions import (
 )
 
 from tracksim.core.paths import Course
+from tracksim.experiments.scenario import ScenarioError, load_scenario_data, shipped_scenarios
 
 FAST = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 finite = st.floats(min_value=-1e3, max_value=1e3, allow_nan=False, allow_infinity=False)
@@ -163,3 +166,49 @@ def test_projection_onto_a_pivot_between_collinear_legs() -> None:
     s = course.project(5.0, 0.0, 5.0, 5.0)
     assert _distance(course, s, 5.0, 0.0) < 1e-9
     assert math.isclose(course.errors(5.0, 0.3, 0.0, 5.0, 5.0)[2], 0.3, abs_tol=1e-9)
+
+
+# ------------------------------------------------------------------------- scenario loader against mutated files
+_SCENARIO_FILES = sorted(shipped_scenarios())
+_odd_values = st.one_of(
+    st.none(), st.booleans(), st.integers(-10**12, 10**12), st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=12), st.lists(st.integers(-3, 3), max_size=3), st.dictionaries(st.text(max_size=5),
+                                                                                     st.integers(), max_size=2),
+)
+
+
+def _paths(data: object, prefix: tuple = ()) -> list[tuple]:
+    """Every key path (dict keys and list indices) of a parsed TOML document."""
+    out = []
+    items = data.items() if isinstance(data, dict) else enumerate(data) if isinstance(data, list) else []
+    for key, value in items:
+        out.append((*prefix, key))
+        out += _paths(value, (*prefix, key))
+    return out
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(file_index=st.integers(0, len(_SCENARIO_FILES) - 1), data=st.data())
+def test_scenario_loader_never_raises_anything_but_a_one_line_scenario_error(file_index: int, data) -> None:
+    """A shipped scenario with one key deleted, retyped or added: it loads, or fails with ``file: key: …`` in one
+    line — never another exception (a traceback for the user)."""
+    file = _SCENARIO_FILES[file_index]
+    document = tomllib.loads(file.read_text())
+    key_path = data.draw(st.sampled_from(_paths(document)))
+    parent = document
+    for key in key_path[:-1]:
+        parent = parent[key]
+    action = data.draw(st.sampled_from(["delete", "replace", "add"]))
+    if action == "delete":
+        del parent[key_path[-1]]
+    elif action == "replace":
+        parent[key_path[-1]] = data.draw(_odd_values)
+    elif isinstance(parent, dict):
+        parent[data.draw(st.text(min_size=1, max_size=8))] = data.draw(_odd_values)
+    else:
+        parent.append(data.draw(_odd_values))
+    try:
+        load_scenario_data(document, file)
+    except ScenarioError as error:
+        message = str(error)
+        assert "\n" not in message and message.startswith(str(file)), message
