@@ -3,11 +3,20 @@
 from __future__ import annotations
 
 import functools
+import math
 from pathlib import Path
 
 import pytest
 
-from tracksim.experiments.characterize import characterize, format_report, main, run_drawbar, run_manoeuvre
+from tracksim.experiments.characterize import (
+    characterize,
+    format_report,
+    main,
+    parked_creep_mps,
+    run_drawbar,
+    run_manoeuvre,
+    uphill_speed,
+)
 from tracksim.physics.mujoco_plant import MujocoPlant
 from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS
 
@@ -112,3 +121,16 @@ def test_no_icr_or_slip_parameter_in_the_3d_plant():
         text = "\n".join(code).lower()
         for word in forbidden:
             assert f"{word}_" not in text and f"{word} =" not in text, f"{word!r} in {name}"
+
+
+@pytest.mark.slow
+def test_static_resistance_stalls_beyond_the_traction_limit_and_a_parked_vehicle_holds():
+    # Dry sand: the traction limit is tan θ = μ − f_r (27.9°). Below it the vehicle climbs at about the belt speed;
+    # above it the tracks spin and the resistance, which does not fade at zero speed, holds it (the smooth tanh
+    # resistance let it crawl up at 2.2 cm/s). Parked at 20°, MuJoCo's soft friction cone must not let it creep.
+    plant = MujocoPlant(None, material="dry-sand")
+    coeff = plant.material_coefficients
+    limit = math.atan(coeff["friction"][0] - coeff["motion_resistance"][0])
+    assert uphill_speed(plant, limit - math.radians(2.0), 1.0) > 0.8
+    assert uphill_speed(plant, limit + math.radians(2.0), 1.0) < 0.005
+    assert abs(parked_creep_mps(plant, math.radians(20.0))) < 1e-3

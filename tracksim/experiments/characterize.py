@@ -9,10 +9,11 @@ Theory (``track-model.md`` §6, §9): the steady Coulomb skid-steer balance on t
 measured normal loads N_i and per-pad friction μ_i, with the model's motion resistance, solved for (v_x, v_y, ω)
 with ``scipy.optimize.least_squares``:
 
-    Σ_i [−μ_i N_i û_i − f_r,i N_i tanh(v_i,x/0.05) x̂] = m (−ω v_y, ω v_x),   Σ_i (r_i × F_i)_z = 0,
+    Σ_i [−μ_i N_i û_i − clip(k v_i,x, −f_r,i N_i, f_r,i N_i) x̂] = m (−ω v_y, ω v_x),   Σ_i (r_i × F_i)_z = 0,
 
-where u_i = (v_x − ω y_i − V_i, v_y + ω x_i) is the belt–ground slip velocity at pad i. The right side is the
-steady centripetal force (zero in a pivot turn, so there the prediction is purely quasi-static).
+where u_i = (v_x − ω y_i − V_i, v_y + ω x_i) is the belt–ground slip velocity at pad i and k the plant's
+resistance damping (``tracksim/physics/vehicle.py``). The right side is the steady centripetal force (zero in a
+pivot turn, so there the prediction is purely quasi-static).
 
 CLI: ``python -m tracksim.experiments.characterize --material dry-sand [--json out.json] [--friction MU]
 [--motion-resistance F] [--timestep S]``.
@@ -24,7 +25,8 @@ import argparse
 import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -32,8 +34,8 @@ from scipy.optimize import brentq, least_squares
 from tracksim_controllers.conventions import icr_from_twist
 
 from tracksim.physics.materials import MATERIALS, Material, material
-from tracksim.physics.mujoco_plant import JANOSI_FLOOR_FRACTION, RESISTANCE_SMOOTHING_MPS, MujocoPlant
-from tracksim.physics.vehicle import GRAVITY_MPS2
+from tracksim.physics.mujoco_plant import JANOSI_FLOOR_FRACTION, MujocoPlant
+from tracksim.physics.vehicle import GRAVITY_MPS2, RESISTANCE_SATURATION_MPS
 
 #: Default manoeuvres (v_L, v_R) [m/s]: pivot, inner track stopped, gentle turn, straight.
 DEFAULT_MANOEUVRES: tuple[tuple[float, float], ...] = ((-1.0, 1.0), (0.0, 2.0), (1.0, 2.0), (1.5, 1.5))
@@ -62,13 +64,14 @@ def coulomb_twist(pad_xy_m: np.ndarray, belt_mps: np.ndarray, loads_n: np.ndarra
     grip = friction * loads_n
     drag = motion_resistance * loads_n
     gauge = float(np.ptp(y)) if np.ptp(y) > 0 else 1.0
+    damping = weight / len(loads_n) / RESISTANCE_SATURATION_MPS
 
     def residual(s: np.ndarray) -> np.ndarray:
         vx, vy, wz = s
         ux = vx - wz * y - belt_mps
         uy = vy + wz * x
         norm = np.hypot(ux, uy) + 1e-9
-        fx = -grip * ux / norm - drag * np.tanh((vx - wz * y) / RESISTANCE_SMOOTHING_MPS)
+        fx = -grip * ux / norm - np.clip(damping * (vx - wz * y), -drag, drag)
         fy = -grip * uy / norm
         return np.array([fx.sum() + mass_kg * wz * vy, fy.sum() - mass_kg * wz * vx,
                          (x * fy - y * fx).sum() / gauge]) / weight
@@ -184,6 +187,63 @@ def run_drawbar(plant: MujocoPlant, speed_mps: float, drawbar_n: float, *, spin_
                                     float(coeff["janosi_k_m"][0]), float(coeff["motion_resistance"][0]))
     return {"speed_mps": speed_mps, "drawbar_n": drawbar_n, "slip": 1.0 - float(np.mean(v_x)) / speed_mps,
             "slip_janosi": predicted}
+
+
+@contextmanager
+def slope(plant: MujocoPlant, uphill_rad: float = 0.0, side_rad: float = 0.0) -> Iterator[MujocoPlant]:
+    """Turn the plant's flat plane into a uniform slope by tilting gravity: ground rising by ``uphill_rad`` along
+    +x (a vehicle at yaw 0 faces uphill) or by ``side_rad`` along +y (its left side up). Restored on exit."""
+    gravity = plant.model.opt.gravity
+    saved = gravity.copy()
+    g = float(np.linalg.norm(saved))
+    gravity[:] = (-g * math.sin(uphill_rad) * math.cos(side_rad), -g * math.sin(side_rad),
+                  -g * math.cos(uphill_rad) * math.cos(side_rad))
+    try:
+        yield plant
+    finally:
+        gravity[:] = saved
+
+
+def uphill_speed(plant: MujocoPlant, slope_rad: float, speed_mps: float, *, spin_up_s: float = 5.0,
+                 average_s: float = 2.0) -> float:
+    """Mean uphill speed [m/s] after ``spin_up_s`` from rest on a slope, both belts commanded ``speed_mps``."""
+    with slope(plant, uphill_rad=slope_rad):
+        plant.reset(np.zeros(3))
+        plant.step(speed_mps, speed_mps, spin_up_s)
+        x0 = plant.state().pose[0]
+        x1 = plant.step(speed_mps, speed_mps, average_s).pose[0]
+    return (x1 - x0) / average_s
+
+
+#: A slope counts as climbed if the mean uphill speed is at least this fraction of the commanded speed.
+CLIMB_SPEED_FRACTION = 0.1
+
+
+def gradeability_deg(plant: MujocoPlant, speed_mps: float = 1.0, max_deg: int = 45) -> tuple[int, dict[int, float]]:
+    """Steepest slope [deg, whole degrees] climbed at ``speed_mps`` commanded (bisection; climbing is monotone in
+    the slope), and the uphill speed [m/s] of every slope tried."""
+    tried: dict[int, float] = {}
+
+    def climbs(deg: int) -> bool:
+        tried[deg] = uphill_speed(plant, math.radians(deg), speed_mps)
+        return tried[deg] >= CLIMB_SPEED_FRACTION * speed_mps
+
+    lo, hi = 0, max_deg + 1                 # climbs(lo) holds, climbs(hi) is taken to fail
+    if climbs(max_deg):
+        return max_deg, tried
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if climbs(mid) else (lo, mid)
+    return lo, tried
+
+
+def parked_creep_mps(plant: MujocoPlant, slope_rad: float, *, settle_s: float = 2.0, average_s: float = 3.0) -> float:
+    """Downhill speed [m/s] of the vehicle parked (zero belt speed) facing uphill, averaged after ``settle_s``."""
+    with slope(plant, uphill_rad=slope_rad):
+        plant.reset(np.zeros(3))
+        x0 = plant.step(0.0, 0.0, settle_s).pose[0]
+        x1 = plant.step(0.0, 0.0, average_s).pose[0]
+    return (x0 - x1) / average_s
 
 
 def characterize(material: str, friction: float | None = None, motion_resistance: float | None = None,

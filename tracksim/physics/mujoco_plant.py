@@ -17,8 +17,6 @@ requested time). Layer periods run on their own grid of whole periods: a call th
 the drive (and so the reported belt speeds) exactly to the end of the call, while the layer's outputs, belt
 surfacevel included, are held until the period completes, so splitting a call changes nothing.
 
-The explicit parts are stable with a 10 ms hold: the resistance slope f_r N/0.05 gives c·Δt/m ≈ 0.1–0.3.
-
 Reported state (:class:`tracksim.core.plant.PlantState`): pose = (x, y, yaw) of the chassis origin (= centre of mass),
 yaw of the chassis x axis projected on the ground plane; twist = (v_x, v_y, ω_z) in the **yaw-aligned ground-plane
 frame** (world velocity of the CoM rotated by −yaw; ω_z = world-z angular rate), which is what planar ICR models and
@@ -39,14 +37,14 @@ from dm_control import mjcf
 from tracksim.core.plant import PlantDiverged, PlantState
 from tracksim.physics.drive import DriveErrors, TrackDrive
 from tracksim.physics.materials import MATERIALS, Material
-from tracksim.physics.terrain_layer import JANOSI_FLOOR_FRACTION, RESISTANCE_SMOOTHING_MPS, TerrainLayer
+from tracksim.physics.terrain_layer import JANOSI_FLOOR_FRACTION, TerrainLayer
 from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS, VEHICLE_NAMESCOPE, BuiltModel, VehicleParams, build_physics
 
 if TYPE_CHECKING:
     from tracksim.physics.soil import SoilField
     from tracksim.physics.terrain import Terrain
 
-__all__ = ["JANOSI_FLOOR_FRACTION", "MAX_TILT_RAD", "RESISTANCE_SMOOTHING_MPS", "MujocoPlant"]
+__all__ = ["JANOSI_FLOOR_FRACTION", "MAX_TILT_RAD", "MujocoPlant"]
 
 #: Roll or pitch beyond this is a rollover [rad].
 MAX_TILT_RAD = math.radians(60.0)
@@ -165,11 +163,12 @@ class MujocoPlant:
         if terrain is not None:
             self._inside_x_m = terrain.half_size_x_m - self._edge_margin_m
             self._inside_y_m = terrain.half_size_y_m - self._edge_margin_m
+        resist_ids = np.array([m.actuator(f"{ns}/resist_{s}{i}").id for s in "LR" for i in range(n)])
         load_adr = np.array([m.sensor_adr[m.sensor(f"{ns}/load_{s}{i}").id] for s in "LR" for i in range(n)])
         self._layer = TerrainLayer(m, self._d, params=vehicle, pad_ids=self._pad_ids,
                                    roller_ids=np.concatenate([self._roller_ids["L"], self._roller_ids["R"]]),
-                                   chassis_id=self._chassis_id, root_dof=self._root_dof, susp_qpos=self._susp_qpos,
-                                   load_sensor_adr=load_adr, terrain=terrain, material_friction=mu,
+                                   chassis_id=self._chassis_id, root_dof=self._root_dof, load_sensor_adr=load_adr,
+                                   resistance_actuator_ids=resist_ids, terrain=terrain, material_friction=mu,
                                    material_resistance=fr, material_janosi_k_m=self._mat_k, janosi=self.janosi,
                                    soil=soil)
         self._time0 = 0.0

@@ -15,9 +15,12 @@ outputs over the period (``tracksim/physics/mujoco_plant.py`` calls it):
 3. **Friction** (``track-model.md`` §7.2): dj/dt = |u_i| − j_i |V|/s_i (s_i: distance behind the patch's leading
    edge), integrated exactly over the period, then μ_i = μ_eff [f₀ + (1 − f₀)(1 − exp(−j_i/K))] to
    ``geom_friction``.
-4. **Resistance** (``track-model.md`` §7.1): F_i = −f N_i tanh(v_i/0.05 m/s) along the chassis x axis at each
-   pad's contact point (v_i: its longitudinal ground speed), summed with the drawbar pull into the chassis
-   ``xfrc_applied`` (force and torque about the CoM).
+4. **Resistance** (``track-model.md`` §7.1, made static): at each pad's contact point a MuJoCo actuator applies
+   F_i = clip(−k v_i, −F_max,i, F_max,i) along the chassis x axis (v_i: the contact point's longitudinal ground
+   speed; ``tracksim/physics/vehicle.py``); the layer writes F_max,i = (f_track + f_r,i) N_i to
+   ``actuator_forcerange``. implicitfast integrates the stiff k implicitly, so the resistance is a Coulomb-like
+   force that holds a vehicle still up to F_max (it does not fade at low speed) and is stable at any k. The
+   drawbar pull of experiments goes to the chassis ``xfrc_applied``.
 
 The pad kinematics use the free joint's velocity directly: with v_b = Rᵀ v_world and ω_b the body-frame angular
 velocity, the contact point r_i = (x_i, y_i, −h) (h: CoM height) moves at v_b + ω_b × r_i; one constant matrix
@@ -41,8 +44,6 @@ if TYPE_CHECKING:
     from tracksim.physics.soil import SoilField
     from tracksim.physics.terrain import Terrain
 
-#: Speed scale of the tanh smoothing of the motion resistance [m/s] (track-model.md §7.1).
-RESISTANCE_SMOOTHING_MPS = 0.05
 #: Friction fraction available at zero shear displacement, f₀ (keeps the contact well posed at j = 0).
 JANOSI_FLOOR_FRACTION = 0.1
 #: Cap of the shear state in units of K: exp(−50) is zero in double precision, so this changes no friction.
@@ -64,8 +65,8 @@ class PadSoil:
         slip_speed_mps: |u_i| [m/s].
         shear_m: Janosi–Hanamoto shear displacement j_i [m].
         friction: Coulomb μ written to the pad [-].
-        resistance_internal_n: Track internal/rolling resistance force along chassis x [N] (signed).
-        resistance_soil_n: Soil motion resistance force along chassis x [N] (signed).
+        resistance_internal_n: Track internal/rolling resistance: the largest force it can exert [N] (≥ 0).
+        resistance_soil_n: Soil motion resistance: the largest force it can exert [N] (≥ 0).
     """
 
     material_index: npt.NDArray[np.intp]
@@ -88,7 +89,7 @@ class PadSoil:
 
     @property
     def resistance_n(self) -> FloatArray:
-        """Total motion resistance force per pad along chassis x [N]."""
+        """Largest total motion resistance per pad [N]: the limit of the force opposing its ground speed."""
         return self.resistance_internal_n + self.resistance_soil_n
 
 
@@ -102,8 +103,8 @@ class TerrainLayer:
         roller_ids: Roller geom ids of the left track, then of the right track (two each).
         chassis_id: Chassis body id (its origin is the CoM).
         root_dof: First dof of the vehicle's free joint.
-        susp_qpos: qpos address of each station's slide joint (pad order).
         load_sensor_adr: sensordata address of each station's touch sensor (pad order).
+        resistance_actuator_ids: Each station's resistance actuator (pad order).
         terrain: Terrain with a material map (None: one material everywhere).
         material_friction, material_resistance, material_janosi_k_m: Per material index: μ_eff (incl. cohesion),
             soil resistance coefficient f_r and Janosi K [m].
@@ -115,7 +116,8 @@ class TerrainLayer:
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, *, params: VehicleParams,
                  pad_ids: npt.NDArray[np.int64], roller_ids: npt.NDArray[np.int64], chassis_id: int, root_dof: int,
-                 susp_qpos: npt.NDArray[np.int64], load_sensor_adr: npt.NDArray[np.int64], terrain: Terrain | None,
+                 load_sensor_adr: npt.NDArray[np.int64], resistance_actuator_ids: npt.NDArray[np.int64],
+                 terrain: Terrain | None,
                  material_friction: FloatArray, material_resistance: FloatArray, material_janosi_k_m: FloatArray,
                  janosi: bool = True, track_resistance: float = 0.0, soil: SoilField | None = None) -> None:
         self._m, self._d = model, data
@@ -124,7 +126,7 @@ class TerrainLayer:
         self.n_pads = n
         self._pad_ids = np.asarray(pad_ids)
         self._chassis_id = int(chassis_id)
-        self._susp_qpos = np.asarray(susp_qpos)
+        self._resist = np.asarray(resistance_actuator_ids)
         self.load_sensor_adr = np.asarray(load_sensor_adr)
         self._terrain = terrain
         self._mu = np.asarray(material_friction, dtype=float)
@@ -139,11 +141,12 @@ class TerrainLayer:
         # Views into mjModel/mjData (their memory does not move for the life of the model and data).
         self._qvel_lin = data.qvel[root_dof:root_dof + 3]
         self._qvel_ang = data.qvel[root_dof + 3:root_dof + 6]
-        self._qpos = data.qpos
+        self._forcerange = model.actuator_forcerange
         self._sensordata = data.sensordata
         self._rot = data.xmat[self._chassis_id].reshape(3, 3)
         self._com = data.xipos[self._chassis_id]
-        self._xfrc = data.xfrc_applied[self._chassis_id].reshape(2, 3)
+        self._xfrc = data.xfrc_applied[self._chassis_id]
+        self._resist_force = data.actuator_force
         self._friction_flat = model.geom_friction.reshape(-1)
         self._surfacevel_flat = model.geom_surfacevel.reshape(-1)
         self._pad_friction_flat = self._pad_ids * 3
@@ -171,7 +174,6 @@ class TerrainLayer:
         self._kinematics = np.vstack([ground_x, slip_x, slip_y])
         self._state = np.zeros(8)
         self._belts = self._state[6:]                   # (V_L, V_R), written by set_belt_speeds
-        self._wrench = np.zeros((2, 3))                 # body frame: (force; torque) about the CoM
         self._sides = np.column_stack([left, right])
         station_x = self.pad_x_m + params.com_x_m
         # 1/(distance behind the patch's leading edge) for forward and for backward belt motion [1/m].
@@ -182,6 +184,7 @@ class TerrainLayer:
                                                                            inv_behind[0 if fwd_r else 1]])
                             for fwd_l in (True, False) for fwd_r in (True, False)}
         self._no_resistance = np.zeros(n)
+        self._drawbar_on = False
         self.soil = PadSoil.zeros(n)
 
     # ------------------------------------------------------------------ public
@@ -189,6 +192,7 @@ class TerrainLayer:
         """Zero the shear state and the held outputs."""
         self.soil = PadSoil.zeros(self.n_pads)
         self._xfrc[:] = 0.0
+        self._forcerange[self._resist] = 0.0
 
     def set_belt_speeds(self, v_left_mps: float, v_right_mps: float) -> None:
         """Write the belt speeds [m/s] to the pads' and rollers' surfacevel."""
@@ -199,19 +203,20 @@ class TerrainLayer:
         self._m.flg_surfacevel = 1
 
     def update(self, v_left_mps: float, v_right_mps: float, dt_s: float, drawbar_n: float = 0.0) -> None:
-        """One layer period: belts, soil quantities over the past ``dt_s`` [s], friction and resistance wrench."""
+        """One layer period: belts, soil quantities over the past ``dt_s`` [s], friction and resistance limits."""
         self.set_belt_speeds(v_left_mps, v_right_mps)
         soil = self._pad_soil(dt_s)
         self._friction_flat[self._pad_friction_flat] = soil.friction
-        # Resistance along chassis x at the contact points: Σ r_i × (F_i e_x) = (0, Σ F_i z_i, −Σ F_i y_i).
-        force = soil.resistance_soil_n
-        if self.track_resistance:
-            force = force + soil.resistance_internal_n
-        wrench = self._wrench
-        wrench[0, 0] = force.sum() - drawbar_n
-        wrench[1, 1] = force @ self.pad_z_m
-        wrench[1, 2] = -(force @ self.pad_y_m)
-        np.dot(wrench, self._rot.T, out=self._xfrc)      # rows: world force, world torque
+        limit = soil.resistance_soil_n + soil.resistance_internal_n if self.track_resistance else soil.resistance_soil_n
+        self._forcerange[self._resist, 1] = limit
+        self._forcerange[self._resist, 0] = -limit
+        if drawbar_n or self._drawbar_on:
+            self._xfrc[:3] = -drawbar_n * self._rot[:, 0]
+            self._drawbar_on = bool(drawbar_n)
+
+    def resistance_forces_n(self) -> FloatArray:
+        """Motion resistance force on each pad along chassis x of the last physics step [N] (signed)."""
+        return self._resist_force[self._resist].copy()
 
     # ------------------------------------------------------------------ the per-pad soil quantities
     def _pad_soil(self, dt_s: float) -> PadSoil:
@@ -256,11 +261,9 @@ class TerrainLayer:
             friction = mu - (mu * (1.0 - JANOSI_FLOOR_FRACTION)) * np.exp(shear / -k)
         else:
             friction = np.broadcast_to(mu, (n,))
-        smooth = np.tanh(v_x * (1.0 / RESISTANCE_SMOOTHING_MPS)) * load
         soil.material_index, soil.load_n, soil.ground_speed_mps = idx, load, v_x
         soil.resistance_coefficient = np.broadcast_to(fr, (n,))
         soil.slip_mps, soil.slip_speed_mps, soil.shear_m, soil.friction = (u_x, u_y), slip_speed, shear, friction
-        soil.resistance_soil_n = smooth * -fr
-        soil.resistance_internal_n = (smooth * -self.track_resistance if self.track_resistance
-                                      else self._no_resistance)
+        soil.resistance_soil_n = fr * load
+        soil.resistance_internal_n = self.track_resistance * load if self.track_resistance else self._no_resistance
         return soil

@@ -32,6 +32,9 @@ if TYPE_CHECKING:
     from tracksim.physics.terrain import Terrain
 
 GRAVITY_MPS2 = 9.81
+#: Ground speed at which a pad carrying the nominal load at f = 1 reaches its full motion resistance [m/s]
+#: (the saturation speed of the resistance damper is f times this).
+RESISTANCE_SATURATION_MPS = 0.01
 #: The vehicle model's files: ``models/themis`` of the repository, installed as package data of ``tracksim.models``
 #: (a directory on disk in an editable and in a wheel install alike).
 MODEL_DIR = Path(resources.files("tracksim.models")) / "themis"
@@ -235,9 +238,22 @@ def build_vehicle(params: VehicleParams = THEMIS) -> mjcf.RootElement:
             # The touch sensor sums the normal force of every contact of the station inside this sphere: the pad
             # load, read in one array by the terrain layer instead of parsing the contact list.
             body.add("site", name=f"touch_{side}{i}", type="sphere", size=[1.5 * params.pad_radius_m], group=4)
+            # The pad's ground contact point, axes of the chassis: the motion resistance acts here.
+            body.add("site", name=f"ground_{side}{i}", pos=[0, 0, -params.pad_radius_m], size=[0.01], group=4)
+    nominal_load = params.total_mass_kg * GRAVITY_MPS2 / params.n_pads
     for side in SIDES:
         for i in range(params.stations_per_track):
             veh.sensor.add("touch", name=f"load_{side}{i}", site=f"touch_{side}{i}")
+    for side in SIDES:
+        for i in range(params.stations_per_track):
+            # Motion resistance as a saturated viscous force along chassis x at the contact point, F = −k v
+            # clipped to ±F_max (F_max = f N, written by the terrain layer each period). implicitfast integrates
+            # k implicitly, so it can be stiff: F reaches F_max at |v| = F_max/k (< 1 mm/s), and below that it holds
+            # the vehicle still (static resistance) instead of fading like a smooth tanh(v/v0).
+            veh.actuator.add("general", name=f"resist_{side}{i}", site=f"ground_{side}{i}", gear=[1, 0, 0, 0, 0, 0],
+                             gainprm=[0], biastype="affine",
+                             biasprm=[0, 0, -nominal_load / RESISTANCE_SATURATION_MPS],
+                             forcelimited=True, forcerange=[-1e-9, 1e-9])
     return veh
 
 
@@ -266,8 +282,12 @@ def build_arena(params: VehicleParams = THEMIS, terrain: Terrain | None = None, 
     # tolerance 1e-6 instead of 1e-8: ~20 % faster, ICRs and drawbar slip unchanged to 1e-3 (README step 12).
     # Newton instead of CG: bare mj_step ×1.14 faster on the rough-sand bench (`bench/realtime.py`,
     # bare_mujoco_rtf_by_solver), ICRs and drawbar slip unchanged to 1e-4.
+    # impratio 30: the friction rows' regularisation 30× below the normal's, so a parked vehicle does not creep on
+    # MuJoCo's soft friction cone (20° dry sand: 8.4 mm/s at 1, 0.86 at 10, 0.33 at 30), at no measurable CPU
+    # cost and with pivot ICRs and drawbar slip unchanged to 1e-4; noslip_iterations 2–5 stop it too but cost
+    # 15–30 % of mj_step (README "The 3D plant").
     arena.option.set_attributes(timestep=timestep_s, integrator="implicitfast", cone="elliptic", solver="Newton",
-                                iterations=50, tolerance=1e-6)
+                                iterations=50, tolerance=1e-6, impratio=30)
     arena.visual.get_children("global").set_attributes(offwidth=1280, offheight=720)
     arena.worldbody.add("light", pos=[0, 0, 20], dir=[0, 0, -1], directional=True)
     ground_common = dict(contype=_GROUND_CONTYPE, conaffinity=_GROUND_CONAFFINITY, condim=3, rgba=list(ground_rgba))
