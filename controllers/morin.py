@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 from tracksim_controllers.conventions import path_frame_errors
 from tracksim_controllers.presets import check_choice, check_real
-from tracksim_controllers.types import Command, Observation, PathLike
+from tracksim_controllers.types import Command, Observation, PathLike, start_arc_length
 
 REFERENCES = ("closest", "vehicle")
 
@@ -102,13 +102,18 @@ def reference_diagnostics(
 
 
 def initial_projection(path: PathLike, x_m: float, y_m: float) -> float:
-    """Arc length [m] of the closest point of the whole path (start of every controller's reference)."""
-    return closest_arc_length(path, x_m, y_m, 0.0, path.length_m)
+    """Arc length [m] of the vehicle at the start of a run (start of every controller's reference): near the path's
+    start even on a closed or self-crossing path (:func:`.types.start_arc_length`); behind it, the extension's s < 0."""
+    return _extended(path, x_m, y_m, start_arc_length(path, x_m, y_m))
 
 
 def closest_arc_length(path: PathLike, x_m: float, y_m: float, s_hint_m: float, window_m: float) -> float:
     """Closest-point arc length [m] searched around ``s_hint_m``; beyond the path's ends, the extension's s."""
-    s = path.project(x_m, y_m, min(max(s_hint_m, 0.0), path.length_m), window_m)
+    return _extended(path, x_m, y_m, path.project(x_m, y_m, min(max(s_hint_m, 0.0), path.length_m), window_m))
+
+
+def _extended(path: PathLike, x_m: float, y_m: float, s: float) -> float:
+    """``s`` continued along the straight extension of the path where the closest point is one of its ends."""
     if s >= path.length_m - 1e-9 or s <= 1e-9:
         x_r, y_r, yaw_r = path.pose_at(s)
         along, _, _ = path_frame_errors(x_m, y_m, 0.0, x_r, y_r, yaw_r)

@@ -7,6 +7,7 @@ to the tracks with :func:`tracksim_controllers.conventions.unicycle_to_tracks`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -68,6 +69,24 @@ class PathLike(Protocol):
     def project(self, x_m: float, y_m: float, s_hint_m: float, window_m: float) -> float:
         """Arc length of the closest path point searched in [s_hint − window/4, s_hint + window] [m]."""
         ...
+
+
+def start_arc_length(path: PathLike, x_m: float, y_m: float, window_m: float = 5.0) -> float:
+    """Arc length [m] of a vehicle at the start of a run: the closest point of the first ``window_m`` of the path,
+    unless a point elsewhere is closer by more than ``window_m``/4 (a vehicle placed along the path).
+
+    On a closed path (start = end), and where a figure eight passes its start again, the closest point of the whole
+    path may lie at the end or on the other leg; the run still starts at s ≈ 0, and a vehicle up to ``window_m``/4
+    behind the start point is behind it (the reach of ``project``'s backward search), not at the end.
+    """
+    s_start = path.project(x_m, y_m, 0.0, window_m)
+    s_any = path.project(x_m, y_m, 0.0, path.length_m)  # searched over [−L/4, L]: the whole path
+    if s_any == s_start:
+        return s_start
+    x_start, y_start, _ = path.pose_at(s_start)
+    x_any, y_any, _ = path.pose_at(s_any)
+    d_start, d_any = math.hypot(x_m - x_start, y_m - y_start), math.hypot(x_m - x_any, y_m - y_any)
+    return s_start if d_start <= d_any + 0.25 * window_m else s_any
 
 
 class Controller(Protocol):

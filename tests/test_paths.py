@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from tracksim_controllers.conventions import wrap_angle
 
 from tracksim.core.paths import PIVOT_LENGTH_M, Arc, Course, PathError, Straight, curved_course
 
@@ -97,3 +98,25 @@ def test_curved_course_starts_before_metric_window():
     p = curved_course()
     assert p.pose_at(0.0)[0] < -20.0
     assert p.length_m > 50.0
+
+
+def test_a_run_starts_at_the_start_of_a_closed_course():
+    """On a circle that ends on its start point the globally closest point of a vehicle just behind the start is at
+    the end; the run's start projection puts it at s = 0 (behind it), while a vehicle placed along the course is
+    projected where it is."""
+    p = Course.circle(8.0)
+    assert p.project_global(-0.3, 0.0) > p.length_m - 0.5
+    assert p.project_start(-0.3, 0.0) == 0.0
+    assert p.project_start(0.3, 0.0) == pytest.approx(0.3, abs=1e-3)
+    x, y, _ = p.pose_at(20.0)
+    assert p.project_start(x, y) == pytest.approx(20.0, abs=1e-3)
+
+
+def test_closed_waypoints_close_with_a_continuous_tangent():
+    t = np.linspace(0.0, 2.0 * math.pi, 13)
+    points = np.column_stack([5.0 * np.cos(t), 5.0 * np.sin(t)])
+    points[-1] = points[0]
+    p = Course.from_waypoints(points)
+    assert wrap_angle(p.pose_at(p.length_m)[2] - p.pose_at(0.0)[2]) == pytest.approx(0.0, abs=1e-9)
+    assert p.curvature_at(0.0) == pytest.approx(p.curvature_at(p.length_m), rel=1e-6)
+    assert p.curvature_at(0.0) == pytest.approx(0.2, rel=0.03)

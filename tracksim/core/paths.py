@@ -6,9 +6,11 @@ c = (x'y'' − y'x'')/(x'² + y'²)^{3/2}; c > 0 turns left). Paths come from st
 geometry), from waypoints through a cubic spline in chord length (smooth), or from waypoints as a polyline with
 corners (curvature zero; at each corner the tangent turns in place over a tiny pivot of arc length).
 
-Closest-point projection is searched in a forward window around a hint, so that a path which comes back near
-itself (a figure eight, a return leg) is followed in order rather than jumping to the nearer leg. Errors use the
-sign conventions of :mod:`tracksim_controllers.conventions` (y_e > 0: vehicle left of the path).
+Closest-point projection is searched in a forward window around a hint (the progress so far), so that a path which
+comes back near itself (a figure eight, a return leg) is followed in order rather than jumping to the nearer leg.
+A run starts at the start of its course (:meth:`Course.project_start`): on a closed course, whose start and end are
+the same point, a vehicle there is at s = 0, not at the end, so it finishes only after covering the course.
+Errors use the sign conventions of :mod:`tracksim_controllers.conventions` (y_e > 0: vehicle left of the path).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.interpolate import CubicSpline
 from tracksim_controllers.conventions import path_frame_errors, wrap_angle
+from tracksim_controllers.types import start_arc_length
 
 #: Arc length given to each polyline corner, in which the tangent turns in place [m].
 PIVOT_LENGTH_M = 1e-3
@@ -155,7 +158,10 @@ class Course:
             return cls._filleted(pts, corner_radius_m, spacing_m)
         if not smooth or len(pts) == 2:
             return cls._polyline(pts, spacing_m)
-        spline = CubicSpline(chord, pts, bc_type="not-a-knot")
+        # A closed list of waypoints (last = first) gets a periodic spline: the course closes with a continuous
+        # tangent and curvature instead of a kink where it started.
+        closed = len(pts) > 3 and bool(np.all(pts[-1] == pts[0]))
+        spline = CubicSpline(chord, pts, bc_type="periodic" if closed else "not-a-knot")
         # Resample at uniform arc length: integrate |spline'| on a fine grid of the chord parameter.
         u_fine = np.linspace(0.0, chord[-1], max(2000, 20 * len(pts)))
         speed = np.linalg.norm(spline(u_fine, 1), axis=1)
@@ -305,10 +311,15 @@ class Course:
         return best_s
 
     def project_global(self, x_m: float, y_m: float) -> float:
-        """Arc length [m] of the globally closest sample (for initialisation only)."""
+        """Arc length [m] of the globally closest point."""
         d2 = (self._xy[:, 0] - x_m) ** 2 + (self._xy[:, 1] - y_m) ** 2
         k = int(np.argmin(d2))
         return self.project(x_m, y_m, float(self._s[k]), window_m=4 * float(self._s[1] - self._s[0]))
+
+    def project_start(self, x_m: float, y_m: float, window_m: float = 5.0) -> float:
+        """Arc length [m] of a vehicle at the start of a run, near s = 0 on a closed or self-crossing course too
+        (:func:`tracksim_controllers.types.start_arc_length`)."""
+        return start_arc_length(self, x_m, y_m, window_m)
 
     def errors(
         self, x_m: float, y_m: float, yaw_rad: float, s_hint_m: float, window_m: float = 5.0

@@ -152,7 +152,7 @@ class ClosedLoop:
         self._rec = _Recorder()
         sensor.reset()
         self.state: PlantState = plant.reset(np.asarray(initial_pose, dtype=float))
-        self._s_hint = path.project_global(*self.state.pose[:2])
+        self._s_hint = path.project_start(*self.state.pose[:2], config.projection_window_m)
         self._observe()
 
     def _observe(self) -> None:
