@@ -134,3 +134,25 @@ def test_static_resistance_stalls_beyond_the_traction_limit_and_a_parked_vehicle
     assert uphill_speed(plant, limit - math.radians(2.0), 1.0) > 0.8
     assert uphill_speed(plant, limit + math.radians(2.0), 1.0) < 0.005
     assert abs(parked_creep_mps(plant, math.radians(20.0))) < 1e-3
+
+
+@pytest.mark.slow
+def test_validate_cli_runs_a_reduced_suite_and_writes_the_documented_json(tmp_path, capsys):
+    import json
+
+    from tracksim.cli import main as cli_main
+
+    out = tmp_path / "v.json"
+    code = cli_main(["validate", "--material", "concrete", "--test", "pivot-icr", "--test", "parked-creep",
+                     "--json", str(out), "--report", str(tmp_path / "report")])
+    text = capsys.readouterr().out
+    assert code == 0 and "PASS  pivot-icr" in text and "PASS  parked-creep" in text
+    rows = json.loads(out.read_text())["tests"]
+    assert [r["name"] for r in rows] == ["pivot-icr", "parked-creep"]
+    for r in rows:
+        assert set(r) >= {"name", "material", "inputs", "measured", "theory", "tolerance", "units", "passed"}
+        assert r["material"] == "concrete" and r["passed"] is True
+    assert set(rows[0]["inputs"]) == {"contact_length_m", "gauge_m", "mu", "motion_resistance"}
+    assert abs(rows[0]["measured"] - rows[0]["theory"]) <= rows[0]["tolerance"]
+    assert "| pivot-icr | concrete |" in (tmp_path / "report" / "validation.md").read_text()
+    assert cli_main(["validate", "--material", "mud"]) == 2

@@ -20,6 +20,7 @@ COMMANDS = {
     "show": "show",
     "reproduce": "reproduce",
     "characterize": "characterize",
+    "validate": "validate",
     "field-check": "field_check",
     "sweep": "sweep",
 }

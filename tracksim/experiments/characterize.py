@@ -33,6 +33,7 @@ import numpy as np
 from scipy.optimize import brentq, least_squares
 from tracksim_controllers.conventions import icr_from_twist
 
+from tracksim.core.plant import PlantDiverged
 from tracksim.physics.materials import MATERIALS, Material, material
 from tracksim.physics.mujoco_plant import JANOSI_FLOOR_FRACTION, MujocoPlant
 from tracksim.physics.vehicle import GRAVITY_MPS2, RESISTANCE_SATURATION_MPS
@@ -225,7 +226,10 @@ def gradeability_deg(plant: MujocoPlant, speed_mps: float = 1.0, max_deg: int = 
     tried: dict[int, float] = {}
 
     def climbs(deg: int) -> bool:
-        tried[deg] = uphill_speed(plant, math.radians(deg), speed_mps)
+        try:
+            tried[deg] = uphill_speed(plant, math.radians(deg), speed_mps)
+        except PlantDiverged:                # slid down so fast that the plant gave up: not climbed
+            tried[deg] = -math.inf
         return tried[deg] >= CLIMB_SPEED_FRACTION * speed_mps
 
     lo, hi = 0, max_deg + 1                 # climbs(lo) holds, climbs(hi) is taken to fail

@@ -584,3 +584,25 @@ def plot_all(out_dir: FsPath | str, results: Sequence[RunResult], path: Any, ter
         plot_estimates(results, out / "estimates.png", terrain=terrain),
     ]
     return [p for p in written if p is not None]
+
+
+def plot_series(series: dict[str, Any], out_png: FsPath | str) -> FsPath:
+    """One validation figure: a simulated series against theory (``tracksim validate``).
+
+    ``series``: ``x``, ``sim`` and optionally ``theory`` (same length, or None), ``vline`` (an x to mark, e.g. a
+    theoretical limit), ``xlabel``, ``ylabel``, ``title``.
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    ax.plot(series["x"], series["sim"], "o-", color="tab:blue", label="simulation")
+    if series.get("theory") is not None:
+        ax.plot(series["x"], series["theory"], "s--", color="tab:orange", label="theory")
+    if series.get("vline") is not None:
+        ax.axvline(series["vline"], color="tab:orange", linestyle="--", label="theory limit")
+    ax.set_xlabel(series.get("xlabel", ""))
+    ax.set_ylabel(series.get("ylabel", ""))
+    ax.set_title(series.get("title", ""), fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, out_png)
