@@ -23,7 +23,7 @@ from tracksim_controllers.types import Command, Observation
 from tracksim.core.sim import ClosedLoop
 from tracksim.core.trajectory import RunResult
 from tracksim.experiments.runner import build_terrain, initial_pose, loop_config
-from tracksim.experiments.scenario import SCENARIOS_DIR, Scenario, load_scenario
+from tracksim.experiments.scenario import Scenario, load_scenario, shipped_scenario
 
 ACTION_TYPES = ("unicycle", "tracks")
 
@@ -40,8 +40,8 @@ def resolve_scenario(scenario: str | os.PathLike[str] | Scenario) -> Scenario:
     if isinstance(scenario, Scenario):
         return scenario
     file = FsPath(scenario)
-    if not file.exists() and file.suffix == "" and (SCENARIOS_DIR / f"{file.name}.toml").is_file():
-        file = SCENARIOS_DIR / f"{file.name}.toml"
+    if not file.exists() and file.suffix == "" and len(file.parts) == 1:
+        file = shipped_scenario(file.name) or file
     return load_scenario(file)
 
 
