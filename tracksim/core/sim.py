@@ -162,9 +162,15 @@ class ClosedLoop:
 
     def ends_here(self) -> bool:
         """Whether the current state ends the run (finished or lost the path) whatever the command."""
-        s, y_e, _ = self.errors
-        return (self.path.length_m - s <= self.config.finish_tolerance_m or abs(y_e) > self.config.max_cross_track_m
-                or not math.isfinite(y_e))
+        return self._end_at(self.errors[0], self.errors[1]) is not None
+
+    def _end_at(self, s: float, y_e: float) -> str | None:
+        """``"finished"`` or ``"lost"`` if the errors (s [m], y_e [m]) of a state end the run, else None."""
+        if self.path.length_m - s <= self.config.finish_tolerance_m:
+            return "finished"
+        if abs(y_e) > self.config.max_cross_track_m or not math.isfinite(y_e):
+            return "lost"
+        return None
 
     def apply(self, command: Command | None, diagnostics: dict[str, float] | None = None) -> None:
         """Record the current step with ``command`` (None: no command, NaN in the row), check the stop
@@ -188,9 +194,10 @@ class ClosedLoop:
             *obs.pose, speed, yaw_rate, v_left, v_right, s, y_e, th_e,
         ))
         self._rec.diag_rows.append(diagnostics or {})
-        if self.path.length_m - s <= self.config.finish_tolerance_m:
+        end = self._end_at(s, y_e)
+        if end == "finished":
             self.status, self.finish_time_s = "finished", state.time_s
-        elif abs(y_e) > self.config.max_cross_track_m or not math.isfinite(y_e):
+        elif end == "lost":
             self.status = "diverged"
             self.reason = f"lost the path: |y_e| = {abs(y_e):.1f} m at t = {state.time_s:.2f} s"
         elif not (math.isfinite(v_left) and math.isfinite(v_right)):
