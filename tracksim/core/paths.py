@@ -286,7 +286,10 @@ class Course:
         # Refine on the neighbouring sample intervals by orthogonal projection.
         s_list, xs, ys, th = self._s_list, self._x_list, self._y_list, self._theta_list
         best_s, best_d2 = s_list[k], float(d2[k - lo])
-        for a in (k - 1, k):
+        # At a polyline corner two samples share the vertex (the pivot): argmin takes the first, so the outgoing
+        # leg's first interval starts one sample later and is searched as well.
+        starts = (k - 1, k, k + 1) if k + 1 < len(s_list) and xs[k + 1] == xs[k] and ys[k + 1] == ys[k] else (k - 1, k)
+        for a in starts:
             if a < 0 or a + 1 >= len(s_list):
                 continue
             px, py = xs[a], ys[a]

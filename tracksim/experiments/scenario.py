@@ -155,7 +155,8 @@ class ScenarioError(ValueError):
 
     def __init__(self, file: str | FsPath, key: str, value: Any = _MISSING, message: str = "") -> None:
         self.file = str(file)
-        self.key = key
+        # A TOML key may hold any character: escape the unprintable ones so the message stays one line.
+        self.key = "".join(c if c.isprintable() else repr(c)[1:-1] for c in key)
         self.value = value
         self.message = " ".join(str(message).split())
         super().__init__(str(self))
