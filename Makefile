@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml Makefile | $(BIN)/python
 
 run: $(STAMP)
 	MUJOCO_GL=disable $(BIN)/tracksim reproduce table3
-	MUJOCO_GL=disable $(BIN)/tracksim run sand-curved --out runs/demo
+	MUJOCO_GL=disable $(BIN)/tracksim run sand-curved --out runs/demo --overwrite
 
 test: $(STAMP)
 	MUJOCO_GL=disable $(BIN)/python -m pytest -n auto

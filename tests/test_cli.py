@@ -238,7 +238,7 @@ def test_run_exits_1_when_a_run_raises(tmp_path: Path, capsys: pytest.CaptureFix
     code, out, err = run_cli(capsys, ["run", str(file), "--out", str(tmp_path / "o"), "--rerun", "off", "--no-plots"])
     assert code == 1
     assert "hbz run 0: error: RuntimeError: boom" in out
-    assert "Traceback" not in err and "raised an exception" in err
+    assert "Traceback" not in err and "1 of 2 run(s) did not finish (1 error)" in err
     assert (tmp_path / "o" / "runs" / "morin_run0.csv").exists()
 
 
@@ -282,3 +282,91 @@ def test_version(capsys: pytest.CaptureFixture[str]) -> None:
 
     code, out, _ = run_cli(capsys, ["--version"])
     assert code == 0 and out.strip() == f"tracksim {metadata.version('tracksim')}"
+
+
+# --------------------------------------------------------------------------------------- exit codes, run directories
+
+
+def test_every_run_diverging_exits_1_with_what_was_seen(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Starting 0.5 m off a course that tolerates 0.2 m: every run is lost at once, and the exit code says so."""
+    file = write(tmp_path, mutated(mutated(KINEMATIC, "stop.max_cross_track_m", 0.2), "sensors.noise", False))
+    code, out, err = run_cli(capsys, ["run", str(file), "--out", str(tmp_path / "o"), "--rerun", "off",
+                                      "--no-plots"])
+    assert code == 1
+    assert "4 of 4 run(s) did not finish (4 diverged)" in err
+    assert "morin run 0: diverged: lost the path: cross-track error 0.5 m > max 0.2 m at t = 0.0 s, " \
+           "s = 0.0 m of 6.0 m" in out
+
+
+def test_a_timeout_exits_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    file = write(tmp_path, KINEMATIC)
+    code, out, err = run_cli(capsys, ["run", str(file), "--out", str(tmp_path / "o"), "--rerun", "off",
+                                      "--no-plots", "--max-time", "0.5", "--controllers", "morin", "--runs", "1"])
+    assert code == 1 and "(1 timeout)" in err and "morin run 0: timeout" in out
+
+
+def test_out_onto_a_non_empty_directory_is_refused_unless_overwrite(tmp_path: Path,
+                                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    file = write(tmp_path, mutated(KINEMATIC, "runs", 1))
+    out_dir = tmp_path / "o"
+    (out_dir / "runs").mkdir(parents=True)
+    (out_dir / "runs" / "pid_run7.csv").write_text("old\n")
+    argv = ["run", str(file), "--out", str(out_dir), "--rerun", "off", "--no-plots"]
+    code, _, err = run_cli(capsys, argv)
+    assert code == 2
+    assert_one_line_error(err, str(out_dir), "not empty", "--overwrite")
+    assert (out_dir / "runs" / "pid_run7.csv").exists() and not (out_dir / "summary.csv").exists()
+    code, _, err = run_cli(capsys, [*argv, "--overwrite"])
+    assert code == 0, err
+    assert sorted(p.name for p in (out_dir / "runs").iterdir()) == ["hbz_run0.csv", "index.csv", "morin_run0.csv"]
+
+
+def test_connect_to_an_absent_viewer_fails_fast_in_one_line(tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    import socket
+    import time
+
+    with socket.socket() as probe:  # a port that nothing listens on
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    file = write(tmp_path, KINEMATIC)
+    start = time.monotonic()
+    code, _, err = run_cli(capsys, ["run", str(file), "--out", str(tmp_path / "o"), "--rerun", "connect",
+                                    f"rerun+http://127.0.0.1:{port}/proxy"])
+    assert time.monotonic() - start < 5.0
+    assert code == 2
+    assert_one_line_error(err, "--rerun connect", f"127.0.0.1:{port}", "no Rerun viewer")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_broken_pipe_is_silent() -> None:
+    proc = subprocess.run(f"{sys.executable} -m tracksim list | head -1", shell=True, capture_output=True, text=True,
+                          cwd=REPO, timeout=120, check=False)
+    assert proc.stdout.count("\n") == 1 and proc.stderr == ""
+
+
+def test_after_ctrl_c_the_summary_says_interrupted_and_the_finished_runs_are_plotted(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    from tracksim.experiments import runner
+
+    real = runner.run_scenario
+
+    def interrupted_after_the_first_run(*args: Any, **kwargs: Any) -> Any:
+        def stop(result: Any) -> None:
+            raise KeyboardInterrupt
+
+        return real(*args, **kwargs, on_run=stop)
+
+    monkeypatch.setattr(runner, "run_scenario", interrupted_after_the_first_run)
+    file = write(tmp_path, KINEMATIC)
+    out_dir = tmp_path / "o"
+    code, _, err = run_cli(capsys, ["run", str(file), "--out", str(out_dir), "--rerun", "off"])
+    assert code == 130
+    with (out_dir / "summary.csv").open(encoding="utf-8") as handle:
+        rows = {r["controller"]: r for r in csv.DictReader(handle)}
+    assert rows["morin"]["status"] == "finished, interrupted" and rows["morin"]["runs"] == "1"
+    assert rows["hbz"]["status"] == "interrupted" and rows["hbz"]["runs"] == "0"
+    pngs = sorted(p.name for p in out_dir.glob("*.png"))
+    assert pngs
+    message = assert_one_line_error(err.split("\n", 1)[1], "interrupted", "summary.csv")
+    assert "recording.rrd" not in message and all(name in message for name in pngs)

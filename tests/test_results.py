@@ -107,15 +107,18 @@ def test_summary_csv_round_trip(tmp_path: Path) -> None:
 def test_format_summary_table_alignment() -> None:
     table = results.format_summary_table(_summary_rows())
     lines = table.splitlines()
-    assert len(lines) == 4
-    assert "y_e mRMS [m]" in lines[0] and "θ_e mRMS [rad]" in lines[0] and "t_finish [s]" in lines[0]
-    assert set(lines[1]) <= {"-", " "}
+    assert len(lines) == 5
+    assert "y_e mRMS" in lines[0] and "θ_e mRMS" in lines[0] and "t_finish" in lines[0]
+    assert "[m]" in lines[1] and "[rad]" in lines[1] and "[s]" in lines[1]
+    assert set(lines[2]) <= {"-", " "}
     # numbers are right-aligned: each numeric cell ends where its header ends
-    header_end = lines[0].index("y_e mRMS [m]") + len("y_e mRMS [m]")
-    assert lines[2][:header_end].endswith("0.1235")
-    assert lines[3][:header_end].endswith("–")
-    assert lines[2].startswith("morin") and lines[3].startswith("hbz  ")
-    assert "123.46" in lines[2]
+    header_end = lines[0].index("y_e mRMS") + len("y_e mRMS")
+    assert lines[1][:header_end].endswith("[m]")
+    assert lines[3][:header_end].endswith("0.1235")
+    assert lines[4][:header_end].endswith("–")
+    assert lines[3].startswith("morin") and lines[4].startswith("hbz  ")
+    assert "123.46" in lines[3]
+    assert max(map(len, lines)) <= 100
     assert results.format_summary_table([]) == "(no results)"
 
 

@@ -8,6 +8,7 @@ and exits with 2, never a traceback; Ctrl-C exits with 130 after writing what fi
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -56,6 +57,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point. Returns the exit code (0 ok, 1 a run failed, 2 bad input, 130 interrupted)."""
     from tracksim.experiments.scenario import ScenarioError
 
+    # Rerun's Rust side logs to the terminal (with ANSI colours) unless told otherwise; its failures reach the user
+    # through tracksim's own one-line messages instead.
+    os.environ.setdefault("RUST_LOG", "off")
     parser = build_parser()
     try:
         args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
@@ -68,6 +72,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         err("tracksim: interrupted")
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        # The reader went away (`tracksim list | head -2`): nothing more to say, and nothing at exit either.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
 
 
 if __name__ == "__main__":  # pragma: no cover

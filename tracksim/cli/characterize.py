@@ -17,7 +17,10 @@ HELP = "ICRs and slip of the MuJoCo vehicle on one material"
 
 
 def add_arguments(char: argparse.ArgumentParser) -> None:
-    char.add_argument("--material", required=True, metavar="NAME", help="terrain material")
+    from tracksim.physics.materials import MATERIALS
+
+    char.add_argument("--material", required=True, metavar="NAME",
+                      help=f"terrain material: {', '.join(MATERIALS)}")
     char.add_argument("--json", metavar="FILE", help="also write the report as JSON")
     char.add_argument("--friction", type=positive_float, metavar="MU", help="override the friction coefficient")
     char.add_argument("--motion-resistance", type=nonnegative_float, metavar="F",

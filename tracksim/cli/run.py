@@ -1,13 +1,17 @@
 """``tracksim run SCENARIO``: every controller of a scenario file × k runs.
 
-Prints the summary table (mRMS/mSTD of y_e and θ_e, paper eq. 72; max |y_e|; time to finish), then where the
-results, the ``.rrd`` and the plots are. Exits with 1 if a run raised (status ``error``).
+Prints the summary table (mRMS/mSTD of y_e and θ_e, paper eq. 72; max |y_e|; time to finish), the reason of
+every run that did not finish, then where the results, the ``.rrd`` and the plots are. Exit code 0 when every run
+finished, 1 when any run diverged, timed out or raised (the lines above the paths say which and why).
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
+import socket
 import time
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path as FsPath
 
@@ -26,6 +30,8 @@ from tracksim.cli.common import (
 
 HELP = "run a scenario file: its controllers × k runs"
 RERUN_MODES = ("save", "spawn", "connect", "off")
+#: Where ``--rerun connect`` streams without a URL (the Rerun viewer's default gRPC proxy).
+DEFAULT_VIEWER_URL = "rerun+http://127.0.0.1:9876/proxy"
 
 
 def add_arguments(run: argparse.ArgumentParser) -> None:
@@ -41,6 +47,8 @@ def add_arguments(run: argparse.ArgumentParser) -> None:
     run.add_argument("--max-time", type=positive_float, metavar="SECONDS",
                      help="cap the simulated time of each run [s] (quick looks)")
     run.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    run.add_argument("--overwrite", action="store_true",
+                     help="clear a non-empty --out directory first (without it, a non-empty one is refused)")
     run.add_argument("--workers", type=workers_option, default=1, metavar="N",
                      help="processes to run the runs in (default 1: in this process); same results for any N")
 
@@ -79,19 +87,21 @@ def main(args: argparse.Namespace) -> int:
     if args.out == "":
         raise UsageError("tracksim run: --out: '' is not a directory name")
     out_dir = FsPath(args.out) if args.out else FsPath("runs") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    _make_out_dir(out_dir)
+    if rerun_mode == "connect":
+        _check_viewer(rerun_url)
+    _make_out_dir(out_dir, args.overwrite)
     err(f"tracksim: {scenario.name}: {len(specs)} controller(s) × {args.runs or scenario.runs} run(s) → {out_dir}")
     try:
         results = run_scenario(scenario, out_dir, rerun_mode, controllers=names, runs=args.runs, seed=args.seed,
                                progress=True, max_time_s=args.max_time, rerun_url=rerun_url,
                                plots=not args.no_plots, workers=args.workers)
     except KeyboardInterrupt:
-        err(f"tracksim: interrupted; the finished runs are in {out_dir} (summary.csv, recording.rrd)")
+        err(f"tracksim: interrupted; the finished runs are in {out_dir} ({', '.join(_written(out_dir))})")
         return EXIT_INTERRUPTED
     print(format_summary_table(summary_rows(results, scenario.path.build(), scenario.metrics)))
-    for r in results:
-        if r.status in ("diverged", "error"):
-            print(f"  {r.controller} run {r.run_index}: {r.status}: {r.reason}")
+    unfinished = [r for r in results if r.status != "finished"]
+    for r in unfinished:
+        print(f"  {r.controller} run {r.run_index}: {r.status}: {r.reason}")
     print(f"summary: {out_dir / 'summary.csv'}")
     rrd = out_dir / "recording.rrd"
     if rerun_mode != "off" and rrd.exists():
@@ -100,19 +110,50 @@ def main(args: argparse.Namespace) -> int:
     if pngs:
         print("plots:   " + ", ".join(str(p) for p in pngs))
     print(f"results: {out_dir}")  # last, so scripts can take the run directory from the final line
-    errors = [r for r in results if r.status == "error"]
-    if errors:
-        # A diverged run is a result about the controller; an exception is a bug: make it visible to scripts.
-        index = out_dir / "runs" / "index.csv"
-        err(f"tracksim: {len(errors)} run(s) raised an exception (status 'error'); see {index}")
+    if unfinished:
+        counts = Counter(r.status for r in unfinished)
+        which = ", ".join(f"{n} {status}" for status, n in sorted(counts.items()))
+        err(f"tracksim: {len(unfinished)} of {len(results)} run(s) did not finish ({which}); the reasons are above "
+            f"and in {out_dir / 'runs' / 'index.csv'}")
         return EXIT_FAILED
     return EXIT_OK
 
 
-def _make_out_dir(out_dir: FsPath) -> None:
-    """Create the run directory up front, so a bad ``--out`` is a one-line usage error, not a traceback later."""
+def _written(out_dir: FsPath) -> list[str]:
+    """The result files that exist in ``out_dir`` (what an interrupted run left)."""
+    names = [name for name in ("summary.csv", "recording.rrd") if (out_dir / name).exists()]
+    return names + sorted(p.name for p in out_dir.glob("*.png"))
+
+
+def _check_viewer(url: str | None) -> None:
+    """Fail fast, in one line, when no Rerun viewer listens at ``url`` (the SDK would retry for many seconds)."""
+    from urllib.parse import urlsplit
+
+    target = url or DEFAULT_VIEWER_URL
+    parts = urlsplit(target.replace("rerun+", "", 1))
+    host, port = parts.hostname or "127.0.0.1", parts.port or 9876
+    try:
+        with socket.create_connection((host, port), timeout=2.0):
+            pass
+    except OSError as exc:
+        raise UsageError(f"tracksim run: --rerun connect: no Rerun viewer at {target} ({exc.strerror or exc}); "
+                         f"start one with `rerun`, or use --rerun save") from None
+
+
+def _make_out_dir(out_dir: FsPath, overwrite: bool) -> None:
+    """Create the run directory up front, so a bad ``--out`` is a one-line usage error, not a traceback later; a
+    non-empty one is refused (old and new run files would mix) unless ``overwrite``, which clears it."""
     if out_dir.exists() and not out_dir.is_dir():
         raise UsageError(f"tracksim run: --out: {str(out_dir)!r} exists and is not a directory")
+    if out_dir.is_dir() and any(out_dir.iterdir()):
+        if not overwrite:
+            raise UsageError(f"tracksim run: --out: {str(out_dir)!r} is not empty; choose another directory or add "
+                             f"--overwrite to clear it")
+        for entry in out_dir.iterdir():
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -199,7 +199,9 @@ class ClosedLoop:
             self.status, self.finish_time_s = "finished", state.time_s
         elif end == "lost":
             self.status = "diverged"
-            self.reason = f"lost the path: |y_e| = {abs(y_e):.1f} m at t = {state.time_s:.2f} s"
+            self.reason = (f"lost the path: cross-track error {abs(y_e):.1f} m > max "
+                           f"{self.config.max_cross_track_m:.1f} m at t = {state.time_s:.1f} s, "
+                           f"s = {s:.1f} m of {self.path.length_m:.1f} m")
         elif not (math.isfinite(v_left) and math.isfinite(v_right)):
             self.status, self.reason = "diverged", f"non-finite command at t = {state.time_s:.2f} s"
         else:

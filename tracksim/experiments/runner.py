@@ -285,7 +285,11 @@ def run_scenario(
         except KeyboardInterrupt:
             bar.close()
             results.extend(arrived[i] for i in sorted(arrived))
-            _finish(out, meta, results, path, scenario, "interrupted", wall_start)
+            _finish(out, meta, results, path, scenario, "interrupted", wall_start, expected=(specs, n_runs))
+            if plots and results:
+                from tracksim.output.plots import plot_all
+
+                _best_effort("plots", plot_all, out, results, path, terrain=terrain, window=scenario.metrics)
             raise
         bar.close()
     _finish(out, meta, results, path, scenario, "done", wall_start)
@@ -368,8 +372,19 @@ def run_task(task: RunTask) -> RunResult:
 
 
 def _finish(out: FsPath, meta: dict[str, Any], results: list[RunResult], path: Any, scenario: Scenario,
-            status: str, wall_start: float) -> None:
+            status: str, wall_start: float, expected: tuple[Sequence[Any], int] | None = None) -> None:
+    """Write the summary, the run index and the metadata; ``expected`` = (controller specs, runs each) marks the
+    rows of the controllers whose runs an interrupt cut short as ``interrupted``."""
     rows = summary_rows(results, path, scenario.metrics) if results else []
+    if expected is not None:
+        specs, n_runs = expected
+        by_name = {row["controller"]: row for row in rows}
+        for spec in specs:
+            row = by_name.get(spec.name)
+            if row is None:
+                rows.append({"controller": spec.name, "runs": 0, "finished": 0, "status": "interrupted"})
+            elif row["runs"] < n_runs:
+                row["status"] = f"{row['status']}, interrupted"
     write_summary(out, rows)
     write_runs_index(out, results)
     meta.update(status=status, wall_time_s=round(time.perf_counter() - wall_start, 3),

@@ -42,14 +42,15 @@ SUMMARY_COLUMNS: tuple[str, ...] = (
 RUN_INDEX_COLUMNS: tuple[str, ...] = (
     "controller", "run_index", "seed", "status", "reason", "time_to_finish_s", "samples", "file",
 )
-# Table headers of the printed summary (units in brackets); other keys are shown as they are.
+# Table headers of the printed summary: (name, unit) on two lines, so the table fits about 100 columns; other keys
+# are shown as they are.
 _PRETTY_HEADERS = {
-    "cross_track_mrms_m": "y_e mRMS [m]",
-    "cross_track_mstd_m": "y_e mSTD [m]",
-    "heading_mrms_rad": "θ_e mRMS [rad]",
-    "heading_mstd_rad": "θ_e mSTD [rad]",
-    "max_abs_cross_track_m": "max|y_e| [m]",
-    "mean_time_to_finish_s": "t_finish [s]",
+    "cross_track_mrms_m": ("y_e mRMS", "[m]"),
+    "cross_track_mstd_m": ("y_e mSTD", "[m]"),
+    "heading_mrms_rad": ("θ_e mRMS", "[rad]"),
+    "heading_mstd_rad": ("θ_e mSTD", "[rad]"),
+    "max_abs_cross_track_m": ("max|y_e|", "[m]"),
+    "mean_time_to_finish_s": ("t_finish", "[s]"),
 }
 
 
@@ -207,23 +208,24 @@ def _format_value(key: str, value: Any) -> str:
 
 
 def format_summary_table(rows: Sequence[Mapping[str, Any]]) -> str:
-    """The summary as an aligned text table (text left-aligned, numbers right-aligned, units in the headers).
+    """The summary as an aligned text table (text left-aligned, numbers right-aligned, units under the headers).
 
     Missing or non-finite values show as "–". Returns a single line saying so when ``rows`` is empty.
     """
     if not rows:
         return "(no results)"
     keys = [k for k in _summary_header(rows) if any(k in row for row in rows)]
-    headers = [_PRETTY_HEADERS.get(k, k) for k in keys]
+    headers = [_PRETTY_HEADERS.get(k, (k, "")) for k in keys]
     cells = [[_format_value(k, row.get(k)) for k in keys] for row in rows]
     numeric = [all(isinstance(row.get(k), int | float | np.number) or row.get(k) is None for row in rows)
                and k != "controller" for k in keys]
-    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(headers)]
+    widths = [max(len(name), len(unit), *(len(c[i]) for c in cells)) for i, (name, unit) in enumerate(headers)]
 
     def line(values: Sequence[str]) -> str:
         return "  ".join(v.rjust(w) if num else v.ljust(w) for v, w, num in zip(values, widths, numeric, strict=True))
 
-    out = [line(headers), "  ".join("-" * w for w in widths)]
+    out = [line([name for name, _ in headers]), line([unit for _, unit in headers]),
+           "  ".join("-" * w for w in widths)]
     out.extend(line(c) for c in cells)
     return "\n".join(s.rstrip() for s in out)
 
