@@ -16,12 +16,12 @@ Not mutated: docstrings, type annotations, and parameter validation (``__post_in
 Every mutant runs in a temporary copy of the package directories (the working tree is never touched), in a forked
 child of a process that has already imported numpy, scipy, filterpy and pytest (so a mutant costs its tests, not an
 interpreter start-up). Stage 1 runs the fast unit tests of the mutated file with ``-x``; a mutant that survives
-stage 1 gets stage 2, the Table 3 regression test. A mutant that times out (default 60 s) counts as killed (it made
-the code hang or diverge). Reports killed / survived and lists the survivors with file, line and change.
+stage 1 gets stage 2, the Table 3 regression test. A mutant whose tests exceed 30 s of CPU time counts as killed
+(it made the code hang or diverge). Reports killed / survived and lists the survivors with file, line and change.
 
 Usage::
 
-    python bench/mutants.py                      # every mutant of every target (a developer run, ~30–60 min)
+    python bench/mutants.py                      # every mutant of every target (~1400; hours of CPU)
     python bench/mutants.py --jobs 2 --files controllers/hbz.py
     python bench/mutants.py --list               # only enumerate the mutants
     python bench/mutants.py --sample 50 --seed 1 # a random subset, for a quick look
@@ -278,16 +278,26 @@ def _run_tests_in_child(box: Path, tests: list[str], timeout_s: float) -> str:
             os._exit(0 if code == 0 else 1)
         except BaseException:
             os._exit(1)
-    deadline = time.monotonic() + timeout_s
+    # The limit is on the child's CPU time, so a loaded machine does not turn slow runs into "killed".
+    wall_deadline = time.monotonic() + 20.0 * timeout_s
     while True:
         done, status = os.waitpid(pid, os.WNOHANG)
         if done:
             return "survived" if os.waitstatus_to_exitcode(status) == 0 else "killed"
-        if time.monotonic() > deadline:
+        if _cpu_seconds(pid) > timeout_s or time.monotonic() > wall_deadline:
             os.kill(pid, signal.SIGKILL)
             os.waitpid(pid, 0)
             return "timeout"
-        time.sleep(0.02)
+        time.sleep(0.05)
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a running process [s] (Linux /proc; 0 where unavailable)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
 
 
 def tests_for(relpath: str) -> list[str]:
@@ -322,7 +332,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--files", nargs="*", default=list(TARGETS), help="target files (default: all)")
     parser.add_argument("--jobs", type=int, default=1, help="parallel sandboxes (default 1)")
-    parser.add_argument("--timeout", type=float, default=60.0, help="per-mutant and stage timeout [s]")
+    parser.add_argument("--timeout", type=float, default=30.0, help="CPU-time limit of each test stage [s]")
     parser.add_argument("--sample", type=int, default=None, help="run a random subset of this size")
     parser.add_argument("--seed", type=int, default=0, help="seed of --sample")
     parser.add_argument("--no-stage2", action="store_true", help="skip the Table 3 stage for stage-1 survivors")
