@@ -24,6 +24,7 @@
       <body name="themis/chassis">
         <inertial pos="0 0 0" mass="1550" diaginertia="708 947 1326"/>
         <geom name="themis/hull" class="themis/" type="box" contype="0" conaffinity="0" group="1" size="1.2 0.84999999999999998 0.30500000000000005" mass="0" pos="0 0 0.245" rgba="0.29999999999999999 0.38 0.25 1"/>
+        <geom name="themis/hull_collision" class="themis/track" type="box" group="3" size="1.3400000000000001 0.84999999999999998 0.30500000000000005" mass="0" pos="-0 0 0.245" rgba="0.29999999999999999 0.38 0.25 0.29999999999999999"/>
         <site name="themis/imu" class="themis/" pos="0 0 0"/>
         <geom name="themis/roller_fL" class="themis/track" type="cylinder" size="0.22 0.14999999999999999" mass="0" surfacevel="0 0 0 0 0 0" pos="1.1200000000000001 1 -0.28000000000000008" quat="0.70710678118654757 0.70710678118654746 0 0" rgba="0.34999999999999998 0.34999999999999998 0.34999999999999998 1"/>
         <geom name="themis/roller_rL" class="themis/track" type="cylinder" size="0.22 0.14999999999999999" mass="0" surfacevel="0 0 0 0 0 0" pos="-1.1200000000000001 1 -0.28000000000000008" quat="0.70710678118654757 0.70710678118654746 0 0" rgba="0.34999999999999998 0.34999999999999998 0.34999999999999998 1"/>

@@ -167,6 +167,7 @@ class MujocoPlant:
         load_adr = np.array([m.sensor_adr[m.sensor(f"{ns}/load_{s}{i}").id] for s in "LR" for i in range(n)])
         self._layer = TerrainLayer(m, self._d, params=vehicle, pad_ids=self._pad_ids,
                                    roller_ids=np.concatenate([self._roller_ids["L"], self._roller_ids["R"]]),
+                                   hull_id=m.geom(f"{ns}/hull_collision").id,
                                    chassis_id=self._chassis_id, root_dof=self._root_dof, load_sensor_adr=load_adr,
                                    resistance_actuator_ids=resist_ids, terrain=terrain, material_friction=mu,
                                    material_resistance=fr, material_janosi_k_m=self._mat_k, janosi=self.janosi,

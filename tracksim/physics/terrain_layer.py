@@ -101,6 +101,8 @@ class TerrainLayer:
         params: Vehicle parameters.
         pad_ids: Pad geom ids (left rear to front, then right).
         roller_ids: Roller geom ids of the left track, then of the right track (two each).
+        hull_id: Hull geom id. Rollers and hull get the Coulomb μ_eff of the material under them (no Janosi
+            modulation: they touch only steps and obstacles).
         chassis_id: Chassis body id (its origin is the CoM).
         root_dof: First dof of the vehicle's free joint.
         load_sensor_adr: sensordata address of each station's touch sensor (pad order).
@@ -115,7 +117,8 @@ class TerrainLayer:
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, *, params: VehicleParams,
-                 pad_ids: npt.NDArray[np.int64], roller_ids: npt.NDArray[np.int64], chassis_id: int, root_dof: int,
+                 pad_ids: npt.NDArray[np.int64], roller_ids: npt.NDArray[np.int64], hull_id: int, chassis_id: int,
+                 root_dof: int,
                  load_sensor_adr: npt.NDArray[np.int64], resistance_actuator_ids: npt.NDArray[np.int64],
                  terrain: Terrain | None,
                  material_friction: FloatArray, material_resistance: FloatArray, material_janosi_k_m: FloatArray,
@@ -156,6 +159,8 @@ class TerrainLayer:
         roller_ids = np.asarray(roller_ids)
         n_roll = len(roller_ids) // 2
         self._sv_flat = np.concatenate([self._pad_ids * 6, roller_ids * 6 + 5])
+        self._other_ids = np.concatenate([roller_ids, [hull_id]])
+        self._other_friction_flat = self._other_ids * 3
         self._sv_side = np.concatenate([self.side, np.repeat([0, 1], n_roll)])
         self._sv_scale = np.concatenate([np.full(n, -1.0), np.full(2 * n_roll, -1.0 / params.roller_radius_m)])
         self._sv_buf = np.zeros(len(self._sv_flat))
@@ -189,7 +194,9 @@ class TerrainLayer:
 
     # ------------------------------------------------------------------ public
     def reset(self) -> None:
-        """Zero the shear state and the held outputs."""
+        """Zero the shear state and the held outputs; rollers and hull get the friction of the material under
+        them."""
+        self._set_other_friction()
         self.soil = PadSoil.zeros(self.n_pads)
         self._xfrc[:] = 0.0
         self._forcerange[self._resist] = 0.0
@@ -207,12 +214,26 @@ class TerrainLayer:
         self.set_belt_speeds(v_left_mps, v_right_mps)
         soil = self._pad_soil(dt_s)
         self._friction_flat[self._pad_friction_flat] = soil.friction
+        if not self._uniform:
+            self._set_other_friction()
         limit = soil.resistance_soil_n + soil.resistance_internal_n if self.track_resistance else soil.resistance_soil_n
         self._forcerange[self._resist, 1] = limit
         self._forcerange[self._resist, 0] = -limit
         if drawbar_n or self._drawbar_on:
             self._xfrc[:3] = -drawbar_n * self._rot[:, 0]
             self._drawbar_on = bool(drawbar_n)
+
+    def _set_other_friction(self) -> None:
+        if self._uniform:
+            self._friction_flat[self._other_friction_flat] = self._mu[0]
+            return
+        pos = self._d.geom_xpos[self._other_ids]
+        idx = (np.zeros(len(self._other_ids), dtype=np.intp) if self._terrain is None
+               else np.asarray(self._terrain.material_index_at(pos[:, 0], pos[:, 1]), dtype=np.intp))
+        mu = self._mu[idx]
+        if self._soil_field is not None:
+            mu = mu * self._soil_field.factors_at(pos[:, 0], pos[:, 1])[0]
+        self._friction_flat[self._other_friction_flat] = mu
 
     def resistance_forces_n(self) -> FloatArray:
         """Motion resistance force on each pad along chassis x of the last physics step [N] (signed)."""

@@ -61,7 +61,8 @@ class VehicleParams:
         total_mass_kg: Vehicle mass including the station (pad) masses [kg].
         com_height_m: Centre of mass above flat ground at rest [m]; the chassis frame origin is the CoM.
         com_x_m: CoM ahead of the middle of the contact patch [m].
-        hull_length_m, hull_width_m, hull_height_m: Visual hull box [m] (no collision).
+        hull_length_m, hull_width_m, hull_height_m: Hull box [m] (visual; the collision hull is as long as the
+            track assembly).
         inertia_kgm2: Principal inertia (I_xx, I_yy, I_zz) of the whole vehicle about its CoM [kg m²].
         contact_length_m: Track ground-contact length [m]; the stations sit at the centres of equal segments.
         track_width_m: Track (belt) width [m]; sets the roller length.
@@ -103,7 +104,7 @@ class VehicleParams:
 
     @property
     def hull_z_extent_m(self) -> tuple[float, float]:
-        """(bottom, top) of the visual hull box relative to the chassis origin (the CoM) [m]: from the roller tops
+        """(bottom, top) of the hull boxes relative to the chassis origin (the CoM) [m]: from the roller tops
         to the overall height."""
         return (-self.com_height_m + 2.0 * self.roller_radius_m + self.roller_clearance_m,
                 -self.com_height_m + self.hull_height_m)
@@ -214,11 +215,17 @@ def build_vehicle(params: VehicleParams = THEMIS) -> mjcf.RootElement:
 
     chassis = veh.worldbody.add("body", name="chassis")
     chassis.add("inertial", pos=[0, 0, 0], mass=params.sprung_mass_kg, diaginertia=list(params.inertia_kgm2))
-    # Visual hull only (no collision: the tracks carry the vehicle).
     hull_bottom, hull_top = params.hull_z_extent_m
     chassis.add("geom", name="hull", type="box", contype=0, conaffinity=0, group=1, mass=0,
                 size=[0.5 * params.hull_length_m, 0.5 * params.hull_width_m, 0.5 * (hull_top - hull_bottom)],
                 pos=[0, 0, 0.5 * (hull_top + hull_bottom)], rgba=[0.30, 0.38, 0.25, 1])
+    # Collision hull: the body above the tracks, from the roller tops to the top, as long as the track assembly
+    # (its front face flush with the idler's), so a step or obstacle higher than the idler meets the hull (not
+    # driven) instead of the belt, and nothing passes through the vehicle. Friction: the material under it.
+    collision_half_length = max(0.5 * params.hull_length_m, params.roller_x_m + params.roller_radius_m)
+    chassis.add("geom", name="hull_collision", dclass="track", type="box", group=3, mass=0,
+                size=[collision_half_length, 0.5 * params.hull_width_m, 0.5 * (hull_top - hull_bottom)],
+                pos=[-params.com_x_m, 0, 0.5 * (hull_top + hull_bottom)], rgba=[0.30, 0.38, 0.25, 0.3])
     chassis.add("site", name="imu", pos=[0, 0, 0])
     half_gauge = 0.5 * params.gauge_m
     roller_z = -params.com_height_m + params.roller_radius_m + params.roller_clearance_m
