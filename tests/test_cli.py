@@ -370,3 +370,11 @@ def test_after_ctrl_c_the_summary_says_interrupted_and_the_finished_runs_are_plo
     assert pngs
     message = assert_one_line_error(err.split("\n", 1)[1], "interrupted", "summary.csv")
     assert "recording.rrd" not in message and all(name in message for name in pngs)
+
+
+def test_a_typo_in_a_gain_key_exits_2_before_anything_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    file = write(tmp_path, mutated(KINEMATIC, "controllers.morin.k22", 1.0))
+    code, out, err = run_cli(capsys, ["run", str(file), "--out", str(tmp_path / "o")])
+    assert code == 2 and out == ""
+    assert_one_line_error(err, str(file), "controllers.morin.k22", "unknown key")
+    assert not (tmp_path / "o").exists()
