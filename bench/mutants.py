@@ -48,7 +48,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: Target file (relative to the repository) -> the fast tests that should kill its mutants (stage 1), quickest
 #: first (``-x`` stops at the first failure).
 EKF_TESTS = ["tests/test_ekf_q.py", "tests/test_ekfs.py"]
-LAW_TESTS = ["tests/test_hbz_terms.py", "tests/test_controllers.py"]
+LAW_TESTS = ["tests/test_hbz_terms.py", "tests/test_presets_paper.py", "tests/test_controllers.py"]
 PROPERTY_TESTS = ["tests/test_properties.py"]
 TARGETS: dict[str, list[str]] = {
     "controllers/conventions.py": PROPERTY_TESTS + LAW_TESTS + EKF_TESTS,
