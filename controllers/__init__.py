@@ -7,6 +7,7 @@ This package never imports mujoco, rerun or tracksim.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 
 from tracksim_controllers.adrc import AdrcController, AdrcParams
@@ -19,7 +20,7 @@ from tracksim_controllers.presets import (
     PRESET_NAMES,
     build_params,
     check_choice,
-    check_real,
+    flat_parameter_fields,
     flat_parameter_names,
     preset_values,
 )
@@ -43,6 +44,25 @@ def parameter_names(name: str) -> list[str]:
     """
     check_choice("controller", name, CONTROLLER_NAMES)
     return flat_parameter_names(_REGISTRY[name][1])
+
+
+def parameter_fields(name: str) -> list[tuple[str, dataclasses.Field]]:
+    """(flat key, dataclass field) of each parameter of controller ``name``; the field's metadata declares its range
+    or choices (:mod:`.params`), the parameter dataclass's docstring its meaning.
+
+    Raises:
+        InvalidParameter: for an unknown controller name.
+    """
+    check_choice("controller", name, CONTROLLER_NAMES)
+    return flat_parameter_fields(_REGISTRY[name][1])
+
+
+def parameter_class(name: str, key: str) -> type:
+    """The parameter dataclass that holds flat key ``key`` of controller ``name`` (its EKF's for ``ekf_*``)."""
+    params_cls = _REGISTRY[name][1]
+    if key.startswith("ekf_") and key not in {f.name for f in dataclasses.fields(params_cls)}:
+        return next(f.default_factory for f in dataclasses.fields(params_cls) if f.name == "ekf")
+    return params_cls
 
 
 def make_params(
@@ -71,14 +91,13 @@ def make(
         name: One of :data:`CONTROLLER_NAMES`.
         preset: One of :data:`PRESETS` (Appendix A tuning).
         overrides: Flat parameter keys (see :func:`parameter_names`) replacing preset values.
-        gauge_m: Track gauge [m] used for the ideal track split and the EKFs' initial ICRs.
+        gauge_m: Track gauge [m] (> 0) used for the ideal track split and the EKFs' initial ICRs.
 
     Raises:
         InvalidParameter: unknown controller, preset or key, or an out-of-range value; the message names the key, the
             value and the valid choices or range.
     """
     params = make_params(name, preset, overrides)
-    check_real("gauge_m", gauge_m, 0.0, None, low_open=True)
     return _REGISTRY[name][0](params, gauge_m=gauge_m)
 
 
@@ -102,5 +121,7 @@ __all__ = [
     "PathLike",
     "make",
     "make_params",
+    "parameter_class",
+    "parameter_fields",
     "parameter_names",
 ]

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field, fields
 from tracksim_controllers.conventions import PAPER_GAUGE_M, tracks_to_unicycle
 from tracksim_controllers.disturbance_ekf import DisturbanceEkf, DisturbanceEkfParams
 from tracksim_controllers.morin import MorinController, MorinParams
-from tracksim_controllers.presets import check_choice, check_real
+from tracksim_controllers.params import one_of, within
 from tracksim_controllers.types import Command, Observation, PathLike
 
 EKF_INPUTS = ("commanded", "measured")
@@ -49,19 +49,10 @@ class AdrcParams(MorinParams):
         ekf: Disturbance EKF tuning (flat keys ``ekf_<field>``).
     """
 
-    alpha_min: float = 0.1
-    alpha_max: float = 5.0
-    ekf_input: str = "commanded"
+    alpha_min: float = within(0.1, "(0, 1)")
+    alpha_max: float = within(5.0, "(alpha_min, 1000]")
+    ekf_input: str = one_of("commanded", EKF_INPUTS)
     ekf: DisturbanceEkfParams = field(default_factory=DisturbanceEkfParams)
-
-    def __post_init__(self) -> None:
-        # slots=True rebuilds the class, so zero-argument super() would not find it.
-        MorinParams.__post_init__(self)
-        check_real("alpha_min", self.alpha_min, 0.0, 1.0, low_open=True, high_open=True)
-        check_real("alpha_max", self.alpha_max, self.alpha_min, 1000.0, low_open=True)
-        check_choice("ekf_input", self.ekf_input, EKF_INPUTS)
-        if not isinstance(self.ekf, DisturbanceEkfParams):
-            raise TypeError(f"ekf={self.ekf!r} must be a DisturbanceEkfParams")
 
     def morin_params(self) -> MorinParams:
         """Parameters of the inner Morin law."""
@@ -93,7 +84,6 @@ class AdrcController:
             params: Gains, limits, EKF tuning; default = Tables 6, 9 simulation column.
             gauge_m: Track gauge [m], to convert measured belt speeds to (v′, ω′).
         """
-        check_real("gauge_m", gauge_m, 0.0, None, low_open=True)
         self.params = params if params is not None else AdrcParams()
         self.gauge_m = float(gauge_m)
         self.inner = MorinController(self.params.morin_params())

@@ -37,8 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 from tracksim_controllers.conventions import wrap_angle
+from tracksim_controllers.params import one_of, within
 from tracksim_controllers.pose_ekf import PoseMeasuredEkf, as_input_pair
-from tracksim_controllers.presets import check_choice, check_real
 
 DIM_X = 15
 ALPHA = slice(3, 6)
@@ -71,34 +71,24 @@ class DisturbanceEkfParams:
         min_excitation_yaw_rate_radps: Below this running σ of ω (α3) [rad/s] α3 is held. 0 = never held.
     """
 
-    r_position_std_m: float = 0.01
-    r_yaw_std_rad: float = math.pi / 180.0
-    p0_position_std_m: float = 0.01
-    p0_yaw_std_rad: float = math.pi / 180.0
-    p0_alpha_xy_std: float = 0.1
-    p0_alpha_yaw_std: float = 0.1
-    p0_beta_std: float = 0.1
-    p0_rate_std: float = 0.1
-    q_position_std_m: float = 0.1
-    q_yaw_std_rad: float = 5.0 * math.pi / 180.0
-    q_alpha_xy_std: float = 0.1
-    q_alpha_yaw_std: float = 0.1
-    q_beta_std: float = 0.1
-    q_rate_std: float = 0.1
-    integrator: str = "midpoint"
-    excitation_window_s: float = 2.0
-    min_excitation_speed_mps: float = 0.1
-    min_excitation_yaw_rate_radps: float = 0.05
-
-    def __post_init__(self) -> None:
-        for name in ("r_position_std_m", "r_yaw_std_rad"):
-            check_real(name, getattr(self, name), 0.0, None, low_open=True)
-        for name in ("p0_position_std_m", "p0_yaw_std_rad", "p0_alpha_xy_std", "p0_alpha_yaw_std", "p0_beta_std",
-                     "p0_rate_std", "q_position_std_m", "q_yaw_std_rad", "q_alpha_xy_std", "q_alpha_yaw_std",
-                     "q_beta_std", "q_rate_std", "min_excitation_speed_mps", "min_excitation_yaw_rate_radps"):
-            check_real(name, getattr(self, name), 0.0, None)
-        check_choice("integrator", self.integrator, INTEGRATORS)
-        check_real("excitation_window_s", self.excitation_window_s, 0.0, None, low_open=True)
+    r_position_std_m: float = within(0.01, "(0, inf) m")
+    r_yaw_std_rad: float = within(math.pi / 180.0, "(0, inf) rad")
+    p0_position_std_m: float = within(0.01, "[0, inf) m")
+    p0_yaw_std_rad: float = within(math.pi / 180.0, "[0, inf) rad")
+    p0_alpha_xy_std: float = within(0.1, "[0, inf)")
+    p0_alpha_yaw_std: float = within(0.1, "[0, inf)")
+    p0_beta_std: float = within(0.1, "[0, inf)")
+    p0_rate_std: float = within(0.1, "[0, inf)")
+    q_position_std_m: float = within(0.1, "[0, inf) m/s")
+    q_yaw_std_rad: float = within(5.0 * math.pi / 180.0, "[0, inf) rad/s")
+    q_alpha_xy_std: float = within(0.1, "[0, inf) 1/s")
+    q_alpha_yaw_std: float = within(0.1, "[0, inf) 1/s")
+    q_beta_std: float = within(0.1, "[0, inf)")
+    q_rate_std: float = within(0.1, "[0, inf)")
+    integrator: str = one_of("midpoint", INTEGRATORS)
+    excitation_window_s: float = within(2.0, "(0, inf) s")
+    min_excitation_speed_mps: float = within(0.1, "[0, inf) m/s")
+    min_excitation_yaw_rate_radps: float = within(0.05, "[0, inf) rad/s")
 
 
 def _heading_for_translation(theta: float, alpha_3: float, beta_3: float, omega: float, dt_s: float,

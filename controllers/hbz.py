@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 from tracksim_controllers.conventions import PAPER_GAUGE_M, path_frame_errors, unicycle_to_tracks, wrap_angle
 from tracksim_controllers.icr_ekf import IcrEkf, IcrEkfParams, guarded_spread
 from tracksim_controllers.morin import initial_projection, reference_diagnostics, reference_pose
-from tracksim_controllers.presets import check_choice, check_real
+from tracksim_controllers.params import one_of, within
 from tracksim_controllers.types import Command, Observation, PathLike
 
 EKF_INPUTS = ("commanded", "measured")
@@ -66,36 +66,19 @@ class HbzParams:
         ekf: ICR EKF tuning (flat keys ``ekf_<field>``).
     """
 
-    k1: float = 1.0
-    k2: float = 100.0
-    sigma: float = 1.0
-    theta_a_rad: float = math.pi / 4.0
-    max_track_speed_mps: float = 5.0
-    epsilon: float = 0.15
-    alpha_left: float = 1.0
-    alpha_right: float = 1.0
-    max_heading_error_rad: float = math.radians(80.0)
-    max_speed_mps: float = 50.0
-    max_yaw_rate_radps: float = 50.0
-    ekf_input: str = "commanded"
+    k1: float = within(1.0, "[0, inf) 1/s")
+    k2: float = within(100.0, "(0, inf) 1/s")
+    sigma: float = within(1.0, "(0, inf)")
+    theta_a_rad: float = within(math.pi / 4.0, "(0, π/2) rad")
+    max_track_speed_mps: float = within(5.0, "(0, inf) m/s")
+    epsilon: float = within(0.15, "(0, inf)")
+    alpha_left: float = within(1.0, "(0, inf)")
+    alpha_right: float = within(1.0, "(0, inf)")
+    max_heading_error_rad: float = within(math.radians(80.0), "(0, π/2) rad")
+    max_speed_mps: float = within(50.0, "(0, inf] m/s")
+    max_yaw_rate_radps: float = within(50.0, "(0, inf] rad/s")
+    ekf_input: str = one_of("commanded", EKF_INPUTS)
     ekf: IcrEkfParams = field(default_factory=IcrEkfParams)
-
-    def __post_init__(self) -> None:
-        check_real("k1", self.k1, 0.0, None)
-        check_real("k2", self.k2, 0.0, None, low_open=True)
-        check_real("sigma", self.sigma, 0.0, None, low_open=True)
-        check_real("theta_a_rad", self.theta_a_rad, 0.0, math.pi / 2.0, low_open=True, high_open=True)
-        check_real("max_track_speed_mps", self.max_track_speed_mps, 0.0, None, low_open=True)
-        check_real("epsilon", self.epsilon, 0.0, None, low_open=True)
-        check_real("alpha_left", self.alpha_left, 0.0, None, low_open=True)
-        check_real("alpha_right", self.alpha_right, 0.0, None, low_open=True)
-        check_real("max_heading_error_rad", self.max_heading_error_rad, 0.0, math.pi / 2.0,
-                   low_open=True, high_open=True)
-        check_real("max_speed_mps", self.max_speed_mps, 0.0, None, low_open=True, allow_inf=True)
-        check_real("max_yaw_rate_radps", self.max_yaw_rate_radps, 0.0, None, low_open=True, allow_inf=True)
-        check_choice("ekf_input", self.ekf_input, EKF_INPUTS)
-        if not isinstance(self.ekf, IcrEkfParams):
-            raise TypeError(f"ekf={self.ekf!r} must be an IcrEkfParams")
 
 
 def hbz_speed(
@@ -129,7 +112,6 @@ class HbzController:
             params: Gains, limits, EKF tuning; default = Tables 7–8 simulation column.
             gauge_m: Track gauge [m]: ideal split of ω and the EKF's default initial ICRs (±gauge/2).
         """
-        check_real("gauge_m", gauge_m, 0.0, None, low_open=True)
         self.params = params if params is not None else HbzParams()
         self.gauge_m = float(gauge_m)
         self.ekf = IcrEkf(self.params.ekf, gauge_m=self.gauge_m)

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 from tracksim_controllers.conventions import MIN_ICR_SPREAD_M, PAPER_GAUGE_M, wrap_angle
+from tracksim_controllers.params import within
 from tracksim_controllers.pose_ekf import PoseMeasuredEkf, as_input_pair
-from tracksim_controllers.presets import check_real
 
 DIM_X = 6
 
@@ -56,30 +56,18 @@ class IcrEkfParams:
         min_excitation_mps: Below this |v_L − v_R| [m/s] the ICR random walk is not added (unobservable ICRs).
     """
 
-    r_position_std_m: float = 0.01
-    r_yaw_std_rad: float = math.pi / 180.0
-    p0_position_std_m: float = 0.01
-    p0_yaw_std_rad: float = math.pi / 180.0
-    p0_icr_std_m: float = 0.01
-    q_position_std_m: float = 0.1
-    q_yaw_std_rad: float = 5.0 * math.pi / 180.0
-    q_icr_std_m: float = 0.1
-    initial_y_left_m: float | None = None
-    initial_y_right_m: float | None = None
-    initial_x_c_m: float = 0.0
-    min_excitation_mps: float = 1e-3
-
-    def __post_init__(self) -> None:
-        for name in ("r_position_std_m", "r_yaw_std_rad"):
-            check_real(name, getattr(self, name), 0.0, None, low_open=True)
-        for name in ("p0_position_std_m", "p0_yaw_std_rad", "p0_icr_std_m", "q_position_std_m", "q_yaw_std_rad",
-                     "q_icr_std_m", "min_excitation_mps"):
-            check_real(name, getattr(self, name), 0.0, None)
-        check_real("initial_x_c_m", self.initial_x_c_m, -20.0, 20.0)
-        if self.initial_y_left_m is not None:
-            check_real("initial_y_left_m", self.initial_y_left_m, -50.0, 50.0)
-        if self.initial_y_right_m is not None:
-            check_real("initial_y_right_m", self.initial_y_right_m, -50.0, 50.0)
+    r_position_std_m: float = within(0.01, "(0, inf) m")
+    r_yaw_std_rad: float = within(math.pi / 180.0, "(0, inf) rad")
+    p0_position_std_m: float = within(0.01, "[0, inf) m")
+    p0_yaw_std_rad: float = within(math.pi / 180.0, "[0, inf) rad")
+    p0_icr_std_m: float = within(0.01, "[0, inf) m")
+    q_position_std_m: float = within(0.1, "[0, inf) m/s")
+    q_yaw_std_rad: float = within(5.0 * math.pi / 180.0, "[0, inf) rad/s")
+    q_icr_std_m: float = within(0.1, "[0, inf) m/s")
+    initial_y_left_m: float | None = within(None, "[-50, 50] m")
+    initial_y_right_m: float | None = within(None, "[-50, 50] m")
+    initial_x_c_m: float = within(0.0, "[-20, 20] m")
+    min_excitation_mps: float = within(1e-3, "[0, inf) m/s")
 
 
 def guarded_spread(y_left_m: float, y_right_m: float) -> float:
@@ -188,7 +176,6 @@ class IcrEkf(PoseMeasuredEkf):
             params: Tuning (Table 8); default = simulation column.
             gauge_m: Track gauge [m], for the default initial ICRs (±gauge/2).
         """
-        check_real("gauge_m", gauge_m, 0.0, None, low_open=True)
         self.params = params if params is not None else IcrEkfParams()
         self.gauge_m = float(gauge_m)
         p = self.params

@@ -32,7 +32,7 @@ import math
 from dataclasses import dataclass
 
 from tracksim_controllers.conventions import path_frame_errors
-from tracksim_controllers.presets import check_choice, check_real
+from tracksim_controllers.params import one_of, within
 from tracksim_controllers.types import Command, Observation, PathLike, start_arc_length
 
 REFERENCES = ("closest", "vehicle")
@@ -54,27 +54,15 @@ class MorinParams:
         projection_window_m: Forward search window of the closest-point projection [m].
     """
 
-    k1: float = 1.0
-    k2: float = 5.0
-    k3: float = 4.0
-    reference_speed_mps: float = 5.0
-    reference: str = "closest"
-    max_heading_error_rad: float = math.radians(80.0)
-    max_speed_mps: float = 50.0
-    max_yaw_rate_radps: float = 50.0
-    projection_window_m: float = 3.0
-
-    def __post_init__(self) -> None:
-        check_real("k1", self.k1, 0.0, None)
-        check_real("k2", self.k2, 0.0, None, low_open=True)
-        check_real("k3", self.k3, 0.0, None, low_open=True)
-        check_real("reference_speed_mps", self.reference_speed_mps, 0.0, None, low_open=True)
-        check_choice("reference", self.reference, REFERENCES)
-        check_real("max_heading_error_rad", self.max_heading_error_rad, 0.0, math.pi / 2.0,
-                   low_open=True, high_open=True)
-        check_real("max_speed_mps", self.max_speed_mps, 0.0, None, low_open=True, allow_inf=True)
-        check_real("max_yaw_rate_radps", self.max_yaw_rate_radps, 0.0, None, low_open=True, allow_inf=True)
-        check_real("projection_window_m", self.projection_window_m, 0.0, None, low_open=True)
+    k1: float = within(1.0, "[0, inf) 1/m")
+    k2: float = within(5.0, "(0, inf) 1/m²")
+    k3: float = within(4.0, "(0, inf) 1/m")
+    reference_speed_mps: float = within(5.0, "(0, inf) m/s")
+    reference: str = one_of("closest", REFERENCES)
+    max_heading_error_rad: float = within(math.radians(80.0), "(0, π/2) rad")
+    max_speed_mps: float = within(50.0, "(0, inf] m/s")
+    max_yaw_rate_radps: float = within(50.0, "(0, inf] rad/s")
+    projection_window_m: float = within(3.0, "(0, inf) m")
 
 
 def reference_pose(path: PathLike, s_m: float) -> tuple[float, float, float, float]:
@@ -157,7 +145,6 @@ class MorinController:
             params: Gains and limits; default = Table 6 simulation column.
             gauge_m: Track gauge [m] (unused by the law; kept for a uniform constructor).
         """
-        check_real("gauge_m", gauge_m, 0.0, None, low_open=True)
         self.params = params if params is not None else MorinParams()
         self.gauge_m = float(gauge_m)
         self.reset()

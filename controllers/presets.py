@@ -1,4 +1,4 @@
-"""Named parameter presets of the paper's Appendix A, and the validation helpers of all parameter dataclasses.
+"""Named parameter presets of the paper's Appendix A, and flat keys ↔ nested parameter dataclasses.
 
 Presets are flat dictionaries (``k2``, ``reference_speed_mps``, ``ekf_q_icr_std_m``...), the same keys a scenario file
 uses as overrides. Keys starting with ``ekf_`` address the controller's EKF parameters
@@ -11,17 +11,17 @@ uses as overrides. Keys starting with ``ekf_`` address the controller's EKF para
   Speeds and limits are choices for a THEMIS-like vehicle at walking pace (the paper gives none): v_r = 1 m/s
   (= HBZ's V_m), |v| ≤ 3 m/s, |ω| ≤ 1.5 rad/s.
 
-This module imports no controller so that the controller modules can use its helpers.
+This module imports no controller; the ranges of the parameters are declared on their fields (:mod:`.params`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 from collections.abc import Iterable, Mapping
 from typing import Any
 
+from tracksim_controllers.params import check_parameters
 from tracksim_controllers.types import InvalidParameter
 
 PRESET_NAMES = ("paper-sim", "paper-real")
@@ -157,48 +157,8 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# Validation helpers (used in the ``__post_init__`` of every parameter dataclass)
+# Names and flat dictionaries <-> nested parameter dataclasses
 # ---------------------------------------------------------------------------------------------------------------
-
-
-def _interval(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:
-    left = "(" if low_open or low is None else "["
-    right = ")" if high_open or high is None else "]"
-    return f"{left}{'-inf' if low is None else low}, {'inf' if high is None else high}{right}"
-
-
-def check_real(
-    name: str,
-    value: object,
-    low: float | None = None,
-    high: float | None = None,
-    *,
-    low_open: bool = False,
-    high_open: bool = False,
-    allow_inf: bool = False,
-) -> None:
-    """Raise :class:`InvalidParameter` unless ``value`` is a real number in the given interval.
-
-    Args:
-        name: Field name, quoted in the message.
-        value: The value to check.
-        low: Lower bound, or None for none.
-        high: Upper bound, or None for none.
-        low_open: Exclude ``low`` itself.
-        high_open: Exclude ``high`` itself.
-        allow_inf: Accept ±inf (within the bounds).
-    """
-    valid = _interval(low, high, low_open, high_open)
-    if not isinstance(value, numbers.Real) or isinstance(value, bool):
-        raise InvalidParameter(f"{name}={value!r} is not a number; valid range is {valid}")
-    number = float(value)
-    bad = math.isnan(number) or (math.isinf(number) and not allow_inf)
-    if low is not None:
-        bad = bad or number < low or (low_open and number == low)
-    if high is not None:
-        bad = bad or number > high or (high_open and number == high)
-    if bad:
-        raise InvalidParameter(f"{name}={value!r} is out of range; valid range is {valid}")
 
 
 def check_choice(name: str, value: object, choices: Iterable[str]) -> None:
@@ -208,11 +168,6 @@ def check_choice(name: str, value: object, choices: Iterable[str]) -> None:
         raise InvalidParameter(f"{name}={value!r} is not a valid choice; valid choices are {', '.join(choices)}")
 
 
-# ---------------------------------------------------------------------------------------------------------------
-# Flat dictionaries <-> nested parameter dataclasses
-# ---------------------------------------------------------------------------------------------------------------
-
-
 def _ekf_class(params_cls: type) -> type | None:
     for f in dataclasses.fields(params_cls):
         if f.name == "ekf":
@@ -220,13 +175,18 @@ def _ekf_class(params_cls: type) -> type | None:
     return None
 
 
-def flat_parameter_names(params_cls: type) -> list[str]:
-    """Flat keys accepted by :func:`build_params` for a controller parameter dataclass."""
-    names = [f.name for f in dataclasses.fields(params_cls) if f.name != "ekf"]
+def flat_parameter_fields(params_cls: type) -> list[tuple[str, dataclasses.Field]]:
+    """(flat key, dataclass field) of every parameter of a controller parameter dataclass, EKF fields last."""
+    keyed = [(f.name, f) for f in dataclasses.fields(params_cls) if f.name != "ekf"]
     ekf_cls = _ekf_class(params_cls)
     if ekf_cls is not None:
-        names += [EKF_PREFIX + f.name for f in dataclasses.fields(ekf_cls)]
-    return names
+        keyed += [(EKF_PREFIX + f.name, f) for f in dataclasses.fields(ekf_cls)]
+    return keyed
+
+
+def flat_parameter_names(params_cls: type) -> list[str]:
+    """Flat keys accepted by :func:`build_params` for a controller parameter dataclass."""
+    return [key for key, _ in flat_parameter_fields(params_cls)]
 
 
 def _coerce(value: object, default: object) -> object:
@@ -245,7 +205,8 @@ def build_params(params_cls: type, flat: Mapping[str, object], controller_name: 
         controller_name: For error messages.
 
     Raises:
-        InvalidParameter: on an unknown key or an invalid value (the message names key, value and valid set).
+        InvalidParameter: on an unknown key or a value outside its declared range or choices
+            (:func:`.params.check_parameters`; the message names key, value and valid set).
     """
     top_fields = {f.name: f for f in dataclasses.fields(params_cls) if f.name != "ekf"}
     ekf_cls = _ekf_class(params_cls)
@@ -266,11 +227,10 @@ def build_params(params_cls: type, flat: Mapping[str, object], controller_name: 
                 f"valid keys are {valid}"
             )
     if ekf_cls is not None:
-        try:
-            top["ekf"] = ekf_cls(**ekf)
-        except InvalidParameter as error:  # name the flat key the user wrote
-            raise InvalidParameter(EKF_PREFIX + str(error)) from error
-    return params_cls(**top)
+        top["ekf"] = ekf_cls(**ekf)
+    params = params_cls(**top)
+    check_parameters(params)
+    return params
 
 
 def preset_values(controller_name: str, preset: str) -> dict[str, Any]:

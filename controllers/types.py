@@ -17,7 +17,19 @@ from tracksim_controllers.conventions import PAPER_GAUGE_M, unicycle_to_tracks
 
 
 class InvalidParameter(ValueError):
-    """A controller or estimator parameter is outside its valid range."""
+    """A controller or estimator parameter is outside its valid range.
+
+    Attributes:
+        key: The flat parameter key (``k2``, ``ekf_q_icr_std_m``), or "" if the problem is not one key's.
+        value: The offending value.
+        rule: What is allowed, e.g. ``must be in (0, inf)``.
+    """
+
+    def __init__(self, message: str, *, key: str = "", value: object = None, rule: str = "") -> None:
+        super().__init__(message)
+        self.key = key
+        self.value = value
+        self.rule = rule or message
 
 
 @dataclass(frozen=True, slots=True)

@@ -129,7 +129,7 @@ def test_example_through_the_env_matches_tracksim_run(tmp_path: Path) -> None:
         for column in ("time_s", "x_m", "y_m", "yaw_rad", "meas_x_m", "s_m", "cross_track_error_m",
                        "heading_error_rad"):
             np.testing.assert_allclose(a.trajectory[column], b.trajectory[column], rtol=0, atol=1e-9)
-    reference = summary_rows(expected, scenario.path.build(), scenario.metrics)
+    reference = summary_rows(expected, scenario.build_course(), scenario.metrics)
     assert len(rows) == len(reference) == 3
     for row, ref in zip(rows, reference, strict=True):
         assert row.keys() == ref.keys()

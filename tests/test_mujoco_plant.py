@@ -71,8 +71,6 @@ def test_friction_and_resistance_overrides():
                         janosi=False)
     plant.step(1.0, 1.0, 0.1)
     assert np.allclose(plant.pad_friction, 0.4) and np.allclose(plant.pad_motion_resistance, 0.0)
-    with pytest.raises(ValueError, match="friction_override"):
-        MujocoPlant(None, friction_override=-1.0)
     with pytest.raises(ValueError, match="mud"):
         MujocoPlant(T.flat(half_size_m=5.0, resolution=5), materials={"mud": material("grass").replace(name="mud")})
 

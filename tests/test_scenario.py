@@ -137,7 +137,7 @@ def test_every_shipped_scenario_loads(file: Path) -> None:
     assert scenario.name == file.stem  # the name is what `tracksim list` and the output dir show
     assert scenario.description
     assert scenario.controllers
-    path = scenario.path.build()
+    path = scenario.build_course()
     assert path.length_m > 1.0
 
 
@@ -158,15 +158,15 @@ def test_paper_conditions_and_field_experiments_are_encoded() -> None:
         assert scenario.plant.kind == "mujoco"
         assert {c.preset for c in scenario.controllers} == {"paper-real"}
     transition = load_scenario(SCENARIOS_DIR / "transition.toml")
-    assert transition.plant.terrain.material == "concrete"
-    assert [r.material for r in transition.plant.terrain.regions] == ["loose-sand"]
+    assert transition.terrain.material == "concrete"
+    assert [r.material for r in transition.terrain.regions] == ["loose-sand"]
 
 
 def test_initial_offset_puts_the_vehicle_left_of_the_path(tmp_path: Path) -> None:
     data = mutated(KINEMATIC, "path", {"shape": "straight", "length_m": 5.0, "start": [1.0, 2.0, 0.7]})
     scenario = load_scenario(write(tmp_path, data))
-    path = scenario.path.build()
-    x, y, yaw = scenario.initial.pose_for(path)
+    path = scenario.build_course()
+    x, y, yaw = scenario.initial_pose(path)
     s, x_e, y_e, th_e = path.errors(x, y, yaw, 0.0, 1.0)
     assert y_e == pytest.approx(0.5, abs=1e-9) and x_e == pytest.approx(0.0, abs=1e-9)
     assert th_e == pytest.approx(0.0, abs=1e-9)
@@ -180,25 +180,25 @@ def test_waypoint_csv_is_read_relative_to_the_scenario_file(tmp_path: Path) -> N
     (sub / "course.csv").write_text("x_m,y_m\n0,0\n5,0\n10,2\n15,2\n", encoding="utf-8")
     data = mutated(KINEMATIC, "path", {"shape": "waypoints", "file": "courses/course.csv", "smooth": True})
     scenario = load_scenario(write(tmp_path, data))
-    assert scenario.path.points == ((0.0, 0.0), (5.0, 0.0), (10.0, 2.0), (15.0, 2.0))
-    path = scenario.path.build()
+    assert scenario.waypoints == ((0.0, 0.0), (5.0, 0.0), (10.0, 2.0), (15.0, 2.0))
+    path = scenario.build_course()
     assert path.pose_at(path.length_m)[:2] == pytest.approx((15.0, 2.0), abs=1e-6)
 
 
 def test_segments_path_matches_its_geometry(tmp_path: Path) -> None:
     data = mutated(KINEMATIC, "path", {"shape": "segments", "start": [0.0, 0.0, 0.0],
                                         "segments": [{"length_m": 4.0}, {"radius_m": 2.0, "angle_rad": math.pi / 2}]})
-    path = load_scenario(write(tmp_path, data)).path.build()
+    path = load_scenario(write(tmp_path, data)).build_course()
     assert path.length_m == pytest.approx(4.0 + math.pi, rel=1e-6)
     assert path.pose_at(path.length_m) == pytest.approx((6.0, 2.0, math.pi / 2), abs=1e-6)
 
 
 def test_mujoco_scenario_validates_terrain_and_material_changes(tmp_path: Path) -> None:
     scenario = load_scenario(write(tmp_path, MUJOCO))
-    assert scenario.plant.materials["dry-sand"].motion_resistance == 0.1
-    assert scenario.plant.materials["concrete"].motion_resistance != 0.1
-    assert scenario.plant.track_gauge_m > 0
-    terrain = scenario.plant.build_terrain(np.random.default_rng(0))
+    assert scenario.materials["dry-sand"].motion_resistance == 0.1
+    assert scenario.materials["concrete"].motion_resistance != 0.1
+    assert scenario.track_gauge_m > 0
+    terrain = scenario.build_terrain(np.random.default_rng(0))
     assert terrain.material_name_at(10.0, 0.0) == "concrete"
     assert terrain.material_name_at(-10.0, 0.0) == "dry-sand"
 

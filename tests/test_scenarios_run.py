@@ -85,7 +85,7 @@ def test_a_failing_run_stops_only_itself(tmp_path: Path, monkeypatch: pytest.Mon
                       ("hbz", 1): "finished"}
     failed = next(r for r in results if r.status == "error")
     assert failed.reason == "RuntimeError: simulated failure with two lines"
-    rows = {r["controller"]: r for r in summary_rows(results, scenario.path.build(), scenario.metrics)}
+    rows = {r["controller"]: r for r in summary_rows(results, scenario.build_course(), scenario.metrics)}
     assert rows["hbz"]["runs"] == 2 and rows["hbz"]["finished"] == 1
     assert math.isfinite(rows["hbz"]["cross_track_mrms_m"])
     assert "error" in rows["hbz"]["status"]
@@ -104,7 +104,7 @@ def test_a_diverging_run_is_reported_and_the_others_finish(tmp_path: Path) -> No
     status = {r.controller: r.status for r in results}
     assert status == {"morin": "diverged", "hbz": "finished"}
     assert "lost the path" in next(r for r in results if r.controller == "morin").reason
-    rows = {r["controller"]: r for r in summary_rows(results, scenario.path.build(), scenario.metrics)}
+    rows = {r["controller"]: r for r in summary_rows(results, scenario.build_course(), scenario.metrics)}
     assert rows["morin"]["finished"] == 0 and rows["hbz"]["finished"] == 1
     assert (tmp_path / "o" / "runs" / "morin_run0.csv").exists()
 
@@ -141,7 +141,7 @@ def test_table3_scenario_matches_the_reproduction(tmp_path: Path, controller: st
     ours = run_scenario(scenario, tmp_path, "off", controllers=[controller], runs=1, progress=False, plots=False)
     rec = reproduce.RECONSTRUCTIONS[reproduce.DEFAULT_RECONSTRUCTION]
     theirs = reproduce.run_cell(controller, "outward", rec, runs=1)
-    path = scenario.path.build()
+    path = scenario.build_course()
     assert summarize(ours, path) == summarize(theirs, path)
 
 

@@ -65,9 +65,3 @@ def test_track_speeds_reported_or_absent():
     rows = _drive(NavSensorConfig(noise=False), steps=3)
     assert rows[2][1].track_speeds_mps == (1.0, 1.2)
     assert _drive(NavSensorConfig(track_speed_source="none"), steps=2)[1][1].track_speeds_mps is None
-
-
-@pytest.mark.parametrize("key,value", [("rate_hz", 0.0), ("position_noise_m", -1.0), ("dropout_probability", 1.0)])
-def test_invalid_config_names_the_key(key, value):
-    with pytest.raises(ValueError, match=key):
-        NavSensorConfig(**{key: value})

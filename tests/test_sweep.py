@@ -104,7 +104,7 @@ ranges = { "sensors.position_noise_m" = [0.0, 0.05], "initial.offset_m" = [-1.0,
     # Latin hypercube: each of the n equal strata of each range holds exactly one point.
     assert sorted(np.floor(noise / 0.05 * 5).astype(int)) == [0, 1, 2, 3, 4]
     assert sorted(np.floor((offset + 1.0) / 2.0 * 5).astype(int)) == [0, 1, 2, 3, 4]
-    assert sweep.cells[0].scenario.sensors.nav.position_noise_m == pytest.approx(noise[0])
+    assert sweep.cells[0].scenario.sensors.position_noise_m == pytest.approx(noise[0])
 
 
 @pytest.mark.parametrize(("axes", "expected"), [
@@ -286,8 +286,8 @@ def test_transition_boundary_is_where_the_course_enters_the_region() -> None:
     sweep = load_sweep("transitions")  # a shipped sweep by name
     assert sweep.file == Path(__file__).resolve().parents[1] / "scenarios" / "sweeps" / "transitions.toml"
     for cell in sweep.cells[:: len(sweep.cells) // 4]:
-        path = cell.scenario.path.build()
-        (boundary,) = region_boundaries_along(path, cell.scenario.plant.terrain)
+        path = cell.scenario.build_course()
+        (boundary,) = region_boundaries_along(path, cell.scenario.terrain)
         x, _, _ = path.pose_at(boundary)
         assert abs(x) < 0.05  # the half plane x >= 0 of transitions-base.toml
         assert boundary == pytest.approx(15.0 if cell.values["description"] == "straight" else 6.0 + 8.0 * math.asin(

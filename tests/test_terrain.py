@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import tomllib
 
 import mujoco
 import numpy as np
@@ -119,7 +118,7 @@ def test_runtime_hfield_write_matches(rough: T.Terrain) -> None:
 
 
 def test_hfield_z_range_must_contain_the_heights(rough: T.Terrain) -> None:
-    with pytest.raises(ValueError, match=r"z_range_m\[1\]: 0\.1 is out of range"):
+    with pytest.raises(ValueError, match=r"z_range_m: \(-2, 0\.1\) does not contain the heights"):
         T.hfield_arrays(rough, z_range_m=(-2.0, 0.1))
 
 
@@ -327,15 +326,6 @@ def test_regions_paint_in_order_and_lookup_is_vectorised() -> None:
     assert half.material_name_at(-1.0, 0.0) == "concrete" and half.material_name_at(1.0, 0.0) == "grass"
 
 
-def test_unknown_material_is_rejected() -> None:
-    with pytest.raises(ValueError, match=r"material: 'mud' is not a known material \(choices: concrete"):
-        T.flat(material="mud")
-    with pytest.raises(ValueError, match=r"^disc\.material: 'lava' is not a known material"):
-        T.Disc("lava", (0.0, 0.0), 1.0)
-    with pytest.raises(ValueError, match=r"^disc\.radius_m: 0 is out of range \(must be > 0\)"):
-        T.Disc("grass", (0.0, 0.0), 0.0)
-
-
 # --- mesh --------------------------------------------------------------------------------------------------------
 
 
@@ -371,125 +361,6 @@ def test_mesh_triangles_follow_mujoco_diagonal() -> None:
     # MuJoCo's triangles both contain the high diagonal: each centroid is at height 2/3
     np.testing.assert_allclose(centroids[:, 2], 2.0 / 3.0, atol=1e-6)
     np.testing.assert_allclose(terrain.height_at(centroids[:, 0], centroids[:, 1]), 2.0 / 3.0, atol=1e-6)
-
-
-# --- specs -------------------------------------------------------------------------------------------------------
-
-
-SCENARIO_TOML = """
-[terrain]
-kind = "fractal"
-half_size_m = [20.0, 10.0]
-resolution = [81, 41]
-amplitude_m = 0.1
-wavelength_m = 3.0
-material = "dry-sand"
-
-[[terrain.features]]
-kind = "slope"
-angle_rad = 0.1
-start_x_m = 2.0
-end_x_m = 8.0
-
-[[terrain.features]]
-kind = "bump"
-height_m = 0.3
-center_xy_m = [-5.0, 2.0]
-radius_m = 1.5
-
-[[terrain.regions]]
-shape = "half_plane"
-material = "loose-sand"
-point_xy_m = [5.0, 0.0]
-"""
-
-
-def test_spec_from_toml_builds_the_same_terrain_as_the_builders() -> None:
-    table = tomllib.loads(SCENARIO_TOML)["terrain"]
-    built = T.build(T.TerrainSpec.from_dict(table), np.random.default_rng(9))
-    manual = T.fractal(
-        np.random.default_rng(9), half_size_m=(20.0, 10.0), resolution=(81, 41), amplitude_m=0.1, wavelength_m=3.0
-    )
-    manual = T.with_bump(T.with_slope(manual, 0.1, 2.0, 8.0), 0.3, (-5.0, 2.0), 1.5)
-    np.testing.assert_array_equal(built.heights_m, manual.heights_m)
-    assert built.material_name_at(4.9, 0.0) == "dry-sand" and built.material_name_at(5.3, 0.0) == "loose-sand"
-    again = T.build(T.TerrainSpec(**table), np.random.default_rng(9))  # nested tables also work directly
-    np.testing.assert_array_equal(built.heights_m, again.heights_m)
-    np.testing.assert_array_equal(built.material_index, again.material_index)
-    assert T.TerrainSpec(**table) == T.TerrainSpec.from_dict(table)
-
-
-@pytest.mark.parametrize(
-    ("table", "message"),
-    [
-        ({"kind": "hills"}, "terrain.kind: 'hills' is not a valid choice (choices: flat, fractal)"),
-        (
-            {"kind": "fractal", "amplitude_m": -0.3, "wavelength_m": 4.0},
-            "terrain.amplitude_m: -0.3 is out of range (must be >= 0)",
-        ),
-        ({"kind": "fractal", "amplitude_m": 0.1, "wavelength_m": 0.1}, "terrain.wavelength_m: 0.1 is out of range"),
-        ({"kind": "fractal", "amplitude_m": 0.1}, "terrain.wavelength_m: is required for kind 'fractal'"),
-        (
-            {"kind": "fractal", "amplitude_m": 0.1, "wavelength_m": 4.0, "roughness_beta": 0.5},
-            "terrain.roughness_beta: 0.5 is out of range (must be in (1, 6])",
-        ),
-        ({"amplitude_m": 0.1}, "terrain.amplitude_m: is not used by kind 'flat'"),
-        ({"half_size_m": 0.0}, "terrain.half_size_m (x): 0 is out of range (must be > 0)"),
-        ({"resolution": 1}, "terrain.resolution (x): 1 is out of range (must be in [2, 4096])"),
-        ({"material": "mud"}, "terrain.material: 'mud' is not a known material"),
-        ({"colour": "red"}, "terrain.colour: unknown key (valid keys: kind, half_size_m"),
-        (
-            {"features": [{"kind": "bump", "height_m": 0.1, "center_xy_m": [0, 0], "radius_m": -1.0}]},
-            "terrain.features[0].radius_m: -1 is out of range (must be > 0)",
-        ),
-        (
-            {"features": [{"kind": "slope", "angle_rad": 0.1}]},
-            "terrain.features[0].start_x_m: is required for kind 'slope'",
-        ),
-        (
-            {"features": [{"kind": "slope", "angle_rad": 0.1, "start_x_m": 0.0, "radius_m": 2.0}]},
-            "terrain.features[0].radius_m: is not used by kind 'slope'",
-        ),
-        ({"features": [{"kind": "ramp"}]}, "terrain.features[0].kind: 'ramp' is not a valid choice"),
-        ({"features": [{"height_m": 1.0}]}, "terrain.features[0].kind: is required"),
-        (
-            {"regions": [{"shape": "disc", "material": "grass", "center_xy_m": [0, 0]}]},
-            "terrain.regions[0].radius_m: is required for shape 'disc'",
-        ),
-        (
-            {"regions": [{"shape": "rectangle", "material": "grass", "min_xy_m": [0, 0], "max_xy_m": [1, -1]}]},
-            "terrain.regions[0].max_xy_m: [1.0, -1.0] is out of range",
-        ),
-        ({"regions": [{"shape": "half_plane", "point_xy_m": [0, 0]}]}, "terrain.regions[0].material: is required"),
-        (
-            {"regions": [{"shape": "disc", "material": "grass", "center_xy_m": [0, 0], "radius_m": 0.0}]},
-            "terrain.regions[0].radius_m: 0 is out of range (must be > 0)",
-        ),
-        # a missing key is reported before an out-of-range value; of two bad values, width before depth
-        (
-            {"features": [{"kind": "slope", "angle_rad": 2.0}]},
-            "terrain.features[0].start_x_m: is required for kind 'slope'",
-        ),
-        (
-            {"features": [{"kind": "trench", "depth_m": -0.1, "x_m": 0.0, "width_m": 0.0}]},
-            "terrain.features[0].width_m: 0 is out of range (must be > 0)",
-        ),
-    ],
-)
-def test_spec_validation_messages(table: dict, message: str) -> None:
-    with pytest.raises(ValueError) as error:
-        T.TerrainSpec.from_dict(table)
-    assert str(error.value).startswith(message), str(error.value)
-
-
-def test_direct_spec_validation_and_defaults() -> None:
-    with pytest.raises(ValueError, match=r"^terrain\.amplitude_m: -0\.3 is out of range \(must be >= 0\)$"):
-        T.TerrainSpec(kind="fractal", amplitude_m=-0.3, wavelength_m=4.0)
-    spec = T.TerrainSpec(kind="fractal", amplitude_m=0.1, wavelength_m=4.0)
-    assert (spec.resolution, spec.material, spec.roughness_beta) == (256, "dry-sand", 2.4)
-    assert T.TerrainSpec().material == "concrete"
-    with pytest.raises(ValueError, match="rng"):
-        T.build(spec)
 
 
 def test_rough_course_is_level_at_the_start_and_seeded() -> None:

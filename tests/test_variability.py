@@ -95,8 +95,12 @@ def test_outages_have_the_configured_rate_and_mean_length():
 
 @pytest.mark.parametrize("key", ["position_error_correlation_s", "outage_mean_duration_s"])
 def test_invalid_field_error_config_names_the_key(key):
-    with pytest.raises(ValueError, match=key):
-        NavSensorConfig(**{key: 0.0})
+    from test_scenario import KINEMATIC
+
+    from tracksim.experiments.scenario import ScenarioError, load_scenario_data
+
+    with pytest.raises(ScenarioError, match=rf"sensors\.{key}: 0\.0 — must be in \(0, "):
+        load_scenario_data({**KINEMATIC, "sensors": {key: 0.0}}, "s.toml")
 
 
 def test_soil_field_has_the_configured_correlation_length_and_variation():
@@ -194,13 +198,16 @@ def test_source_streams_are_distinct_and_reproducible():
 
 
 def test_start_pose_spread_has_the_configured_sigma():
-    from tracksim.core.paths import Course
-    from tracksim.experiments.scenario import InitialSpec
+    from test_scenario import KINEMATIC
 
-    spec = InitialSpec(offset_m=1.0, jitter_position_m=0.3, jitter_yaw_rad=0.1)
+    from tracksim.core.paths import Course
+    from tracksim.experiments.scenario import load_scenario_data
+
+    data = {**KINEMATIC, "initial": {"offset_m": 1.0, "jitter_position_m": 0.3, "jitter_yaw_rad": 0.1}}
+    spec = load_scenario_data(data, "jitter.toml")
     path = Course.straight(10.0)
-    poses = np.array([spec.pose_for(path, np.random.default_rng(s)) for s in range(2000)])
-    nominal = spec.pose_for(path, None)
+    poses = np.array([spec.initial_pose(path, np.random.default_rng(s)) for s in range(2000)])
+    nominal = spec.initial_pose(path, None)
     assert poses[:, :2].std(axis=0) == pytest.approx([0.3, 0.3], rel=0.08)
     assert poses[:, 2].std() == pytest.approx(0.1, rel=0.08)
     assert poses.mean(axis=0) == pytest.approx(nominal, abs=0.03)

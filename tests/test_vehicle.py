@@ -108,8 +108,6 @@ def test_material_registry():
     with pytest.raises(ValueError, match="dry-sand"):
         material("mud")
     assert material("concrete").replace(friction=0.4).friction == 0.4
-    with pytest.raises(ValueError, match="friction"):
-        material("concrete").replace(friction=-1.0)
     assert all(m.source for m in MATERIALS.values())
 
 

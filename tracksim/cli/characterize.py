@@ -4,14 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from tracksim.cli.common import (
-    EXIT_OK,
-    UsageError,
-    check_json_target,
-    nonnegative_float,
-    positive_float,
-    write_json_file,
-)
+from tracksim.cli.common import EXIT_OK, UsageError, check_json_target, schema_option, write_json_file
 
 HELP = "ICRs and slip of the MuJoCo vehicle on one material"
 
@@ -22,10 +15,12 @@ def add_arguments(char: argparse.ArgumentParser) -> None:
     char.add_argument("--material", required=True, metavar="NAME",
                       help=f"terrain material: {', '.join(MATERIALS)}")
     char.add_argument("--json", metavar="FILE", help="also write the report as JSON")
-    char.add_argument("--friction", type=positive_float, metavar="MU", help="override the friction coefficient")
-    char.add_argument("--motion-resistance", type=nonnegative_float, metavar="F",
-                      help="override the motion resistance coefficient")
-    char.add_argument("--timestep", type=positive_float, metavar="S", help="physics time step [s]")
+    char.add_argument("--friction", type=schema_option(float, "MujocoPlant", "friction_override"), metavar="MU",
+                      help="override the friction coefficient")
+    char.add_argument("--motion-resistance", type=schema_option(float, "MujocoPlant", "motion_resistance_override"),
+                      metavar="F", help="override the motion resistance coefficient")
+    char.add_argument("--timestep", type=schema_option(float, "MujocoPlant", "timestep_s"), metavar="S",
+                      help="physics time step [s]")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -36,8 +31,6 @@ def main(args: argparse.Namespace) -> int:
     if args.material not in MATERIALS:
         raise UsageError(f"tracksim characterize: --material: {args.material!r} is unknown; choose one of "
                          f"{', '.join(MATERIALS)}")
-    if args.timestep is not None and args.timestep > 0.01:
-        raise UsageError(f"tracksim characterize: --timestep: {args.timestep} must be ≤ 0.01 s")
     try:
         report = characterize_module.characterize(args.material, friction=args.friction,
                                                   motion_resistance=args.motion_resistance,

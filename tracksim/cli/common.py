@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from collections.abc import Callable
 from pathlib import Path as FsPath
@@ -27,9 +26,9 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
 
 
-def option_type(convert: type, violated: Callable[[Any], str | None]) -> Callable[[str], Any]:
+def option_type(convert: type, violated: Callable[[Any], str | None], ruled: bool = False) -> Callable[[str], Any]:
     """An argparse ``type``: ``convert`` the text (``int`` or ``float``), then reject it if ``violated(value)``
-    names a rule (``"a finite number > 0"``)."""
+    names a rule (``"a finite number > 0"``; with ``ruled``, a whole reason such as ``"must be in [1, 1000]"``)."""
 
     def parse(text: str) -> Any:
         try:
@@ -39,29 +38,29 @@ def option_type(convert: type, violated: Callable[[Any], str | None]) -> Callabl
             raise argparse.ArgumentTypeError(f"{text!r} is not {kind}") from None
         rule = violated(value)
         if rule:
-            raise argparse.ArgumentTypeError(f"{value} must be {rule}")
+            raise argparse.ArgumentTypeError(f"{value} {rule}" if ruled else f"{value} must be {rule}")
         return value
 
     return parse
 
 
-def outside_scenario_interval(name: str) -> Callable[[int], str | None]:
-    """The rule of the loader's ``scenario.<name>``, so ``--runs``/``--seed`` match the file's keys."""
+def schema_option(convert: type, table: str, key: str) -> Callable[[str], Any]:
+    """An argparse ``type`` whose rule is the scenario schema's field ``key`` of ``table`` (``"ScenarioFile"``,
+    ``"MujocoPlant"``), so an option and the file key it stands for accept the same values."""
 
-    def violated(value: int) -> str | None:
-        from tracksim.experiments import scenario  # when parsing, not at import: `tracksim --help` stays fast
+    def violated(value: Any) -> str | None:
+        # imported when parsing, not at import: `tracksim --help` stays fast
+        from tracksim.experiments import schema
+        from tracksim.experiments.load import check_option
 
-        interval = getattr(scenario, name)
-        return None if value in interval else f"in {interval.text}"
+        return check_option(getattr(schema, table), key, value)
 
-    return violated
+    return option_type(convert, violated, ruled=True)
 
 
-runs_option = option_type(int, outside_scenario_interval("RUNS_INTERVAL"))
-seed_option = option_type(int, outside_scenario_interval("SEED_INTERVAL"))
+runs_option = schema_option(int, "ScenarioFile", "runs")
+seed_option = schema_option(int, "ScenarioFile", "seed")
 workers_option = option_type(int, lambda value: None if 1 <= value <= 1024 else "in [1, 1024]")
-positive_float = option_type(float, lambda value: None if 0 < value < math.inf else "a finite number > 0")
-nonnegative_float = option_type(float, lambda value: None if 0 <= value < math.inf else "a finite number ≥ 0")
 
 
 def err(message: str) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from tracksim.cli.common import EXIT_OK, UsageError, option_type, positive_float, progress_callback, seed_option
+from tracksim.cli.common import EXIT_OK, UsageError, option_type, progress_callback, schema_option, seed_option
 
 HELP = "replicate the paper's field experiments (Tables 4–5) and check the field values against the spread"
 
@@ -29,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"switch a source off (repeatable; ablation): {', '.join(SOURCES)}")
     parser.add_argument("--seed", type=seed_option, default=0, metavar="S", help="root seed (default 0)")
     parser.add_argument("--jobs", type=_count, default=None, metavar="J", help="processes (default: all cores)")
-    parser.add_argument("--max-time", type=positive_float, default=None, metavar="S",
+    parser.add_argument("--max-time", type=schema_option(float, "Stop", "timeout_s"), default=None, metavar="S",
                         help="cap on each run's simulated time [s] (smoke tests; the metrics are then partial)")
 
 

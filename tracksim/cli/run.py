@@ -21,9 +21,9 @@ from tracksim.cli.common import (
     EXIT_OK,
     UsageError,
     err,
-    positive_float,
     runs_option,
     scenario_argument,
+    schema_option,
     seed_option,
     workers_option,
 )
@@ -44,7 +44,7 @@ def add_arguments(run: argparse.ArgumentParser) -> None:
     run.add_argument("--out", metavar="DIR", help="output directory (default runs/<scenario>-<YYYYmmdd-HHMMSS>)")
     run.add_argument("--rerun", nargs="+", metavar="MODE", default=["save"],
                      help="save (default: DIR/recording.rrd) | spawn | connect [URL] | off")
-    run.add_argument("--max-time", type=positive_float, metavar="SECONDS",
+    run.add_argument("--max-time", type=schema_option(float, "Stop", "timeout_s"), metavar="SECONDS",
                      help="cap the simulated time of each run [s] (quick looks)")
     run.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     run.add_argument("--overwrite", action="store_true",
@@ -98,7 +98,7 @@ def main(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         err(f"tracksim: interrupted; the finished runs are in {out_dir} ({', '.join(_written(out_dir))})")
         return EXIT_INTERRUPTED
-    print(format_summary_table(summary_rows(results, scenario.path.build(), scenario.metrics)))
+    print(format_summary_table(summary_rows(results, scenario.build_course(), scenario.metrics)))
     unfinished = [r for r in results if r.status != "finished"]
     for r in unfinished:
         print(f"  {r.controller} run {r.run_index}: {r.status}: {r.reason}")

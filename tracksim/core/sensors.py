@@ -47,7 +47,7 @@ from tracksim.core.plant import PlantState
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class NavSensorConfig:
-    """Navigation-sensor parameters.
+    """Navigation-sensor parameters (their ranges are declared and checked by the scenario schema's [sensors]).
 
     Attributes:
         rate_hz: Pose sample rate [Hz]; a control loop faster than this holds the last pose.
@@ -90,29 +90,6 @@ class NavSensorConfig:
         """Whether any of the GNSS/INS field errors (module docstring) is on."""
         return self.noise and (self.position_error_sigma_m > 0 or self.heading_bias_sigma_rad > 0
                                or self.heading_drift_sigma_rad > 0 or self.outage_rate_hz > 0)
-
-    def __post_init__(self) -> None:
-        rules = {
-            "rate_hz": (self.rate_hz > 0, "must be > 0"),
-            "position_noise_m": (self.position_noise_m >= 0, "must be >= 0"),
-            "yaw_noise_rad": (self.yaw_noise_rad >= 0, "must be >= 0"),
-            "yaw_rate_noise_radps": (self.yaw_rate_noise_radps >= 0, "must be >= 0"),
-            "latency_s": (self.latency_s >= 0, "must be >= 0"),
-            "dropout_probability": (0 <= self.dropout_probability < 1, "must be in [0, 1)"),
-            "track_speed_noise_mps": (self.track_speed_noise_mps >= 0, "must be >= 0"),
-            "position_error_sigma_m": (self.position_error_sigma_m >= 0, "must be >= 0"),
-            "position_error_correlation_s": (self.position_error_correlation_s > 0, "must be > 0"),
-            "heading_bias_sigma_rad": (self.heading_bias_sigma_rad >= 0, "must be >= 0"),
-            "heading_drift_sigma_rad": (self.heading_drift_sigma_rad >= 0, "must be >= 0"),
-            "heading_drift_correlation_s": (self.heading_drift_correlation_s > 0, "must be > 0"),
-            "outage_rate_hz": (self.outage_rate_hz >= 0, "must be >= 0"),
-            "outage_mean_duration_s": (self.outage_mean_duration_s > 0, "must be > 0"),
-        }
-        for key, (ok, rule) in rules.items():
-            if not ok:
-                raise ValueError(f"{key}: {getattr(self, key)!r} is out of range ({rule})")
-        if self.track_speed_source not in ("measured", "none"):
-            raise ValueError(f"track_speed_source: {self.track_speed_source!r} must be 'measured' or 'none'")
 
 
 class NavSensor:

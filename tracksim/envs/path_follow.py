@@ -148,7 +148,7 @@ class PathFollowEnv(gym.Env[npt.NDArray[np.float64], npt.NDArray[np.float64]]):
         self.weights = (cross_track_weight, heading_weight, divergence_penalty)
         self.render_mode = render_mode
         self._render_size = (render_height, render_width)
-        self.course = self.scenario.path.build()
+        self.course = self.scenario.build_course()
         self.loop_config = loop_config(self.scenario, max_time_s)
         self.terrain = build_terrain(self.scenario, self.scenario.seed if root_seed is None else root_seed)
         limits = [max_speed_mps, max_yaw_rate_radps if action_type == "unicycle" else max_speed_mps]
@@ -164,8 +164,8 @@ class PathFollowEnv(gym.Env[npt.NDArray[np.float64], npt.NDArray[np.float64]]):
               ) -> tuple[npt.NDArray[np.float64], dict[str, Any]]:
         super().reset(seed=seed)
         self.run_seed = int(seed) if seed is not None else int(self.np_random.integers(0, 2**32))
-        plant = self.scenario.plant.build(self.terrain)
-        sensor = self.scenario.sensors.build(np.random.default_rng(self.run_seed))
+        plant = self.scenario.build_plant(self.terrain)
+        sensor = self.scenario.build_sensor(np.random.default_rng(self.run_seed))
         start = initial_pose(self.scenario, self.course, self.run_seed)
         self.loop = ClosedLoop(plant, self.course, sensor, start, self.loop_config)
         self._meas_s_hint = self.loop.errors[0]

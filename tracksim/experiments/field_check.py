@@ -144,14 +144,10 @@ def _terrain(scenario: Any, seed: int, variability: Variability) -> Any:
 
     if variability.roughness_class is None:
         return build_terrain(scenario, seed)
-    spec = scenario.plant.terrain
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(TERRAIN_SPAWN_KEY,)))
-    ground = T.build(dataclasses.replace(spec, features=()), rng)
-    ground = T.with_iso8608_roughness(ground, source_rng(seed, "roughness"), variability.roughness_class,
-                                      longest_wavelength_m=variability.roughness_longest_wavelength_m)
-    for feature in spec.features:
-        ground = feature.apply(ground)
-    return ground
+    return scenario.build_terrain(rng, roughen=lambda ground: T.with_iso8608_roughness(
+        ground, source_rng(seed, "roughness"), variability.roughness_class,
+        longest_wavelength_m=variability.roughness_longest_wavelength_m))
 
 
 def _median_second_half(values: np.ndarray) -> float:
@@ -191,22 +187,21 @@ def replicate(experiment: str, seed: int, variability: Variability = Variability
     from tracksim.core.sensors import NavSensor
     from tracksim.core.sim import run_closed_loop
     from tracksim.experiments.runner import initial_pose, loop_config
+    from tracksim.experiments.scenario import with_overrides
     from tracksim.physics.soil import SoilField
 
     cpu_start = time.process_time()
     spec = EXPERIMENTS[experiment]
     scenario = _scenario(spec)
-    path = scenario.path.build()
+    path = scenario.build_course()
     ground = _terrain(scenario, seed, variability)
     soil = (SoilField(variability.soil, (ground.half_size_x_m, ground.half_size_y_m), source_rng(seed, "soil-field"))
             if variability.soil.active else None)
-    initial = scenario.initial
-    if variability.start_position_sigma_m is not None:
-        initial = dataclasses.replace(initial, jitter_position_m=variability.start_position_sigma_m)
-    if variability.start_yaw_sigma_rad is not None:
-        initial = dataclasses.replace(initial, jitter_yaw_rad=variability.start_yaw_sigma_rad)
-    scenario = dataclasses.replace(scenario, initial=initial)
-    nav = dataclasses.replace(scenario.sensors.nav, **variability.nav)
+    start_spread = {"initial.jitter_position_m": variability.start_position_sigma_m,
+                    "initial.jitter_yaw_rad": variability.start_yaw_sigma_rad}
+    scenario = with_overrides(scenario, {k: v for k, v in start_spread.items() if v is not None},
+                              source=f"field-check {experiment}")
+    nav = dataclasses.replace(scenario.sensor_config(), **variability.nav)
     loop = loop_config(scenario, max_time_s)
     by_controller: dict[str, list[Any]] = {c.name: [] for c in scenario.controllers}
     cpu_by_controller = dict.fromkeys(by_controller, 0.0)
@@ -214,7 +209,7 @@ def replicate(experiment: str, seed: int, variability: Variability = Variability
         pose = initial_pose(scenario, path, run_seed)
         for controller_spec in scenario.controllers:
             cpu_run = time.process_time()
-            plant = scenario.plant.build(ground, soil=soil, drive_errors=variability.drive,
+            plant = scenario.build_plant(ground, soil=soil, drive_errors=variability.drive,
                                          rng=source_rng(run_seed, "drive-errors"))
             controller = controller_spec.build(plant.gauge_m)
             sensor = NavSensor(nav, np.random.default_rng(run_seed))

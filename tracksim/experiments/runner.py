@@ -40,7 +40,9 @@ import numpy as np
 from tracksim.core import seeding
 from tracksim.core.seeding import run_seeds
 from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
-from tracksim.experiments.scenario import RUNS_INTERVAL, SEED_INTERVAL, PlantSpec, Scenario, ScenarioError
+from tracksim.experiments import schema
+from tracksim.experiments.load import check_option
+from tracksim.experiments.scenario import Scenario, ScenarioError
 from tracksim.output.files import write_json, write_run_csv, write_runs_index, write_summary
 
 if TYPE_CHECKING:
@@ -160,24 +162,24 @@ def loop_config(scenario: Scenario, max_time_s: float | None = None) -> Any:
 
 def build_terrain(scenario: Scenario, root_seed: int) -> Any:
     """The scenario's terrain, from the root seed's own SeedSequence child (the same for every run)."""
-    return scenario.plant.build_terrain(
+    return scenario.build_terrain(
         np.random.default_rng(np.random.SeedSequence(root_seed, spawn_key=(TERRAIN_SPAWN_KEY,))))
 
 
 def initial_pose(scenario: Scenario, path: Any, run_seed: int) -> np.ndarray:
     """Start pose (x [m], y [m], yaw [rad]) of the run with seed ``run_seed`` (its own SeedSequence child)."""
-    return scenario.initial.pose_for(
+    return scenario.initial_pose(
         path, np.random.default_rng(np.random.SeedSequence(run_seed, spawn_key=(_INITIAL_SPAWN_KEY,))))
 
 
-def vehicle_geometry(plant: PlantSpec) -> VehicleGeometry:
+def vehicle_geometry(scenario: Scenario) -> VehicleGeometry:
     """What to draw of the vehicle in Rerun: the MuJoCo vehicle's geoms, or the default boxes at the gauge."""
     from tracksim.output.recording import VehicleGeometry
     from tracksim.physics.vehicle import visual_geoms
 
-    p = plant.vehicle_params
+    p = scenario.vehicle_params
     if p is None:
-        return VehicleGeometry(gauge_m=plant.track_gauge_m)
+        return VehicleGeometry(gauge_m=scenario.track_gauge_m)
     hull_bottom, hull_top = p.hull_z_extent_m
     return VehicleGeometry(
         hull_half_size_m=(0.5 * p.hull_length_m, 0.5 * p.hull_width_m, 0.5 * (hull_top - hull_bottom)),
@@ -232,10 +234,10 @@ def run_scenario(
     specs = select_controllers(scenario, controllers)
     n_runs = scenario.runs if runs is None else runs
     root_seed = scenario.seed if seed is None else seed
-    if n_runs not in RUNS_INTERVAL:
-        raise ScenarioError(scenario.file, "runs", n_runs, f"must be in {RUNS_INTERVAL.text}")
-    if root_seed not in SEED_INTERVAL:
-        raise ScenarioError(scenario.file, "seed", root_seed, f"must be in {SEED_INTERVAL.text}")
+    for key, value in (("runs", n_runs), ("seed", root_seed)):
+        problem = check_option(schema.ScenarioFile, key, value)
+        if problem:
+            raise ScenarioError(scenario.file, key, value, problem)
     if max_time_s is not None and not max_time_s > 0:
         raise ValueError(f"max_time_s: {max_time_s!r} must be > 0")
     out = FsPath(out_dir)
@@ -252,8 +254,9 @@ def run_scenario(
         "seed": root_seed, "run_seeds": seeds, "runs": n_runs, "controllers": [s.name for s in specs],
         "max_time_s": max_time_s, "rerun": rerun_mode, "git": _git_hash(), "versions": _versions(),
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "command": sys.argv, "status": "running",
-        "plant": scenario.plant, "path": dataclasses.replace(scenario.path, points=None),
-        "initial": scenario.initial, "sensors": scenario.sensors.nav, "loop": loop, "metrics": scenario.metrics,
+        **{table: getattr(scenario.spec, table).model_dump(by_alias=True)
+           for table in ("plant", "terrain", "path", "initial", "sensors") if getattr(scenario.spec, table)},
+        "loop": loop, "metrics": scenario.metrics,
         "overrides": {s.name: {"preset": s.preset, **s.overrides} for s in specs},
     }
     write_json(out / "meta.json", _jsonable(meta))
@@ -269,7 +272,7 @@ def run_scenario(
         # and the summary do not depend on the number of workers.
         arrived: dict[int, RunResult] = {}
         try:
-            log.log_scene(path, terrain, vehicle_geometry(scenario.plant))
+            log.log_scene(path, terrain, vehicle_geometry(scenario))
             for index, result in run_parallel(run_task, tasks, workers=workers):
                 write_run_csv(out, result)
                 arrived[index] = result
@@ -342,7 +345,7 @@ def scenario_world(scenario: Scenario, root_seed: int) -> tuple[Any, Any]:
     root seed (spawn key :data:`TERRAIN_SPAWN_KEY`). Cached for the last (scenario, seed) of this process."""
     key = pickle.dumps((scenario, root_seed))
     if key not in _WORLD_CACHE:
-        world = (scenario.path.build(), build_terrain(scenario, root_seed))
+        world = (scenario.build_course(), build_terrain(scenario, root_seed))
         _WORLD_CACHE.clear()
         _WORLD_CACHE[key] = world
     return _WORLD_CACHE[key]
@@ -358,9 +361,9 @@ def run_task(task: RunTask) -> RunResult:
         spec = next(c for c in scenario.controllers if c.name == task.controller)
         path, terrain = scenario_world(scenario, task.root_seed)
         start_pose = initial_pose(scenario, path, run_seed)
-        plant = scenario.plant.build(terrain)
+        plant = scenario.build_plant(terrain)
         controller = spec.build(plant.gauge_m)
-        sensor = scenario.sensors.build(np.random.default_rng(run_seed))
+        sensor = scenario.build_sensor(np.random.default_rng(run_seed))
         return run_closed_loop(plant, controller, path, sensor, start_pose, loop_config(scenario, task.max_time_s),
                                run_index=task.run_index, seed=run_seed, controller_name=spec.name)
     except KeyboardInterrupt:

@@ -50,14 +50,12 @@ A restart with the same ``--out`` runs only the (cell, controller, seed) whose r
 
 from __future__ import annotations
 
-import copy
 import itertools
 import json
 import math
-import re
 import sys
 import tomllib
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path as FsPath
 from typing import Any
@@ -65,13 +63,14 @@ from typing import Any
 import numpy as np
 
 from tracksim.core import seeding
+from tracksim.experiments.build import region_object
 from tracksim.experiments.runner import RunTask, run_task, scenario_world
 from tracksim.experiments.scenario import (
     SCENARIOS_DIR,
     Scenario,
     ScenarioError,
     load_scenario,
-    load_scenario_data,
+    with_overrides,
 )
 from tracksim.experiments.sweep_results import RUN_METRICS, metric_names
 
@@ -96,73 +95,7 @@ RECOVERY_TOLERANCE_M = 0.1
 # Overrides by dotted key
 # ---------------------------------------------------------------------------------------------------------------
 
-_PART = re.compile(r"([^.\[\]]+)((?:\[\d+\])*)")
-
-
-def _key_parts(key: str) -> list[str | int]:
-    """``"terrain.regions[0].material"`` → ``["terrain", "regions", 0, "material"]``; ValueError if malformed."""
-    parts: list[str | int] = []
-    for piece in key.split("."):
-        match = _PART.fullmatch(piece)
-        if match is None:
-            raise ValueError("not a dotted key (name.name[index]...)")
-        parts.append(match.group(1))
-        parts.extend(int(i) for i in re.findall(r"\[(\d+)\]", match.group(2)))
-    return parts
-
-
-def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
-    """Set ``key`` in the nested TOML ``data``, creating missing tables (the loader then judges them)."""
-    parts = _key_parts(key)
-    node: Any = data
-    for i, part in enumerate(parts[:-1]):
-        following = parts[i + 1]
-        if isinstance(part, int):
-            if not isinstance(node, list) or part >= len(node):
-                raise ValueError(f"index [{part}] is not in the base scenario")
-            node = node[part]
-            continue
-        if not isinstance(node, dict):
-            raise ValueError(f"{part!r} is inside a value, not a table")
-        if part not in node:
-            node[part] = {} if isinstance(following, str) else []
-        node = node[part]
-    last = parts[-1]
-    if isinstance(last, int):
-        if not isinstance(node, list) or last >= len(node):
-            raise ValueError(f"index [{last}] is not in the base scenario")
-        node[last] = value
-    elif isinstance(node, dict):
-        node[last] = value
-    else:
-        raise ValueError(f"{last!r} is inside a value, not a table")
-
-
-def with_overrides(scenario: Scenario, overrides: Mapping[str, Any], source: str | FsPath | None = None) -> Scenario:
-    """The scenario with ``{"dotted.key": value}`` changed, validated again by the loader.
-
-    Args:
-        scenario: A loaded scenario (its file is read again: the overrides apply to what the file says).
-        overrides: Dotted keys of the scenario file (``terrain.amplitude_m``, ``materials.dry-sand.friction``,
-            ``controllers.hbz.k2``, ``terrain.regions[0].material``) and their new values.
-        source: The file to name in errors (the sweep file); default the scenario's.
-
-    Raises:
-        ScenarioError: a bad key or value, as the loader words it, naming ``source``.
-    """
-    named = str(source if source is not None else scenario.file)
-    with scenario.file.open("rb") as handle:
-        data = tomllib.load(handle)
-    data = copy.deepcopy(data)
-    for key, value in overrides.items():
-        try:
-            _set_dotted(data, key, copy.deepcopy(value))
-        except ValueError as exc:
-            raise ScenarioError(named, key, value, str(exc)) from None
-    try:
-        return load_scenario_data(data, scenario.file)
-    except ScenarioError as exc:
-        raise ScenarioError(named, exc.key, exc.value, exc.message) from None
+# The one implementation lives with the loader; sweeps use it (and re-export it for their callers).
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -440,7 +373,7 @@ def region_boundaries_along(path: Any, terrain_spec: Any) -> np.ndarray:
     xy, s = path.points_xy, path.s_m
     found: list[float] = []
     for region in regions:
-        inside = region.to_region().mask(xy[:, 0], xy[:, 1]).astype(np.int8)
+        inside = region_object(region).mask(xy[:, 0], xy[:, 1]).astype(np.int8)
         changes = np.flatnonzero(np.diff(inside) != 0)
         found.extend(0.5 * (s[changes] + s[changes + 1]))
     return np.sort(np.asarray(found, dtype=float))
@@ -484,7 +417,7 @@ def run_sweep_task(task: SweepTask) -> dict[str, Any]:
         row = summarize([result], path, scenario.metrics)
         for name in ("cross_track_mrms_m", "heading_mrms_rad", "max_abs_cross_track_m"):
             metrics[name] = float(row[name])
-        boundaries = region_boundaries_along(path, scenario.plant.terrain)
+        boundaries = region_boundaries_along(path, scenario.terrain)
         if len(boundaries):
             end = float(boundaries[1]) if len(boundaries) > 1 else math.inf
             peak, recovery = transition_response(trajectory["time_s"], trajectory["s_m"],

@@ -28,7 +28,8 @@ from tracksim.physics.deformable_soil import BekkerSoil
 
 @dataclass(frozen=True)
 class Material:
-    """Mechanical properties of one terrain material (SI units).
+    """Mechanical properties of one terrain material (SI units); the valid range of each property is declared once,
+    in the scenario schema (``tracksim.experiments.schema.MaterialChanges``), and the registry is tested against it.
 
     Attributes:
         name: Registry name, e.g. ``"dry-sand"``.
@@ -57,22 +58,9 @@ class Material:
         """True for a soft soil (one with Bekker parameters)."""
         return self.bekker is not None
 
-    def __post_init__(self) -> None:
-        checks = {
-            "friction": (self.friction, 0.0, 3.0),
-            "motion_resistance": (self.motion_resistance, 0.0, 1.0),
-            "janosi_k_m": (self.janosi_k_m, 1e-5, 1.0),
-            "internal_friction_rad": (self.internal_friction_rad, 0.0, 0.5 * math.pi),
-            "cohesion_pa": (self.cohesion_pa, 0.0, 1e6),
-        }
-        for field_name, (value, lo, hi) in checks.items():
-            if not (math.isfinite(value) and lo <= value <= hi):
-                raise ValueError(f"Material {self.name!r}: {field_name}={value!r} outside [{lo}, {hi}]")
-        if len(self.rgb) != 3 or any(not (0.0 <= c <= 1.0) for c in self.rgb):
-            raise ValueError(f"Material {self.name!r}: rgb={self.rgb!r} must be three values in [0, 1]")
-
     def replace(self, **changes: object) -> Material:
-        """A copy with some fields changed (validated), e.g. ``m.replace(friction=0.4)``."""
+        """A copy with some fields changed, e.g. ``m.replace(friction=0.4)`` (a scenario's changes are checked by
+        the schema's ``[materials.<name>]``, ``tracksim.experiments.schema.MaterialChanges``)."""
         return dataclasses.replace(self, **changes)
 
 

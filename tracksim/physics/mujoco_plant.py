@@ -95,11 +95,8 @@ class MujocoPlant:
         drive_errors: DriveErrors | None = None,
         rng: np.random.Generator | None = None,
     ) -> None:
-        if not (timestep_s > 0.0 and math.isfinite(timestep_s)):
-            raise ValueError(f"timestep_s must be > 0, got {timestep_s!r}")
-        if not (layer_period_s > 0.0 and math.isfinite(layer_period_s)):
-            raise ValueError(f"layer_period_s must be > 0, got {layer_period_s!r}")
-        # Rounded to whole physics steps (at least one).
+        # The scenario schema (tracksim.experiments.schema.MujocoPlant) declares and checks the ranges of
+        # timestep_s, layer_period_s and the overrides. Rounded to whole physics steps (at least one).
         self._layer_steps = max(1, round(layer_period_s / timestep_s))
         if not settle_s >= 0.0:
             raise ValueError(f"settle_s must be >= 0, got {settle_s!r}")
@@ -142,14 +139,10 @@ class MujocoPlant:
         pad_area = vehicle.station_pitch_m * vehicle.track_width_m
         nominal_load = vehicle.total_mass_kg * GRAVITY_MPS2 / vehicle.n_pads
         if friction_override is not None:
-            if not (0.0 < friction_override <= 3.0):
-                raise ValueError(f"friction_override must be in (0, 3], got {friction_override!r}")
             mu = np.full(len(mats), float(friction_override))
         else:
             mu = np.array([mt.friction + mt.cohesion_pa * pad_area / nominal_load for mt in mats])
         if motion_resistance_override is not None:
-            if not (0.0 <= motion_resistance_override <= 1.0):
-                raise ValueError(f"motion_resistance_override must be in [0, 1], got {motion_resistance_override!r}")
             fr = np.full(len(mats), float(motion_resistance_override))
         else:
             fr = np.array([mt.motion_resistance for mt in mats])

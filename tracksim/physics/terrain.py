@@ -33,38 +33,29 @@ from __future__ import annotations
 import dataclasses
 import functools
 import importlib
-import inspect
 import math
 import zlib
-from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
-from typing import Any, Literal
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 __all__ = [
-    "DEFAULT_MATERIAL_NAMES",
     "MATERIAL_COLORS_RGB",
     "material_rgb",
     "Disc",
-    "FeatureSpec",
     "HalfPlane",
     "Rectangle",
     "Region",
-    "RegionSpec",
     "Terrain",
-    "TerrainSpec",
-    "build",
     "flat",
     "fractal",
     "hfield_arrays",
-    "known_material_names",
     "rough_course",
-    "rough_course_spec",
     "terrain_mesh",
     "transition",
-    "transition_spec",
     "uniform",
     "with_bump",
     "with_flat_pad",
@@ -90,9 +81,6 @@ MATERIAL_COLORS_RGB: dict[str, tuple[int, int, int]] = {
 """Fallback display colour per material name (sRGB 0–255) for :func:`terrain_mesh` when neither its ``colors``
 argument nor ``tracksim.physics.materials`` gives one."""
 
-DEFAULT_MATERIAL_NAMES: tuple[str, ...] = tuple(MATERIAL_COLORS_RGB)
-"""Material names known without :mod:`tracksim.physics.materials` (the names it defines)."""
-
 MIN_ELEVATION_M = 1e-6
 """hfield elevation_z [m] used for a perfectly flat field (MuJoCo needs elevation_z > 0)."""
 
@@ -100,7 +88,6 @@ DEFAULT_BASE_THICKNESS_M = 1.0
 """hfield base_z [m]: thickness of the solid box under the lowest terrain point."""
 
 _FLAT_RANGE_M = 1e-9  # height ranges below this are treated as perfectly flat
-_MAX_RESOLUTION = 4096
 _MATERIAL_DTYPE = np.int16
 
 
@@ -115,148 +102,24 @@ def _material_registry() -> Mapping[str, Any]:
     return registry if isinstance(registry, Mapping) else {}
 
 
-def known_material_names() -> tuple[str, ...]:
-    """Material names that terrains may use.
-
-    The keys of ``tracksim.physics.materials.MATERIALS`` if that module defines such a mapping (looked up once per
-    process), else :data:`DEFAULT_MATERIAL_NAMES`.
-    """
-    registry = _material_registry()
-    return tuple(str(name) for name in registry) if registry else DEFAULT_MATERIAL_NAMES
-
-
 # ---------------------------------------------------------------------------------------------------------------
-# Validation helpers: messages read "<key>: <value> is out of range (must be ...)" so that a scenario loader can show
-# them as they are.
+# Per-axis arguments (values are validated once, by the scenario schema; these only convert)
 
 
-def _fmt(value: Any) -> str:
-    return repr(value) if isinstance(value, str) else f"{value}"
-
-
-def _number(key: str, value: Any, **limits: Any) -> float:
-    """``value`` as a finite float, checked against ``limits`` (the keywords of :func:`_check_range`) if given."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ValueError(f"{key}: {_fmt(value)} is not a number")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{key}: {value} is out of range (must be finite)")
-    if limits:
-        _check_range(key, value, **limits)
-    return value
-
-
-def _integer(key: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise ValueError(f"{key}: {_fmt(value)} is not an integer")
-    return int(value)
-
-
-def _check_range(
-    key: str,
-    value: float,
-    *,
-    low: float | None = None,
-    high: float | None = None,
-    low_open: bool = False,
-    high_open: bool = False,
-) -> None:
-    below = low is not None and (value <= low if low_open else value < low)
-    above = high is not None and (value >= high if high_open else value > high)
-    if not (below or above):
-        return
-    if low is not None and high is not None:
-        rule = f"in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
-    elif low is not None:
-        rule = f"{'>' if low_open else '>='} {low:g}"
-    else:
-        rule = f"{'<' if high_open else '<='} {high:g}"
-    raise ValueError(f"{key}: {value:g} is out of range (must be {rule})")
-
-
-def _pair(key: str, value: Any, *, positive: bool = False) -> tuple[float, float]:
-    """A float or a 2-sequence as (x, y); a float means the same value on both axes."""
-    if isinstance(value, np.ndarray) and value.shape == (2,):
-        value = value.tolist()
-    if isinstance(value, Sequence) and not isinstance(value, str):
-        if len(value) != 2:
-            raise ValueError(f"{key}: {list(value)} must be a number or a pair [x, y]")
-        pair = (_number(f"{key}[0]", value[0]), _number(f"{key}[1]", value[1]))
-    else:
-        number = _number(key, value)
-        pair = (number, number)
-    if positive:
-        for axis, number in zip("xy", pair, strict=True):
-            _check_range(f"{key} ({axis})", number, low=0.0, low_open=True)
-    return pair
-
-
-def _point(key: str, value: Any) -> tuple[float, float]:
-    if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray) or len(value) != 2:
-        raise ValueError(f"{key}: {_fmt(value)} must be a pair [x, y] in [m]")
-    return (_number(f"{key}[0]", value[0]), _number(f"{key}[1]", value[1]))
-
-
-def _counts(key: str, value: Any, low: int, high: int) -> tuple[int, int]:
-    """An int or a 2-sequence as (n_x, n_y), each in [low, high]."""
+def _pair(value: Any) -> tuple[float, float]:
+    """A number or an (x, y) pair as (x, y); a number means the same value on both axes."""
     if isinstance(value, Sequence | np.ndarray) and not isinstance(value, str):
-        if len(value) != 2:
-            raise ValueError(f"{key}: {list(value)} must be an integer or a pair [n_x, n_y]")
-        counts = (_integer(f"{key}[0]", value[0]), _integer(f"{key}[1]", value[1]))
-    else:
-        counts = (_integer(key, value),) * 2
-    for axis, number in zip("xy", counts, strict=True):
-        _check_range(f"{key} ({axis})", number, low=low, high=high)
-    return counts
+        x, y = value
+        return float(x), float(y)
+    return float(value), float(value)
 
 
-def _grid_counts(key: str, value: Any) -> tuple[int, int]:
-    """Height vertices per axis (n_x, n_y)."""
-    return _counts(key, value, 2, _MAX_RESOLUTION)
-
-
-def _material_counts(key: str, value: Any) -> tuple[int, int]:
-    """Material cells per axis (n_x, n_y)."""
-    return _counts(key, value, 1, 4 * _MAX_RESOLUTION)
-
-
-def _scalar_if_equal(pair: tuple[Any, Any]) -> Any:
-    """A spec's canonical form of a per-axis value: one number if both axes agree, else the pair."""
-    return pair[0] if pair[0] == pair[1] else pair
-
-
-_POSITIVE: dict[str, Any] = {"low": 0.0, "low_open": True}
-_NON_NEGATIVE: dict[str, Any] = {"low": 0.0}
-
-# Ranges of the shape-primitive parameters, shared by the builders (with_slope, ...) and FeatureSpec so that a scenario
-# table is rejected exactly when its builder would reject the values. Unlisted parameters take any finite number.
-_PARAM_LIMITS: dict[str, dict[str, Any]] = {
-    "angle_rad": {"low": -math.pi / 2, "high": math.pi / 2, "low_open": True, "high_open": True},
-    "radius_m": _POSITIVE,
-    "width_m": _POSITIVE,
-    "depth_m": _NON_NEGATIVE,
-    "transition_m": _NON_NEGATIVE,
-    "blend_m": _NON_NEGATIVE,
-}
-
-
-def _param(key: str, value: Any) -> float:
-    """A shape-primitive parameter as a float within its :data:`_PARAM_LIMITS` range."""
-    return _number(key, value, **_PARAM_LIMITS.get(key, {}))
-
-
-def _material_name(key: str, value: Any) -> str:
-    names = known_material_names()
-    if not isinstance(value, str) or value not in names:
-        raise ValueError(f"{key}: {_fmt(value)} is not a known material (choices: {', '.join(names)})")
-    return value
-
-
-def _choice(key: str, value: Any, choices: Iterable[str]) -> str:
-    choices = tuple(choices)
-    if value not in choices:
-        raise ValueError(f"{key}: {_fmt(value)} is not a valid choice (choices: {', '.join(choices)})")
-    return value
+def _counts(value: Any) -> tuple[int, int]:
+    """An int or an (n_x, n_y) pair as (n_x, n_y)."""
+    if isinstance(value, Sequence | np.ndarray) and not isinstance(value, str):
+        n_x, n_y = value
+        return int(n_x), int(n_y)
+    return int(value), int(value)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -272,7 +135,7 @@ class Terrain:
             −half_size_y_m; column → x). Stored read-only as float64.
         half_size_x_m: Half extent along x [m].
         half_size_y_m: Half extent along y [m].
-        material_names: Names indexed by ``material_index`` (names of :func:`known_material_names`).
+        material_names: Names indexed by ``material_index`` (names of ``tracksim.physics.materials.MATERIALS``).
         material_index: (mrow, mcol) cell-centred indices into ``material_names`` over the same rectangle; its
             resolution is independent of the heights'. Stored read-only.
     """
@@ -292,15 +155,13 @@ class Terrain:
         heights.setflags(write=False)
         object.__setattr__(self, "heights_m", heights)
         for key in ("half_size_x_m", "half_size_y_m"):
-            object.__setattr__(self, key, _number(key, getattr(self, key), **_POSITIVE))
+            object.__setattr__(self, key, float(getattr(self, key)))
 
         names = tuple(self.material_names)
         if not names:
             raise ValueError("material_names: is empty (must name at least one material)")
         if len(set(names)) != len(names):
             raise ValueError(f"material_names: {list(names)} has duplicates (must be unique)")
-        for i, name in enumerate(names):
-            _material_name(f"material_names[{i}]", name)
         object.__setattr__(self, "material_names", names)
 
         index = np.asarray(self.material_index)
@@ -470,31 +331,9 @@ def flat(
     Returns:
         The terrain, with a 1×1 material grid.
     """
-    half_x, half_y = _pair("half_size_m", half_size_m, positive=True)
-    n_x, n_y = _grid_counts("resolution", resolution)
-    material = _material_name("material", material)
+    half_x, half_y = _pair(half_size_m)
+    n_x, n_y = _counts(resolution)
     return Terrain(np.zeros((n_y, n_x)), half_x, half_y, (material,), np.zeros((1, 1), dtype=_MATERIAL_DTYPE))
-
-
-def _fractal_params(
-    prefix: str,
-    half_xy: tuple[float, float],
-    counts: tuple[int, int],
-    amplitude_m: Any,
-    wavelength_m: Any,
-    roughness_beta: Any,
-) -> tuple[float, float, float]:
-    """Validated (amplitude_m, wavelength_m, roughness_beta) of a fractal on this grid (for :func:`fractal` and
-    :class:`TerrainSpec`); error messages name ``<prefix><key>``."""
-    (half_x, half_y), (n_x, n_y) = half_xy, counts
-    dx, dy = 2 * half_x / (n_x - 1), 2 * half_y / (n_y - 1)
-    # from two cells (Nyquist) to the longer side of the grid's FFT period
-    wavelength_limits = {"low": 2.0 * max(dx, dy), "high": max(n_x * dx, n_y * dy)}
-    return (
-        _number(f"{prefix}amplitude_m", amplitude_m, **_NON_NEGATIVE),
-        _number(f"{prefix}wavelength_m", wavelength_m, **wavelength_limits),
-        _number(f"{prefix}roughness_beta", roughness_beta, low=1.0, high=6.0, low_open=True),
-    )
 
 
 def fractal(
@@ -533,15 +372,8 @@ def fractal(
     Returns:
         The terrain, with a 1×1 material grid.
     """
-    half_x, half_y = _pair("half_size_m", half_size_m, positive=True)
-    n_x, n_y = _grid_counts("resolution", resolution)
-    amplitude_m, wavelength_m, roughness_beta = _fractal_params(
-        "", (half_x, half_y), (n_x, n_y), amplitude_m, wavelength_m, roughness_beta
-    )
-    material = _material_name("material", material)
-    if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"rng: {type(rng).__name__} is invalid (must be a numpy.random.Generator)")
-
+    half_x, half_y = _pair(half_size_m)
+    n_x, n_y = _counts(resolution)
     dx, dy = 2 * half_x / (n_x - 1), 2 * half_y / (n_y - 1)
     # Draw the noise even for amplitude 0 so that a generator advances the same way whatever the amplitude.
     noise = rng.standard_normal((n_y, n_x))
@@ -619,10 +451,15 @@ def with_iso8608_roughness(
     H for rough tracks. The fBm of :func:`fractal` describes the longer undulation; this adds the vehicle-scale
     content (0.5–5 m wavelengths) with a spectrum a user can name.
     """
-    roughness_class = _choice("roughness_class", roughness_class, ISO8608_GD_N0_M3)
     dx, dy = terrain.cell_size_m
-    _check_range("longest_wavelength_m", _number("longest_wavelength_m", longest_wavelength_m),
-                 low=2.0 * max(dx, dy), high=2.0 * max(terrain.half_size_x_m, terrain.half_size_y_m))
+    # field-check's variability options, not scenario keys: checked here, where they are used
+    if roughness_class not in ISO8608_GD_N0_M3:
+        raise ValueError(f"roughness_class: {roughness_class!r} is not a valid choice "
+                         f"(choices: {', '.join(ISO8608_GD_N0_M3)})")
+    low, high = 2.0 * max(dx, dy), 2.0 * max(terrain.half_size_x_m, terrain.half_size_y_m)
+    if not low <= longest_wavelength_m <= high:
+        raise ValueError(f"longest_wavelength_m: {longest_wavelength_m:g} is out of range "
+                         f"(must be in [{low:g}, {high:g}])")
     added = iso8608_heights(rng, terrain.shape, (dx, dy), ISO8608_GD_N0_M3[roughness_class],
                             longest_wavelength_m=longest_wavelength_m)
     return terrain.with_heights(terrain.heights_m + added)
@@ -651,11 +488,7 @@ def with_slope(
         end_x_m: End of the ramp along the direction [m] (> start_x_m), or None for a ramp to the edge.
         direction_rad: Uphill direction [rad] from the world x axis (0: rising towards +x).
     """
-    angle_rad = _param("angle_rad", angle_rad)
-    start_x_m = _param("start_x_m", start_x_m)
-    if end_x_m is not None:
-        end_x_m = _number("end_x_m", end_x_m, low=start_x_m, low_open=True)
-    s = _along(*_vertex_xy(terrain), _param("direction_rad", direction_rad))
+    s = _along(*_vertex_xy(terrain), direction_rad)
     run = np.clip(s - start_x_m, 0.0, None if end_x_m is None else end_x_m - start_x_m)
     return terrain.with_heights(terrain.heights_m + math.tan(angle_rad) * run)
 
@@ -680,10 +513,7 @@ def with_step(
         direction_rad: Direction [rad] from the world x axis in which the step is climbed.
         transition_m: Width of a smooth transition [m] (>= 0).
     """
-    height_m = _param("height_m", height_m)
-    x_m = _param("x_m", x_m)
-    transition_m = _param("transition_m", transition_m)
-    s = _along(*_vertex_xy(terrain), _param("direction_rad", direction_rad))
+    s = _along(*_vertex_xy(terrain), direction_rad)
     if transition_m == 0.0:
         profile = (s >= x_m).astype(np.float64)
     else:
@@ -705,9 +535,7 @@ def with_bump(
         center_xy_m: Bump centre (x, y) [m].
         radius_m: Footprint radius [m] (> 0).
     """
-    height_m = _param("height_m", height_m)
-    cx, cy = _point("center_xy_m", center_xy_m)
-    radius_m = _param("radius_m", radius_m)
+    cx, cy = center_xy_m
     x, y = _vertex_xy(terrain)
     return terrain.with_heights(terrain.heights_m + height_m * _raised_cosine(np.hypot(x - cx, y - cy) / radius_m))
 
@@ -731,10 +559,7 @@ def with_trench(
         width_m: Full width at the top [m] (> 0).
         direction_rad: Crossing direction [rad] from the world x axis.
     """
-    depth_m = _param("depth_m", depth_m)
-    x_m = _param("x_m", x_m)
-    width_m = _param("width_m", width_m)
-    s = _along(*_vertex_xy(terrain), _param("direction_rad", direction_rad))
+    s = _along(*_vertex_xy(terrain), direction_rad)
     return terrain.with_heights(terrain.heights_m - depth_m * _raised_cosine(np.abs(s - x_m) / (0.5 * width_m)))
 
 
@@ -757,10 +582,8 @@ def with_flat_pad(
         blend_m: Width of the blend ring [m] (>= 0).
         height_m: Pad height [m]; None uses the terrain height at the centre.
     """
-    cx, cy = _point("center_xy_m", center_xy_m)
-    radius_m = _param("radius_m", radius_m)
-    blend_m = _param("blend_m", blend_m)
-    level = float(terrain.height_at(cx, cy)) if height_m is None else _param("height_m", height_m)
+    cx, cy = center_xy_m
+    level = float(terrain.height_at(cx, cy)) if height_m is None else height_m
     x, y = _vertex_xy(terrain)
     r = np.hypot(x - cx, y - cy)
     weight = (r <= radius_m).astype(np.float64) if blend_m == 0.0 else _raised_cosine((r - radius_m) / blend_m)
@@ -785,11 +608,6 @@ class HalfPlane:
     point_xy_m: tuple[float, float] = (0.0, 0.0)
     direction_rad: float = 0.0
 
-    def __post_init__(self) -> None:
-        _material_name("half_plane.material", self.material)
-        object.__setattr__(self, "point_xy_m", _point("half_plane.point_xy_m", self.point_xy_m))
-        object.__setattr__(self, "direction_rad", _number("half_plane.direction_rad", self.direction_rad))
-
     @classmethod
     def x_at_least(cls, x_m: float, material: str) -> HalfPlane:
         """The region x >= x_m [m]."""
@@ -809,16 +627,6 @@ class Rectangle:
     min_xy_m: tuple[float, float]
     max_xy_m: tuple[float, float]
 
-    def __post_init__(self) -> None:
-        _material_name("rectangle.material", self.material)
-        low, high = _point("rectangle.min_xy_m", self.min_xy_m), _point("rectangle.max_xy_m", self.max_xy_m)
-        if high[0] <= low[0] or high[1] <= low[1]:
-            raise ValueError(
-                f"rectangle.max_xy_m: {list(high)} is out of range (must be > min_xy_m {list(low)} on both axes)"
-            )
-        object.__setattr__(self, "min_xy_m", low)
-        object.__setattr__(self, "max_xy_m", high)
-
     def mask(self, x: FloatArray, y: FloatArray) -> npt.NDArray[np.bool_]:
         """Whether points (x, y) [m] are inside."""
         (x0, y0), (x1, y1) = self.min_xy_m, self.max_xy_m
@@ -832,11 +640,6 @@ class Disc:
     material: str
     center_xy_m: tuple[float, float]
     radius_m: float
-
-    def __post_init__(self) -> None:
-        _material_name("disc.material", self.material)
-        object.__setattr__(self, "center_xy_m", _point("disc.center_xy_m", self.center_xy_m))
-        object.__setattr__(self, "radius_m", _number("disc.radius_m", self.radius_m, **_POSITIVE))
 
     def mask(self, x: FloatArray, y: FloatArray) -> npt.NDArray[np.bool_]:
         """Whether points (x, y) [m] are inside."""
@@ -856,7 +659,7 @@ def _resample_materials(
         if (mrow, mcol) == (1, 1):  # a uniform map has no resolution worth keeping: use the height grid's
             mrow, mcol = terrain.heights_m.shape
     else:
-        mcol, mrow = _material_counts("material_resolution", material_resolution)
+        mcol, mrow = _counts(material_resolution)
     wx, wy = 2 * terrain.half_size_x_m / mcol, 2 * terrain.half_size_y_m / mrow
     x = -terrain.half_size_x_m + (np.arange(mcol) + 0.5) * wx
     y = -terrain.half_size_y_m + (np.arange(mrow) + 0.5) * wy
@@ -872,8 +675,7 @@ def uniform(terrain: Terrain, material: str, material_resolution: int | tuple[in
         material: Material name.
         material_resolution: Material cells per axis, an int or (n_x, n_y); None gives a 1×1 grid.
     """
-    material = _material_name("material", material)
-    mcol, mrow = (1, 1) if material_resolution is None else _material_counts("material_resolution", material_resolution)
+    mcol, mrow = (1, 1) if material_resolution is None else _counts(material_resolution)
     return dataclasses.replace(
         terrain, material_names=(material,), material_index=np.zeros((mrow, mcol), dtype=_MATERIAL_DTYPE)
     )
@@ -946,15 +748,16 @@ def hfield_arrays(
         elevation_z = max − min (or :data:`MIN_ELEVATION_M` for a perfectly flat field, whose data01 is then all
         zero); geom_z_offset_m = min height [m].
     """
-    base_thickness_m = _number("base_thickness_m", base_thickness_m, **_POSITIVE)
     heights = terrain.heights_m
     if z_range_m is None:
         low = float(heights.min())
         elevation = float(heights.max()) - low
     else:
-        low, high = _pair("z_range_m", z_range_m)
-        _check_range("z_range_m[0]", low, high=float(heights.min()))
-        _check_range("z_range_m[1]", high, low=max(float(heights.max()), low + MIN_ELEVATION_M))
+        low, high = z_range_m
+        # a run-time write must fit the compiled hfield's range (a contract with the caller, not a config value)
+        if not (low <= float(heights.min()) and high >= max(float(heights.max()), low + MIN_ELEVATION_M)):
+            raise ValueError(f"z_range_m: ({low:g}, {high:g}) does not contain the heights "
+                             f"[{heights.min():g}, {heights.max():g}] m")
         elevation = high - low
     if elevation <= _FLAT_RANGE_M:
         data01 = np.zeros(heights.size, dtype=np.float32)
@@ -1011,8 +814,6 @@ def terrain_mesh(
         (vertices (N, 3) float32 [m], triangles (M, 3) uint32, vertex_colors (N, 3) uint8) with
         M = 2·(nr − 1)·(nc − 1) for the nr × nc kept vertices.
     """
-    stride = _integer("stride", stride)
-    _check_range("stride", stride, low=1)
     nrow, ncol = terrain.heights_m.shape
     rows, cols = _strided(nrow, stride), _strided(ncol, stride)
     xs, ys = terrain.grid_xy()
@@ -1034,303 +835,14 @@ def terrain_mesh(
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# Scenario specs: frozen dataclasses mirroring a TOML [terrain] table
-
-
-_FEATURE_BUILDERS: dict[str, Callable[..., Terrain]] = {
-    "slope": with_slope,
-    "step": with_step,
-    "bump": with_bump,
-    "trench": with_trench,
-    "pad": with_flat_pad,
-}
-
-
-def _keyword_names(builder: Callable[..., Terrain]) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """(required, optional) parameter names of a shape primitive after its ``terrain`` argument."""
-    params = list(inspect.signature(builder).parameters.values())[1:]
-    return (
-        tuple(p.name for p in params if p.default is inspect.Parameter.empty),
-        tuple(p.name for p in params if p.default is not inspect.Parameter.empty),
-    )
-
-
-# kind: (required keys, optional keys), read off the builders' signatures so that a table takes exactly the
-# arguments its builder does
-_FEATURE_KEYS = {kind: _keyword_names(builder) for kind, builder in _FEATURE_BUILDERS.items()}
-
-
-def _check_keys(
-    spec: FeatureSpec | RegionSpec, prefix: str, selector: str, keys: tuple[tuple[str, ...], tuple[str, ...]]
-) -> None:
-    """Check that ``spec`` sets exactly the (required, optional) ``keys`` of its ``selector`` field ("kind",
-    "shape"), storing each as a float or, for ``*_xy_m``, a point. Keys are the fields defaulting to None; errors
-    name ``<prefix>.<key>``."""
-    choice = getattr(spec, selector)
-    required, optional = keys
-    for f in dataclasses.fields(spec):
-        if f.default is not None:  # the selector and other mandatory fields
-            continue
-        key, value = f.name, getattr(spec, f.name)
-        if value is None:
-            if key in required:
-                raise ValueError(f"{prefix}.{key}: is required for {selector} {choice!r} (keys: {', '.join(required)})")
-            continue
-        if key not in required + optional:
-            raise ValueError(
-                f"{prefix}.{key}: is not used by {selector} {choice!r} (valid keys: {', '.join(required + optional)})"
-            )
-        convert = _point if key.endswith("_xy_m") else _number
-        object.__setattr__(spec, key, convert(f"{prefix}.{key}", value))
-
-
-def _given(spec: FeatureSpec | RegionSpec) -> dict[str, Any]:
-    """The keys of ``spec`` that are set, as keyword arguments for its builder or region class."""
-    return {
-        f.name: getattr(spec, f.name)
-        for f in dataclasses.fields(spec)
-        if f.default is None and getattr(spec, f.name) is not None
-    }
-
-
-@dataclass(frozen=True)
-class FeatureSpec:
-    """One shape primitive of a scenario's terrain (``[[terrain.features]]``).
-
-    ``kind`` selects the primitive and which keys it takes (others must stay unset):
-    ``"slope"`` → :func:`with_slope` (angle_rad, start_x_m; optional end_x_m, direction_rad),
-    ``"step"`` → :func:`with_step` (height_m, x_m; optional direction_rad, transition_m),
-    ``"bump"`` → :func:`with_bump` (height_m, center_xy_m, radius_m),
-    ``"trench"`` → :func:`with_trench` (depth_m, x_m, width_m; optional direction_rad),
-    ``"pad"`` → :func:`with_flat_pad` (center_xy_m, radius_m; optional blend_m, height_m).
-    Error messages start with ``feature.``; :meth:`TerrainSpec.from_dict` rewrites that to
-    ``terrain.features[i].``.
-    """
-
-    kind: Literal["slope", "step", "bump", "trench", "pad"]
-    angle_rad: float | None = None
-    start_x_m: float | None = None
-    end_x_m: float | None = None
-    direction_rad: float | None = None
-    height_m: float | None = None
-    x_m: float | None = None
-    transition_m: float | None = None
-    center_xy_m: tuple[float, float] | None = None
-    radius_m: float | None = None
-    depth_m: float | None = None
-    width_m: float | None = None
-    blend_m: float | None = None
-
-    def __post_init__(self) -> None:
-        kind = _choice("feature.kind", self.kind, _FEATURE_BUILDERS)
-        _check_keys(self, "feature", "kind", _FEATURE_KEYS[kind])
-        # Ranges only once every key has been checked, so that a missing or misplaced key is reported first.
-        for key, limits in _PARAM_LIMITS.items():
-            if getattr(self, key) is not None:
-                _check_range(f"feature.{key}", getattr(self, key), **limits)
-        if self.end_x_m is not None:
-            _check_range("feature.end_x_m", self.end_x_m, low=self.start_x_m, low_open=True)
-
-    def apply(self, terrain: Terrain) -> Terrain:
-        """The terrain with this feature added."""
-        return _FEATURE_BUILDERS[self.kind](terrain, **_given(self))
-
-
-_REGION_CLASSES: dict[str, type[Region]] = {"half_plane": HalfPlane, "rectangle": Rectangle, "disc": Disc}
-# shape: (required keys, optional keys); not the region classes' signatures, as a table must place a half-plane
-_REGION_KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    "half_plane": (("point_xy_m",), ("direction_rad",)),
-    "rectangle": (("min_xy_m", "max_xy_m"), ()),
-    "disc": (("center_xy_m", "radius_m"), ()),
-}
-
-
-@dataclass(frozen=True)
-class RegionSpec:
-    """One material region of a scenario's terrain (``[[terrain.regions]]``).
-
-    ``shape`` selects the region and its keys (others must stay unset): ``"half_plane"`` → :class:`HalfPlane`
-    (point_xy_m; optional direction_rad, default 0 = the side towards +x), ``"rectangle"`` → :class:`Rectangle`
-    (min_xy_m, max_xy_m), ``"disc"`` → :class:`Disc` (center_xy_m, radius_m). Error messages start with
-    ``region.``; :meth:`TerrainSpec.from_dict` rewrites that to ``terrain.regions[i].``.
-    """
-
-    shape: Literal["half_plane", "rectangle", "disc"]
-    material: str
-    point_xy_m: tuple[float, float] | None = None
-    direction_rad: float | None = None
-    min_xy_m: tuple[float, float] | None = None
-    max_xy_m: tuple[float, float] | None = None
-    center_xy_m: tuple[float, float] | None = None
-    radius_m: float | None = None
-
-    def __post_init__(self) -> None:
-        shape = _choice("region.shape", self.shape, _REGION_KEYS)
-        _material_name("region.material", self.material)
-        _check_keys(self, "region", "shape", _REGION_KEYS[shape])
-        try:  # the region class checks the values; its messages start with the shape name
-            self.to_region()
-        except ValueError as error:
-            raise ValueError(f"region.{str(error).removeprefix(f'{shape}.')}") from None
-
-    def to_region(self) -> Region:
-        """The region object."""
-        return _REGION_CLASSES[self.shape](self.material, **_given(self))
-
-
-_KIND_DEFAULTS: dict[str, dict[str, Any]] = {
-    "flat": {"resolution": 64, "material": "concrete"},
-    "fractal": {"resolution": 256, "material": "dry-sand", "roughness_beta": 2.4},
-}
-_FRACTAL_ONLY = ("amplitude_m", "wavelength_m", "roughness_beta")
-
-
-@dataclass(frozen=True)
-class TerrainSpec:
-    """A scenario's ``[terrain]`` table: base surface, shape features, then material regions.
-
-    :func:`build` makes the base (``kind``), applies ``features`` in order, paints ``material`` everywhere and then
-    ``regions`` in order (later regions win). Unset (None) fields take the kind's default: flat → resolution 64,
-    material "concrete"; fractal → resolution 256, material "dry-sand", roughness_beta 2.4, and amplitude_m,
-    wavelength_m required. Fractal keys must stay unset for kind "flat". ``__post_init__`` raises ValueError
-    naming ``terrain.<key>``, the value and the valid range or choices.
-
-    Attributes:
-        kind: "flat" or "fractal" (:func:`flat`, :func:`fractal`).
-        half_size_m: Half extent [m], a float or (x, y).
-        resolution: Height vertices per axis, an int or (n_x, n_y), in [2, 4096].
-        amplitude_m: Fractal amplitude [m] (RMS × √2), >= 0.
-        wavelength_m: Fractal dominant wavelength [m].
-        roughness_beta: Fractal PSD exponent, in (1, 6].
-        material: Base material everywhere before regions.
-        material_resolution: Material cells per axis, an int or (n_x, n_y); None: 1×1 without regions, else the
-            height resolution.
-        features: Shape primitives, applied in order.
-        regions: Material regions, painted in order.
-    """
-
-    kind: Literal["flat", "fractal"] = "flat"
-    half_size_m: float | tuple[float, float] = 50.0
-    resolution: int | tuple[int, int] | None = None
-    amplitude_m: float | None = None
-    wavelength_m: float | None = None
-    roughness_beta: float | None = None
-    material: str | None = None
-    material_resolution: int | tuple[int, int] | None = None
-    features: tuple[FeatureSpec, ...] = field(default_factory=tuple)
-    regions: tuple[RegionSpec, ...] = field(default_factory=tuple)
-
-    def __post_init__(self) -> None:
-        kind = _choice("terrain.kind", self.kind, _KIND_DEFAULTS)
-        defaults = _KIND_DEFAULTS[kind]
-        half = _pair("terrain.half_size_m", self.half_size_m, positive=True)
-        object.__setattr__(self, "half_size_m", _scalar_if_equal(half))
-        resolution = defaults["resolution"] if self.resolution is None else self.resolution
-        counts = _grid_counts("terrain.resolution", resolution)
-        object.__setattr__(self, "resolution", _scalar_if_equal(counts))
-        material = defaults["material"] if self.material is None else self.material
-        object.__setattr__(self, "material", _material_name("terrain.material", material))
-        if self.material_resolution is not None:
-            material_counts = _material_counts("terrain.material_resolution", self.material_resolution)
-            object.__setattr__(self, "material_resolution", _scalar_if_equal(material_counts))
-
-        if kind == "flat":
-            for key in _FRACTAL_ONLY:
-                if getattr(self, key) is not None:
-                    raise ValueError(f"terrain.{key}: is not used by kind 'flat' (set kind = 'fractal' to use it)")
-        else:
-            for key in ("amplitude_m", "wavelength_m"):
-                if getattr(self, key) is None:
-                    raise ValueError(f"terrain.{key}: is required for kind 'fractal'")
-            beta = defaults["roughness_beta"] if self.roughness_beta is None else self.roughness_beta
-            values = _fractal_params("terrain.", half, counts, self.amplitude_m, self.wavelength_m, beta)
-            for key, value in zip(_FRACTAL_ONLY, values, strict=True):
-                object.__setattr__(self, key, value)
-
-        for key in ("features", "regions"):
-            raw = getattr(self, key)
-            if not isinstance(raw, Sequence) or isinstance(raw, str):
-                raise ValueError(f"terrain.{key}: {_fmt(raw)} must be a list of tables")
-            object.__setattr__(self, key, tuple(_nested_spec(key, i, item) for i, item in enumerate(raw)))
-
-    @classmethod
-    def from_dict(cls, table: Mapping[str, Any]) -> TerrainSpec:
-        """Build from a parsed TOML ``[terrain]`` table (nested ``features`` / ``regions`` as lists of tables).
-
-        ``TerrainSpec(**table)`` also accepts nested tables; this adds the check for unknown top-level keys.
-
-        Raises:
-            ValueError: naming ``terrain.<key>`` (or ``terrain.features[i].<key>``) for unknown keys, wrong types
-                and out-of-range values, with the valid keys, range or choices.
-        """
-        _reject_unknown("terrain", table, [f.name for f in dataclasses.fields(cls)])
-        return cls(**table)
-
-
-def _nested_spec(key: str, i: int, entry: Any) -> FeatureSpec | RegionSpec:
-    """A FeatureSpec / RegionSpec from itself or from a table, with errors located as ``terrain.<key>[i].<field>``."""
-    item_cls, prefix = (FeatureSpec, "feature.") if key == "features" else (RegionSpec, "region.")
-    where = f"terrain.{key}[{i}]"
-    if isinstance(entry, item_cls):
-        return entry
-    if not isinstance(entry, Mapping):
-        raise ValueError(f"{where}: {_fmt(entry)} must be a table or a {item_cls.__name__}")
-    fields = dataclasses.fields(item_cls)
-    _reject_unknown(where, entry, [f.name for f in fields])
-    for f in fields:
-        if f.default is dataclasses.MISSING and f.name not in entry:
-            raise ValueError(f"{where}.{f.name}: is required")
-    try:
-        return item_cls(**entry)
-    except ValueError as error:
-        raise ValueError(f"{where}.{str(error).removeprefix(prefix)}") from None
-
-
-def _reject_unknown(where: str, table: Mapping[str, Any], valid: Sequence[str]) -> None:
-    unknown = sorted(set(table) - set(valid))
-    if unknown:
-        raise ValueError(f"{where}.{unknown[0]}: unknown key (valid keys: {', '.join(valid)})")
-
-
-def build(spec: TerrainSpec, rng: np.random.Generator | None = None) -> Terrain:
-    """The terrain a :class:`TerrainSpec` describes.
-
-    Args:
-        spec: The validated spec.
-        rng: Generator for kind "fractal" (required there, unused for "flat").
-    """
-    if spec.kind == "fractal":
-        if rng is None:
-            raise ValueError("rng: None is invalid for kind 'fractal' (must be a numpy.random.Generator)")
-        terrain = fractal(
-            rng,
-            half_size_m=spec.half_size_m,
-            resolution=spec.resolution,  # type: ignore[arg-type]
-            amplitude_m=spec.amplitude_m,  # type: ignore[arg-type]
-            wavelength_m=spec.wavelength_m,  # type: ignore[arg-type]
-            roughness_beta=spec.roughness_beta,  # type: ignore[arg-type]
-            material=spec.material,  # type: ignore[arg-type]
-        )
-    else:
-        terrain = flat(spec.half_size_m, spec.resolution, spec.material)  # type: ignore[arg-type]
-    for feature in spec.features:
-        terrain = feature.apply(terrain)
-    # with regions and no material_resolution, painting the 1×1 map below takes the height grid's resolution
-    terrain = uniform(terrain, spec.material, spec.material_resolution)  # type: ignore[arg-type]
-    if spec.regions:
-        terrain = with_material_regions(terrain, [region.to_region() for region in spec.regions])
-    return terrain
-
-
-# ---------------------------------------------------------------------------------------------------------------
 # Presets used by scenarios
 
 
 def _cells_for(length_m: float, cell_m: float) -> int:
-    return max(1, min(4 * _MAX_RESOLUTION, math.ceil(length_m / cell_m)))
+    return max(1, math.ceil(length_m / cell_m))
 
 
-def transition_spec(
+def transition(
     x0_m: float = 0.0,
     *,
     half_size_m: float | tuple[float, float] = (50.0, 10.0),
@@ -1338,8 +850,8 @@ def transition_spec(
     before: str = "concrete",
     after: str = "loose-sand",
     material_cell_m: float = 0.05,
-) -> TerrainSpec:
-    """Spec of a flat strip: ``before`` for x < x0_m, ``after`` for x >= x0_m (the paper's §6 open question).
+) -> Terrain:
+    """A flat strip: ``before`` for x < x0_m, ``after`` for x >= x0_m (the paper's §6 open question).
 
     Args:
         x0_m: Boundary position [m].
@@ -1349,25 +861,13 @@ def transition_spec(
         after: Material for x >= x0_m.
         material_cell_m: Material cell length along x [m] (> 0); the boundary lies within half of it of x0_m.
     """
-    material_cell_m = _number("material_cell_m", material_cell_m, **_POSITIVE)
-    half_x, _ = _pair("half_size_m", half_size_m, positive=True)
-    return TerrainSpec(
-        kind="flat",
-        half_size_m=half_size_m,
-        resolution=resolution,
-        material=before,
-        material_resolution=(_cells_for(2 * half_x, material_cell_m), 1),
-        regions=(RegionSpec("half_plane", after, point_xy_m=(x0_m, 0.0)),),
-    )
+    half_x, _ = _pair(half_size_m)
+    ground = uniform(flat(half_size_m, resolution, before), before, (_cells_for(2 * half_x, material_cell_m), 1))
+    return with_material_regions(ground, [HalfPlane(after, point_xy_m=(x0_m, 0.0))])
 
 
-def transition(x0_m: float = 0.0, **kwargs: Any) -> Terrain:
-    """Flat terrain with ``before`` (concrete) for x < x0_m and ``after`` (loose sand) beyond; see
-    :func:`transition_spec` for the keyword arguments."""
-    return build(transition_spec(x0_m, **kwargs))
-
-
-def rough_course_spec(
+def rough_course(
+    rng: np.random.Generator,
     *,
     half_size_m: float | tuple[float, float] = 50.0,
     resolution: int | tuple[int, int] = 256,
@@ -1377,10 +877,11 @@ def rough_course_spec(
     material: str = "dry-sand",
     start_xy_m: tuple[float, float] = (0.0, 0.0),
     start_pad_radius_m: float = 3.0,
-) -> TerrainSpec:
-    """Spec of uneven sand like the paper's field trials (§3.2, Fig. 4), levelled around the start.
+) -> Terrain:
+    """Uneven sand like the paper's field trials (§3.2, Fig. 4), levelled around the start.
 
     Args:
+        rng: Source of the fractal's randomness.
         half_size_m: Half extent [m], a float or (x, y).
         resolution: Height vertices per axis (256 over 100 m: 0.39 m cells).
         amplitude_m: Fractal amplitude [m] (RMS × √2).
@@ -1390,21 +891,8 @@ def rough_course_spec(
         start_xy_m: Centre of the level start pad (x, y) [m].
         start_pad_radius_m: Radius of the level start pad [m] (0 disables it); blends back over 2 m.
     """
-    features = ()
+    ground = fractal(rng, half_size_m=half_size_m, resolution=resolution, amplitude_m=amplitude_m,
+                     wavelength_m=wavelength_m, roughness_beta=roughness_beta, material=material)
     if start_pad_radius_m > 0:
-        features = (FeatureSpec("pad", center_xy_m=start_xy_m, radius_m=start_pad_radius_m, blend_m=2.0),)
-    return TerrainSpec(
-        kind="fractal",
-        half_size_m=half_size_m,
-        resolution=resolution,
-        amplitude_m=amplitude_m,
-        wavelength_m=wavelength_m,
-        roughness_beta=roughness_beta,
-        material=material,
-        features=features,
-    )
-
-
-def rough_course(rng: np.random.Generator, **kwargs: Any) -> Terrain:
-    """Uneven sand levelled around the start; see :func:`rough_course_spec` for the keyword arguments."""
-    return build(rough_course_spec(**kwargs), rng)
+        ground = with_flat_pad(ground, center_xy_m=start_xy_m, radius_m=start_pad_radius_m, blend_m=2.0)
+    return uniform(ground, material)

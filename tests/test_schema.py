@@ -1,0 +1,161 @@
+"""The scenario schema: terrain tables build what the builders build, its errors name the key, the value and the
+rule, declared ranges hold for the shipped data, and no range is declared twice."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import tomllib
+from typing import Any
+
+import numpy as np
+import pytest
+import tracksim_controllers as controllers
+from test_scenario import MUJOCO
+
+from tracksim.experiments import schema
+from tracksim.experiments.scenario import ScenarioError, load_scenario_data
+from tracksim.physics import terrain as T
+from tracksim.physics.materials import MATERIALS
+
+TERRAIN_TOML = """
+[terrain]
+kind = "fractal"
+half_size_m = [20.0, 10.0]
+resolution = [81, 41]
+amplitude_m = 0.1
+wavelength_m = 3.0
+material = "dry-sand"
+
+[[terrain.features]]
+kind = "slope"
+angle_rad = 0.1
+start_x_m = 2.0
+end_x_m = 8.0
+
+[[terrain.features]]
+kind = "bump"
+height_m = 0.3
+center_xy_m = [-5.0, 2.0]
+radius_m = 1.5
+
+[[terrain.regions]]
+shape = "half_plane"
+material = "loose-sand"
+point_xy_m = [5.0, 0.0]
+"""
+
+
+def _with_terrain(table: dict[str, Any]) -> dict[str, Any]:
+    data = copy.deepcopy(MUJOCO)
+    data["terrain"] = table
+    return data
+
+
+def test_terrain_table_builds_the_same_terrain_as_the_builders() -> None:
+    scenario = load_scenario_data(_with_terrain(tomllib.loads(TERRAIN_TOML)["terrain"]), "t.toml")
+    built = scenario.build_terrain(np.random.default_rng(9))
+    manual = T.fractal(np.random.default_rng(9), half_size_m=(20.0, 10.0), resolution=(81, 41), amplitude_m=0.1,
+                       wavelength_m=3.0)
+    manual = T.with_bump(T.with_slope(manual, 0.1, 2.0, 8.0), 0.3, (-5.0, 2.0), 1.5)
+    np.testing.assert_array_equal(built.heights_m, manual.heights_m)
+    assert built.material_name_at(4.9, 0.0) == "dry-sand" and built.material_name_at(5.3, 0.0) == "loose-sand"
+
+
+def test_terrain_kind_defaults() -> None:
+    fractal = schema.FractalTerrain(amplitude_m=0.1, wavelength_m=4.0)
+    assert (fractal.resolution, fractal.material, fractal.roughness_beta) == (256, "dry-sand", 2.4)
+    assert schema.FlatTerrain().material == "concrete"
+
+
+@pytest.mark.parametrize(("table", "fragments"), [
+    ({"kind": "hills"}, ("terrain.kind", '"hills"', "flat, fractal")),
+    ({"kind": "fractal", "amplitude_m": -0.3, "wavelength_m": 4.0}, ("terrain.amplitude_m", "-0.3", "[0, 100] m")),
+    ({"kind": "fractal", "amplitude_m": 0.1, "wavelength_m": 0.1}, ("terrain.wavelength_m", "0.1", "on this grid")),
+    ({"kind": "fractal", "amplitude_m": 0.1}, ("terrain.wavelength_m", "missing")),
+    ({"kind": "fractal", "amplitude_m": 0.1, "wavelength_m": 4.0, "roughness_beta": 0.5},
+     ("terrain.roughness_beta", "0.5", "(1, 6]")),
+    ({"kind": "flat", "amplitude_m": 0.1}, ("terrain.amplitude_m", 'not used by kind = "flat"')),
+    ({"kind": "flat", "half_size_m": 0.0}, ("terrain.half_size_m", "0.0", "(0, 1e4] m")),
+    ({"kind": "flat", "half_size_m": [5.0, -1.0]}, ("terrain.half_size_m[1]", "-1.0", "(0, 1e4] m")),
+    ({"kind": "flat", "resolution": 1}, ("terrain.resolution", "1", "[2, 4096]")),
+    ({"kind": "flat", "material": "mud"}, ("terrain.material", '"mud"', "dry-sand")),
+    ({"kind": "flat", "features": [{"kind": "bump", "height_m": 0.1, "center_xy_m": [0, 0], "radius_m": -1.0}]},
+     ("terrain.features[0].radius_m", "-1.0", "(0, 1e4] m")),
+    ({"kind": "flat", "features": [{"kind": "slope", "angle_rad": 0.1}]},
+     ("terrain.features[0].start_x_m", "missing")),
+    ({"kind": "flat", "features": [{"kind": "slope", "angle_rad": 2.0, "start_x_m": 0.0}]},
+     ("terrain.features[0].angle_rad", "2.0", "(-π/2, π/2) rad")),
+    ({"kind": "flat", "features": [{"kind": "slope", "angle_rad": 0.1, "start_x_m": 1.0, "end_x_m": 0.5}]},
+     ("terrain.features[0].end_x_m", "0.5", "start_x_m = 1.0")),
+    ({"kind": "flat", "features": [{"kind": "slope", "angle_rad": 0.1, "start_x_m": 0.0, "radius_m": 2.0}]},
+     ("terrain.features[0].radius_m", 'not used by kind = "slope"')),
+    ({"kind": "flat", "features": [{"kind": "ramp"}]}, ("terrain.features[0].kind", '"ramp"', "slope, step")),
+    ({"kind": "flat", "features": [{"height_m": 1.0}]}, ("terrain.features[0].kind", "missing")),
+    ({"kind": "flat", "regions": [{"shape": "disc", "material": "grass", "center_xy_m": [0, 0]}]},
+     ("terrain.regions[0].radius_m", "missing")),
+    ({"kind": "flat", "regions": [{"shape": "rectangle", "material": "grass", "min_xy_m": [0, 0],
+                                   "max_xy_m": [1, -1]}]}, ("terrain.regions[0].max_xy_m", "[1.0, -1.0]")),
+    ({"kind": "flat", "regions": [{"shape": "half_plane", "point_xy_m": [0, 0]}]},
+     ("terrain.regions[0].material", "missing")),
+    ({"kind": "flat", "regions": [{"shape": "disc", "material": "grass", "center_xy_m": [0, 0], "radius_m": 0.0}]},
+     ("terrain.regions[0].radius_m", "0.0", "(0, 1e4] m")),
+])
+def test_terrain_errors_name_key_value_and_rule(table: dict[str, Any], fragments: tuple[str, ...]) -> None:
+    with pytest.raises(ScenarioError) as error:
+        load_scenario_data(_with_terrain(table), "t.toml")
+    line = str(error.value)
+    assert line.startswith("t.toml: ") and "\n" not in line
+    for fragment in fragments:
+        assert fragment in line, line
+
+
+@pytest.mark.parametrize(("table", "key", "value", "fragment"), [
+    ("sensors", "position_noise_m", -1.0, "[0, 100] m"),
+    ("sensors", "track_speed_source", "gps", "measured, none"),
+    ("controllers.adrc", "alpha_max", 0.05, "alpha_min = 0.1"),  # a bound naming another parameter
+    ("controllers.adrc", "ekf_q_beta_std", -1.0, "[0, inf)"),
+    ("controllers.adrc", "max_speed_mps", math.nan, "(0, inf] m/s"),
+])
+def test_declared_ranges_reach_the_file(table: str, key: str, value: Any, fragment: str) -> None:
+    data = copy.deepcopy(MUJOCO)
+    node = data
+    for part in table.split("."):
+        node = node.setdefault(part, {})
+    node[key] = value
+    with pytest.raises(ScenarioError) as error:
+        load_scenario_data(data, "t.toml")
+    assert f"{table}.{key}" in str(error.value) and fragment in str(error.value), str(error.value)
+
+
+def test_infinite_limits_are_accepted_where_declared() -> None:
+    data = copy.deepcopy(MUJOCO)
+    data["controllers"]["adrc"]["max_speed_mps"] = math.inf
+    scenario = load_scenario_data(data, "t.toml")
+    assert scenario.controllers[0].build(2.0).params.max_speed_mps == math.inf
+
+
+def test_registry_materials_satisfy_the_schema_ranges() -> None:
+    fields = schema.MaterialChanges.model_fields
+    for material in MATERIALS.values():
+        schema.MaterialChanges.model_validate({k: getattr(material, k) for k in fields})
+
+
+def test_presets_satisfy_the_declared_parameter_ranges() -> None:
+    for name in controllers.CONTROLLER_NAMES:
+        for preset in controllers.PRESETS:
+            table = {"preset": preset, **controllers.presets.preset_values(name, preset)}
+            schema.Controllers.model_validate({name: table})
+
+
+def test_controller_tables_are_generated_from_the_parameter_dataclasses() -> None:
+    """A parameter's range is declared once, on its dataclass field; the schema's field carries it."""
+    morin = schema.Controllers.model_fields["morin"].annotation.__args__[0]
+    for key, f in controllers.parameter_fields("morin"):
+        assert key in morin.model_fields
+        interval = f.metadata.get("interval")
+        if interval is not None:
+            assert any(isinstance(m, schema.Within) and m.interval is interval
+                       for m in morin.model_fields[key].annotation.__args__[0].__metadata__)
+    assert dataclasses.fields(controllers.MorinParams)[1].metadata["interval"].text == "(0, inf) 1/m²"

@@ -1,0 +1,185 @@
+"""Validated scenario data (:mod:`.schema`) → the objects of a run: course, terrain, plant, controllers, sensor.
+
+Nothing here validates: every value was checked once by the schema. Each variant of the schema (path shape,
+terrain kind, feature kind, region shape, plant kind) maps to its builder in one table below.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path as FsPath
+from typing import Any
+
+import numpy as np
+
+from tracksim.core.metrics import MetricWindow
+from tracksim.experiments import schema
+
+__all__ = ["ControllerSpec", "Scenario", "region_object"]
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """One controller to run: its registry name, a preset and parameter overrides."""
+
+    name: str
+    preset: str
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+
+    def build(self, gauge_m: float) -> Any:
+        """A fresh controller (``tracksim_controllers.make``) splitting (v, ω) with track gauge ``gauge_m`` [m]."""
+        import tracksim_controllers as controllers
+
+        return controllers.make(self.name, self.preset, dict(self.overrides), gauge_m)
+
+
+def _course(path: Any, waypoints: Any) -> Any:
+    from tracksim.core import paths
+
+    if isinstance(path, schema.Straight):
+        return paths.Course.straight(path.length_m, start=path.start)
+    if isinstance(path, schema.Circle):
+        return paths.Course.circle(path.radius_m, start=path.start, turns=path.turns, left=path.left)
+    if isinstance(path, schema.Segments):
+        pieces = [paths.Straight(s.length_m) if isinstance(s, schema.StraightSegment) else
+                  paths.Arc(s.radius_m, s.angle_rad) for s in path.segments]
+        return paths.Course.from_segments(pieces, start=path.start)
+    if isinstance(path, schema.Figure3):
+        from tracksim.experiments import reproduce
+
+        variant = path.variant or reproduce.RECONSTRUCTIONS[reproduce.DEFAULT_RECONSTRUCTION].path
+        return reproduce.FIGURE3_PATHS[variant]()
+    if isinstance(path, schema.Curved):
+        return paths.curved_course()
+    return paths.Course.from_waypoints(np.asarray(waypoints, dtype=float), smooth=path.smooth,
+                                       spacing_m=path.spacing_m)
+
+
+def _terrain(spec: Any, rng: np.random.Generator, roughen: Callable[[Any], Any] | None = None) -> Any:
+    from tracksim.physics import terrain as T
+
+    features = {"slope": T.with_slope, "step": T.with_step, "bump": T.with_bump, "trench": T.with_trench,
+                "pad": T.with_flat_pad}
+    if spec.kind == "fractal":
+        ground = T.fractal(rng, half_size_m=spec.half_size_m, resolution=spec.resolution,
+                           amplitude_m=spec.amplitude_m, wavelength_m=spec.wavelength_m,
+                           roughness_beta=spec.roughness_beta, material=spec.material)
+    else:
+        ground = T.flat(spec.half_size_m, spec.resolution, spec.material)
+    if roughen is not None:
+        ground = roughen(ground)
+    for feature in spec.features:
+        ground = features[feature.kind](ground, **feature.model_dump(exclude={"kind"}, exclude_none=True))
+    # with regions and no material_resolution, painting the 1×1 map below takes the height grid's resolution
+    ground = T.uniform(ground, spec.material, spec.material_resolution)
+    if spec.regions:
+        ground = T.with_material_regions(ground, [region_object(r) for r in spec.regions])
+    return ground
+
+
+def region_object(region: Any) -> Any:
+    """The ``tracksim.physics.terrain`` region (HalfPlane, Rectangle, Disc) of a ``[[terrain.regions]]`` table."""
+    from tracksim.physics import terrain as T
+
+    shapes = {"half_plane": T.HalfPlane, "rectangle": T.Rectangle, "disc": T.Disc}
+    return shapes[region.shape](**region.model_dump(exclude={"shape"}))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A loaded, validated scenario and what it names outside the file.
+
+    Attributes:
+        file: The scenario file.
+        spec: The validated file (:class:`.schema.ScenarioFile`); its tables are also attributes here
+            (``scenario.plant.kind``, ``scenario.path.shape``, ``scenario.stop.timeout_s`` …).
+        data: The file as parsed TOML (for :func:`.load.with_overrides`).
+        controllers: The controllers to run, in the order written.
+        waypoints: The points of a ``waypoints`` path (read from its CSV or inline), else None.
+        vehicle_params: The MuJoCo vehicle's ``tracksim.physics.vehicle.VehicleParams``, None for kinematic.
+        materials: Material registry with the scenario's ``[materials]`` changes (MuJoCo), else None.
+    """
+
+    file: FsPath
+    spec: schema.ScenarioFile
+    data: Mapping[str, Any]
+    controllers: tuple[ControllerSpec, ...]
+    waypoints: tuple[tuple[float, float], ...] | None = None
+    vehicle_params: Any = None
+    materials: Mapping[str, Any] | None = None
+
+    def __getattr__(self, name: str) -> Any:
+        if name in schema.ScenarioFile.model_fields and name not in ("controllers", "metrics"):
+            return getattr(self.spec, name)
+        raise AttributeError(name)
+
+    @property
+    def controller_names(self) -> tuple[str, ...]:
+        """The configured controllers, in the order they run."""
+        return tuple(c.name for c in self.controllers)
+
+    @property
+    def metrics(self) -> MetricWindow:
+        """Window of the metrics (paper eq. 72)."""
+        return MetricWindow(**self.spec.metrics.model_dump())
+
+    @property
+    def track_gauge_m(self) -> float:
+        """Gauge the controllers split (v, ω) with [m]: the vehicle's for MuJoCo, ``plant.gauge_m`` for kinematic."""
+        return float(self.vehicle_params.gauge_m) if self.vehicle_params is not None else self.spec.plant.gauge_m
+
+    def build_course(self) -> Any:
+        """The reference path (``tracksim.core.paths.Course``)."""
+        return _course(self.spec.path, self.waypoints)
+
+    def build_terrain(self, rng: np.random.Generator, roughen: Callable[[Any], Any] | None = None) -> Any:
+        """The terrain of a MuJoCo plant (``tracksim.physics.terrain.Terrain``; fractal heights from ``rng``), else
+        None. ``roughen(ground)`` is applied to the base surface before the features (which stay as designed)."""
+        return _terrain(self.spec.terrain, rng, roughen) if self.spec.terrain is not None else None
+
+    def build_plant(self, terrain: Any = None, **field_variability: Any) -> Any:
+        """A fresh plant (``tracksim.core.plant.Plant``); ``terrain`` is the built terrain for MuJoCo.
+
+        ``field_variability``: the MuJoCo plant's ``soil``, ``drive_errors`` and ``rng`` (issue 10 sources).
+        """
+        plant = self.spec.plant
+        if plant.kind == "kinematic":
+            from tracksim.core.kinematic import KinematicPlant
+
+            return KinematicPlant(y_left_m=plant.y_left_m, y_right_m=plant.y_right_m, x_c_m=plant.x_c_m,
+                                  gauge_m=plant.gauge_m)
+        from tracksim.physics.mujoco_plant import MujocoPlant
+
+        return MujocoPlant(terrain, vehicle=self.vehicle_params, timestep_s=plant.timestep_s,
+                           layer_period_s=plant.layer_period_s, friction_override=plant.friction_override,
+                           motion_resistance_override=plant.motion_resistance_override, materials=self.materials,
+                           **field_variability)
+
+    def sensor_config(self) -> Any:
+        """The ``tracksim.core.sensors.NavSensorConfig`` of ``[sensors]``."""
+        from tracksim.core.sensors import NavSensorConfig
+
+        return NavSensorConfig(**self.spec.sensors.model_dump())
+
+    def build_sensor(self, rng: np.random.Generator) -> Any:
+        """A fresh ``tracksim.core.sensors.NavSensor`` drawing its noise from ``rng``."""
+        from tracksim.core.sensors import NavSensor
+
+        return NavSensor(self.sensor_config(), rng)
+
+    def initial_pose(self, course: Any, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Start pose (x [m], y [m], yaw [rad]) on ``course``, perturbed with ``rng`` if jitter is set."""
+        initial = self.spec.initial
+        if initial.pose is not None:
+            pose = np.array(initial.pose, dtype=float)
+        else:
+            x0, y0, yaw0 = course.pose_at(0.0)
+            # Offset along the start normal (left = +90°), so y_e(0) = offset_m with conventions.py signs.
+            pose = np.array([x0 - initial.offset_m * math.sin(yaw0), y0 + initial.offset_m * math.cos(yaw0),
+                             yaw0 + initial.heading_offset_rad])
+        if rng is not None and (initial.jitter_position_m > 0.0 or initial.jitter_yaw_rad > 0.0):
+            pose[:2] += rng.normal(0.0, initial.jitter_position_m, size=2)
+            pose[2] += rng.normal(0.0, initial.jitter_yaw_rad)
+        return pose

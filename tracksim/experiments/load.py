@@ -1,0 +1,382 @@
+"""Scenario files → validated :class:`.build.Scenario`: TOML and waypoint CSV reading, dotted-key overrides, and the
+one conversion of validation errors into the line users see, ``file: key.path: value — reason``.
+
+What a file may contain is declared in :mod:`.schema`; this module only reads, validates against it and resolves
+what lies outside the file (the waypoint CSV, a vehicle parameter file, the material registry).
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import math
+import re
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path as FsPath
+from typing import Any
+
+from pydantic import ValidationError
+
+from tracksim.experiments import schema
+from tracksim.experiments.build import ControllerSpec, Scenario
+
+__all__ = ["ScenarioError", "apply_overrides", "check_option", "format_value", "load_scenario", "load_scenario_data",
+           "read_scenario_header", "validate_data", "with_overrides"]
+
+_MISSING: Any = object()
+VEHICLES = ("themis",)
+
+
+def format_value(value: Any, limit: int = 60) -> str:
+    """A value as it would be written in TOML, on one line, truncated to ``limit`` characters."""
+    if isinstance(value, bool):
+        text = "true" if value else "false"
+    elif isinstance(value, str):
+        text = '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    elif isinstance(value, float):
+        text = repr(value)
+    elif isinstance(value, Mapping):
+        text = "{" + ", ".join(f"{k} = {format_value(v, limit)}" for k, v in value.items()) + "}"
+    elif isinstance(value, list | tuple):
+        text = "[" + ", ".join(format_value(v, limit) for v in value) + "]"
+    else:
+        text = str(value)
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+class ScenarioError(ValueError):
+    """A scenario file is missing or invalid. ``str()`` is one line: ``file: key: value — message``.
+
+    Attributes:
+        file: The scenario file as given by the user (or the source of an override).
+        key: Dotted key (``controllers.morin.k2``, ``path.start[2]``), or "" for the file as a whole.
+        value: The offending value, or the module's ``_MISSING`` sentinel if there is none.
+        message: What is wrong and what is allowed.
+    """
+
+    def __init__(self, file: str | FsPath, key: str, value: Any = _MISSING, message: str = "") -> None:
+        self.file = str(file)
+        # A TOML key may hold any character: escape the unprintable ones so the message stays one line.
+        self.key = "".join(c if c.isprintable() else repr(c)[1:-1] for c in key)
+        self.value = value
+        self.message = " ".join(str(message).split())
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        head = ": ".join([self.file, self.key] if self.key else [self.file])
+        if self.value is not _MISSING:
+            return f"{head}: {format_value(self.value)} — {self.message}"
+        return f"{head}: {self.message}"
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# pydantic errors → one line
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def _quoted(text: str) -> str:
+    """``"'a', 'b'"`` or ``"'a' or 'b'"`` → ``"a, b"``."""
+    return ", ".join(re.findall(r"'([^']*)'", text)) or text
+
+
+_MESSAGES = {
+    "missing": lambda ctx: "required key is missing",
+    "union_tag_not_found": lambda ctx: "required key is missing",
+    "union_tag_invalid": lambda ctx: f"must be one of {_quoted(ctx['expected_tags'])}",
+    "literal_error": lambda ctx: f"must be one of {_quoted(ctx['expected'])}",
+    "float_type": lambda ctx: "not a number",
+    "int_type": lambda ctx: "not an integer",
+    "bool_type": lambda ctx: "must be true or false",
+    "string_type": lambda ctx: "must be a string",
+    "finite_number": lambda ctx: "must be finite",
+    "tuple_type": lambda ctx: "must be an array",
+    "too_short": lambda ctx: f"must have at least {ctx['min_length']} item(s), not {ctx['actual_length']}",
+    "too_long": lambda ctx: f"must have at most {ctx['max_length']} item(s), not {ctx['actual_length']}",
+    "model_type": lambda ctx: "must be a table",
+    "model_attributes_type": lambda ctx: "must be a table",
+    "dict_type": lambda ctx: "must be a table",
+    "string_pattern_mismatch": lambda ctx: f"must match {ctx['pattern']}",
+}
+
+
+def _error_key(data: Any, loc: tuple[Any, ...]) -> tuple[list[Any], Any]:
+    """The file's key path of an error location (union tags and branch names dropped) and the node there."""
+    parts: list[Any] = []
+    node = data
+    for item in loc:
+        if isinstance(node, dict) and isinstance(item, str) and item in node:
+            node = node[item]
+        elif isinstance(node, list) and isinstance(item, int) and 0 <= item < len(node):
+            node = node[item]
+        else:
+            continue
+        parts.append(item)
+    return parts, node
+
+
+def _dotted(parts: list[Any]) -> str:
+    text = ""
+    for part in parts:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text
+
+
+def _from_validation(file: str | FsPath, data: Any, error: ValidationError, prefix: str = "") -> ScenarioError:
+    """The first error of ``error`` as a :class:`ScenarioError` (``prefix``: the dotted key ``data`` sits at)."""
+    first = error.errors(include_url=False)[0]
+    kind, ctx = first["type"], first.get("ctx") or {}
+    parts, node = _error_key(data, tuple(first["loc"]))
+    value = first.get("input", _MISSING)
+    message = None
+    if kind == "missing" and isinstance(first["loc"][-1], int):  # a fixed-length array that is too short
+        value, message = node, f"too few items (item {first['loc'][-1]} is missing)"
+    elif kind == "missing":
+        parts.append(first["loc"][-1])
+        value = _MISSING
+    elif kind == "union_tag_not_found":
+        parts.append(_quoted(ctx["discriminator"]))
+        value = _MISSING
+    elif kind == "union_tag_invalid":
+        parts.append(_quoted(ctx["discriminator"]))
+        value = ctx["tag"]
+    elif kind == "rule":
+        if ctx["key"]:
+            parts.append(ctx["key"])
+        value = ctx.get("value", _MISSING)
+    if message is None:
+        message = ctx["message"] if kind == "rule" else _MESSAGES.get(kind, lambda c: first["msg"])(ctx)
+    key = _dotted(parts)
+    if prefix:
+        key = f"{prefix}.{key}" if key and not key.startswith("[") else prefix + key
+    return ScenarioError(file, key, value, message)
+
+
+def validate_data(data: Any, file: str | FsPath) -> schema.ScenarioFile:
+    """``data`` (a parsed scenario file) validated against :class:`.schema.ScenarioFile`.
+
+    Raises:
+        ScenarioError: the first problem, one line naming ``file``, the key and the value.
+    """
+    try:
+        return schema.ScenarioFile.model_validate(data)
+    except ValidationError as error:
+        raise _from_validation(file, data, error) from None
+
+
+def check_option(model: type, key: str, value: Any) -> str | None:
+    """What is wrong with ``value`` for field ``key`` of a schema model (for command-line options), or None."""
+    from pydantic import TypeAdapter
+
+    field = model.model_fields[key]
+    adapter = TypeAdapter(field.annotation if not field.metadata else _annotated(field))
+    try:
+        adapter.validate_python(value)
+    except ValidationError as error:
+        return _from_validation("", value, error).message
+    return None
+
+
+def _annotated(field: Any) -> Any:
+    from typing import Annotated
+
+    return Annotated[(field.annotation, *field.metadata)]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Files
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def _read_toml(file: str) -> dict[str, Any]:
+    fs_path = FsPath(file)
+    if not fs_path.is_file():
+        raise ScenarioError(file, "", message="scenario file not found" if not fs_path.exists() else "not a file")
+    try:
+        with fs_path.open("rb") as handle:
+            return tomllib.load(handle)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(file, "", message=f"invalid TOML: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(file, "", message=f"cannot read: {exc}") from None
+
+
+def read_scenario_header(path: str | FsPath) -> dict[str, Any]:
+    """Parse a scenario file just enough for ``tracksim list``: name, description, plant kind, runs.
+
+    Raises:
+        ScenarioError: if the file is missing or is not valid TOML.
+    """
+    data = _read_toml(str(path))
+    plant = data.get("plant") if isinstance(data.get("plant"), dict) else {}
+    return {"name": data.get("name", FsPath(path).stem), "description": data.get("description", ""),
+            "plant": plant.get("kind", "?"), "runs": data.get("runs", 1),
+            "controllers": list(data["controllers"]) if isinstance(data.get("controllers"), dict) else []}
+
+
+def _read_waypoint_csv(file: str, name: str, base_dir: FsPath) -> tuple[tuple[float, float], ...]:
+    """Waypoints (x_m, y_m) from a CSV: an optional header row, then two numeric columns (more are ignored)."""
+    csv_path = FsPath(name) if FsPath(name).is_absolute() else base_dir / name
+
+    def fail(message: str) -> ScenarioError:
+        return ScenarioError(file, "path.file", name, message)
+
+    if not csv_path.is_file():
+        raise fail(f"{'waypoint path is not a file' if csv_path.exists() else 'waypoint file not found'} ({csv_path})")
+    points: list[tuple[float, float]] = []
+    try:
+        with csv_path.open(newline="", encoding="utf-8") as handle:
+            for line_no, row in enumerate(csv.reader(handle), start=1):
+                cells = [c.strip() for c in row]
+                if not any(cells) or cells[0].startswith("#"):
+                    continue
+                try:
+                    x, y = float(cells[0]), float(cells[1])
+                except (ValueError, IndexError):
+                    if not points and line_no == 1:
+                        continue  # header row
+                    raise fail(f"line {line_no} of {csv_path}: expected two numbers x_m, y_m, "
+                               f"got {','.join(cells)!r}") from None
+                if not (math.isfinite(x) and math.isfinite(y)):
+                    raise fail(f"line {line_no} of {csv_path}: non-finite waypoint")
+                points.append((x, y))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise fail(f"cannot read {csv_path}: {exc}") from None
+    problem = schema.check_waypoints(points) if points else "a path needs at least two distinct points (got 0)"
+    if problem:
+        raise fail(problem)
+    return tuple(points)
+
+
+def _load_vehicle(file: str, name: str, base_dir: FsPath) -> Any:
+    from tracksim.physics import vehicle as vehicle_module
+
+    if name in VEHICLES:
+        return vehicle_module.THEMIS
+    params_file = FsPath(name) if FsPath(name).is_absolute() else base_dir / name
+    if not params_file.is_file():
+        raise ScenarioError(file, "plant.vehicle", name, f"must be {', '.join(VEHICLES)} or a vehicle parameter "
+                                                         f"file (not found: {params_file})")
+    try:
+        return vehicle_module.load_params(params_file)
+    except (OSError, tomllib.TOMLDecodeError, KeyError, ValueError, TypeError) as exc:
+        raise ScenarioError(file, "plant.vehicle", name, f"invalid vehicle parameter file {params_file}: "
+                                                         f"{type(exc).__name__}: {exc}") from None
+
+
+def _materials(spec: schema.ScenarioFile) -> dict[str, Any]:
+    """``tracksim.physics.materials.MATERIALS`` with the scenario's ``[materials.<name>]`` changes."""
+    from tracksim.physics.materials import MATERIALS
+
+    registry = dict(MATERIALS)
+    changes = spec.materials.model_dump(by_alias=True, exclude_none=True) if spec.materials else {}
+    for name, values in changes.items():
+        registry[name] = MATERIALS[name].replace(**{k: v for k, v in values.items() if v is not None})
+    return registry
+
+
+def load_scenario_data(data: dict[str, Any], file: str | FsPath) -> Scenario:
+    """A :class:`.build.Scenario` from parsed TOML ``data`` of ``file`` (files it names resolved next to it)."""
+    file = str(file)
+    spec = validate_data(data, file)
+    base_dir = FsPath(file).parent
+    waypoints = None
+    if isinstance(spec.path, schema.Waypoints):
+        waypoints = spec.path.points if spec.path.points is not None else _read_waypoint_csv(file, spec.path.file,
+                                                                                             base_dir)
+    mujoco = spec.plant.kind == "mujoco"
+    controller_specs = tuple(
+        ControllerSpec(name=name, preset=table.preset, overrides=table.overrides())
+        for name in data["controllers"] if (table := getattr(spec.controllers, name)) is not None)
+    return Scenario(file=FsPath(file), spec=spec, data=copy.deepcopy(data), controllers=controller_specs,
+                    waypoints=waypoints, vehicle_params=_load_vehicle(file, spec.plant.vehicle, base_dir) if mujoco
+                    else None, materials=_materials(spec) if mujoco else None)
+
+
+def load_scenario(path: str | FsPath) -> Scenario:
+    """Load and validate a scenario file.
+
+    Args:
+        path: The TOML file. A waypoint CSV or vehicle file named in it is resolved relative to its directory.
+
+    Raises:
+        ScenarioError: on any problem (missing file, bad TOML, unknown key, wrong type, out-of-range value, unknown
+            controller, preset or material, missing or degenerate waypoint file), as one line.
+    """
+    return load_scenario_data(_read_toml(str(path)), path)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Overrides by dotted key
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any], source: str) -> dict[str, Any]:
+    """A deep copy of TOML-level scenario ``data`` with each dotted key of ``overrides`` set (not validated).
+
+    ``"terrain.amplitude_m"`` sets key ``amplitude_m`` of table ``terrain``; missing tables are created
+    (``"controllers.hbz.k2"`` on a scenario without hbz adds an hbz table, which then needs a preset);
+    ``"path.start[2]"`` sets an element of an array. Keys are split at dots, so a material name containing a dot
+    cannot be addressed (none does).
+
+    Raises:
+        ScenarioError: naming ``source`` when a key walks into a value that is not a table or array.
+    """
+    result = copy.deepcopy(dict(data))
+    for dotted, value in overrides.items():
+        steps = _split_key(dotted, source)
+        node: Any = result
+        for i, step in enumerate(steps[:-1]):
+            nxt = steps[i + 1]
+            if isinstance(step, int):
+                if not isinstance(node, list) or not -len(node) <= step < len(node):
+                    raise ScenarioError(source, dotted, value, f"{_dotted(steps[:i])} has no element {step}")
+                node = node[step]
+                continue
+            if not isinstance(node, dict):
+                raise ScenarioError(source, dotted, value, f"{_dotted(steps[:i]) or 'the file'} is not a table")
+            node = node.setdefault(step, [] if isinstance(nxt, int) else {})
+        last = steps[-1]
+        if isinstance(last, int):
+            if not isinstance(node, list) or not -len(node) <= last < len(node):
+                raise ScenarioError(source, dotted, value, f"{_dotted(steps[:-1])} has no element {last}")
+        elif not isinstance(node, dict):
+            raise ScenarioError(source, dotted, value, f"{_dotted(steps[:-1])} is not a table")
+        node[last] = copy.deepcopy(value)
+    return result
+
+
+def _split_key(dotted: str, source: str) -> list[Any]:
+    steps: list[Any] = []
+    for part in dotted.split("."):
+        match = re.fullmatch(r"([^\[\]]+)((?:\[-?\d+\])*)", part)
+        if match is None:
+            raise ScenarioError(source, dotted, message="not a dotted key (e.g. terrain.amplitude_m, path.start[2])")
+        steps.append(match.group(1))
+        steps.extend(int(i) for i in re.findall(r"\[(-?\d+)\]", match.group(2)))
+    return steps
+
+
+def with_overrides(scenario: Scenario, overrides: Mapping[str, Any], source: str | FsPath | None = None) -> Scenario:
+    """A new, validated scenario: ``scenario`` with dotted keys set, as if the file had said so.
+
+    Example: ``with_overrides(s, {"terrain.amplitude_m": 0.1, "materials.dry-sand.friction": 0.5,
+    "controllers.hbz.k2": 2.0}, source="sweep point 3")``. Values are TOML-level (numbers, strings, booleans,
+    lists, tables); every key and value is validated by the schema like the file itself, and the waypoint CSV or
+    vehicle file is resolved relative to the original file. ``scenario`` is unchanged (overrides compose: an
+    overridden scenario's ``data`` holds its overrides). ``source`` (default: the scenario's file) names errors.
+    On TOML-level data, before building anything: :func:`apply_overrides` then :func:`load_scenario_data`.
+
+    Raises:
+        ScenarioError: one line ``source: key: value — reason`` for an unknown key, a wrong type, an out-of-range
+            value or a broken rule; the key is the dotted key as the file would have it.
+    """
+    source = str(scenario.file if source is None else source)
+    data = apply_overrides(scenario.data, overrides, source)
+    try:
+        return load_scenario_data(data, scenario.file)
+    except ScenarioError as error:
+        if error.file != str(scenario.file):
+            raise
+        raise ScenarioError(source, error.key, error.value, error.message) from None
