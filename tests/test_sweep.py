@@ -152,6 +152,8 @@ def test_same_table_for_one_and_two_workers_and_a_restart_runs_only_what_is_miss
     # remove two records: a restart runs exactly those two
     (one / "runs" / "c0001" / "hbz-seed1.json").unlink()
     (one / "runs" / "c0003" / "morin-seed0.json").unlink()
+    assert cli_main(["sweep", str(sweep.file), "--out", str(one), "--report-only"]) == 1  # 2 runs missing
+    assert len(_table(one).splitlines()) == 1 + 14
     rerun: list[tuple[str, str, int]] = []
     run_sweep(sweep, one, progress=False, on_record=lambda r: rerun.append((r["cell"], r["controller"], r["seed"])))
     assert sorted(rerun) == [("c0001", "hbz", 1), ("c0003", "morin", 0)]

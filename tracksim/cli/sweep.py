@@ -31,27 +31,34 @@ def add_arguments(sweep: argparse.ArgumentParser) -> None:
     sweep.add_argument("--out", metavar="DIR",
                        help="output directory (default runs/sweep-<file>-<YYYYmmdd-HHMMSS>); give the same DIR "
                             "again to finish an interrupted sweep")
+    sweep.add_argument("--report-only", action="store_true",
+                       help="run nothing: write the table, summary and plots of the runs already in --out")
 
 
 def main(args: argparse.Namespace) -> int:
     from tracksim.experiments.parallel import BackendError, default_workers
-    from tracksim.experiments.sweep import SweepOutputError, load_sweep, run_sweep
+    from tracksim.experiments.sweep import SweepOutputError, load_sweep, records_from_other_commits, run_sweep
     from tracksim.experiments.sweep_results import write_results
 
     if args.address and args.backend != "ray":
         raise UsageError("tracksim sweep: --address needs --backend ray")
+    if args.report_only and not args.out:
+        raise UsageError("tracksim sweep: --report-only needs --out DIR (the sweep's output directory)")
     if args.out == "":
         raise UsageError("tracksim sweep: --out: '' is not a directory name")
     sweep = load_sweep(args.file)  # every cell validated: a bad key or value exits 2 before anything runs
     out = FsPath(args.out) if args.out else FsPath("runs") / f"sweep-{sweep.file.stem}-{time.strftime('%Y%m%d-%H%M%S')}"
     if out.exists() and not out.is_dir():
         raise UsageError(f"tracksim sweep: --out: {str(out)!r} exists and is not a directory")
+    if args.report_only and not (out / "sweep.json").is_file():
+        raise UsageError(f"tracksim sweep: --report-only: {str(out)!r} holds no sweep (no sweep.json)")
     workers = args.workers or default_workers()
     total = len(sweep.cells) * len(sweep.controllers) * sweep.seeds
     err(f"tracksim: sweep {sweep.file.name}: {len(sweep.cells)} cell(s) × {len(sweep.controllers)} controller(s) × "
         f"{sweep.seeds} seed(s) = {total} run(s), {args.backend} backend, {workers} worker(s) → {out}")
     try:
-        records = run_sweep(sweep, out, workers=workers, backend=args.backend, address=args.address)
+        records = run_sweep(sweep, out, workers=workers, backend=args.backend, address=args.address,
+                            run_missing=not args.report_only)
     except SweepOutputError as exc:
         raise UsageError(f"tracksim sweep: --out: {exc}") from None
     except BackendError as exc:
@@ -62,7 +69,13 @@ def main(args: argparse.Namespace) -> int:
         return EXIT_INTERRUPTED
     written = write_results(out, sweep, records)
     failed = [r for r in records if r["status"] != "finished"]
-    print(f"runs:    {len(records)} ({len(records) - len(failed)} finished, {len(failed)} not)")
+    missing = total - len(records)
+    print(f"runs:    {len(records)} ({len(records) - len(failed)} finished, {len(failed)} not)"
+          + (f"; {missing} not run yet (--report-only)" if missing else ""))
+    other = records_from_other_commits(records)
+    if other:
+        err(f"tracksim: warning: {other} of the {len(records)} runs were computed at another or an unknown commit "
+            f"than this checkout's (the git key of their records)")
     for r in failed[:_LISTED_FAILURES]:
         print(f"  {r['cell']} {r['controller']} seed {r['seed']}: {r['status']}: {r['reason']}")
     if len(failed) > _LISTED_FAILURES:
@@ -72,4 +85,4 @@ def main(args: argparse.Namespace) -> int:
     if written["plots"]:
         print("plots:   " + ", ".join(str(p) for p in written["plots"]))
     print(f"results: {out}")
-    return EXIT_FAILED if failed else EXIT_OK
+    return EXIT_FAILED if failed or missing else EXIT_OK

@@ -97,7 +97,8 @@ def _empty_trajectory() -> Trajectory:
     return Trajectory({name: np.zeros(0) for name in STANDARD_COLUMNS})
 
 
-def _git_hash() -> str | None:
+def git_hash() -> str | None:
+    """The checkout's commit, ``-dirty`` with uncommitted changes to tracked files; None outside git."""
     repo = FsPath(__file__).resolve().parents[2]
     try:
         out = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True,
@@ -252,7 +253,7 @@ def run_scenario(
     meta: dict[str, Any] = {
         "scenario": scenario.name, "scenario_file": str(scenario.file), "description": scenario.description,
         "seed": root_seed, "run_seeds": seeds, "runs": n_runs, "controllers": [s.name for s in specs],
-        "max_time_s": max_time_s, "rerun": rerun_mode, "git": _git_hash(), "versions": _versions(),
+        "max_time_s": max_time_s, "rerun": rerun_mode, "git": git_hash(), "versions": _versions(),
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "command": sys.argv, "status": "running",
         **{table: getattr(scenario.spec, table).model_dump(by_alias=True)
            for table in ("plant", "terrain", "path", "initial", "sensors") if getattr(scenario.spec, table)},

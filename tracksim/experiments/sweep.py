@@ -64,7 +64,7 @@ import numpy as np
 
 from tracksim.core import seeding
 from tracksim.experiments.build import region_object
-from tracksim.experiments.runner import RunTask, run_task, scenario_world
+from tracksim.experiments.runner import RunTask, git_hash, run_task, scenario_world
 from tracksim.experiments.scenario import (
     SCENARIOS_DIR,
     Scenario,
@@ -493,8 +493,12 @@ def _json_default(value: Any) -> Any:
 
 def run_sweep(sweep: Sweep, out: str | FsPath, *, workers: int = 1, backend: str = "local",
               address: str | None = None, progress: bool = True,
-              on_record: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+              on_record: Callable[[dict[str, Any]], None] | None = None,
+              run_missing: bool = True) -> list[dict[str, Any]]:
     """Run what is missing of ``sweep`` into ``out`` and return every record, in table order.
+
+    Each record also names the commit it was computed at (``git``), so that a sweep continued after the code
+    changed can say so (:func:`records_from_other_commits`).
 
     Args:
         sweep: A loaded sweep.
@@ -504,6 +508,7 @@ def run_sweep(sweep: Sweep, out: str | FsPath, *, workers: int = 1, backend: str
         address: An existing Ray cluster.
         progress: A progress bar on stderr when it is a terminal (runs done / total, ETA).
         on_record: Called with each newly written record.
+        run_missing: False: run nothing, return the records already written (a look at an unfinished sweep).
 
     Raises:
         SweepOutputError: ``out`` holds another sweep.
@@ -520,13 +525,15 @@ def run_sweep(sweep: Sweep, out: str | FsPath, *, workers: int = 1, backend: str
     records: list[dict[str, Any] | None] = []
     for task in tasks:
         records.append(read_record(record_path(out_dir, task.cell, task.run.controller, task.seed)))
-    missing = [i for i, record in enumerate(records) if record is None]
+    missing = [i for i, record in enumerate(records) if record is None] if run_missing else []
+    commit = git_hash()
     bar = tqdm(total=len(tasks), initial=len(tasks) - len(missing), unit="run", file=sys.stderr, dynamic_ncols=True,
                disable=not (progress and sys.stderr.isatty()), smoothing=0.1)
     try:
         for i, record in run_parallel(run_sweep_task, [tasks[i] for i in missing], workers=workers,
                                       backend=backend, address=address):
             task = tasks[missing[i]]
+            record["git"] = commit
             write_json(record_path(out_dir, task.cell, task.run.controller, task.seed), record)
             records[missing[i]] = read_record(record_path(out_dir, task.cell, task.run.controller, task.seed))
             if on_record is not None:
@@ -535,3 +542,9 @@ def run_sweep(sweep: Sweep, out: str | FsPath, *, workers: int = 1, backend: str
     finally:
         bar.close()
     return [r for r in records if r is not None]
+
+
+def records_from_other_commits(records: Sequence[Mapping[str, Any]]) -> int:
+    """How many records were computed at another (or an unknown) commit than this checkout's."""
+    commit = git_hash()
+    return sum(r.get("git") != commit for r in records)
