@@ -287,6 +287,9 @@ def test_transition_boundary_is_where_the_course_enters_the_region() -> None:
 
     sweep = load_sweep("transitions")  # a shipped sweep by name
     assert sweep.file == Path(__file__).resolve().parents[1] / "scenarios" / "sweeps" / "transitions.toml"
+    # a restart may name the file differently: the output directory's identity does not change
+    relative = os.path.relpath(sweep.file, Path.cwd())
+    assert load_sweep(relative).describe() == sweep.describe()
     for cell in sweep.cells[:: len(sweep.cells) // 4]:
         path = cell.scenario.build_course()
         (boundary,) = region_boundaries_along(path, cell.scenario.terrain)

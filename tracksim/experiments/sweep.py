@@ -53,6 +53,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import os
 import sys
 import tomllib
 from collections.abc import Callable, Sequence
@@ -151,7 +152,8 @@ class Sweep:
 
     def describe(self) -> dict[str, Any]:
         """What identifies the sweep's runs (written to ``sweep.json``, compared on a restart)."""
-        return {"base": str(self.base.file), "controllers": list(self.controllers), "seeds": self.seeds,
+        base = os.path.relpath(self.base.file.resolve(), self.file.resolve().parent)  # however the files were named
+        return {"base": base, "controllers": list(self.controllers), "seeds": self.seeds,
                 "vary_terrain": self.vary_terrain, "max_time_s": self.max_time_s, "axes": list(self.axes),
                 "groups": [list(g) for g in self.groups],
                 "cells": [{"cell": c.name, "values": c.values, "overrides": c.overrides} for c in self.cells]}

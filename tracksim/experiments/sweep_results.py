@@ -13,8 +13,8 @@ paired over seeds (common random numbers: seed k of every controller sees the sa
 d_k = metric(baseline, k) − metric(other, k); a two-sided paired t-test of mean d = 0 at α = 0.05, with the 95 %
 confidence interval of the mean difference. Verdict "better" (the other controller's metric is significantly lower),
 "worse" (significantly higher) or "n.s." (no significant difference; with a small n this is not a proof of
-equality, which is why the interval is reported beside it). Identical values (s = 0) are "n.s." with d = 0; a seed
-where either run has no finite value is left out of the pair.
+equality, which is why the interval is reported beside it), or "n/a" with fewer than two pairs. Identical values
+(s = 0) are "n.s." with d = 0; a seed where either run has no finite value is left out of the pair.
 """
 
 from __future__ import annotations
@@ -99,8 +99,8 @@ def paired_test(baseline: Sequence[float], other: Sequence[float], alpha: float 
     d = np.asarray([a - b for a, b in zip(baseline, other, strict=True) if math.isfinite(a) and math.isfinite(b)])
     n = len(d)
     result: dict[str, Any] = {"n": n, "mean_diff": math.nan, "ci_low": math.nan, "ci_high": math.nan,
-                              "p_value": math.nan, "verdict": "n.s."}
-    if n < 2:
+                              "p_value": math.nan, "verdict": "n/a"}
+    if n < 2:  # no test with fewer than two pairs
         return result
     mean, sd = float(d.mean()), float(d.std(ddof=1))
     result["mean_diff"] = mean

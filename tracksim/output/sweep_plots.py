@@ -24,7 +24,9 @@ import numpy as np
 __all__ = ["plot_sweep", "MAX_FACETS"]
 
 MAX_FACETS = 6
-_VERDICT_COLORS = {"better": "#2a9d47", "n.s.": "#c9c9c9", "worse": "#d1495b"}
+_VERDICT_COLORS = {"better": "#2a9d47", "n.s.": "#c9c9c9", "worse": "#d1495b", "n/a": "#ffffff"}
+_VERDICT_LABELS = {"better": "better than {baseline}", "n.s.": "no significant difference",
+                   "worse": "worse than {baseline}", "n/a": "fewer than 2 paired seeds"}
 
 
 def _label(value: Any) -> str:
@@ -243,9 +245,9 @@ def _phase(out: FsPath, comparison: Sequence[Mapping[str, Any]], axes: Sequence[
             _decorate(ax, layout)
             title = f"{other} vs {baseline}"
             ax.set_title(title if not rest else f"{title}: {_facet_title(rest, facet, False)}", fontsize=8)
-    fig.legend(handles=[Patch(color=_VERDICT_COLORS[v], label=f"{v} than {baseline}" if v != "n.s." else
-                              "no significant difference") for v in verdicts], loc="outside lower center", ncols=3,
-               fontsize=8)
+    fig.legend(handles=[Patch(facecolor=_VERDICT_COLORS[v], edgecolor="#888888",
+                              label=_VERDICT_LABELS[v].format(baseline=baseline)) for v in verdicts],
+               loc="outside lower center", ncols=2, fontsize=8)
     fig.suptitle(f"{metric}: {baseline} − controller, mean over seeds [95 % CI]\npaired t-test over seeds, α = 0.05",
                  fontsize=9)
     path = out / f"phase_{metric}.png"
