@@ -181,13 +181,17 @@ def _expand(key: str, base: Scenario) -> list[str]:
     return [key]
 
 
+def _check_table(file: str, name: str, table: Any, known: Sequence[str]) -> None:
+    if not isinstance(table, dict):
+        raise ScenarioError(file, name, table, "must be a table")
+    for key in table:
+        if key not in known:
+            raise ScenarioError(file, f"{name}.{key}", table[key], f"unknown key; known: {', '.join(known)}")
+
+
 def _sample_axis(file: str, table: Any) -> tuple[list[str], list[tuple[Any, ...]]]:
     """Keys and points of the ``[sample]`` axis (a Latin hypercube or uniform random points over ranges)."""
-    if not isinstance(table, dict):
-        raise ScenarioError(file, "sample", table, "must be a table")
-    for key in table:
-        if key not in _SAMPLE_KEYS:
-            raise ScenarioError(file, f"sample.{key}", table[key], f"unknown key; known: {', '.join(_SAMPLE_KEYS)}")
+    _check_table(file, "sample", table, _SAMPLE_KEYS)
     kind = table.get("kind", "lhs")
     if kind not in SAMPLE_KINDS:
         raise ScenarioError(file, "sample.kind", kind, f"must be one of {', '.join(SAMPLE_KINDS)}")
@@ -335,11 +339,7 @@ def load_sweep(path: str | FsPath) -> Sweep:
 
 
 def _load_report(file: str, table: Any, axis_keys: Sequence[str], controllers: Sequence[str]) -> Report:
-    if not isinstance(table, dict):
-        raise ScenarioError(file, "report", table, "must be a table")
-    for key in table:
-        if key not in _REPORT_KEYS:
-            raise ScenarioError(file, f"report.{key}", table[key], f"unknown key; known: {', '.join(_REPORT_KEYS)}")
+    _check_table(file, "report", table, _REPORT_KEYS)
     metric = table.get("metric", "cross_track_mrms_m")
     if metric not in metric_names():
         raise ScenarioError(file, "report.metric", metric, f"must be one of {', '.join(metric_names())}")
