@@ -20,13 +20,13 @@ STATIONS_X_M = (np.arange(8) + 0.5) * PITCH_M - 0.5 * LENGTH_M
 
 
 def _grid(soil: S.BekkerSoil, cell_m: float = 0.1, half_x_m: float = 8.0, lag_s: float = 0.05,
-          rigid_x_above_m: float | None = None) -> S.SoilGrid:
+          max_rate_mps: float = 1.0, rigid_x_above_m: float | None = None) -> S.SoilGrid:
     ncol, nrow = round(2 * half_x_m / cell_m) + 1, round(2.0 / cell_m) + 1
     index = np.zeros((nrow, ncol), dtype=int)
     if rigid_x_above_m is not None:
         index[:, -half_x_m + np.arange(ncol) * cell_m > rigid_x_above_m] = -1
     return S.SoilGrid((nrow, ncol), (-half_x_m, -1.0), (cell_m, cell_m), index, (soil,), width_m=WIDTH_M,
-                      lag_s=lag_s)
+                      lag_s=lag_s, max_rate_mps=max_rate_mps)
 
 
 def _press(grid: S.SoilGrid, x_m: float, pressure_pa: float = PRESSURE_PA, slip: float = 0.0,
@@ -80,7 +80,7 @@ def test_static_sinkage_on_the_grid_and_rut_stays(name: str) -> None:
     z0 = float(S.static_sinkage_m(PRESSURE_PA, soil, WIDTH_M))
     depths = [float(_press(grid, 0.0).depth_m.mean()) for _ in range(100)]   # 1 s at rest, lag 0.05 s
     assert np.all(np.diff(depths) >= 0.0)                                   # soil only compacts
-    assert depths[0] < 0.5 * z0                                             # lagged, not a jump
+    assert depths[0] < 0.5 * z0 and np.diff(depths).max() <= 0.01 * 1.0 + 1e-12   # lagged and rate-limited
     assert depths[-1] == pytest.approx(z0, rel=1e-6)
     # A lighter load on the same spot does not lift the soil above the elastic line, nor compact it further.
     lighter = float(_press(grid, 0.0, pressure_pa=0.5 * PRESSURE_PA).depth_m.mean())
@@ -110,7 +110,7 @@ def test_moving_track_meets_bekker_compaction_resistance(name: str, cell_m: floa
     assert resistance == pytest.approx(closed, rel=0.01)                   # force from the terrain state
     assert work_per_m == pytest.approx(closed, rel=0.02)                   # energy actually spent on the grid
     z0 = float(S.static_sinkage_m(PRESSURE_PA, soil, WIDTH_M))
-    assert sinkage == pytest.approx(z0, rel=0.03)                           # front pad still sinking (lag)
+    assert sinkage == pytest.approx(z0, rel=0.05)                           # front pad still sinking (lag)
     rut = grid.depth_grid()[:, grid.shape[1] // 2]
     assert rut.max() == pytest.approx(float(S.rebound_depth_m(z0, PRESSURE_PA, soil)), rel=1e-3)
 
@@ -135,7 +135,7 @@ def test_slip_sinkage_on_the_grid() -> None:
     z0 = float(S.static_sinkage_m(PRESSURE_PA, soil, WIDTH_M))
     slipping = _grid(soil)
     resistance, sinkage, _ = _drive(slipping, slip=0.5)
-    assert sinkage == pytest.approx(2.0 * z0, rel=0.03)
+    assert sinkage == pytest.approx(2.0 * z0, rel=0.05)                     # lagged mean over the track
     # Softer virgin curve p = k (z/K_s)^n: the compaction work grows with K_s (here by K_s = 2 exactly for n = 1.1).
     rolling = float(S.compaction_resistance_n(LOAD_N, soil, WIDTH_M, LENGTH_M))
     assert resistance == pytest.approx(2.0 * rolling, rel=0.01)

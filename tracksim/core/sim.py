@@ -121,6 +121,10 @@ def _row_errors(path: Course, state: PlantState, s_hint: float, window: float) -
     return s, y_e, th_e
 
 
+#: Period of the deformed-terrain snapshots a run keeps for the recording [s] (simulated time).
+TERRAIN_LOG_PERIOD_S = 1.0
+
+
 class ClosedLoop:
     """One run of the closed loop, one control step at a time: the per-step code of :func:`run_closed_loop` and of
     the Gymnasium environment (:mod:`tracksim.envs`), which differ only in who computes the command.
@@ -150,6 +154,11 @@ class ClosedLoop:
         self.reason = ""
         self.finish_time_s: float | None = None
         self._rec = _Recorder()
+        self.terrain_updates: list[tuple[float, npt.NDArray[np.float64]]] = []
+        # A plant on deformable soil offers its deformed heights (on the scene terrain's grid); logged about once
+        # per simulated second (TERRAIN_LOG_PERIOD_S) for the recording.
+        self._terrain_heights = getattr(plant, "terrain_heights_m", None)
+        self._next_terrain_log_s = TERRAIN_LOG_PERIOD_S
         sensor.reset()
         self.state: PlantState = plant.reset(np.asarray(initial_pose, dtype=float))
         self._s_hint = path.project_start(*self.state.pose[:2], config.projection_window_m)
@@ -211,6 +220,11 @@ class ClosedLoop:
                 self.status, self.reason = "diverged", str(exc)
                 return
             self.steps += 1
+            if self._terrain_heights is not None and self.state.time_s >= self._next_terrain_log_s:
+                self._next_terrain_log_s += TERRAIN_LOG_PERIOD_S
+                heights = self._terrain_heights()
+                if heights is not None:
+                    self.terrain_updates.append((self.state.time_s, heights))
             if self.steps >= self.max_steps:
                 self.status, self.reason = "timeout", f"timeout after {self.config.timeout_s:g} s"
             else:
@@ -225,7 +239,8 @@ class ClosedLoop:
         status = self.status or "timeout"
         reason = self.reason if self.status else f"stopped after {self.steps * self.dt_s:g} s"
         return RunResult(controller=controller, run_index=run_index, seed=seed, status=status, reason=reason,
-                         trajectory=self._rec.trajectory(), time_to_finish_s=self.finish_time_s)
+                         trajectory=self._rec.trajectory(), time_to_finish_s=self.finish_time_s,
+                         terrain_updates=list(self.terrain_updates))
 
 
 def run_closed_loop(

@@ -24,9 +24,11 @@ depths into the heightfield):
   i ∈ [0, 1] (K_s = 1 at no slip, 2 at 50 %, 4 for a track spinning in place) [transcribed from memory of the
   paper; not re-checked against the original]. It is applied as a softer virgin curve,
   p = (k_c/b + k_φ)(z/K_s)ⁿ, so the extra sinkage of a spinning track is also plastic and costs compaction work.
-* Sinkage develops with a first-order lag of ``lag_s`` (track-model.md §7.4: "rate-limited so normal forces do not
-  jump"); it does not change the final sinkage at rest nor, as long as a rut forms within the contact length, the
-  compaction resistance (the telescoping sum only sees the final depth). Rebound on unloading is immediate.
+* Sinkage develops with a first-order lag of ``lag_s`` and at most ``max_rate_mps`` (track-model.md §7.4:
+  "rate-limited so normal forces do not jump": a plastic soil keeps the sinkage of any momentary overload, such
+  as the vehicle's own fall into a suddenly deeper rut); it does not change the final sinkage at rest nor, as
+  long as a rut forms within the contact length, the compaction resistance (the telescoping sum only sees the
+  final depth). Rebound on unloading is immediate.
 
 Bulldozing (soil pushed ahead of a deep-sinking track) is not modelled: Bekker's bulldozing formula is for blades and
 wheels whose sinkage is comparable to their width, and no validated track model was at hand.
@@ -39,11 +41,16 @@ tile a track (station pitch = footprint length) share no vertex.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from tracksim.physics.terrain import Terrain
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -167,12 +174,13 @@ class SoilGrid:
         soils: The soft soils.
         width_m: Track width b [m] (the plate width of the pressure–sinkage law).
         lag_s: Time constant of the sinkage lag [s].
+        max_rate_mps: Largest sinkage rate [m/s].
         max_depth_m: Sinkage cap [m] (the room the heightfield has below the terrain).
     """
 
     def __init__(self, shape: tuple[int, int], origin_xy_m: tuple[float, float], cell_m: tuple[float, float],
                  soil_index: npt.ArrayLike, soils: tuple[BekkerSoil, ...], *, width_m: float,
-                 lag_s: float = 0.05, max_depth_m: float = 0.5) -> None:
+                 lag_s: float = 0.05, max_rate_mps: float = 0.1, max_depth_m: float = 0.5) -> None:
         nrow, ncol = (int(v) for v in shape)
         index = np.asarray(soil_index, dtype=np.int16)
         if index.shape != (nrow, ncol):
@@ -187,6 +195,7 @@ class SoilGrid:
         self.soils = tuple(soils)
         self.width_m = float(width_m)
         self.lag_s = float(lag_s)
+        self.max_rate_mps = float(max_rate_mps)
         self.max_depth_m = float(max_depth_m)
         self._index = index.ravel()
         n = nrow * ncol
@@ -209,6 +218,14 @@ class SoilGrid:
         self._stencil: tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]] | None = None
         self._stencil_key: tuple[float, float] | None = None
 
+    def clear(self) -> None:
+        """Undisturbed soil everywhere, no work done."""
+        self.depth_m[:] = 0.0
+        self.z_u_m[:] = 0.0
+        self.p_u_pa[:] = 0.0
+        self.work_j = 0.0
+        self._loaded = np.zeros(0, dtype=np.intp)
+
     @property
     def deformable(self) -> bool:
         """True if any vertex is soft."""
@@ -230,7 +247,7 @@ class SoilGrid:
 
     def _offsets(self, half_length_m: float, half_width_m: float) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
         """(drow, dcol) of every vertex that can lie in a footprint or the strip just ahead of or behind it."""
-        key = (half_length_m, half_width_m)
+        key = (round(half_length_m, 9), round(half_width_m, 9))
         if self._stencil is None or self._stencil_key != key:
             reach = math.hypot(half_length_m + max(self.cell_m), half_width_m) + max(self.cell_m)
             nc, nr = math.ceil(reach / self.cell_m[0]), math.ceil(reach / self.cell_m[1])
@@ -240,7 +257,8 @@ class SoilGrid:
         return self._stencil
 
     def press(self, center_xy_m: FloatArray, heading_xy: FloatArray, pressure_pa: FloatArray,
-              slip: FloatArray, direction: FloatArray, dt_s: float, *, length_m: float) -> PressResult:
+              slip: FloatArray, direction: FloatArray, dt_s: float, *, length_m: float,
+              extend_m: FloatArray | None = None) -> PressResult:
         """Load the soil under footprints for ``dt_s`` and compute their sinkage and compaction resistance.
 
         Args:
@@ -252,11 +270,18 @@ class SoilGrid:
                 −1 backward); it says which side is "ahead" for the resistance.
             dt_s: Duration of the loading step [s] (for the sinkage lag).
             length_m: Footprint length along the heading [m] (station pitch); the width is the track width.
+            extend_m: (k, 2) extra length of each footprint behind and ahead of it [m] (default none): the end
+                stations of a track also lower the soil under the belt's run up to the idler and sprocket, which
+                would otherwise rest on undisturbed soil and lift the track out of its rut.
         """
         k = len(pressure_pa)
         nrow, ncol = self.shape
         half_l, half_w = 0.5 * length_m, 0.5 * self.width_m
-        dr, dc = self._offsets(half_l, half_w)
+        if extend_m is None:
+            s_lo, s_hi = np.full((k, 1), -half_l), np.full((k, 1), half_l)
+        else:
+            s_lo, s_hi = -half_l - extend_m[:, 0:1], half_l + extend_m[:, 1:2]
+        dr, dc = self._offsets(float(max(-s_lo.min(), s_hi.max())), half_w)
         cx, cy = center_xy_m[:, 0], center_xy_m[:, 1]
         col0 = np.rint((cx - self.origin_xy_m[0]) / self.cell_m[0]).astype(np.intp)
         row0 = np.rint((cy - self.origin_xy_m[1]) / self.cell_m[1]).astype(np.intp)
@@ -274,10 +299,13 @@ class SoilGrid:
         across = np.abs(w) <= half_w
         soft = self._soft[flat] & inside_grid
         contact = (pressure_pa > 0.0)[:, None]
-        under = across & (s >= -half_l) & (s < half_l) & soft & contact
-        sd = s * np.asarray(direction, dtype=float)[:, None]
+        under = across & (s >= s_lo) & (s < s_hi) & soft & contact
+        forward = (np.asarray(direction, dtype=float) >= 0.0)[:, None]
+        front = np.where(forward, s_hi, -s_lo)            # distance from the centre to the edge ahead
+        back = np.where(forward, -s_lo, s_hi)             # ... and to the edge behind
+        sd = np.where(forward, s, -s)
         strip = max(self.cell_m)
-        ahead = across & (sd >= half_l) & (sd < half_l + strip) & soft & contact
+        ahead = across & (sd >= front) & (sd < front + strip) & soft & contact
 
         # Vertices under a footprint: target depth, lagged lowering, plastic state.
         pad_index = np.broadcast_to(np.arange(k)[:, None], flat.shape)
@@ -296,7 +324,8 @@ class SoilGrid:
         target = np.minimum(np.where(z_plastic > z_u, z_plastic, z_elastic), self.max_depth_m)
         d_old = self.depth_m[idx]
         decay = math.exp(-dt_s / self.lag_s) if self.lag_s > 0.0 else 0.0
-        d_new = np.where(target > d_old, target + (d_old - target) * decay, target)
+        d_new = np.where(target > d_old, np.minimum(target + (d_old - target) * decay,
+                                                    d_old + self.max_rate_mps * dt_s), target)
         d_new = np.maximum(d_new, _rebound(z_u, p_u, k_u))
         work_area = _work_per_area(d_old, d_new, z_u, p_u, k_u, kv, nv, ks_v)
         cell_area = self.cell_m[0] * self.cell_m[1]
@@ -322,7 +351,7 @@ class SoilGrid:
         # front of it, so along a track the terms telescope to the work from the undisturbed soil to the final rut.
         count = np.bincount(pad_of, minlength=k)
         depth = np.bincount(pad_of, weights=d_new, minlength=k) / np.maximum(count, 1)
-        rear = under & (sd < -half_l + strip)
+        rear = under & (sd < -back + strip)
         r_pad = pad_index[rear]
         rear_depth = (np.bincount(r_pad, weights=self.depth_m[flat[rear]], minlength=k)
                       / np.maximum(np.bincount(r_pad, minlength=k), 1))
@@ -362,3 +391,106 @@ def _work_per_area(d0: FloatArray, d1: FloatArray, z_u: FloatArray, p_u: FloatAr
     n1 = n + 1.0
     virgin = k * ks / n1 * ((hi / ks) ** n1 - (lo / ks) ** n1)
     return reload + virgin
+
+
+def refined(terrain: Terrain, cell_m: float) -> Terrain:
+    """The terrain resampled (its own surface, :meth:`Terrain.height_at`) on vertices at most ``cell_m`` [m] apart.
+
+    Returned unchanged if its vertices are already that close. The material map is kept as it is.
+    """
+    dx, dy = terrain.cell_size_m
+    if dx <= cell_m * (1.0 + 1e-9) and dy <= cell_m * (1.0 + 1e-9):
+        return terrain
+    ncol = math.ceil(2.0 * terrain.half_size_x_m / cell_m) + 1
+    nrow = math.ceil(2.0 * terrain.half_size_y_m / cell_m) + 1
+    x = np.linspace(-terrain.half_size_x_m, terrain.half_size_x_m, ncol)
+    y = np.linspace(-terrain.half_size_y_m, terrain.half_size_y_m, nrow)
+    gx, gy = np.meshgrid(x, y)
+    heights = np.asarray(terrain.height_at(gx.ravel(), gy.ravel()), dtype=float).reshape(nrow, ncol)
+    return dataclasses.replace(terrain, heights_m=heights)
+
+
+class DeformableTerrain:
+    """A :class:`SoilGrid` on the vertices of a terrain whose surface is a heightfield (``hfield_data``).
+
+    The surface written is (undisturbed height − depth − low)/elevation, in [0, 1] as long as the depth stays within
+    the room below the terrain (``max_depth_m`` ≤ the terrain's lowest point − ``low_m``).
+
+    Args:
+        terrain: The terrain on whose vertices the soil lives (already refined, :func:`refined`).
+        soils: Per material index of the terrain, its Bekker soil or None (rigid).
+        hfield_data: The heightfield's data (nrow·ncol,) float32, row-major (row 0 at −y), written in place.
+        low_m, elevation_m: World heights that data 0 and 1 stand for [m].
+        width_m: Track width [m]; lag_s: sinkage lag [s].
+    """
+
+    def __init__(self, terrain: Terrain, soils: tuple[BekkerSoil | None, ...], hfield_data: npt.NDArray[np.float32],
+                 *, low_m: float, elevation_m: float, width_m: float, lag_s: float = 0.05) -> None:
+        nrow, ncol = terrain.heights_m.shape
+        x, y = terrain.grid_xy()
+        gx, gy = np.meshgrid(x, y)
+        material = np.asarray(terrain.material_index_at(gx.ravel(), gy.ravel()), dtype=np.intp)
+        soft = [s for s in soils if s is not None]
+        to_soil = np.array([soft.index(s) if s is not None else -1 for s in soils] or [-1])
+        self.terrain = terrain
+        self._base = terrain.heights_m.ravel().copy()
+        self._data = hfield_data
+        self._low, self._inv_elevation = float(low_m), 1.0 / float(elevation_m)
+        room = float(self._base.min()) - float(low_m)
+        self.grid = SoilGrid((nrow, ncol), (-terrain.half_size_x_m, -terrain.half_size_y_m), terrain.cell_size_m,
+                             to_soil[material].reshape(nrow, ncol), tuple(soft) or (BekkerSoil(1.0, 0.0, 1.0),),
+                             width_m=width_m, lag_s=lag_s, max_depth_m=max(room, 1e-6))
+        self._width_m, self._lag_s = width_m, lag_s
+        self._changed: tuple[int, int, int, int] | None = None     # (row0, row1, col0, col1), inclusive
+
+    def reset(self) -> None:
+        """Undisturbed soil again (every rut removed); the whole heightfield rewritten."""
+        self.grid.clear()
+        self._data[:] = ((self._base - self._low) * self._inv_elevation).astype(np.float32)
+        nrow, ncol = self.grid.shape
+        self._changed = (0, nrow - 1, 0, ncol - 1)
+
+    def press(self, center_xy_m: FloatArray, heading_xy: FloatArray, pressure_pa: FloatArray, slip: FloatArray,
+              direction: FloatArray, dt_s: float, *, length_m: float,
+              extend_m: FloatArray | None = None) -> PressResult:
+        """:meth:`SoilGrid.press`, then the changed vertices written to the heightfield."""
+        result = self.grid.press(center_xy_m, heading_xy, pressure_pa, slip, direction, dt_s, length_m=length_m,
+                                 extend_m=extend_m)
+        idx = result.changed
+        if idx.size:
+            self._data[idx] = (self._base[idx] - self.grid.depth_m[idx] - self._low) * self._inv_elevation
+            ncol = self.grid.shape[1]
+            lo, hi = int(idx.min()), int(idx.max())
+            cols = idx % ncol
+            box = (lo // ncol, hi // ncol, int(cols.min()), int(cols.max()))
+            old = self._changed
+            self._changed = box if old is None else (min(old[0], box[0]), max(old[1], box[1]),
+                                                     min(old[2], box[2]), max(old[3], box[3]))
+        return result
+
+    def heights_m(self) -> FloatArray:
+        """Current surface heights (nrow, ncol) [m]."""
+        return (self._base - self.grid.depth_m).reshape(self.grid.shape)
+
+    def take_changed(self) -> tuple[int, int, int, int] | None:
+        """Vertex rows and columns (row0, row1, col0, col1), inclusive, that changed since the last call (None:
+        nothing), and forget them."""
+        out, self._changed = self._changed, None
+        return out
+
+    def heights_on(self, shape: tuple[int, int]) -> FloatArray:
+        """Current heights on a coarser vertex grid over the same rectangle (nrow, ncol) [m].
+
+        Each coarse vertex gets the undisturbed height there minus the deepest sinkage within half a coarse cell of
+        it, so that ruts narrower than a coarse cell stay visible (for the recording of a coarse scene terrain).
+        """
+        nrow, ncol = self.grid.shape
+        rows = np.rint(np.linspace(0, nrow - 1, shape[0])).astype(np.intp)
+        cols = np.rint(np.linspace(0, ncol - 1, shape[1])).astype(np.intp)
+        depth = self.grid.depth_grid()
+        # Max over the fine vertices nearest to each coarse one: reduceat over the midpoints between coarse ones.
+        r_edges = np.concatenate([[0], (rows[:-1] + rows[1:] + 1) // 2])
+        c_edges = np.concatenate([[0], (cols[:-1] + cols[1:] + 1) // 2])
+        pooled = np.maximum.reduceat(np.maximum.reduceat(depth, r_edges, axis=0), c_edges, axis=1)
+        base = self._base.reshape(nrow, ncol)[np.ix_(rows, cols)]
+        return base - pooled

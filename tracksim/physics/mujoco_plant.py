@@ -41,6 +41,7 @@ from tracksim.physics.terrain_layer import JANOSI_FLOOR_FRACTION, TerrainLayer
 from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS, VEHICLE_NAMESCOPE, BuiltModel, VehicleParams, build_physics
 
 if TYPE_CHECKING:
+    from tracksim.physics.deformable_soil import DeformableTerrain
     from tracksim.physics.soil import SoilField
     from tracksim.physics.terrain import Terrain
 
@@ -76,6 +77,14 @@ class MujocoPlant:
         soil: Spatially varying soil: factors on μ and f_r at each point (None: uniform materials).
         drive_errors: Drive imperfections (belt-speed gain error, dead band; None: an ideal drive).
         rng: Generator of the drive's gain errors (required if ``drive_errors`` has a gain error).
+        deformable: Let soft materials (those with Bekker parameters) deform under the pads
+            (:mod:`tracksim.physics.deformable_soil`): sinkage, ruts and their compaction resistance come from the
+            terrain state, plus the vehicle's ``track_resistance``; firm materials stay rigid with their f_r
+            (minus the track's share). The terrain is resampled to ``soil_cell_m`` (a flat 60 m × 60 m field of
+            ``material`` if ``terrain`` is None) and its heightfield gets ``sink_room_m`` of room below.
+        soil_cell_m: Vertex spacing of a deformable terrain [m] (converged at 0.1 m: ``tracksim validate``).
+        sink_room_m: Deepest possible sinkage below the terrain's lowest point [m].
+        keep_ruts: Keep the deformed soil over :meth:`reset` (runs share a rutted terrain) instead of fresh soil.
     """
 
     def __init__(
@@ -94,6 +103,10 @@ class MujocoPlant:
         soil: SoilField | None = None,
         drive_errors: DriveErrors | None = None,
         rng: np.random.Generator | None = None,
+        deformable: bool = False,
+        soil_cell_m: float = 0.1,
+        sink_room_m: float = 0.5,
+        keep_ruts: bool = False,
     ) -> None:
         # The scenario schema (tracksim.experiments.schema.MujocoPlant) declares and checks the ranges of
         # timestep_s, layer_period_s and the overrides. Rounded to whole physics steps (at least one).
@@ -106,7 +119,27 @@ class MujocoPlant:
         self.layer_period_s = self._layer_steps * self.timestep_s
         self.settle_s = float(settle_s)
         self.janosi = bool(janosi)
-        self._built: BuiltModel = build_physics(vehicle, terrain, timestep_s=timestep_s)
+        self._scene_shape = None if terrain is None else terrain.heights_m.shape
+        registry = dict(MATERIALS if materials is None else materials)
+        plane = material if isinstance(material, Material) else _lookup(registry, material)
+        names = (plane.name,) if terrain is None else terrain.material_names
+        soft = deformable and any((plane if terrain is None else _lookup(registry, nm)).deformable for nm in names)
+        if soft:
+            if not (0.01 <= soil_cell_m <= 0.5 and 0.0 < sink_room_m <= 5.0):
+                raise ValueError(f"soil_cell_m must be in [0.01, 0.5] m and sink_room_m in (0, 5] m, got "
+                                 f"{soil_cell_m!r}, {sink_room_m!r}")
+            from tracksim.physics import terrain as terrain_mod
+            from tracksim.physics.deformable_soil import refined
+
+            if terrain is None:
+                registry[plane.name] = plane
+                terrain = terrain_mod.flat(half_size_m=30.0, resolution=round(60.0 / soil_cell_m) + 1,
+                                           material=plane.name)
+            terrain = refined(terrain, soil_cell_m)
+            self.terrain = terrain
+        self.keep_ruts = bool(keep_ruts)
+        self._built: BuiltModel = build_physics(vehicle, terrain, timestep_s=timestep_s,
+                                                sink_room_m=sink_room_m if soft else 0.0)
         self._m = self._built.physics.model.ptr
         self._d = self._built.physics.data.ptr
         m = self._m
@@ -130,7 +163,6 @@ class MujocoPlant:
                                              np.repeat([0.5 * vehicle.gauge_m, -0.5 * vehicle.gauge_m], n)])
 
         # Materials resolved once: per-material arrays indexed by the terrain's material index.
-        registry = dict(MATERIALS if materials is None else materials)
         if terrain is None:
             mats = [material if isinstance(material, Material) else _lookup(registry, material)]
         else:
@@ -151,6 +183,25 @@ class MujocoPlant:
         self._mat_k = np.array([mt.janosi_k_m for mt in mats])
 
         self.soil = soil
+        self.deformation: DeformableTerrain | None = None
+        track_resistance = 0.0
+        layer_fr = fr
+        if soft:
+            from tracksim.physics.deformable_soil import DeformableTerrain
+            from tracksim.physics.terrain import hfield_arrays
+
+            m_hf = self._built.hfield_id
+            adr = m.hfield_adr[m_hf]
+            count = m.hfield_nrow[m_hf] * m.hfield_ncol[m_hf]
+            _, size4, low = hfield_arrays(terrain, z_range_m=(float(terrain.heights_m.min()) - sink_room_m,
+                                                              float(terrain.heights_m.max())))
+            self.deformation = DeformableTerrain(terrain, tuple(mt.bekker for mt in mats),
+                                                 m.hfield_data[adr:adr + count], low_m=low, elevation_m=size4[2],
+                                                 width_m=vehicle.track_width_m)
+            # The track's own resistance is a vehicle parameter here; rigid materials keep the rest of their f_r.
+            track_resistance = vehicle.track_resistance
+            layer_fr = np.array([0.0 if mt.deformable else max(f - track_resistance, 0.0)
+                                 for mt, f in zip(mats, fr, strict=True)])
         self._drive = TrackDrive(vehicle.drive, drive_errors, rng)
         self._drawbar_n = 0.0
         if terrain is not None:
@@ -163,8 +214,9 @@ class MujocoPlant:
                                    hull_id=m.geom(f"{ns}/hull_collision").id,
                                    chassis_id=self._chassis_id, root_dof=self._root_dof, load_sensor_adr=load_adr,
                                    resistance_actuator_ids=resist_ids, terrain=terrain, material_friction=mu,
-                                   material_resistance=fr, material_janosi_k_m=self._mat_k, janosi=self.janosi,
-                                   soil=soil)
+                                   material_resistance=layer_fr, material_janosi_k_m=self._mat_k,
+                                   janosi=self.janosi, soil=soil, track_resistance=track_resistance,
+                                   deformation=self.deformation)
         self._time0 = 0.0
         self._steps = 0              # physics steps since reset
         self._requested_s = 0.0      # simulated time requested since reset (sum of step durations) [s]
@@ -248,6 +300,8 @@ class MujocoPlant:
         mujoco.mj_resetData(m, d)
         self._drive.reset()
         self._layer.reset()
+        if self.deformation is not None and not self.keep_ruts:
+            self.deformation.reset()
         self._drawbar_n_saved, self._drawbar_n = self._drawbar_n, 0.0
         if self.terrain is not None and not bool(np.all(self.terrain.contains(np.array([x]), np.array([y]),
                                                                               margin_m=self._edge_margin_m))):
@@ -258,9 +312,13 @@ class MujocoPlant:
         mujoco.mj_forward(m, d)
         self._layer.update(0.0, 0.0, 0.0)
         n_settle = round(self.settle_s / self.layer_period_s)
-        for _ in range(n_settle):
+        # On deformable soil the first half settles rigidly: the drop onto the ground overloads the pads for a
+        # moment, and plastic soil would keep that overload's sinkage; the second half sinks at the static load.
+        for i in range(n_settle):
+            self._layer.deforming = i >= n_settle // 2
             mujoco.mj_step(m, d, nstep=self._layer_steps)
             self._layer.update(0.0, 0.0, self.layer_period_s)
+        self._layer.deforming = True
         self._time0, self._steps = 0.0, n_settle * self._layer_steps
         self._check_divergence()
         self._drawbar_n = self._drawbar_n_saved
@@ -339,6 +397,17 @@ class MujocoPlant:
             with np.errstate(invalid="ignore", divide="ignore"):
                 out[:, k] = np.where(loads > 1e-6, weighted / np.maximum(loads, 1e-12), np.nan)
         return out
+
+    def terrain_heights_m(self) -> npt.NDArray[np.float64] | None:
+        """Deformed terrain heights on the grid of the terrain this plant was given [m], for the recording.
+
+        None if nothing deformed since the last call, or if there is no such grid (rigid ground, or a flat field
+        the plant made itself). Ruts narrower than that grid's cells stay visible (deepest sinkage around each
+        vertex, :meth:`DeformableTerrain.heights_on`).
+        """
+        if self.deformation is None or self._scene_shape is None or self.deformation.take_changed() is None:
+            return None
+        return self.deformation.heights_on(self._scene_shape)
 
     def pad_belt_speeds_mps(self) -> npt.NDArray[np.float64]:
         """Belt speed at each pad [m/s] (the drive's actual speed of its track)."""

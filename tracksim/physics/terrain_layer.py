@@ -41,6 +41,7 @@ import numpy.typing as npt
 from tracksim.physics.vehicle import VehicleParams
 
 if TYPE_CHECKING:
+    from tracksim.physics.deformable_soil import DeformableTerrain
     from tracksim.physics.soil import SoilField
     from tracksim.physics.terrain import Terrain
 
@@ -66,7 +67,11 @@ class PadSoil:
         shear_m: Janosi–Hanamoto shear displacement j_i [m].
         friction: Coulomb μ written to the pad [-].
         resistance_internal_n: Track internal/rolling resistance: the largest force it can exert [N] (≥ 0).
-        resistance_soil_n: Soil motion resistance: the largest force it can exert [N] (≥ 0).
+        resistance_soil_n: Soil motion resistance: the largest force it can exert [N] (≥ 0); on deformable soil
+            it includes ``compaction_n``.
+        sinkage_m: Mean depth of the deformable soil under each pad's footprint [m] (0 on rigid ground).
+        compaction_n: Compaction resistance of each pad's footprint from the deformable soil's state [N] (≥ 0;
+            0 on rigid ground).
     """
 
     material_index: npt.NDArray[np.intp]
@@ -79,13 +84,16 @@ class PadSoil:
     friction: FloatArray
     resistance_internal_n: FloatArray
     resistance_soil_n: FloatArray
+    sinkage_m: FloatArray
+    compaction_n: FloatArray
 
     @classmethod
     def zeros(cls, n: int) -> PadSoil:
         return cls(material_index=np.zeros(n, dtype=np.intp), resistance_coefficient=np.zeros(n), load_n=np.zeros(n),
                    ground_speed_mps=np.zeros(n),
                    slip_mps=(np.zeros(n), np.zeros(n)), slip_speed_mps=np.zeros(n), shear_m=np.zeros(n),
-                   friction=np.zeros(n), resistance_internal_n=np.zeros(n), resistance_soil_n=np.zeros(n))
+                   friction=np.zeros(n), resistance_internal_n=np.zeros(n), resistance_soil_n=np.zeros(n),
+                   sinkage_m=np.zeros(n), compaction_n=np.zeros(n))
 
     @property
     def resistance_n(self) -> FloatArray:
@@ -114,6 +122,13 @@ class TerrainLayer:
         track_resistance: The track's internal/rolling resistance coefficient [-] (resistance / load; 0: the
             calibrated material f_r carries all of the motion resistance).
         soil: Spatially varying soil: factors on μ and f_r at each point (None: uniform materials).
+        deformation: Deformable soil under the pads (``tracksim/physics/deformable_soil.py``): each period every
+            pad's footprint (station pitch × track width, centred at its contact point, along the chassis x axis)
+            presses it at the pad's ground pressure N_i/(pitch × width) and longitudinal slip
+            i = (V − v_x)/V ∈ [0, 1], relaxed over one contact length of belt travel (di_eff/dt = (i − i_eff)|V|/L:
+            Lyasko's slip-sinkage is the steady state of a track that has slipped along its length, not of a belt
+            just starting to move); its compaction resistance is added to the soil resistance limit, like f_r N.
+            The materials it covers should then have f_r = 0 here.
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, *, params: VehicleParams,
@@ -122,7 +137,8 @@ class TerrainLayer:
                  load_sensor_adr: npt.NDArray[np.int64], resistance_actuator_ids: npt.NDArray[np.int64],
                  terrain: Terrain | None,
                  material_friction: FloatArray, material_resistance: FloatArray, material_janosi_k_m: FloatArray,
-                 janosi: bool = True, track_resistance: float = 0.0, soil: SoilField | None = None) -> None:
+                 janosi: bool = True, track_resistance: float = 0.0, soil: SoilField | None = None,
+                 deformation: DeformableTerrain | None = None) -> None:
         self._m, self._d = model, data
         n = len(pad_ids)
         per_track = n // 2
@@ -139,7 +155,21 @@ class TerrainLayer:
         self.track_resistance = float(track_resistance)
         self._soil_field = soil
         one_material = terrain is None or (len(self._mu) == 1 and not np.any(terrain.material_index))
-        self._uniform = soil is None and one_material
+        self._uniform = soil is None and one_material and deformation is None
+        self._deform = deformation
+        #: Whether the deformable soil is pressed (the plant settles the vehicle on it rigidly first).
+        self.deforming = True
+        self._pitch_m = params.station_pitch_m
+        self._inv_footprint_m2 = 1.0 / (params.station_pitch_m * params.track_width_m)
+        self._heading = np.zeros((n, 2))
+        self._slip_eff = np.zeros(n)
+        self._inv_contact_length = 1.0 / params.contact_length_m
+        # The end stations' footprints reach under the idler and sprocket (DeformableTerrain.press, extend_m).
+        reach = params.roller_x_m + params.roller_radius_m - 0.5 * params.contact_length_m
+        self._extend = np.zeros((n, 2))
+        for first in (0, per_track):
+            self._extend[first + int(np.argmin(params.station_x_m)), 0] = reach
+            self._extend[first + int(np.argmax(params.station_x_m)), 1] = reach
 
         # Views into mjModel/mjData (their memory does not move for the life of the model and data).
         self._qvel_lin = data.qvel[root_dof:root_dof + 3]
@@ -198,6 +228,7 @@ class TerrainLayer:
         them."""
         self._set_other_friction()
         self.soil = PadSoil.zeros(self.n_pads)
+        self._slip_eff[:] = 0.0
         self._xfrc[:] = 0.0
         self._forcerange[self._resist] = 0.0
 
@@ -282,9 +313,24 @@ class TerrainLayer:
             friction = mu - (mu * (1.0 - JANOSI_FLOOR_FRACTION)) * np.exp(shear / -k)
         else:
             friction = np.broadcast_to(mu, (n,))
+        if self._deform is not None and dt_s > 0.0 and self.deforming:
+            heading = self._heading
+            norm = 1.0 / max(float(np.hypot(self._rot[0, 0], self._rot[1, 0])), 1e-9)
+            heading[:, 0], heading[:, 1] = self._rot[0, 0] * norm, self._rot[1, 0] * norm
+            belt = state[6:][self.side]
+            slip = np.clip((belt - v_x) * np.sign(belt) / np.maximum(np.abs(belt), 0.05), 0.0, 1.0)
+            relax = 1.0 - np.exp(np.abs(belt) * (-dt_s * self._inv_contact_length))
+            self._slip_eff += (slip - self._slip_eff) * relax
+            slip = self._slip_eff
+            pressed = self._deform.press(np.column_stack([px, py]), heading, load * self._inv_footprint_m2, slip,
+                                         np.where(v_x >= 0.0, 1.0, -1.0), dt_s, length_m=self._pitch_m,
+                                         extend_m=self._extend)
+            soil.sinkage_m, soil.compaction_n = pressed.depth_m, pressed.resistance_n
         soil.material_index, soil.load_n, soil.ground_speed_mps = idx, load, v_x
         soil.resistance_coefficient = np.broadcast_to(fr, (n,))
         soil.slip_mps, soil.slip_speed_mps, soil.shear_m, soil.friction = (u_x, u_y), slip_speed, shear, friction
         soil.resistance_soil_n = fr * load
+        if self._deform is not None:
+            soil.resistance_soil_n = soil.resistance_soil_n + soil.compaction_n
         soil.resistance_internal_n = self.track_resistance * load if self.track_resistance else self._no_resistance
         return soil

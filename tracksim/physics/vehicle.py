@@ -76,6 +76,9 @@ class VehicleParams:
         drive: Track drive limits and lag.
         solref: Contact (timeconst [s], dampratio [-]).
         solimp: Contact impedance (d0, dwidth, width [m]).
+        track_resistance: The track's internal/rolling resistance over load [-], used on deformable soil, where
+            the soil's own resistance comes from the terrain state (on rigid ground the material's calibrated f_r
+            carries the whole motion resistance).
     """
 
     name: str
@@ -101,6 +104,7 @@ class VehicleParams:
     drive: DriveParams = field(default_factory=DriveParams)
     solref: tuple[float, float] = (0.02, 1.0)
     solimp: tuple[float, float, float] = (0.0, 0.95, 0.001)
+    track_resistance: float = 0.03
 
     @property
     def hull_z_extent_m(self) -> tuple[float, float]:
@@ -181,6 +185,7 @@ def load_params(path: str | Path = DEFAULT_PARAMS_FILE) -> VehicleParams:
         drive=DriveParams(max_speed_mps=drive["max_track_speed_mps"], max_accel_mps2=drive["max_track_accel_mps2"],
                           time_constant_s=drive["time_constant_s"]),
         solref=(contact["solref_timeconst_s"], contact["solref_dampratio"]), solimp=tuple(contact["solimp"]),
+        track_resistance=float(track.get("track_resistance", 0.03)),
     )
 
 
@@ -274,13 +279,22 @@ class BuiltModel:
     hfield_id: int | None
 
 
+def _z_range(terrain: Terrain, sink_room_m: float) -> tuple[float, float] | None:
+    """hfield height range with ``sink_room_m`` [m] below the lowest point (None: the terrain's own range)."""
+    if sink_room_m <= 0.0:
+        return None
+    heights = terrain.heights_m
+    return float(heights.min()) - sink_room_m, float(heights.max())
+
+
 def build_arena(params: VehicleParams = THEMIS, terrain: Terrain | None = None, *,
                 timestep_s: float = 0.002, ground_rgba: tuple[float, float, float, float] = (0.6, 0.6, 0.6, 1.0),
-                ) -> mjcf.RootElement:
+                sink_room_m: float = 0.0) -> mjcf.RootElement:
     """Arena MJCF: ground (plane if ``terrain`` is None, else the terrain heightfield) plus the vehicle.
 
     The heightfield asset gets its size here; its elevation data are written after compiling
-    (:func:`build_physics`), which avoids a 65k-number XML attribute.
+    (:func:`build_physics`), which avoids a 65k-number XML attribute. ``sink_room_m`` [m] extends the
+    heightfield's height range below the terrain's lowest point, so a deformable soil can be lowered there.
     """
     _positive("timestep_s", timestep_s)
     arena = mjcf.RootElement(model="tracksim_arena")
@@ -303,7 +317,7 @@ def build_arena(params: VehicleParams = THEMIS, terrain: Terrain | None = None, 
     else:
         from tracksim.physics.terrain import hfield_arrays
 
-        data01, size, z_offset = hfield_arrays(terrain)
+        data01, size, z_offset = hfield_arrays(terrain, z_range_m=_z_range(terrain, sink_room_m))
         nrow, ncol = terrain.heights_m.shape
         hf = arena.asset.add("hfield", name="terrain", nrow=nrow, ncol=ncol, size=[float(s) for s in size])
         arena.worldbody.add("geom", name="ground", type="hfield", hfield=hf, pos=[0, 0, float(z_offset)],
@@ -315,15 +329,15 @@ def build_arena(params: VehicleParams = THEMIS, terrain: Terrain | None = None, 
 
 
 def build_physics(params: VehicleParams = THEMIS, terrain: Terrain | None = None, *,
-                  timestep_s: float = 0.002) -> BuiltModel:
-    """Compile the arena and load the terrain elevation into ``hfield_data``."""
-    arena = build_arena(params, terrain, timestep_s=timestep_s)
+                  timestep_s: float = 0.002, sink_room_m: float = 0.0) -> BuiltModel:
+    """Compile the arena and load the terrain elevation into ``hfield_data`` (``sink_room_m``: :func:`build_arena`)."""
+    arena = build_arena(params, terrain, timestep_s=timestep_s, sink_room_m=sink_room_m)
     physics = mjcf.Physics.from_mjcf_model(arena)
     hfield_id = None
     if terrain is not None:
         from tracksim.physics.terrain import hfield_arrays
 
-        data01, _, _ = hfield_arrays(terrain)
+        data01, _, _ = hfield_arrays(terrain, z_range_m=_z_range(terrain, sink_room_m))
         m = physics.model.ptr
         hfield_id = m.hfield("terrain").id
         adr = m.hfield_adr[hfield_id]

@@ -1,0 +1,111 @@
+"""Deformable soil in the MuJoCo plant: Bekker sinkage and compaction resistance from measured loads, ruts that
+MuJoCo collides with, repetitive loading, firm ground staying rigid, tracks that dig in, ruts in the run result."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tracksim.physics import deformable_soil as S
+from tracksim.physics import terrain as T
+from tracksim.physics.materials import MATERIALS
+from tracksim.physics.mujoco_plant import MujocoPlant
+
+pytestmark = pytest.mark.slow
+
+
+def _closed_forms(plant: MujocoPlant, material: str, loads_n: np.ndarray) -> tuple[float, float]:
+    """Bekker static sinkage [m] and both tracks' compaction resistance [N] at the measured mean pressure."""
+    p = plant.params
+    soil = MATERIALS[material].bekker
+    pressure = float(np.sum(loads_n)) / (2.0 * p.track_width_m * p.contact_length_m)
+    z0 = float(S.static_sinkage_m(pressure, soil, p.track_width_m))
+    resistance = 2.0 * float(S.compaction_resistance_n(0.5 * float(np.sum(loads_n)), soil, p.track_width_m,
+                                                       p.contact_length_m))
+    return z0, resistance
+
+
+@pytest.mark.parametrize("material", ["dry-sand", "sandy-loam"])
+def test_static_sinkage_and_compaction_resistance_meet_bekker(material: str) -> None:
+    plant = MujocoPlant(None, material=material, deformable=True, settle_s=2.0)
+    rigid = MujocoPlant(None, material=material, deformable=False, settle_s=2.0)
+    soil = plant.terrain_layer.soil
+    z0, _ = _closed_forms(plant, material, soil.load_n)
+    assert soil.sinkage_m.mean() == pytest.approx(z0, rel=0.10)
+    assert soil.load_n.sum() == pytest.approx(plant.params.total_mass_kg * 9.81, rel=0.02)   # all on the pads
+    # MuJoCo rests the vehicle in the rut: the chassis sits lower than on rigid ground by about the sinkage.
+    assert rigid.state().z_m - plant.state().z_m == pytest.approx(soil.sinkage_m.mean(), rel=0.15, abs=5e-4)
+    data = plant.model.hfield_data
+    assert 0.0 <= data.min() and data.max() <= 1.0
+    resistance, loads = [], []
+    for i in range(700):                 # steady after leaving the start pit and the start-up slip (≈ 4 s)
+        plant.step(1.0, 1.0, 0.01)
+        if i >= 450:
+            resistance.append(soil.resistance_soil_n.sum())
+            loads.append(soil.load_n.copy())
+    _, closed = _closed_forms(plant, material, np.mean(loads, axis=0))
+    assert np.mean(resistance) == pytest.approx(closed, rel=0.20)
+    # The rut stays behind the vehicle, under the tracks only.
+    heights = plant.deformation.heights_m()
+    x, y = plant.terrain.grid_xy()
+    col = int(np.argmin(np.abs(x - 0.5)))
+    under = heights[np.abs(y - 1.0) < 0.06, col]
+    between = heights[np.abs(y) < 0.3, col]
+    pressure = float(np.sum(loads[-1])) / (2.0 * plant.params.track_width_m * plant.params.contact_length_m)
+    rut = float(S.rebound_depth_m(z0, pressure, MATERIALS[material].bekker))    # sandy loam springs back fully
+    assert under.min() == pytest.approx(-rut, rel=0.3, abs=2e-4) and np.all(between == 0.0)
+
+
+def test_second_pass_meets_less_resistance_and_firm_ground_stays_rigid() -> None:
+    plant = MujocoPlant(None, material="dry-sand", deformable=True, keep_ruts=True)
+
+    def pass_resistance() -> float:
+        plant.reset(np.array([0.0, 0.0, 0.0]))
+        soil = plant.terrain_layer.soil          # reset starts a new record
+        out = []
+        for i in range(400):
+            plant.step(1.0, 1.0, 0.01)
+            if i >= 150:
+                out.append(soil.resistance_soil_n.sum())
+        return float(np.mean(out))
+
+    first = pass_resistance()
+    second = pass_resistance()
+    assert second < 0.5 * first
+    concrete = MujocoPlant(None, material="concrete", deformable=True)
+    assert concrete.deformation is None and concrete.terrain is None
+
+
+def test_spinning_tracks_dig_in_while_the_vehicle_stalls() -> None:
+    plant = MujocoPlant(None, material="loose-sand", deformable=True, settle_s=2.0)
+    static = plant.terrain_layer.soil.sinkage_m.mean()
+    state = plant.state()
+    sinkage, xs = [], []
+    for _ in range(140):                    # 2.8 s, belts at 1.5 m/s, the chassis tethered to x = 0 (spring-damper)
+        plant.drawbar_force_n = 2e5 * state.pose[0] + 4e4 * state.twist[0]
+        state = plant.step(1.5, 1.5, 0.02)
+        sinkage.append(plant.terrain_layer.soil.sinkage_m.mean())
+        xs.append(state.pose[0])
+    # Slip above 95 % all along (the belts travel 4.2 m), and the pads sink deeper and deeper.
+    assert max(abs(x) for x in xs) < 0.05 * 1.5 * 2.8
+    assert sinkage[-1] > max(1.3 * static, sinkage[50] + 0.015)
+
+
+def test_run_result_carries_the_ruts_for_the_recording() -> None:
+    from tracksim_controllers import make
+
+    from tracksim.core.paths import Course
+    from tracksim.core.sensors import NavSensor, NavSensorConfig
+    from tracksim.core.sim import LoopConfig, run_closed_loop
+
+    terrain = T.flat(half_size_m=(10.0, 5.0), resolution=(51, 26), material="dry-sand")
+    plant = MujocoPlant(terrain, deformable=True)
+    course = Course.from_waypoints([(-4.0, 0.0), (2.0, 0.0)], smooth=False)
+    result = run_closed_loop(plant, make("hbz", "paper-real"), course, NavSensor(NavSensorConfig(),
+                                                                                 np.random.default_rng(0)),
+                             np.array([-4.0, 0.0, 0.0]), LoopConfig(timeout_s=4.0))
+    assert len(result.terrain_updates) >= 3
+    times = [t for t, _ in result.terrain_updates]
+    assert np.all(np.diff(times) > 0.5)
+    last = result.terrain_updates[-1][1]
+    assert last.shape == terrain.heights_m.shape and last.min() < -0.005
