@@ -86,3 +86,22 @@ def test_cli_writes_the_replications_csv_with_the_issue_columns(tmp_path, capsys
 def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv):
     assert main(["field-check", "--out", str(tmp_path / "x"), *argv]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_as_navigated_measures_the_errors_of_the_measured_pose():
+    from tracksim.core.paths import Course
+    from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
+
+    path = Course.straight(10.0)
+    n = 50
+    x = np.linspace(0.0, 9.0, n)
+    columns = {name: np.zeros(n) for name in STANDARD_COLUMNS}
+    columns |= {"x_m": x, "y_m": np.full(n, 0.2), "s_m": x, "cross_track_error_m": np.full(n, 0.2),
+                "meas_x_m": x, "meas_y_m": np.full(n, 0.5), "meas_yaw_rad": np.full(n, 0.1)}
+    result = RunResult(controller="morin", run_index=0, seed=0, status="finished", reason="",
+                       trajectory=Trajectory(columns))
+    navigated = fc.as_navigated(result, path).trajectory
+    np.testing.assert_allclose(navigated["cross_track_error_m"], 0.5, atol=1e-9)
+    np.testing.assert_allclose(navigated["heading_error_rad"], 0.1, atol=1e-9)
+    np.testing.assert_allclose(navigated["s_m"], x, atol=1e-6)
+    assert np.all(result.trajectory["cross_track_error_m"] == 0.2)  # the original is untouched

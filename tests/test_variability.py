@@ -235,3 +235,18 @@ def test_mujoco_plant_applies_the_soil_factors_under_each_pad_and_the_drive_erro
     for plant in (plain, varied):
         plant.step(0.2, 0.5, 0.5)
     assert varied.state().belt_speeds_mps[0] == 0.0 and plain.state().belt_speeds_mps[0] > 0.1
+
+
+def test_navigation_field_errors_are_scenario_keys(tmp_path):
+    from tracksim.experiments.scenario import SCENARIOS_DIR, ScenarioError, load_scenario
+
+    text = (SCENARIOS_DIR / "sand-straight-1m.toml").read_text()
+    good = tmp_path / "good.toml"
+    good.write_text(text.replace("[sensors]", "[sensors]\nposition_error_sigma_m = 0.05\noutage_rate_hz = 0.01", 1))
+    nav = load_scenario(good).sensors.nav
+    assert (nav.position_error_sigma_m, nav.outage_rate_hz, nav.field_errors) == (0.05, 0.01, True)
+    assert not load_scenario(SCENARIOS_DIR / "sand-straight-1m.toml").sensors.nav.field_errors  # shipped: off
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("[sensors]", "[sensors]\nposition_error_correlation_s = -1.0", 1))
+    with pytest.raises(ScenarioError, match="position_error_correlation_s"):
+        load_scenario(bad)

@@ -29,6 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"switch a source off (repeatable; ablation): {', '.join(SOURCES)}")
     parser.add_argument("--seed", type=seed_option, default=0, metavar="S", help="root seed (default 0)")
     parser.add_argument("--jobs", type=_count, default=None, metavar="J", help="processes (default: all cores)")
+    parser.add_argument("--metrics-from", choices=["navigation", "truth"], default="navigation",
+                        help="errors of the measured pose, as a field log has them (default), or of the true pose")
     parser.add_argument("--max-time", type=schema_option(float, "Stop", "timeout_s"), default=None, metavar="S",
                         help="cap on each run's simulated time [s] (smoke tests; the metrics are then partial)")
 
@@ -47,6 +49,7 @@ def main(args: argparse.Namespace) -> int:
     document = field_check.run_field_check(out, args.replications, args.first_replication,
                                            experiments=args.experiments, variability=variability,
                                            root_seed=args.seed, jobs=args.jobs, max_time_s=args.max_time,
+                                           metrics_from=args.metrics_from,
                                            progress=progress_callback())
     print()
     print(field_check.format_summary(document["summary"]))

@@ -12,7 +12,10 @@ curved         ``scenarios/sand-curved``         3   x ≥ −20 m              
 straight-2m    ``scenarios/sand-straight-2m``    1   whole path              none (Fig. 6–8)
 =============  ===============================  ==  ======================  ==================
 
-and computes the table's 12 numbers (per controller y_e and θ_e mRMS and mSTD, eq. 72 over its k runs). Over the
+and computes the table's 12 numbers (per controller y_e and θ_e mRMS and mSTD, eq. 72 over its k runs). The errors
+are those of the *navigation solution* by default (``metrics_from="navigation"``): the paper's field metrics can
+only have come from the vehicle's own navigation log, so a navigation error that the controller follows is
+invisible in them, as it is here; ``"truth"`` uses the true pose instead. Over the
 replications each cell has a distribution; the check reports the field value, the simulated median and 5–95 %
 band, and whether the field value lies in the band. The gains, presets and controllers are the scenarios'.
 
@@ -52,7 +55,8 @@ TABLE5 = {"morin": (0.230, 0.045, 0.122, 0.026), "adrc": (0.173, 0.076, 0.100, 0
           "hbz": (0.195, 0.046, 0.100, 0.030)}
 METRICS = ("y_e_mrms_m", "y_e_mstd_m", "theta_e_mrms_rad", "theta_e_mstd_rad")
 CSV_COLUMNS = ("experiment", "replication", "seed", "controller", *METRICS)
-#: Columns of ``details.csv``: run outcomes, CPU time and the EKF estimates (medians over the second half of runs).
+#: Columns of ``details.csv``: run outcomes, CPU time [s] of the controller's runs (plus an equal share of the
+#: replication's set-up) and the EKF estimates and true fitted ICRs (medians over the second half of each run).
 DETAIL_COLUMNS = ("experiment", "replication", "seed", "controller", "runs", "finished", "status", "cpu_s",
                   "icr_y_left_m", "icr_y_right_m", "alpha_3", "fit_icr_y_left_m", "fit_icr_y_right_m")
 _SUMMARY_KEYS = ("cross_track_mrms_m", "cross_track_mstd_m", "heading_mrms_rad", "heading_mstd_rad")
@@ -150,27 +154,47 @@ def _terrain(scenario: Any, seed: int, variability: Variability) -> Any:
         longest_wavelength_m=variability.roughness_longest_wavelength_m))
 
 
-def _median_second_half(values: np.ndarray) -> float:
-    half = values[len(values) // 2:]
-    half = half[np.isfinite(half)]
-    return float(np.median(half)) if len(half) else math.nan
+def _finite_median(values: np.ndarray) -> float:
+    values = values[np.isfinite(values)]
+    return float(np.median(values)) if len(values) else math.nan
 
 
 def _estimates(results: Sequence[Any]) -> dict[str, float]:
-    """EKF estimates and true fitted ICRs (medians over the second half of each run, then over runs)."""
+    """EKF estimates (medians over the second half of each run, where they have settled) and true fitted ICRs
+    (medians over the samples where they are defined, |ω| ≥ 0.05 rad/s: on a straight, the turn-in), then medians
+    over the runs."""
     out = {}
-    for key, column in (("icr_y_left_m", "diag_icr_y_left_m"), ("icr_y_right_m", "diag_icr_y_right_m"),
-                        ("alpha_3", "diag_alpha_3"), ("fit_icr_y_left_m", "icr_fit_y_left_m"),
-                        ("fit_icr_y_right_m", "icr_fit_y_right_m")):
-        per_run = [_median_second_half(r.trajectory[column]) for r in results
-                   if len(r.trajectory) and column in r.trajectory]
+    for key, column, second_half in (("icr_y_left_m", "diag_icr_y_left_m", True),
+                                     ("icr_y_right_m", "diag_icr_y_right_m", True),
+                                     ("alpha_3", "diag_alpha_3", True),
+                                     ("fit_icr_y_left_m", "icr_fit_y_left_m", False),
+                                     ("fit_icr_y_right_m", "icr_fit_y_right_m", False)):
+        per_run = [_finite_median(r.trajectory[column][len(r.trajectory) // 2 if second_half else 0:])
+                   for r in results if len(r.trajectory) and column in r.trajectory]
         per_run = [v for v in per_run if math.isfinite(v)]
         out[key] = float(np.median(per_run)) if per_run else math.nan
     return out
 
 
+def as_navigated(result: Any, path: Any) -> Any:
+    """``result`` with its path errors (``s_m``, ``cross_track_error_m``, ``heading_error_rad``) recomputed from the
+    measured pose columns, i.e. as the vehicle's navigation log shows them."""
+    trajectory = result.trajectory
+    if len(trajectory) == 0:
+        return result
+    s_hint = float(trajectory["s_m"][0])
+    errors = np.empty((len(trajectory), 3))
+    for i, (x, y, yaw) in enumerate(zip(trajectory["meas_x_m"], trajectory["meas_y_m"], trajectory["meas_yaw_rad"],
+                                        strict=True)):
+        s_hint, _, y_e, theta_e = path.errors(float(x), float(y), float(yaw), s_hint)
+        errors[i] = s_hint, y_e, theta_e
+    columns = dict(trajectory.columns) | {"s_m": errors[:, 0], "cross_track_error_m": errors[:, 1],
+                                          "heading_error_rad": errors[:, 2]}
+    return dataclasses.replace(result, trajectory=type(trajectory)(columns))
+
+
 def replicate(experiment: str, seed: int, variability: Variability = Variability(), *, replication: int = 0,
-              max_time_s: float | None = None) -> list[dict[str, Any]]:
+              max_time_s: float | None = None, metrics_from: str = "navigation") -> list[dict[str, Any]]:
     """One replication of ``experiment``: every controller k times in a world drawn from ``seed``.
 
     Args:
@@ -179,6 +203,7 @@ def replicate(experiment: str, seed: int, variability: Variability = Variability
         variability: The variability sources.
         replication: Index written into the rows.
         max_time_s: Cap on each run's simulated time [s] (shortens the check for tests).
+        metrics_from: ``"navigation"`` (errors of the measured pose, as a field log has them) or ``"truth"``.
 
     Returns:
         One row per controller: the ``replications.csv`` columns followed by the ``details.csv`` ones.
@@ -217,24 +242,31 @@ def replicate(experiment: str, seed: int, variability: Variability = Variability
                                      seed=run_seed, controller_name=controller_spec.name)
             by_controller[controller_spec.name].append(result)
             cpu_by_controller[controller_spec.name] += time.process_time() - cpu_run
+    if metrics_from not in ("navigation", "truth"):
+        raise ValueError(f"metrics_from: {metrics_from!r} must be 'navigation' or 'truth'")
     rows = []
     for name, results in by_controller.items():
-        summary = summarize([r for r in results if len(r.trajectory) >= 2] or results, path, scenario.metrics) \
-            if any(len(r.trajectory) >= 2 for r in results) else {}
+        if metrics_from == "navigation":
+            results = [as_navigated(r, path) for r in results]
+        with_data = [r for r in results if len(r.trajectory) >= 2]
+        summary = summarize(with_data, path, scenario.metrics) if with_data else {}
         row: dict[str, Any] = {"experiment": experiment, "replication": replication, "seed": seed, "controller": name}
         for metric, key in zip(METRICS, _SUMMARY_KEYS, strict=True):
             row[metric] = float(summary.get(key, math.nan))
         row |= {"runs": len(results), "finished": sum(r.ok for r in results),
-                "status": ", ".join(sorted({r.status for r in results})), "cpu_s": round(cpu_by_controller[name], 3)}
+                "status": ", ".join(sorted({r.status for r in results})), "cpu_s": cpu_by_controller[name]}
         row |= _estimates(results)
         rows.append(row)
-    rows[0]["cpu_s"] += round(time.process_time() - cpu_start - sum(cpu_by_controller.values()), 3)  # set-up
+    shared_s = (time.process_time() - cpu_start - sum(cpu_by_controller.values())) / len(rows)  # terrain, metrics
+    for row in rows:
+        row["cpu_s"] = round(row["cpu_s"] + shared_s, 3)
     return rows
 
 
-def _replicate_task(task: tuple[str, int, int, Variability, float | None]) -> list[dict[str, Any]]:
-    experiment, replication, seed, variability, max_time_s = task
-    return replicate(experiment, seed, variability, replication=replication, max_time_s=max_time_s)
+def _replicate_task(task: tuple[str, int, int, Variability, float | None, str]) -> list[dict[str, Any]]:
+    experiment, replication, seed, variability, max_time_s, metrics_from = task
+    return replicate(experiment, seed, variability, replication=replication, max_time_s=max_time_s,
+                     metrics_from=metrics_from)
 
 
 def cell_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -284,7 +316,7 @@ def cell_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 def run_field_check(out_dir: str | FsPath, replications: int, first_replication: int = 0, *,
                     experiments: Sequence[str] = tuple(EXPERIMENTS), variability: Variability = PLAUSIBLE,
                     root_seed: int = 0, jobs: int | None = None, max_time_s: float | None = None,
-                    progress: Any = None, plots: bool = True) -> dict[str, Any]:
+                    metrics_from: str = "navigation", progress: Any = None, plots: bool = True) -> dict[str, Any]:
     """Run replications ``first_replication`` … ``first_replication + replications − 1`` of each experiment on
     ``jobs`` processes (default: all cores) and write ``replications.csv``, ``details.csv``, ``field_check.json``
     and ``field_check.png`` to ``out_dir``.
@@ -302,7 +334,7 @@ def run_field_check(out_dir: str | FsPath, replications: int, first_replication:
 
     out = FsPath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    tasks = [(name, r, replication_seed(root_seed, name, r), variability, max_time_s)
+    tasks = [(name, r, replication_seed(root_seed, name, r), variability, max_time_s, metrics_from)
              for r in range(first_replication, first_replication + replications) for name in experiments]
     rows: list[dict[str, Any]] = []
     wall_start = time.perf_counter()
@@ -332,7 +364,8 @@ def run_field_check(out_dir: str | FsPath, replications: int, first_replication:
         pool.shutdown(wait=status == "done", cancel_futures=True)
         document = {
             "meta": {"root_seed": root_seed, "first_replication": first_replication, "replications": replications,
-                     "experiments": list(experiments), "jobs": workers, "status": status,
+                     "experiments": list(experiments), "metrics_from": metrics_from, "jobs": workers,
+                     "status": status,
                      "wall_time_s": round(time.perf_counter() - wall_start, 3),
                      "cpu_s_per_replication": _cpu_per_replication(rows)},
             "variability": dataclasses.asdict(variability),

@@ -1,0 +1,194 @@
+"""Calibration protocol of the field check (issue 10 item 3): choose the variability on the straight experiments only,
+then predict the curved one with nothing changed.
+
+Protocol (every candidate inside the documented plausible ranges of its sources; no per-experiment values):
+
+1. Candidates: the ``plausible`` preset of ``tracksim/experiments/field_check.py`` (each source at mid-range) and,
+   for one source group at a time, its low and high end (:data:`LEVELS`). Coordinate search: start from mid
+   everywhere; for each group in turn keep the level that scores best; one pass (``--passes`` for more).
+2. Score of a candidate, from ``straight-1m`` (Table 4) only: the number of Table 4 cells inside the simulated
+   5–95 % band, ties broken by the mean |log(field / median)| over the 12 cells (smaller is better). The
+   ``straight-2m`` replications are run beside it and their EKF estimates (HBZ's ICRs, ADRC's α̂3) reported, but
+   not scored: the variability sources are not meant to move them (they follow the soil's f_r, fixed in
+   ``tracksim/physics/materials.py``).
+3. Prediction: the chosen candidate runs ``curved`` (Table 5) once, with the same seeds scheme; nothing is changed
+   after looking at it. The ablation runs the chosen candidate with each source off in turn on all experiments.
+4. Everything is written to ``--out``: ``calibration.json`` (candidates, scores, choice, prediction, ablation) and
+   each check's own directory.
+
+``--ekf-study`` instead runs only ``straight-2m`` under a few navigation variants (latency, heading drift, none) and
+prints what the simulated EKFs estimate (the question of issue 10 item 3).
+
+Run: ``.venv/bin/python bench/field_calibrate.py --replications 30 --out runs/field-calibration`` (hours of CPU on
+2 cores: see the README); ``--replications 3`` checks the machinery.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tracksim.experiments import field_check as fc
+from tracksim.physics.drive import DriveErrors
+from tracksim.physics.soil import SoilVariation
+
+#: Low / mid / high ends of each source group's plausible range (module docstrings of the sources).
+LEVELS: dict[str, dict[str, dict[str, Any]]] = {
+    "nav": {
+        "low": {"nav": {"position_error_sigma_m": 0.01, "position_error_correlation_s": 10.0,
+                        "heading_bias_sigma_rad": 0.002, "heading_drift_sigma_rad": 0.002,
+                        "heading_drift_correlation_s": 60.0}},
+        "mid": {"nav": dict(fc.PLAUSIBLE.nav)},
+        "high": {"nav": {"position_error_sigma_m": 0.1, "position_error_correlation_s": 120.0,
+                         "heading_bias_sigma_rad": 0.01, "heading_drift_sigma_rad": 0.015,
+                         "heading_drift_correlation_s": 60.0, "outage_rate_hz": 1.0 / 60.0,
+                         "outage_mean_duration_s": 3.0, "latency_s": 0.1}},
+    },
+    "ground": {
+        "low": {"soil": SoilVariation(friction_cv=0.03, resistance_cv=0.1, correlation_length_m=2.0),
+                "roughness_class": "D"},
+        "mid": {"soil": fc.PLAUSIBLE.soil, "roughness_class": fc.PLAUSIBLE.roughness_class},
+        "high": {"soil": SoilVariation(friction_cv=0.1, resistance_cv=0.3, correlation_length_m=10.0),
+                 "roughness_class": "F"},
+    },
+    "drive": {
+        "low": {"drive": DriveErrors(gain_error_sigma=0.005, gain_error_correlation_s=5.0, dead_band_mps=0.02)},
+        "mid": {"drive": fc.PLAUSIBLE.drive},
+        "high": {"drive": DriveErrors(gain_error_sigma=0.03, gain_error_correlation_s=60.0, dead_band_mps=0.1)},
+    },
+    "start": {
+        "low": {"start_position_sigma_m": None, "start_yaw_sigma_rad": None},  # the scenarios' own jitter
+        "mid": {"start_position_sigma_m": 0.15, "start_yaw_sigma_rad": 0.05},
+        "high": {"start_position_sigma_m": 0.3, "start_yaw_sigma_rad": 0.1},
+    },
+}
+
+
+def candidate(levels: dict[str, str]) -> fc.Variability:
+    """The variability with each group at the given level."""
+    changes: dict[str, Any] = {}
+    for group, level in levels.items():
+        changes |= LEVELS[group][level]
+    return dataclasses.replace(fc.PLAUSIBLE, **changes)
+
+
+def score(summary: dict[str, Any], experiment: str = "straight-1m") -> tuple[int, float]:
+    """(cells inside the band, mean |log(field/median)|) of one experiment's summary."""
+    entry = summary[experiment]
+    logs = [abs(math.log(cell["field"] / cell["median"])) for cells in entry["cells"].values()
+            for cell in cells.values() if cell["field"] and cell["median"]]
+    return int(entry.get("inside", 0)), float(np.mean(logs)) if logs else math.inf
+
+
+def _check(out: Path, name: str, variability: fc.Variability, experiments: list[str], args: argparse.Namespace) \
+        -> dict[str, Any]:
+    start = time.perf_counter()
+    document = fc.run_field_check(out / name, args.replications, experiments=experiments, variability=variability,
+                                  root_seed=args.seed, jobs=args.jobs, max_time_s=args.max_time)
+    print(f"  {name}: {time.perf_counter() - start:.0f} s wall, CPU per replication "
+          f"{document['meta']['cpu_s_per_replication']}", file=sys.stderr)
+    return document
+
+
+def _estimates(out: Path, name: str) -> dict[str, float]:
+    """Medians over the straight-2m replications of the EKF estimates in ``details.csv``."""
+    import csv
+
+    with (out / name / "details.csv").open() as handle:
+        rows = [r for r in csv.DictReader(handle) if r["experiment"] == "straight-2m"]
+    result = {}
+    for controller, key in (("hbz", "icr_y_left_m"), ("hbz", "icr_y_right_m"), ("adrc", "alpha_3"),
+                            ("morin", "fit_icr_y_left_m"), ("morin", "fit_icr_y_right_m")):
+        values = [float(r[key]) for r in rows if r["controller"] == controller and r[key]]
+        result[f"{controller}.{key}"] = float(np.median(values)) if values else math.nan
+    return result
+
+
+def calibrate(args: argparse.Namespace) -> dict[str, Any]:
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    levels = dict.fromkeys(LEVELS, "mid")
+    tried: dict[str, Any] = {}
+
+    def evaluate(levels: dict[str, str]) -> tuple[int, float]:
+        name = "-".join(f"{g}_{lv}" for g, lv in levels.items())
+        if name not in tried:
+            document = _check(out, name, candidate(levels), ["straight-1m", "straight-2m"], args)
+            tried[name] = {"levels": dict(levels), "score": score(document["summary"]),
+                           "estimates_2m": _estimates(out, name)}
+            print(f"  {name}: Table 4 inside {tried[name]['score'][0]}/12, mean |log ratio| "
+                  f"{tried[name]['score'][1]:.3f}", file=sys.stderr)
+        inside, spread = tried[name]["score"]
+        return inside, spread
+
+    best = evaluate(levels)
+    for _ in range(args.passes):
+        for group in LEVELS:
+            for level in ("low", "high"):
+                trial = levels | {group: level}
+                result = evaluate(trial)
+                if (result[0], -result[1]) > (best[0], -best[1]):
+                    best, levels = result, trial
+    chosen = candidate(levels)
+    print(f"chosen: {levels} (Table 4 inside {best[0]}/12)", file=sys.stderr)
+    prediction = _check(out, "prediction", chosen, ["curved"], args)["summary"]
+    ablation = {}
+    if args.ablation:
+        for source in fc.SOURCES:
+            ablation[source] = _check(out, f"without-{source}", chosen.without(source), list(fc.EXPERIMENTS),
+                                      args)["summary"]
+    report = {"replications": args.replications, "seed": args.seed, "chosen_levels": levels,
+              "chosen": dataclasses.asdict(chosen), "candidates": tried, "prediction": prediction,
+              "ablation": ablation}
+    (out / "calibration.json").write_text(json.dumps(report, indent=2, default=str))
+    print(fc.format_summary(prediction))
+    return report
+
+
+def ekf_study(args: argparse.Namespace) -> None:
+    """straight-2m only: what the EKFs estimate with the scenario's sensor, with every source off, with latency and
+    with heading drift."""
+    out = Path(args.out)
+    variants = {
+        "none": fc.Variability(),
+        "plausible": fc.PLAUSIBLE,
+        "latency-0.2s": fc.Variability(nav={"latency_s": 0.2}),
+        "heading-drift-1deg": fc.Variability(nav={"heading_drift_sigma_rad": math.radians(1.0),
+                                                  "heading_drift_correlation_s": 30.0}),
+        "dead-band-0.1": fc.Variability(drive=DriveErrors(dead_band_mps=0.1)),
+    }
+    print(f"{'variant':20s} {'HBZ y_L':>8s} {'HBZ y_R':>8s} {'ADRC α3':>8s} {'true y_L':>8s} {'true y_R':>8s}")
+    for name, variability in variants.items():
+        _check(out, f"ekf-{name}", variability, ["straight-2m"], args)
+        e = _estimates(out, f"ekf-{name}")
+        print(f"{name:20s} {e['hbz.icr_y_left_m']:8.3f} {e['hbz.icr_y_right_m']:8.3f} {e['adrc.alpha_3']:8.3f} "
+              f"{e['morin.fit_icr_y_left_m']:8.3f} {e['morin.fit_icr_y_right_m']:8.3f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--replications", type=int, default=30)
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--jobs", type=int, default=None)
+    parser.add_argument("--passes", type=int, default=1)
+    parser.add_argument("--max-time", type=float, default=None, help="cap on each run's simulated time [s]")
+    parser.add_argument("--no-ablation", dest="ablation", action="store_false")
+    parser.add_argument("--ekf-study", action="store_true")
+    args = parser.parse_args()
+    if args.ekf_study:
+        ekf_study(args)
+    else:
+        calibrate(args)
+
+
+if __name__ == "__main__":
+    main()
