@@ -31,6 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=_count, default=None, metavar="J", help="processes (default: all cores)")
     parser.add_argument("--metrics-from", choices=["navigation", "truth"], default="navigation",
                         help="errors of the measured pose, as a field log has them (default), or of the true pose")
+    parser.add_argument("--backend", choices=["local", "ray"], default="local",
+                        help="process pool on this machine (default) or Ray (the optional extra tracksim[ray])")
     parser.add_argument("--max-time", type=schema_option(float, "Stop", "timeout_s"), default=None, metavar="S",
                         help="cap on each run's simulated time [s] (smoke tests; the metrics are then partial)")
 
@@ -39,6 +41,7 @@ def main(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from tracksim.experiments import field_check
+    from tracksim.experiments.parallel import BackendError
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -46,11 +49,14 @@ def main(args: argparse.Namespace) -> int:
     variability = field_check.VARIABILITY_PRESETS[args.variability]
     for source in args.without:
         variability = variability.without(source)
-    document = field_check.run_field_check(out, args.replications, args.first_replication,
-                                           experiments=args.experiments, variability=variability,
-                                           root_seed=args.seed, jobs=args.jobs, max_time_s=args.max_time,
-                                           metrics_from=args.metrics_from,
-                                           progress=progress_callback())
+    try:
+        document = field_check.run_field_check(out, args.replications, args.first_replication,
+                                               experiments=args.experiments, variability=variability,
+                                               root_seed=args.seed, jobs=args.jobs, max_time_s=args.max_time,
+                                               metrics_from=args.metrics_from, backend=args.backend,
+                                               progress=progress_callback())
+    except BackendError as exc:
+        raise UsageError(f"tracksim field-check: --backend {args.backend}: {exc}") from None
     print()
     print(field_check.format_summary(document["summary"]))
     cpu = ", ".join(f"{name} {seconds:g} s" for name, seconds in document["meta"]["cpu_s_per_replication"].items()

@@ -316,9 +316,11 @@ def cell_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 def run_field_check(out_dir: str | FsPath, replications: int, first_replication: int = 0, *,
                     experiments: Sequence[str] = tuple(EXPERIMENTS), variability: Variability = PLAUSIBLE,
                     root_seed: int = 0, jobs: int | None = None, max_time_s: float | None = None,
-                    metrics_from: str = "navigation", progress: Any = None, plots: bool = True) -> dict[str, Any]:
+                    metrics_from: str = "navigation", backend: str = "local", progress: Any = None,
+                    plots: bool = True) -> dict[str, Any]:
     """Run replications ``first_replication`` … ``first_replication + replications − 1`` of each experiment on
-    ``jobs`` processes (default: all cores) and write ``replications.csv``, ``details.csv``, ``field_check.json``
+    ``jobs`` processes (default: all cores) of the sweep engine's pool (``tracksim.experiments.parallel``,
+    ``backend`` ``"local"`` or ``"ray"``) and write ``replications.csv``, ``details.csv``, ``field_check.json``
     and ``field_check.png`` to ``out_dir``.
 
     The CSVs are rewritten (atomically) after every finished replication, so an interrupted check keeps what
@@ -327,9 +329,7 @@ def run_field_check(out_dir: str | FsPath, replications: int, first_replication:
     Returns:
         The JSON document (meta, variability, per-cell summary).
     """
-    import os
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-
+    from tracksim.experiments.parallel import default_workers, run_parallel
     from tracksim.output.files import write_json, write_table_csv
 
     out = FsPath(out_dir)
@@ -345,23 +345,18 @@ def run_field_check(out_dir: str | FsPath, replications: int, first_replication:
         write_table_csv(out / "replications.csv", CSV_COLUMNS, ordered)
         write_table_csv(out / "details.csv", DETAIL_COLUMNS, ordered)
 
-    workers = max(1, min(jobs or os.cpu_count() or 1, len(tasks)))
-    pool = ProcessPoolExecutor(max_workers=workers)
+    workers = max(1, min(jobs or default_workers(), len(tasks)))
     try:
-        pending = {pool.submit(_replicate_task, task): task for task in tasks}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                task = pending.pop(future)
-                rows.extend(future.result())
-                save()
-                if progress is not None:
-                    progress(f"{task[0]} replication {task[1]} done ({len(tasks) - len(pending)}/{len(tasks)})")
+        for finished, (i, result) in enumerate(run_parallel(_replicate_task, tasks, workers=workers,
+                                                            backend=backend), start=1):
+            rows.extend(result)
+            save()
+            if progress is not None:
+                progress(f"{tasks[i][0]} replication {tasks[i][1]} done ({finished}/{len(tasks)})")
     except KeyboardInterrupt:
         status = "interrupted"
         raise
     finally:
-        pool.shutdown(wait=status == "done", cancel_futures=True)
         document = {
             "meta": {"root_seed": root_seed, "first_replication": first_replication, "replications": replications,
                      "experiments": list(experiments), "metrics_from": metrics_from, "jobs": workers,
