@@ -243,9 +243,9 @@ def test_navigation_field_errors_are_scenario_keys(tmp_path):
     text = (SCENARIOS_DIR / "sand-straight-1m.toml").read_text()
     good = tmp_path / "good.toml"
     good.write_text(text.replace("[sensors]", "[sensors]\nposition_error_sigma_m = 0.05\noutage_rate_hz = 0.01", 1))
-    nav = load_scenario(good).sensors.nav
+    nav = load_scenario(good).sensor_config()
     assert (nav.position_error_sigma_m, nav.outage_rate_hz, nav.field_errors) == (0.05, 0.01, True)
-    assert not load_scenario(SCENARIOS_DIR / "sand-straight-1m.toml").sensors.nav.field_errors  # shipped: off
+    assert not load_scenario(SCENARIOS_DIR / "sand-straight-1m.toml").sensor_config().field_errors  # shipped: off
     bad = tmp_path / "bad.toml"
     bad.write_text(text.replace("[sensors]", "[sensors]\nposition_error_correlation_s = -1.0", 1))
     with pytest.raises(ScenarioError, match="position_error_correlation_s"):
