@@ -24,6 +24,7 @@ COMMANDS = {
     "validate": "validate",
     "field-check": "field_check",
     "sweep": "sweep",
+    "schema": "schema",
 }
 
 

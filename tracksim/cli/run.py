@@ -49,6 +49,9 @@ def add_arguments(run: argparse.ArgumentParser) -> None:
     run.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     run.add_argument("--overwrite", action="store_true",
                      help="clear a non-empty --out directory first (without it, a non-empty one is refused)")
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                     help="override a scenario key by its dotted name, e.g. terrain.amplitude_m=0.1 (repeatable; "
+                          "the value is read as TOML, else as a string)")
     run.add_argument("--workers", type=workers_option, default=1, metavar="N",
                      help="processes to run the runs in (default 1: in this process); same results for any N")
 
@@ -75,14 +78,34 @@ def _split_names(values: Sequence[str] | None) -> list[str] | None:
     return names
 
 
+def parse_overrides(pairs: Sequence[str], prog: str) -> dict[str, object]:
+    """``["a.b=1", "c=x"]`` -> ``{"a.b": 1, "c": "x"}``: each value parsed as a TOML value, else kept as a string."""
+    import tomllib
+
+    overrides: dict[str, object] = {}
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        if not sep or not key.strip():
+            raise UsageError(f"{prog}: --set: {pair!r} is not KEY=VALUE")
+        try:
+            value: object = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text
+        overrides[key.strip()] = value
+    return overrides
+
+
 def main(args: argparse.Namespace) -> int:
     from tracksim.experiments.runner import run_scenario, select_controllers, summary_rows
-    from tracksim.experiments.scenario import load_scenario
+    from tracksim.experiments.scenario import load_scenario, with_overrides
     from tracksim.output.files import format_summary_table
 
     rerun_mode, rerun_url = _parse_rerun(args.rerun)
     names = _split_names(args.controllers)
     scenario = load_scenario(scenario_argument(args.scenario, "tracksim run"))
+    if args.overrides:
+        scenario = with_overrides(scenario, parse_overrides(args.overrides, "tracksim run"),
+                                  source=f"{scenario.file} (--set)")
     specs = select_controllers(scenario, names)  # raises ScenarioError before anything is written
     if args.out == "":
         raise UsageError("tracksim run: --out: '' is not a directory name")
