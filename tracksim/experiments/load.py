@@ -189,10 +189,12 @@ def _annotated(field: Any) -> Any:
 # ---------------------------------------------------------------------------------------------------------------
 
 
-def _read_toml(file: str) -> dict[str, Any]:
+def read_toml(file: str, what: str = "scenario") -> dict[str, Any]:
+    """The parsed TOML of ``file`` (a ``what`` file: "scenario", "sweep"); a missing, unreadable or invalid file is
+    a one-line :class:`ScenarioError`."""
     fs_path = FsPath(file)
     if not fs_path.is_file():
-        raise ScenarioError(file, "", message="scenario file not found" if not fs_path.exists() else "not a file")
+        raise ScenarioError(file, "", message=f"{what} file not found" if not fs_path.exists() else "not a file")
     try:
         with fs_path.open("rb") as handle:
             return tomllib.load(handle)
@@ -208,7 +210,7 @@ def read_scenario_header(path: str | FsPath) -> dict[str, Any]:
     Raises:
         ScenarioError: if the file is missing or is not valid TOML.
     """
-    data = _read_toml(str(path))
+    data = read_toml(str(path))
     plant = data.get("plant") if isinstance(data.get("plant"), dict) else {}
     return {"name": data.get("name", FsPath(path).stem), "description": data.get("description", ""),
             "plant": plant.get("kind", "?"), "runs": data.get("runs", 1),
@@ -304,7 +306,7 @@ def load_scenario(path: str | FsPath) -> Scenario:
         ScenarioError: on any problem (missing file, bad TOML, unknown key, wrong type, out-of-range value, unknown
             controller, preset or material, missing or degenerate waypoint file), as one line.
     """
-    return load_scenario_data(_read_toml(str(path)), path)
+    return load_scenario_data(read_toml(str(path)), path)
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -55,7 +55,6 @@ import json
 import math
 import os
 import sys
-import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path as FsPath
@@ -65,6 +64,7 @@ import numpy as np
 
 from tracksim.core import seeding
 from tracksim.experiments.build import region_object
+from tracksim.experiments.load import read_toml
 from tracksim.experiments.runner import RunTask, git_hash, run_task, scenario_world
 from tracksim.experiments.scenario import (
     SCENARIOS_DIR,
@@ -225,19 +225,6 @@ def _sample_axis(file: str, table: Any) -> tuple[list[str], list[tuple[Any, ...]
     return list(ranges), [tuple(float(v) for v in row) for row in points]
 
 
-def _read_sweep_toml(file: str) -> dict[str, Any]:
-    path = FsPath(file)
-    if not path.is_file():
-        raise ScenarioError(file, "", message="sweep file not found" if not path.exists() else "not a file")
-    try:
-        with path.open("rb") as handle:
-            return tomllib.load(handle)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(file, "", message=f"invalid TOML: {exc}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(file, "", message=f"cannot read: {exc}") from None
-
-
 def load_sweep(path: str | FsPath) -> Sweep:
     """Load a sweep file (or a shipped one, ``scenarios/sweeps/<name>.toml``, by name) and validate every cell.
 
@@ -248,7 +235,7 @@ def load_sweep(path: str | FsPath) -> Sweep:
     shipped = SCENARIOS_DIR / "sweeps" / f"{path}.toml"
     if not FsPath(file).exists() and shipped.is_file():  # a shipped sweep by name: "roughness"
         file = str(shipped)
-    data = _read_sweep_toml(file)
+    data = read_toml(file, "sweep")
     for key in data:
         if key not in _SWEEP_KEYS:
             raise ScenarioError(file, key, data[key], f"unknown key; known: {', '.join(_SWEEP_KEYS)}")
