@@ -27,9 +27,9 @@ of (experiment, seed, variability): a replication is reproduced from its seed al
 
 The variability sources and their plausible ranges are documented where they are modelled:
 ``tracksim/core/sensors.py`` (GNSS/INS errors), ``tracksim/physics/soil.py`` (soil random fields),
-``tracksim/physics/terrain.py`` (ISO 8608 roughness), ``tracksim/physics/drive.py`` (drive errors); the start-pose
-spread is the scenario's ``[initial]`` jitter (straight-1m: 0.05 m and 0.02 rad, curved: 0.3 m and 0.1 rad,
-straight-2m: none), replaced by :attr:`Variability.start_position_sigma_m` / ``start_yaw_sigma_rad`` if set.
+``tracksim/physics/terrain/roughness.py`` (ISO 8608 roughness), ``tracksim/physics/drive.py`` (drive errors); the
+start-pose spread is the scenario's ``[initial]`` jitter (straight-1m: 0.05 m and 0.02 rad, curved: 0.3 m and 0.1
+rad, straight-2m: none), replaced by :attr:`Variability.start_position_sigma_m` / ``start_yaw_sigma_rad`` if set.
 """
 
 from __future__ import annotations
