@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
+from typing import Any
 
 from tracksim_controllers.adrc import AdrcController, AdrcParams
 from tracksim_controllers.conventions import PAPER_GAUGE_M
@@ -17,6 +18,9 @@ from tracksim_controllers.hbz import HbzController, HbzParams
 from tracksim_controllers.icr_ekf import IcrEkf, IcrEkfParams
 from tracksim_controllers.morin import MorinController, MorinParams
 from tracksim_controllers.presets import (
+    ADRC_REAL,
+    HBZ_REAL,
+    MORIN_REAL,
     PRESET_NAMES,
     build_params,
     check_choice,
@@ -26,14 +30,37 @@ from tracksim_controllers.presets import (
 )
 from tracksim_controllers.types import Command, Controller, InvalidParameter, Observation, PathLike
 
-CONTROLLER_NAMES = ("morin", "adrc", "hbz")
 PRESETS = PRESET_NAMES
 
-_REGISTRY: dict[str, tuple[type, type]] = {
-    "morin": (MorinController, MorinParams),
-    "adrc": (AdrcController, AdrcParams),
-    "hbz": (HbzController, HbzParams),
+
+@dataclasses.dataclass(frozen=True)
+class Builtin:
+    """A built-in controller: what ``make(name)`` builds.
+
+    Attributes:
+        controller: The class, constructed as ``controller(params, gauge_m=...)``.
+        params: Its frozen parameter dataclass; the fields' defaults are the ``paper-sim`` preset and declare the
+            ranges (:mod:`.params`).
+        presets: For each other preset (``paper-real``), the flat values it changes from the defaults.
+    """
+
+    controller: type
+    params: type
+    presets: Mapping[str, Mapping[str, object]]
+
+
+#: The built-in controllers by name, in the order they are listed. A new built-in controller is one entry here.
+BUILTINS: dict[str, Builtin] = {
+    "morin": Builtin(MorinController, MorinParams, {"paper-real": MORIN_REAL}),
+    "adrc": Builtin(AdrcController, AdrcParams, {"paper-real": ADRC_REAL}),
+    "hbz": Builtin(HbzController, HbzParams, {"paper-real": HBZ_REAL}),
 }
+CONTROLLER_NAMES = tuple(BUILTINS)
+
+
+def _builtin(name: str) -> Builtin:
+    check_choice("controller", name, CONTROLLER_NAMES)
+    return BUILTINS[name]
 
 
 def parameter_names(name: str) -> list[str]:
@@ -42,8 +69,7 @@ def parameter_names(name: str) -> list[str]:
     Raises:
         InvalidParameter: for an unknown controller name.
     """
-    check_choice("controller", name, CONTROLLER_NAMES)
-    return flat_parameter_names(_REGISTRY[name][1])
+    return flat_parameter_names(_builtin(name).params)
 
 
 def parameter_fields(name: str) -> list[tuple[str, dataclasses.Field]]:
@@ -53,13 +79,12 @@ def parameter_fields(name: str) -> list[tuple[str, dataclasses.Field]]:
     Raises:
         InvalidParameter: for an unknown controller name.
     """
-    check_choice("controller", name, CONTROLLER_NAMES)
-    return flat_parameter_fields(_REGISTRY[name][1])
+    return flat_parameter_fields(_builtin(name).params)
 
 
 def parameter_class(name: str, key: str) -> type:
     """The parameter dataclass that holds flat key ``key`` of controller ``name`` (its EKF's for ``ekf_*``)."""
-    params_cls = _REGISTRY[name][1]
+    params_cls = _builtin(name).params
     if key.startswith("ekf_") and key not in {f.name for f in dataclasses.fields(params_cls)}:
         return next(f.default_factory for f in dataclasses.fields(params_cls) if f.name == "ekf")
     return params_cls
@@ -67,16 +92,16 @@ def parameter_class(name: str, key: str) -> type:
 
 def make_params(
     name: str, preset: str = "paper-sim", overrides: Mapping[str, object] | None = None
-) -> MorinParams | AdrcParams | HbzParams:
+) -> Any:
     """Parameter dataclass of controller ``name``: the preset's values updated with ``overrides``.
 
     Raises:
         InvalidParameter: unknown controller, preset or key, or a value out of range.
     """
-    check_choice("controller", name, CONTROLLER_NAMES)
-    flat = preset_values(name, preset)
+    builtin = _builtin(name)
+    flat = preset_values(builtin.params, builtin.presets, preset)
     flat.update(overrides or {})
-    return build_params(_REGISTRY[name][1], flat, name)
+    return build_params(builtin.params, flat, name)
 
 
 def make(
@@ -98,14 +123,16 @@ def make(
             value and the valid choices or range.
     """
     params = make_params(name, preset, overrides)
-    return _REGISTRY[name][0](params, gauge_m=gauge_m)
+    return BUILTINS[name].controller(params, gauge_m=gauge_m)
 
 
 __all__ = [
+    "BUILTINS",
     "CONTROLLER_NAMES",
     "PRESETS",
     "AdrcController",
     "AdrcParams",
+    "Builtin",
     "Command",
     "Controller",
     "DisturbanceEkf",

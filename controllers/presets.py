@@ -2,7 +2,9 @@
 
 Presets are flat dictionaries (``k2``, ``reference_speed_mps``, ``ekf_q_icr_std_m``...), the same keys a scenario file
 uses as overrides. Keys starting with ``ekf_`` address the controller's EKF parameters
-(:class:`.icr_ekf.IcrEkfParams`, :class:`.disturbance_ekf.DisturbanceEkfParams`).
+(:class:`.icr_ekf.IcrEkfParams`, :class:`.disturbance_ekf.DisturbanceEkfParams`). Each value is written once: the
+``paper-sim`` values are the defaults of the parameter dataclasses' fields, and ``paper-real`` is the set of changes
+from them below (a built-in controller names its changes in ``tracksim_controllers.BUILTINS``).
 
 * ``paper-sim``: Tables 6–9, simulation column. The kinematic study specifies no saturations; the limits here are
   generous (50 m/s, 50 rad/s) so that they never bind on the paper's conditions (a 3 rad/s yaw-rate clip breaks Morin
@@ -31,38 +33,16 @@ EKF_PREFIX = "ekf_"
 
 _DEG = math.pi / 180.0
 
-_MORIN_SIM: dict[str, Any] = {
-    "k1": 1.0,
-    "k2": 5.0,
-    "k3": 4.0,
-    "reference_speed_mps": 5.0,
-    "reference": "closest",
-    "max_speed_mps": 50.0,
-    "max_yaw_rate_radps": 50.0,
-}
-_MORIN_REAL: dict[str, Any] = {
+# The changes of the real-world column from the simulation column, which the parameter dataclasses' defaults hold.
+MORIN_REAL: dict[str, Any] = {  # Table 6, real world; speeds and limits for walking pace (the paper gives none)
     "k1": 0.0,
     "k2": 0.1,
     "k3": 0.7,
     "reference_speed_mps": 1.0,
-    "reference": "closest",
     "max_speed_mps": 3.0,
     "max_yaw_rate_radps": 1.5,
 }
-
-_ICR_EKF_SIM: dict[str, Any] = {  # Table 8, simulation
-    "ekf_r_position_std_m": 0.01,
-    "ekf_r_yaw_std_rad": _DEG,
-    "ekf_p0_position_std_m": 0.01,
-    "ekf_p0_yaw_std_rad": _DEG,
-    "ekf_p0_icr_std_m": 0.01,
-    "ekf_q_position_std_m": 0.1,
-    "ekf_q_yaw_std_rad": 5.0 * _DEG,
-    "ekf_q_icr_std_m": 0.1,
-}
 _ICR_EKF_REAL: dict[str, Any] = {  # Table 8, real world
-    "ekf_r_position_std_m": 0.01,
-    "ekf_r_yaw_std_rad": _DEG,
     "ekf_p0_position_std_m": 1.0,
     "ekf_p0_yaw_std_rad": math.pi / 2.0,
     "ekf_p0_icr_std_m": 0.1,
@@ -70,90 +50,28 @@ _ICR_EKF_REAL: dict[str, Any] = {  # Table 8, real world
     "ekf_q_yaw_std_rad": 15.0 * _DEG,
     "ekf_q_icr_std_m": 0.01,
 }
-
-_DISTURBANCE_EKF_SIM: dict[str, Any] = {  # Table 9, simulation
-    "ekf_r_position_std_m": 0.01,
-    "ekf_r_yaw_std_rad": _DEG,
-    "ekf_p0_position_std_m": 0.01,
-    "ekf_p0_yaw_std_rad": _DEG,
-    "ekf_p0_alpha_xy_std": 0.1,
-    "ekf_p0_alpha_yaw_std": 0.1,
-    "ekf_p0_beta_std": 0.1,
-    "ekf_p0_rate_std": 0.1,
-    "ekf_q_position_std_m": 0.1,
-    "ekf_q_yaw_std_rad": 5.0 * _DEG,
-    "ekf_q_alpha_xy_std": 0.1,
-    "ekf_q_alpha_yaw_std": 0.1,
-    "ekf_q_beta_std": 0.1,
-    "ekf_q_rate_std": 0.1,
-}
-_DISTURBANCE_EKF_REAL: dict[str, Any] = {  # Table 9, real world
-    "ekf_r_position_std_m": 0.01,
-    "ekf_r_yaw_std_rad": _DEG,
+_DISTURBANCE_EKF_REAL: dict[str, Any] = {  # Table 9, real world (its separate α3 entries: P0 = 0.2², Q = (5π/180)²)
     "ekf_p0_position_std_m": 1.0,
     "ekf_p0_yaw_std_rad": math.pi / 2.0,
-    "ekf_p0_alpha_xy_std": 0.1,
     "ekf_p0_alpha_yaw_std": 0.2,
     "ekf_p0_beta_std": 0.01,
     "ekf_p0_rate_std": 0.01,
     "ekf_q_position_std_m": 0.5,
-    "ekf_q_yaw_std_rad": 5.0 * _DEG,
     "ekf_q_alpha_xy_std": 0.01,
     "ekf_q_alpha_yaw_std": 5.0 * _DEG,
     "ekf_q_beta_std": 0.01,
     "ekf_q_rate_std": 0.01,
 }
-
-#: ``PRESETS[controller][preset]`` is a flat parameter dictionary.
-PRESETS: dict[str, dict[str, dict[str, Any]]] = {
-    "morin": {"paper-sim": dict(_MORIN_SIM), "paper-real": dict(_MORIN_REAL)},
-    "hbz": {
-        "paper-sim": {  # Table 7, simulation
-            "k1": 1.0,
-            "k2": 100.0,
-            "sigma": 1.0,
-            "theta_a_rad": math.pi / 4.0,
-            "max_track_speed_mps": 5.0,
-            "epsilon": 0.15,
-            "alpha_left": 1.0,
-            "alpha_right": 1.0,
-            "max_speed_mps": 50.0,
-            "max_yaw_rate_radps": 50.0,
-            "ekf_input": "commanded",
-            **_ICR_EKF_SIM,
-        },
-        "paper-real": {  # Table 7, real world
-            "k1": 1.0,
-            "k2": 1.2,
-            "sigma": 1.0,
-            "theta_a_rad": math.pi / 4.0,
-            "max_track_speed_mps": 1.0,
-            "epsilon": 0.5,
-            "alpha_left": 1.0,
-            "alpha_right": 1.0,
-            "max_speed_mps": 3.0,
-            "max_yaw_rate_radps": 1.5,
-            "ekf_input": "measured",
-            **_ICR_EKF_REAL,
-        },
-    },
-    "adrc": {
-        "paper-sim": {
-            **_MORIN_SIM,
-            "alpha_min": 0.1,
-            "alpha_max": 5.0,
-            "ekf_input": "commanded",
-            **_DISTURBANCE_EKF_SIM,
-        },
-        "paper-real": {
-            **_MORIN_REAL,
-            "alpha_min": 0.1,
-            "alpha_max": 5.0,
-            "ekf_input": "measured",
-            **_DISTURBANCE_EKF_REAL,
-        },
-    },
+HBZ_REAL: dict[str, Any] = {  # Table 7, real world
+    "k2": 1.2,
+    "max_track_speed_mps": 1.0,
+    "epsilon": 0.5,
+    "max_speed_mps": 3.0,
+    "max_yaw_rate_radps": 1.5,
+    "ekf_input": "measured",
+    **_ICR_EKF_REAL,
 }
+ADRC_REAL: dict[str, Any] = {**MORIN_REAL, "ekf_input": "measured", **_DISTURBANCE_EKF_REAL}
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -233,12 +151,15 @@ def build_params(params_cls: type, flat: Mapping[str, object], controller_name: 
     return params
 
 
-def preset_values(controller_name: str, preset: str) -> dict[str, Any]:
-    """Copy of the flat preset dictionary.
+def preset_values(params_cls: type, changes: Mapping[str, Mapping[str, Any]], preset: str) -> dict[str, Any]:
+    """The flat values of ``preset`` for a controller: every parameter of ``params_cls`` (the ``paper-sim`` values
+    are its defaults) with the preset's ``changes[preset]`` applied.
 
     Raises:
-        InvalidParameter: for an unknown controller or preset.
+        InvalidParameter: for an unknown preset.
     """
-    check_choice("controller", controller_name, PRESETS.keys())
     check_choice("preset", preset, PRESET_NAMES)
-    return dict(PRESETS[controller_name][preset])
+    flat = {key: f.default if f.default is not dataclasses.MISSING else f.default_factory()
+            for key, f in flat_parameter_fields(params_cls)}
+    flat.update(changes.get(preset, {}))
+    return flat

@@ -15,7 +15,7 @@ import pytest
 import tracksim_controllers as controllers
 from tracksim_controllers.disturbance_ekf import DisturbanceEkf
 from tracksim_controllers.icr_ekf import IcrEkf
-from tracksim_controllers.presets import PRESETS
+from tracksim_controllers.presets import preset_values
 
 PI = math.pi
 
@@ -107,8 +107,10 @@ def expected_flat(controller: str, preset: str) -> dict[str, object]:
 @pytest.mark.parametrize(("controller", "preset"), PRESET_CASES)
 def test_every_preset_value_is_the_papers(controller: str, preset: str) -> None:
     expected = expected_flat(controller, preset)
-    actual = PRESETS[controller][preset]
-    assert set(actual) == set(expected)
+    builtin = controllers.BUILTINS[controller]
+    # a preset changes only values the tables (or the documented choices) give; paper-sim is the defaults
+    assert set(builtin.presets.get(preset, {})) <= set(expected)
+    actual = preset_values(builtin.params, builtin.presets, preset)
     for key, value in expected.items():
         if isinstance(value, float):
             assert actual[key] == pytest.approx(value, rel=1e-12, abs=0.0), key

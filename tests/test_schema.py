@@ -145,7 +145,8 @@ def test_registry_materials_satisfy_the_schema_ranges() -> None:
 def test_presets_satisfy_the_declared_parameter_ranges() -> None:
     for name in controllers.CONTROLLER_NAMES:
         for preset in controllers.PRESETS:
-            table = {"preset": preset, **controllers.presets.preset_values(name, preset)}
+            builtin = controllers.BUILTINS[name]
+            table = {"preset": preset, **controllers.presets.preset_values(builtin.params, builtin.presets, preset)}
             schema.Controllers.model_validate({name: table})
 
 
