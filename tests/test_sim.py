@@ -99,3 +99,58 @@ def test_controller_sees_measurements_not_truth():
     err = meas[:, :2] - truth
     assert 0.005 < err.std() < 0.02  # σ = 0.01 m of Table 8
     assert np.array_equal(meas[:, 0], res.trajectory["meas_x_m"])
+
+
+class _LoggingStub(_PurePursuitStub):
+    """The stub, keeping what it returned (the loop records it beside what it saw)."""
+
+    def compute(self, observation, path, dt_s):
+        command = super().compute(observation, path, dt_s)
+        self.commands.append((command.speed_mps, command.yaw_rate_radps))
+        return command
+
+    def reset(self):
+        super().reset()
+        self.commands = []
+
+
+def test_every_recorded_column_holds_what_it_names():
+    """Each column against an independent source: the controller's own log (time, measurement, command), the
+    kinematic plant's closed forms (belt speeds = the previous step's track split, flat ground, yaw quaternion), the
+    track split and the inverse ICR kinematics. A field written into the wrong position of the row fails here."""
+    from tracksim_controllers.conventions import icr_from_twist
+
+    from tracksim.core.trajectory import STANDARD_COLUMNS
+
+    ctrl = _LoggingStub()
+    plant = KinematicPlant()
+    traj = _loop(ctrl, plant=plant, path=Course.circle(8.0), pose=(0.0, 0.5, 0.0)).trajectory
+    assert sorted(traj.names[: len(STANDARD_COLUMNS)]) == sorted(STANDARD_COLUMNS)
+    seen = np.array([(o.time_s, *o.pose) for o in ctrl.seen])
+    assert np.array_equal(traj["time_s"], seen[:, 0])
+    for j, name in enumerate(("meas_x_m", "meas_y_m", "meas_yaw_rad"), start=1):
+        assert np.array_equal(traj[name], seen[:, j])  # noise off: also the true pose
+        assert traj[name] == pytest.approx(traj[("x_m", "y_m", "yaw_rad")[j - 1]])
+    commands = np.array(ctrl.commands)
+    assert np.array_equal(traj["cmd_speed_mps"], commands[:, 0])
+    assert np.array_equal(traj["cmd_yaw_rate_radps"], commands[:, 1])
+    half_gauge = plant.gauge_m / 2
+    assert traj["cmd_v_right_mps"] == pytest.approx(commands[:, 0] + commands[:, 1] * half_gauge)
+    assert traj["cmd_v_left_mps"] == pytest.approx(commands[:, 0] - commands[:, 1] * half_gauge)
+    assert np.array_equal(traj["belt_v_left_mps"][1:], traj["cmd_v_left_mps"][:-1])
+    assert np.array_equal(traj["belt_v_right_mps"][1:], traj["cmd_v_right_mps"][:-1])
+    assert np.all(traj["z_m"] == 0.0) and np.all(traj["quat_x"] == 0.0) and np.all(traj["quat_y"] == 0.0)
+    assert traj["quat_w"] == pytest.approx(np.cos(traj["yaw_rad"] / 2))
+    assert traj["quat_z"] == pytest.approx(np.sin(traj["yaw_rad"] / 2))
+    speed = np.hypot(np.diff(traj["x_m"]), np.diff(traj["y_m"])) / 0.02
+    assert speed[5:] == pytest.approx(np.hypot(traj["v_x_mps"], traj["v_y_mps"])[6:], rel=1e-3)
+    yaw_rate = np.diff(np.unwrap(traj["yaw_rad"])) / 0.02
+    assert yaw_rate[5:] == pytest.approx(traj["omega_radps"][6:], rel=1e-6, abs=1e-9)
+    assert np.all(np.diff(traj["s_m"]) > 0) and abs(traj["cross_track_error_m"][0]) == pytest.approx(0.5, abs=1e-4)
+    turning = np.abs(traj["omega_radps"]) >= 0.05
+    assert turning.sum() > len(traj) // 2
+    for i in np.flatnonzero(turning):
+        expected = icr_from_twist(traj["v_x_mps"][i], traj["v_y_mps"][i], traj["omega_radps"][i],
+                                  traj["belt_v_left_mps"][i], traj["belt_v_right_mps"][i])
+        assert (traj["icr_fit_y_left_m"][i], traj["icr_fit_y_right_m"][i], traj["icr_fit_x_c_m"][i]) == expected
+    assert np.all(np.isnan(traj["icr_fit_x_c_m"][~turning]))

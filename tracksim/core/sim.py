@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from tracksim_controllers.conventions import icr_from_twist
 from tracksim_controllers.types import Command, Controller, Observation
 
 from tracksim.core.paths import Course
@@ -59,47 +60,59 @@ class LoopConfig:
 
 
 class _Recorder:
-    """Collects one tuple per control step; columns are built once at the end (cheap in the hot loop)."""
+    """Collects one tuple per control step; columns are built once at the end (cheap in the hot loop).
+
+    A row's fields are named in :attr:`ROW_COLUMNS`, next to :meth:`record` which writes them in that order; the
+    trajectory is assembled by name, so the order of :data:`tracksim.core.trajectory.STANDARD_COLUMNS` (the order of
+    the output files) is free.
+    """
+
+    ROW_COLUMNS: tuple[str, ...] = (
+        "time_s", "x_m", "y_m", "yaw_rad", "z_m", "quat_w", "quat_x", "quat_y", "quat_z",
+        "v_x_mps", "v_y_mps", "omega_radps", "belt_v_left_mps", "belt_v_right_mps",
+        "meas_x_m", "meas_y_m", "meas_yaw_rad",
+        "cmd_speed_mps", "cmd_yaw_rate_radps", "cmd_v_left_mps", "cmd_v_right_mps",
+        "s_m", "cross_track_error_m", "heading_error_rad",
+    )
 
     def __init__(self) -> None:
         self.rows: list[tuple[float, ...]] = []
-        self.diag_keys: list[str] = []
         self.diag_rows: list[dict[str, float]] = []
 
+    def record(self, state: PlantState, measured_pose: tuple[float, float, float],
+               command: tuple[float, float, float, float], errors: tuple[float, float, float],
+               diagnostics: dict[str, float] | None) -> None:
+        """One row: the true state, the measured pose, the command (v [m/s], ω [rad/s], v_L, v_R [m/s]) and the
+        errors (s [m], y_e [m], θ_e [rad]) to the closest path point, in the order of :attr:`ROW_COLUMNS`."""
+        x, y, yaw = state.pose
+        q = state.quat_wxyz
+        self.rows.append((state.time_s, x, y, yaw, state.z_m, q[0], q[1], q[2], q[3], *state.twist,
+                          *state.belt_speeds_mps, *measured_pose, *command, *errors))
+        self.diag_rows.append(diagnostics or {})
+
     def trajectory(self) -> Trajectory:
-        cols: dict[str, npt.NDArray[np.float64]] = {}
-        data = np.array(self.rows, dtype=float).reshape(len(self.rows), len(_ROW_COLUMNS))
-        for j, name in enumerate(_ROW_COLUMNS):
-            cols[name] = data[:, j].copy()
-        cols["icr_fit_y_left_m"], cols["icr_fit_y_right_m"], cols["icr_fit_x_c_m"] = _fit_icr_columns(data)
+        data = np.array(self.rows, dtype=float).reshape(len(self.rows), len(self.ROW_COLUMNS))
+        cols = {name: data[:, j].copy() for j, name in enumerate(self.ROW_COLUMNS)}
+        cols["icr_fit_y_left_m"], cols["icr_fit_y_right_m"], cols["icr_fit_x_c_m"] = _fit_icr_columns(cols)
         keys = sorted(set().union(*self.diag_rows))
         cols |= {f"diag_{key}": column for key, column in zip(keys, _diag_columns(self.diag_rows, keys), strict=True)}
         return Trajectory({name: cols[name] for name in STANDARD_COLUMNS} | {
             k: v for k, v in cols.items() if k.startswith("diag_")})
 
 
-_ROW_COLUMNS = tuple(c for c in STANDARD_COLUMNS if not c.startswith("icr_fit_"))
-_IDX = {name: j for j, name in enumerate(_ROW_COLUMNS)}
-
 #: |ω| [rad/s] below which the fitted ICRs are undefined (NaN).
 _FIT_MIN_OMEGA_RADPS = 0.05
 
 
-def _fit_icr_columns(data: npt.NDArray[np.float64]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Track ICRs fitted from the true twist and belt speeds of every recorded row.
-
-    :func:`tracksim_controllers.conventions.icr_from_twist` (with ``min_omega_radps`` = 0.05 rad/s: NaN below) written
-    elementwise: the same IEEE operations per row, so the same values as calling it row by row, without a Python
-    call per step.
-    """
-    v_x, v_y, omega = data[:, _IDX["v_x_mps"]], data[:, _IDX["v_y_mps"]], data[:, _IDX["omega_radps"]]
-    v_left, v_right = data[:, _IDX["belt_v_left_mps"]], data[:, _IDX["belt_v_right_mps"]]
-    undefined = np.abs(omega) < _FIT_MIN_OMEGA_RADPS
-    with np.errstate(divide="ignore", invalid="ignore"):  # the undefined rows are overwritten below
-        fitted = ((v_x - v_left) / omega, (v_x - v_right) / omega, -v_y / omega)
-    for column in fitted:
-        column[undefined] = math.nan
-    return fitted
+def _fit_icr_columns(cols: dict[str, npt.NDArray[np.float64]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Track ICRs (y_L, y_R, x_c) [m] fitted from the true twist and belt speeds of every recorded row:
+    :func:`tracksim_controllers.conventions.icr_from_twist` per row, NaN where |ω| < 0.05 rad/s."""
+    rows = zip(cols["v_x_mps"].tolist(), cols["v_y_mps"].tolist(), cols["omega_radps"].tolist(),
+               cols["belt_v_left_mps"].tolist(), cols["belt_v_right_mps"].tolist(), strict=True)
+    fitted = np.array([[math.nan if value is None else value
+                        for value in icr_from_twist(*row, min_omega_radps=_FIT_MIN_OMEGA_RADPS)] for row in rows],
+                      dtype=float).reshape(-1, 3)
+    return fitted[:, 0].copy(), fitted[:, 1].copy(), fitted[:, 2].copy()
 
 
 def _diag_columns(rows: list[dict[str, float]], keys: list[str]) -> list[np.ndarray]:
@@ -196,13 +209,7 @@ class ClosedLoop:
         else:
             speed, yaw_rate = command.speed_mps, command.yaw_rate_radps
             v_left, v_right = command.track_speeds(self.gauge_m)
-        x, y, yaw = state.pose
-        q = state.quat_wxyz
-        self._rec.rows.append((
-            state.time_s, x, y, yaw, state.z_m, q[0], q[1], q[2], q[3], *state.twist, *state.belt_speeds_mps,
-            *obs.pose, speed, yaw_rate, v_left, v_right, s, y_e, th_e,
-        ))
-        self._rec.diag_rows.append(diagnostics or {})
+        self._rec.record(state, obs.pose, (speed, yaw_rate, v_left, v_right), (s, y_e, th_e), diagnostics)
         end = self._end_at(s, y_e)
         if end == "finished":
             self.status, self.finish_time_s = "finished", state.time_s
