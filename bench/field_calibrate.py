@@ -3,8 +3,9 @@ then predict the curved one with nothing changed.
 
 Protocol (every candidate inside the documented plausible ranges of its sources; no per-experiment values):
 
-1. Candidates: the ``plausible`` preset of ``tracksim/experiments/field_check.py`` (each source at mid-range) and,
-   for one source group at a time, its low and high end (:data:`LEVELS`). Coordinate search: start from mid
+1. Candidates: dotted scenario overrides (:data:`LEVELS`), the same for every experiment: each source group
+   (navigation errors; ground = soil fields + ISO 8608 roughness; drive errors) at the middle of its documented
+   plausible range and, one group at a time, at its low and high end. Coordinate search: start from mid
    everywhere; for each group in turn keep the level that scores best; one pass (``--passes`` for more).
 2. Score of a candidate, from ``straight-1m`` (Table 4) only: the number of Table 4 cells inside the simulated
    5–95 % band, ties broken by the mean |log(field / median)| over the 12 cells (smaller is better). The
@@ -15,18 +16,20 @@ Protocol (every candidate inside the documented plausible ranges of its sources;
    after looking at it. The ablation runs the chosen candidate with each source off in turn on all experiments.
 4. Everything is written to ``--out``: ``calibration.json`` (candidates, scores, choice, prediction, ablation) and
    each check's own directory.
+5. The chosen values are written into the three shipped field scenarios (``scenarios/sand-*.toml``: their
+   ``[sensors]`` error keys, ``[terrain.roughness]``, ``[terrain.soil_variation]``, ``[plant.drive_errors]``),
+   which ``tracksim field-check`` and ``tracksim run`` then use by default.
 
 ``--ekf-study`` instead runs only ``straight-2m`` under a few navigation variants (latency, heading drift, none) and
 prints what the simulated EKFs estimate (the question of issue 10 item 3).
 
-Run: ``.venv/bin/python bench/field_calibrate.py --replications 30 --out runs/field-calibration`` (hours of CPU on
-2 cores: see the README); ``--replications 3`` checks the machinery.
+Run: ``.venv/bin/python bench/field_calibrate.py --replications 8 --out runs/field-calibration`` (about 50 CPU
+minutes; see the README); ``--replications 2 --max-time 5`` checks the machinery.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import math
 import sys
@@ -37,47 +40,47 @@ from typing import Any
 import numpy as np
 
 from tracksim.experiments import field_check as fc
-from tracksim.physics.drive import DriveErrors
-from tracksim.physics.soil import SoilVariation
 
-#: Low / mid / high ends of each source group's plausible range (module docstrings of the sources).
+
+def _nav(sigma_m: float, correlation_s: float, bias_rad: float, drift_rad: float, outage_hz: float,
+         outage_s: float) -> dict[str, Any]:
+    return {"sensors.position_error_sigma_m": sigma_m, "sensors.position_error_correlation_s": correlation_s,
+            "sensors.heading_bias_sigma_rad": bias_rad, "sensors.heading_drift_sigma_rad": drift_rad,
+            "sensors.heading_drift_correlation_s": 60.0, "sensors.outage_rate_hz": outage_hz,
+            "sensors.outage_mean_duration_s": outage_s}
+
+
+def _ground(friction_cv: float, resistance_cv: float, length_m: float, iso_class: str) -> dict[str, Any]:
+    return {"terrain.soil_variation": {"friction_cv": friction_cv, "resistance_cv": resistance_cv,
+                                       "correlation_length_m": length_m},
+            "terrain.roughness": {"iso8608_class": iso_class, "longest_wavelength_m": 5.0}}
+
+
+def _drive(sigma: float, correlation_s: float, dead_band_mps: float) -> dict[str, Any]:
+    return {"plant.drive_errors": {"gain_error_sigma": sigma, "gain_error_correlation_s": correlation_s,
+                                   "dead_band_mps": dead_band_mps}}
+
+
+#: Low / mid / high ends of each source group's plausible range (the sources' docstrings), as dotted scenario
+#: overrides applied alike to every experiment. The start spread is not a knob: it is part of each experiment's
+#: description (the paper's curved runs "did not start in the same initial position"; the straight ones started
+#: at a set offset), written in its scenario file.
 LEVELS: dict[str, dict[str, dict[str, Any]]] = {
-    "nav": {
-        "low": {"nav": {"position_error_sigma_m": 0.01, "position_error_correlation_s": 10.0,
-                        "heading_bias_sigma_rad": 0.002, "heading_drift_sigma_rad": 0.002,
-                        "heading_drift_correlation_s": 60.0}},
-        "mid": {"nav": dict(fc.PLAUSIBLE.nav)},
-        "high": {"nav": {"position_error_sigma_m": 0.1, "position_error_correlation_s": 120.0,
-                         "heading_bias_sigma_rad": 0.01, "heading_drift_sigma_rad": 0.015,
-                         "heading_drift_correlation_s": 60.0, "outage_rate_hz": 1.0 / 60.0,
-                         "outage_mean_duration_s": 3.0, "latency_s": 0.1}},
-    },
-    "ground": {
-        "low": {"soil": SoilVariation(friction_cv=0.03, resistance_cv=0.1, correlation_length_m=2.0),
-                "roughness_class": "D"},
-        "mid": {"soil": fc.PLAUSIBLE.soil, "roughness_class": fc.PLAUSIBLE.roughness_class},
-        "high": {"soil": SoilVariation(friction_cv=0.1, resistance_cv=0.3, correlation_length_m=10.0),
-                 "roughness_class": "F"},
-    },
-    "drive": {
-        "low": {"drive": DriveErrors(gain_error_sigma=0.005, gain_error_correlation_s=5.0, dead_band_mps=0.02)},
-        "mid": {"drive": fc.PLAUSIBLE.drive},
-        "high": {"drive": DriveErrors(gain_error_sigma=0.03, gain_error_correlation_s=60.0, dead_band_mps=0.1)},
-    },
-    "start": {
-        "low": {"start_position_sigma_m": None, "start_yaw_sigma_rad": None},  # the scenarios' own jitter
-        "mid": {"start_position_sigma_m": 0.15, "start_yaw_sigma_rad": 0.05},
-        "high": {"start_position_sigma_m": 0.3, "start_yaw_sigma_rad": 0.1},
-    },
+    "nav": {"low": _nav(0.01, 10.0, 0.002, 0.002, 0.0, 1.0),
+            "mid": _nav(0.05, 30.0, 0.005, 0.005, 1.0 / 120.0, 1.0),
+            "high": _nav(0.1, 120.0, 0.01, 0.015, 1.0 / 60.0, 3.0)},
+    "ground": {"low": _ground(0.03, 0.1, 2.0, "D"), "mid": _ground(0.07, 0.2, 5.0, "E"),
+               "high": _ground(0.1, 0.3, 10.0, "F")},
+    "drive": {"low": _drive(0.005, 5.0, 0.02), "mid": _drive(0.02, 20.0, 0.05), "high": _drive(0.03, 60.0, 0.1)},
 }
 
 
-def candidate(levels: dict[str, str]) -> fc.Variability:
-    """The variability with each group at the given level."""
+def candidate(levels: dict[str, str]) -> dict[str, Any]:
+    """The variability overrides with each group at the given level."""
     changes: dict[str, Any] = {}
     for group, level in levels.items():
         changes |= LEVELS[group][level]
-    return dataclasses.replace(fc.PLAUSIBLE, **changes)
+    return changes
 
 
 def score(summary: dict[str, Any], experiment: str = "straight-1m") -> tuple[int, float]:
@@ -88,7 +91,7 @@ def score(summary: dict[str, Any], experiment: str = "straight-1m") -> tuple[int
     return int(entry.get("inside", 0)), float(np.mean(logs)) if logs else math.inf
 
 
-def _check(out: Path, name: str, variability: fc.Variability, experiments: list[str], args: argparse.Namespace) \
+def _check(out: Path, name: str, variability: dict[str, Any], experiments: list[str], args: argparse.Namespace) \
         -> dict[str, Any]:
     start = time.perf_counter()
     document = fc.run_field_check(out / name, args.replications, experiments=experiments, variability=variability,
@@ -143,10 +146,10 @@ def calibrate(args: argparse.Namespace) -> dict[str, Any]:
     ablation = {}
     if args.ablation:
         for source in fc.SOURCES:
-            ablation[source] = _check(out, f"without-{source}", chosen.without(source), list(fc.EXPERIMENTS),
+            ablation[source] = _check(out, f"without-{source}", fc.without(chosen, source), list(fc.EXPERIMENTS),
                                       args)["summary"]
     report = {"replications": args.replications, "seed": args.seed, "chosen_levels": levels,
-              "chosen": dataclasses.asdict(chosen), "candidates": tried, "prediction": prediction,
+              "chosen": chosen, "candidates": tried, "prediction": prediction,
               "ablation": ablation}
     (out / "calibration.json").write_text(json.dumps(report, indent=2, default=str))
     print(fc.format_summary(prediction))
@@ -158,12 +161,12 @@ def ekf_study(args: argparse.Namespace) -> None:
     with heading drift."""
     out = Path(args.out)
     variants = {
-        "none": fc.Variability(),
-        "plausible": fc.PLAUSIBLE,
-        "latency-0.2s": fc.Variability(nav={"latency_s": 0.2}),
-        "heading-drift-1deg": fc.Variability(nav={"heading_drift_sigma_rad": math.radians(1.0),
-                                                  "heading_drift_correlation_s": 30.0}),
-        "dead-band-0.1": fc.Variability(drive=DriveErrors(dead_band_mps=0.1)),
+        "none": fc.VARIABILITY_PRESETS["none"],
+        "scenario": fc.VARIABILITY_PRESETS["scenario"],
+        "latency-0.2s": fc.VARIABILITY_PRESETS["none"] | {"sensors.latency_s": 0.2},
+        "heading-drift-1deg": fc.VARIABILITY_PRESETS["none"] | {"sensors.heading_drift_sigma_rad": math.radians(1.0),
+                                                               "sensors.heading_drift_correlation_s": 30.0},
+        "dead-band-0.1": fc.VARIABILITY_PRESETS["none"] | _drive(0.0, 20.0, 0.1),
     }
     print(f"{'variant':20s} {'HBZ y_L':>8s} {'HBZ y_R':>8s} {'ADRC α3':>8s} {'true y_L':>8s} {'true y_R':>8s}")
     for name, variability in variants.items():

@@ -43,28 +43,47 @@ def test_replication_seeds_are_distinct_and_stable():
     assert fc.replication_seed(1, "curved", 3) != fc.replication_seed(0, "curved", 3)
 
 
-def test_without_switches_each_source_off():
-    v = fc.PLAUSIBLE
-    assert v.without("nav").nav == {} and v.nav
-    assert not v.without("soil").soil.active and v.soil.active
-    assert v.without("roughness").roughness_class is None and v.roughness_class
-    assert not v.without("drive").drive.active and v.drive.active
-    assert v.without("start").start_position_sigma_m == 0.0
+def test_without_switches_each_source_off_in_the_built_scenario():
+    on = fc.experiment_scenario("straight-1m")
+    assert on.spec.terrain.roughness is not None and on.spec.terrain.soil_variation is not None
+    assert on.spec.plant.drive_errors is not None and on.spec.sensors.position_error_sigma_m > 0
+    assert on.spec.initial.jitter_position_m > 0
+    off = {source: fc.experiment_scenario("straight-1m", fc.without({}, source)) for source in fc.SOURCES}
+    assert off["roughness"].spec.terrain.roughness is None and off["roughness"].spec.terrain.soil_variation
+    assert off["soil"].spec.terrain.soil_variation is None and off["soil"].spec.terrain.roughness
+    assert off["drive"].spec.plant.drive_errors is None
+    nav = off["nav"].spec.sensors
+    assert (nav.position_error_sigma_m, nav.heading_bias_sigma_rad, nav.heading_drift_sigma_rad,
+            nav.outage_rate_hz) == (0.0, 0.0, 0.0, 0.0)
+    assert nav.position_noise_m == on.spec.sensors.position_noise_m  # white noise is the sensor, not a source
+    assert (off["start"].spec.initial.jitter_position_m, off["start"].spec.initial.jitter_yaw_rad) == (0.0, 0.0)
+    none = fc.experiment_scenario("straight-1m", fc.VARIABILITY_PRESETS["none"])
+    assert none.spec.terrain.roughness is None and none.spec.plant.drive_errors is None
     with pytest.raises(ValueError, match="source"):
-        v.without("weather")
+        fc.without({}, "weather")
 
 
 @pytest.mark.slow
-def test_a_replication_is_a_pure_function_of_its_seed():
-    a = fc.replicate("straight-2m", 11, fc.PLAUSIBLE, max_time_s=2.0)
-    b = fc.replicate("straight-2m", 11, fc.PLAUSIBLE, max_time_s=2.0)
-    c = fc.replicate("straight-2m", 12, fc.PLAUSIBLE, max_time_s=2.0)
+def test_a_replication_is_a_pure_function_of_its_seed_and_equals_tracksim_run(tmp_path):
+    from tracksim.experiments.runner import run_scenario
+
+    a = fc.replicate("straight-2m", 11, max_time_s=2.0, metrics_from="truth")
+    b = fc.replicate("straight-2m", 11, max_time_s=2.0, metrics_from="truth")
+    c = fc.replicate("straight-2m", 12, max_time_s=2.0, metrics_from="truth")
     strip = [{k: v for k, v in row.items() if k != "cpu_s"} for row in a]
     assert strip == [{k: v for k, v in row.items() if k != "cpu_s"} for row in b]
     assert [r["y_e_mrms_m"] for r in a] != [r["y_e_mrms_m"] for r in c]
     assert [r["controller"] for r in a] == ["morin", "adrc", "hbz"]
+    # the replication is `tracksim run SCENARIO --seed 11`: same runs, same metrics
+    results = run_scenario(fc.experiment_scenario("straight-2m"), tmp_path, "off", seed=11, max_time_s=2.0,
+                           progress=False, plots=False)
+    from tracksim.experiments.runner import summary_rows
+
+    rows = summary_rows(results, results and fc.experiment_scenario("straight-2m").build_course(),
+                        fc.experiment_scenario("straight-2m").metrics)
+    assert [r["cross_track_mrms_m"] for r in rows] == [r["y_e_mrms_m"] for r in a]
     # the variability changes the run: with every source off the same seed gives other numbers
-    d = fc.replicate("straight-2m", 11, fc.Variability(), max_time_s=2.0)
+    d = fc.replicate("straight-2m", 11, fc.VARIABILITY_PRESETS["none"], max_time_s=2.0, metrics_from="truth")
     assert [r["theta_e_mrms_rad"] for r in a] != [r["theta_e_mrms_rad"] for r in d]
 
 
@@ -72,7 +91,7 @@ def test_a_replication_is_a_pure_function_of_its_seed():
 def test_cli_writes_the_replications_csv_with_the_issue_columns(tmp_path, capsys):
     code = main(["field-check", "--replications", "1", "--first-replication", "4", "--experiments", "straight-2m",
                  "--max-time", "1", "--jobs", "1", "--out", str(tmp_path / "fc")])
-    assert code == 0
+    assert code == 1  # runs cut at 1 s do not finish: exit 1, the rows are written
     with (tmp_path / "fc" / "replications.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert tuple(rows[0]) == fc.CSV_COLUMNS

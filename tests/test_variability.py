@@ -237,16 +237,43 @@ def test_mujoco_plant_applies_the_soil_factors_under_each_pad_and_the_drive_erro
     assert varied.state().belt_speeds_mps[0] == 0.0 and plain.state().belt_speeds_mps[0] > 0.1
 
 
-def test_navigation_field_errors_are_scenario_keys(tmp_path):
-    from tracksim.experiments.scenario import SCENARIOS_DIR, ScenarioError, load_scenario
+def test_navigation_field_errors_are_scenario_keys():
+    from tracksim.experiments.field_check import VARIABILITY_PRESETS
+    from tracksim.experiments.scenario import SCENARIOS_DIR, ScenarioError, load_scenario, with_overrides
 
-    text = (SCENARIOS_DIR / "sand-straight-1m.toml").read_text()
-    good = tmp_path / "good.toml"
-    good.write_text(text.replace("[sensors]", "[sensors]\nposition_error_sigma_m = 0.05\noutage_rate_hz = 0.01", 1))
-    nav = load_scenario(good).sensor_config()
+    shipped = load_scenario(SCENARIOS_DIR / "sand-straight-1m.toml")
+    nav = with_overrides(shipped, {"sensors.position_error_sigma_m": 0.05, "sensors.outage_rate_hz": 0.01}
+                         ).sensor_config()
     assert (nav.position_error_sigma_m, nav.outage_rate_hz, nav.field_errors) == (0.05, 0.01, True)
-    assert not load_scenario(SCENARIOS_DIR / "sand-straight-1m.toml").sensor_config().field_errors  # shipped: off
-    bad = tmp_path / "bad.toml"
-    bad.write_text(text.replace("[sensors]", "[sensors]\nposition_error_correlation_s = -1.0", 1))
+    assert not with_overrides(shipped, VARIABILITY_PRESETS["none"]).sensor_config().field_errors
     with pytest.raises(ScenarioError, match="position_error_correlation_s"):
-        load_scenario(bad)
+        with_overrides(shipped, {"sensors.position_error_correlation_s": -1.0})
+
+
+def test_ground_and_drive_sources_reach_the_world_and_the_plant():
+    """[terrain.roughness], [terrain.soil_variation] and [plant.drive_errors] of a scenario are what its runs get:
+    roughness added to the base surface but not to the levelled start pad, the soil field drawn with the table's
+    parameters, the drive's errors; each switched off by removing its table."""
+    from tracksim.experiments.field_check import SOURCES
+    from tracksim.experiments.runner import build_plant, scenario_world
+    from tracksim.experiments.scenario import SCENARIOS_DIR, load_scenario, with_overrides
+
+    shipped = load_scenario(SCENARIOS_DIR / "sand-straight-1m.toml")
+    smooth = with_overrides(shipped, SOURCES["roughness"] | SOURCES["soil"] | SOURCES["drive"])
+    rough_world, smooth_world = scenario_world(shipped, 5), scenario_world(smooth, 5)
+    difference = rough_world.terrain.heights_m - smooth_world.terrain.heights_m
+    assert np.std(difference) > 0.005  # class E: centimetres at vehicle scale
+    t = rough_world.terrain
+    x = np.linspace(-t.half_size_x_m, t.half_size_x_m, t.heights_m.shape[1])
+    y = np.linspace(-t.half_size_y_m, t.half_size_y_m, t.heights_m.shape[0])
+    on_pad = np.hypot(x[None, :] + 5.0, y[:, None] - 1.0) < 2.5  # the start pad of sand-straight-1m
+    assert np.ptp(rough_world.terrain.heights_m[on_pad]) < 1e-9
+    assert smooth_world.soil is None and rough_world.soil is not None
+    table = shipped.spec.terrain.soil_variation
+    assert (rough_world.soil.variation.friction_cv, rough_world.soil.variation.correlation_length_m) == (
+        table.friction_cv, table.correlation_length_m)
+    factor = rough_world.soil.friction_factor
+    assert abs(np.std(factor) / np.mean(factor) - table.friction_cv) < 0.5 * table.friction_cv
+    plant = build_plant(shipped, rough_world, run_seed=7)
+    assert plant._drive.errors.dead_band_mps == shipped.spec.plant.drive_errors.dead_band_mps
+    assert build_plant(smooth, smooth_world, run_seed=7)._drive.errors is None

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path as FsPath
 from typing import Any, NoReturn
 
@@ -110,3 +110,18 @@ def check_json_target(path: str | None, prog: str) -> None:
         raise UsageError(f"{prog}: --json: {path!r}: directory {str(parent)!r} does not exist")
 
 
+def parse_overrides(pairs: Sequence[str], prog: str) -> dict[str, object]:
+    """``["a.b=1", "c=x"]`` -> ``{"a.b": 1, "c": "x"}``: each value parsed as a TOML value, else kept as a string."""
+    import tomllib
+
+    overrides: dict[str, object] = {}
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        if not sep or not key.strip():
+            raise UsageError(f"{prog}: --set: {pair!r} is not KEY=VALUE")
+        try:
+            value: object = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text
+        overrides[key.strip()] = value
+    return overrides

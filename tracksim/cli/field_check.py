@@ -5,7 +5,17 @@ from __future__ import annotations
 import argparse
 import math
 
-from tracksim.cli.common import EXIT_OK, UsageError, option_type, progress_callback, schema_option, seed_option
+from tracksim.cli.common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    UsageError,
+    err,
+    option_type,
+    parse_overrides,
+    progress_callback,
+    schema_option,
+    seed_option,
+)
 
 HELP = "replicate the paper's field experiments (Tables 4–5) and check the field values against the spread"
 
@@ -23,8 +33,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
     parser.add_argument("--experiments", nargs="+", choices=list(EXPERIMENTS), default=list(EXPERIMENTS),
                         metavar="NAME", help=f"subset of {', '.join(EXPERIMENTS)} (default: all)")
-    parser.add_argument("--variability", choices=list(VARIABILITY_PRESETS), default="plausible",
-                        help="variability preset (default: plausible)")
+    parser.add_argument("--variability", choices=list(VARIABILITY_PRESETS), default="scenario",
+                        help="the shipped scenarios' own (calibrated) variability (default), or none")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="set a scenario key in every experiment (repeatable; dotted, as tracksim run --set)")
     parser.add_argument("--without", choices=list(SOURCES), action="append", default=[], metavar="SOURCE",
                         help=f"switch a source off (repeatable; ablation): {', '.join(SOURCES)}")
     parser.add_argument("--seed", type=seed_option, default=0, metavar="S", help="root seed (default 0)")
@@ -46,9 +58,10 @@ def main(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"tracksim field-check: --out: {args.out!r} exists and is not a directory")
-    variability = field_check.VARIABILITY_PRESETS[args.variability]
+    variability = (dict(field_check.VARIABILITY_PRESETS[args.variability])
+                   | parse_overrides(args.overrides, "tracksim field-check"))
     for source in args.without:
-        variability = variability.without(source)
+        variability = field_check.without(variability, source)
     try:
         document = field_check.run_field_check(out, args.replications, args.first_replication,
                                                experiments=args.experiments, variability=variability,
@@ -64,4 +77,9 @@ def main(args: argparse.Namespace) -> int:
     print(f"CPU time per replication: {cpu}; wall {document['meta']['wall_time_s']:g} s on "
           f"{document['meta']['jobs']} process(es)")
     print(f"results: {out / 'replications.csv'}, {out / 'field_check.json'}, {out / 'field_check.png'}")
+    unfinished = document["meta"]["runs"] - document["meta"]["runs_finished"]
+    if unfinished:
+        err(f"tracksim field-check: {unfinished} of {document['meta']['runs']} run(s) did not finish; their status "
+            f"is in {out / 'details.csv'}")
+        return EXIT_FAILED
     return EXIT_OK

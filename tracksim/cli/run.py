@@ -21,6 +21,7 @@ from tracksim.cli.common import (
     EXIT_OK,
     UsageError,
     err,
+    parse_overrides,
     runs_option,
     scenario_argument,
     schema_option,
@@ -76,23 +77,6 @@ def _split_names(values: Sequence[str] | None) -> list[str] | None:
     if not names:
         raise UsageError("tracksim run: --controllers: no controller named")
     return names
-
-
-def parse_overrides(pairs: Sequence[str], prog: str) -> dict[str, object]:
-    """``["a.b=1", "c=x"]`` -> ``{"a.b": 1, "c": "x"}``: each value parsed as a TOML value, else kept as a string."""
-    import tomllib
-
-    overrides: dict[str, object] = {}
-    for pair in pairs:
-        key, sep, text = pair.partition("=")
-        if not sep or not key.strip():
-            raise UsageError(f"{prog}: --set: {pair!r} is not KEY=VALUE")
-        try:
-            value: object = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = text
-        overrides[key.strip()] = value
-    return overrides
 
 
 def main(args: argparse.Namespace) -> int:

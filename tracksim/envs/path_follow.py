@@ -22,7 +22,7 @@ from tracksim_controllers.types import Command, Observation
 
 from tracksim.core.sim import ClosedLoop
 from tracksim.core.trajectory import RunResult
-from tracksim.experiments.runner import build_terrain, initial_pose, loop_config
+from tracksim.experiments.runner import build_plant, initial_pose, loop_config, scenario_world
 from tracksim.experiments.scenario import Scenario, load_scenario, shipped_scenario
 
 ACTION_TYPES = ("unicycle", "tracks")
@@ -148,9 +148,9 @@ class PathFollowEnv(gym.Env[npt.NDArray[np.float64], npt.NDArray[np.float64]]):
         self.weights = (cross_track_weight, heading_weight, divergence_penalty)
         self.render_mode = render_mode
         self._render_size = (render_height, render_width)
-        self.course = self.scenario.build_course()
+        self.world = scenario_world(self.scenario, self.scenario.seed if root_seed is None else root_seed)
+        self.course, self.terrain = self.world.course, self.world.terrain
         self.loop_config = loop_config(self.scenario, max_time_s)
-        self.terrain = build_terrain(self.scenario, self.scenario.seed if root_seed is None else root_seed)
         limits = [max_speed_mps, max_yaw_rate_radps if action_type == "unicycle" else max_speed_mps]
         self.action_space = spaces.Box(-np.array(limits), np.array(limits), dtype=np.float64)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(len(OBSERVATION_NAMES),), dtype=np.float64)
@@ -164,7 +164,7 @@ class PathFollowEnv(gym.Env[npt.NDArray[np.float64], npt.NDArray[np.float64]]):
               ) -> tuple[npt.NDArray[np.float64], dict[str, Any]]:
         super().reset(seed=seed)
         self.run_seed = int(seed) if seed is not None else int(self.np_random.integers(0, 2**32))
-        plant = self.scenario.build_plant(self.terrain)
+        plant = build_plant(self.scenario, self.world, self.run_seed)
         sensor = self.scenario.build_sensor(np.random.default_rng(self.run_seed))
         start = initial_pose(self.scenario, self.course, self.run_seed)
         self.loop = ClosedLoop(plant, self.course, sensor, start, self.loop_config)

@@ -7,7 +7,7 @@ terrain kind, feature kind, region shape, plant kind) maps to its builder in one
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path as FsPath
 from typing import Any
@@ -57,7 +57,7 @@ def _course(path: Any, waypoints: Any) -> Any:
                                        spacing_m=path.spacing_m)
 
 
-def _terrain(spec: Any, rng: np.random.Generator, roughen: Callable[[Any], Any] | None = None) -> Any:
+def _terrain(spec: Any, rng: np.random.Generator, roughness_rng: np.random.Generator | None) -> Any:
     from tracksim.physics import terrain as T
 
     features = {"slope": T.with_slope, "step": T.with_step, "bump": T.with_bump, "trench": T.with_trench,
@@ -68,8 +68,11 @@ def _terrain(spec: Any, rng: np.random.Generator, roughen: Callable[[Any], Any] 
                            roughness_beta=spec.roughness_beta, material=spec.material)
     else:
         ground = T.flat(spec.half_size_m, spec.resolution, spec.material)
-    if roughen is not None:
-        ground = roughen(ground)
+    if spec.roughness is not None:
+        if roughness_rng is None:
+            raise ValueError("terrain.roughness is set: build_terrain needs a roughness_rng")
+        ground = T.with_iso8608_roughness(ground, roughness_rng, spec.roughness.iso8608_class,
+                                          longest_wavelength_m=spec.roughness.longest_wavelength_m)
     for feature in spec.features:
         ground = features[feature.kind](ground, **feature.model_dump(exclude={"kind"}, exclude_none=True))
     # with regions and no material_resolution, painting the 1×1 map below takes the height grid's resolution
@@ -134,15 +137,26 @@ class Scenario:
         """The reference path (``tracksim.core.paths.Course``)."""
         return _course(self.spec.path, self.waypoints)
 
-    def build_terrain(self, rng: np.random.Generator, roughen: Callable[[Any], Any] | None = None) -> Any:
-        """The terrain of a MuJoCo plant (``tracksim.physics.terrain.Terrain``; fractal heights from ``rng``), else
-        None. ``roughen(ground)`` is applied to the base surface before the features (which stay as designed)."""
-        return _terrain(self.spec.terrain, rng, roughen) if self.spec.terrain is not None else None
+    def build_terrain(self, rng: np.random.Generator, roughness_rng: np.random.Generator | None = None) -> Any:
+        """The terrain of a MuJoCo plant (``tracksim.physics.terrain.Terrain``), else None: fractal heights from
+        ``rng``; ``[terrain.roughness]`` (if set) from ``roughness_rng``, added to the base surface before the
+        features (which stay as designed)."""
+        return _terrain(self.spec.terrain, rng, roughness_rng) if self.spec.terrain is not None else None
 
-    def build_plant(self, terrain: Any = None, **field_variability: Any) -> Any:
-        """A fresh plant (``tracksim.core.plant.Plant``); ``terrain`` is the built terrain for MuJoCo.
+    def build_soil_field(self, terrain: Any, rng: np.random.Generator) -> Any:
+        """The ``tracksim.physics.soil.SoilField`` of ``[terrain.soil_variation]`` over ``terrain`` (drawn from
+        ``rng``), or None if the soil is uniform."""
+        variation = self.spec.terrain.soil_variation if self.spec.terrain is not None else None
+        if variation is None or not (variation.friction_cv > 0.0 or variation.resistance_cv > 0.0):
+            return None
+        from tracksim.physics.soil import SoilField, SoilVariation
 
-        ``field_variability``: the MuJoCo plant's ``soil``, ``drive_errors`` and ``rng`` (issue 10 sources).
+        return SoilField(SoilVariation(**variation.model_dump()), (terrain.half_size_x_m, terrain.half_size_y_m), rng)
+
+    def build_plant(self, terrain: Any = None, soil: Any = None, rng: np.random.Generator | None = None) -> Any:
+        """A fresh plant (``tracksim.core.plant.Plant``): for MuJoCo on the built ``terrain``, with the soil field
+        ``soil`` (:meth:`build_soil_field`) and the drive errors of ``[plant.drive_errors]`` drawn from ``rng``
+        (required if they have a gain error).
         """
         plant = self.spec.plant
         if plant.kind == "kinematic":
@@ -150,12 +164,15 @@ class Scenario:
 
             return KinematicPlant(y_left_m=plant.y_left_m, y_right_m=plant.y_right_m, x_c_m=plant.x_c_m,
                                   gauge_m=plant.gauge_m)
+        from tracksim.physics.drive import DriveErrors
         from tracksim.physics.mujoco_plant import MujocoPlant
+
+        drive_errors = DriveErrors(**plant.drive_errors.model_dump()) if plant.drive_errors is not None else None
 
         return MujocoPlant(terrain, vehicle=self.vehicle_params, timestep_s=plant.timestep_s,
                            layer_period_s=plant.layer_period_s, friction_override=plant.friction_override,
                            motion_resistance_override=plant.motion_resistance_override, materials=self.materials,
-                           **field_variability)
+                           soil=soil, drive_errors=drive_errors, rng=rng)
 
     def sensor_config(self) -> Any:
         """The ``tracksim.core.sensors.NavSensorConfig`` of ``[sensors]``."""

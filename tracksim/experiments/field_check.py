@@ -25,11 +25,14 @@ the order above); inside it everything follows the runner's scheme (``tracksim/e
 variability source has its own stream (``tracksim.core.seeding.source_rng``). :func:`replicate` is a pure function
 of (experiment, seed, variability): a replication is reproduced from its seed alone, in any process.
 
-The variability sources and their plausible ranges are documented where they are modelled:
-``tracksim/core/sensors.py`` (GNSS/INS errors), ``tracksim/physics/soil.py`` (soil random fields),
-``tracksim/physics/terrain/roughness.py`` (ISO 8608 roughness), ``tracksim/physics/drive.py`` (drive errors); the
-start-pose spread is the scenario's ``[initial]`` jitter (straight-1m: 0.05 m and 0.02 rad, curved: 0.3 m and 0.1
-rad, straight-2m: none), replaced by :attr:`Variability.start_position_sigma_m` / ``start_yaw_sigma_rad`` if set.
+The variability sources are scenario keys, each documented with its plausible range where it is modelled, each
+switched off by the overrides of :data:`SOURCES` (the ablation): ``[sensors]`` GNSS/INS errors
+(``tracksim/core/sensors.py``), ``[terrain.soil_variation]`` (``tracksim/physics/soil.py``), ``[terrain.roughness]``
+(ISO 8608, ``tracksim/physics/terrain/roughness.py``), ``[plant.drive_errors]`` (``tracksim/physics/drive.py``) and the
+``[initial]`` start spread, which belongs to each experiment's description (straight-1m: 0.05 m and 0.02 rad,
+curved: 0.3 m and 0.1 rad because its runs "did not start in the same initial position", straight-2m: one run).
+The shipped scenarios carry the calibrated values (``bench/field_calibrate.py``); a check may override any key for
+every experiment alike (``--set``).
 """
 
 from __future__ import annotations
@@ -38,15 +41,11 @@ import dataclasses
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path as FsPath
 from typing import Any
 
 import numpy as np
-
-from tracksim.core.seeding import run_seeds, source_rng
-from tracksim.physics.drive import DriveErrors
-from tracksim.physics.soil import SoilVariation
 
 #: The paper's field values, controller -> (y_e mRMS [m], y_e mSTD [m], θ_e mRMS [rad], θ_e mSTD [rad]).
 TABLE4 = {"morin": (0.303, 0.149, 0.047, 0.033), "adrc": (0.255, 0.121, 0.030, 0.019),
@@ -80,52 +79,32 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
 )}
 _EXPERIMENT_INDEX = {name: i for i, name in enumerate(EXPERIMENTS)}
 
-SOURCES = ("nav", "soil", "roughness", "drive", "start")
+#: Overrides (dotted scenario keys; None removes a table) that switch each variability source off: the ablation.
+SOURCES: dict[str, dict[str, Any]] = {
+    "nav": {"sensors.position_error_sigma_m": 0.0, "sensors.heading_bias_sigma_rad": 0.0,
+            "sensors.heading_drift_sigma_rad": 0.0, "sensors.outage_rate_hz": 0.0},
+    "soil": {"terrain.soil_variation": None},
+    "roughness": {"terrain.roughness": None},
+    "drive": {"plant.drive_errors": None},
+    "start": {"initial.jitter_position_m": 0.0, "initial.jitter_yaw_rad": 0.0},
+}
+#: The scenario keys of the variability sources (reported in ``field_check.json``).
+VARIABILITY_KEYS = ("sensors", "terrain.roughness", "terrain.soil_variation", "plant.drive_errors", "initial")
+
+#: A variability: dotted overrides applied alike to every experiment's scenario ({} = the shipped scenarios' own,
+#: which carry the calibrated values: ``bench/field_calibrate.py``).
+Variability = Mapping[str, Any]
+VARIABILITY_PRESETS: dict[str, dict[str, Any]] = {
+    "scenario": {},
+    "none": {key: value for off in SOURCES.values() for key, value in off.items()},
+}
 
 
-@dataclass(frozen=True)
-class Variability:
-    """The field variability of a check; every source is off at its defaults.
-
-    Attributes:
-        nav: ``tracksim.core.sensors.NavSensorConfig`` fields set on top of the scenario's sensor (GNSS/INS errors).
-        soil: Soil random fields.
-        roughness_class: ISO 8608 class (A–H) added to the scenario's fBm terrain, or None.
-        roughness_longest_wavelength_m: Longest roughness wavelength [m].
-        drive: Drive imperfections.
-        start_position_sigma_m: Start position spread [m] replacing the scenario's jitter, or None (keep it).
-        start_yaw_sigma_rad: Start heading spread [rad] replacing the scenario's jitter, or None (keep it).
-    """
-
-    nav: Mapping[str, float] = field(default_factory=dict)
-    soil: SoilVariation = SoilVariation()
-    roughness_class: str | None = None
-    roughness_longest_wavelength_m: float = 5.0
-    drive: DriveErrors = DriveErrors()
-    start_position_sigma_m: float | None = None
-    start_yaw_sigma_rad: float | None = None
-
-    def without(self, source: str) -> Variability:
-        """This variability with ``source`` (one of :data:`SOURCES`) switched off (the start spread to none)."""
-        off: dict[str, dict[str, Any]] = {
-            "nav": {"nav": {}}, "soil": {"soil": SoilVariation()}, "roughness": {"roughness_class": None},
-            "drive": {"drive": DriveErrors()}, "start": {"start_position_sigma_m": 0.0, "start_yaw_sigma_rad": 0.0},
-        }
-        if source not in off:
-            raise ValueError(f"source: {source!r} is unknown (choices: {', '.join(SOURCES)})")
-        return dataclasses.replace(self, **off[source])
-
-
-#: Mid-range values of each source's documented plausible range (not calibrated: see ``bench/field_calibrate.py``).
-PLAUSIBLE = Variability(
-    nav={"position_error_sigma_m": 0.05, "position_error_correlation_s": 30.0, "heading_bias_sigma_rad": 0.005,
-         "heading_drift_sigma_rad": 0.005, "heading_drift_correlation_s": 60.0, "outage_rate_hz": 1.0 / 120.0,
-         "outage_mean_duration_s": 1.0},
-    soil=SoilVariation(friction_cv=0.07, resistance_cv=0.2, correlation_length_m=5.0),
-    roughness_class="E",
-    drive=DriveErrors(gain_error_sigma=0.02, gain_error_correlation_s=20.0, dead_band_mps=0.05),
-)
-VARIABILITY_PRESETS: dict[str, Variability] = {"none": Variability(), "plausible": PLAUSIBLE}
+def without(variability: Variability, source: str) -> dict[str, Any]:
+    """``variability`` with ``source`` (a key of :data:`SOURCES`) switched off."""
+    if source not in SOURCES:
+        raise ValueError(f"source: {source!r} is unknown (choices: {', '.join(SOURCES)})")
+    return dict(variability) | SOURCES[source]
 
 
 def replication_seed(root_seed: int, experiment: str, replication: int) -> int:
@@ -134,24 +113,23 @@ def replication_seed(root_seed: int, experiment: str, replication: int) -> int:
     return int(sequence.generate_state(1)[0])
 
 
-def _scenario(experiment: Experiment) -> Any:
-    from tracksim.experiments.scenario import SCENARIOS_DIR, load_scenario
+def experiment_scenario(experiment: str, variability: Variability = {}) -> Any:  # noqa: B006 (read only)
+    """The shipped scenario of ``experiment`` with ``variability``'s overrides (validated by the schema)."""
+    from tracksim.experiments.scenario import SCENARIOS_DIR, load_scenario, with_overrides
 
-    return load_scenario(SCENARIOS_DIR / experiment.scenario_file)
+    scenario = load_scenario(SCENARIOS_DIR / EXPERIMENTS[experiment].scenario_file)
+    return with_overrides(scenario, variability, source=f"field-check {experiment}") if variability else scenario
 
 
-def _terrain(scenario: Any, seed: int, variability: Variability) -> Any:
-    """The scenario's fBm terrain drawn from ``seed`` (the runner's stream), with ISO 8608 roughness added before the
-    scenario's features (the levelled start pad stays level)."""
-    from tracksim.experiments.runner import TERRAIN_SPAWN_KEY, build_terrain
-    from tracksim.physics import terrain as T
-
-    if variability.roughness_class is None:
-        return build_terrain(scenario, seed)
-    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(TERRAIN_SPAWN_KEY,)))
-    return scenario.build_terrain(rng, roughen=lambda ground: T.with_iso8608_roughness(
-        ground, source_rng(seed, "roughness"), variability.roughness_class,
-        longest_wavelength_m=variability.roughness_longest_wavelength_m))
+def variability_of(scenario: Any) -> dict[str, Any]:
+    """The values of the variability keys (:data:`VARIABILITY_KEYS`) of a scenario, as the file would write them."""
+    out: dict[str, Any] = {}
+    for dotted in VARIABILITY_KEYS:
+        node: Any = scenario.spec
+        for part in dotted.split("."):
+            node = getattr(node, part, None)
+        out[dotted] = node.model_dump() if node is not None else None
+    return out
 
 
 def _finite_median(values: np.ndarray) -> float:
@@ -193,14 +171,18 @@ def as_navigated(result: Any, path: Any) -> Any:
     return dataclasses.replace(result, trajectory=type(trajectory)(columns))
 
 
-def replicate(experiment: str, seed: int, variability: Variability = Variability(), *, replication: int = 0,
-              max_time_s: float | None = None, metrics_from: str = "navigation") -> list[dict[str, Any]]:
+def replicate(experiment: str, seed: int, variability: Variability = {}, *,  # noqa: B006 (read only)
+              replication: int = 0, max_time_s: float | None = None,
+              metrics_from: str = "navigation") -> list[dict[str, Any]]:
     """One replication of ``experiment``: every controller k times in a world drawn from ``seed``.
+
+    The runs are exactly those of ``tracksim run SCENARIO --seed SEED`` (``tracksim.experiments.runner.run_task``)
+    on the experiment's scenario with ``variability``'s overrides: a replication is reproduced from its seed alone.
 
     Args:
         experiment: A key of :data:`EXPERIMENTS`.
-        seed: The replication's seed (:func:`replication_seed`).
-        variability: The variability sources.
+        seed: The replication's seed (:func:`replication_seed`), the scenario's root seed.
+        variability: Overrides of the scenario's variability keys ({} = the scenario's own).
         replication: Index written into the rows.
         max_time_s: Cap on each run's simulated time [s] (shortens the check for tests).
         metrics_from: ``"navigation"`` (errors of the measured pose, as a field log has them) or ``"truth"``.
@@ -209,41 +191,22 @@ def replicate(experiment: str, seed: int, variability: Variability = Variability
         One row per controller: the ``replications.csv`` columns followed by the ``details.csv`` ones.
     """
     from tracksim.core.metrics import summarize
-    from tracksim.core.sensors import NavSensor
-    from tracksim.core.sim import run_closed_loop
-    from tracksim.experiments.runner import initial_pose, loop_config
-    from tracksim.experiments.scenario import with_overrides
-    from tracksim.physics.soil import SoilField
+    from tracksim.experiments.runner import RunTask, run_task, scenario_world
 
-    cpu_start = time.process_time()
-    spec = EXPERIMENTS[experiment]
-    scenario = _scenario(spec)
-    path = scenario.build_course()
-    ground = _terrain(scenario, seed, variability)
-    soil = (SoilField(variability.soil, (ground.half_size_x_m, ground.half_size_y_m), source_rng(seed, "soil-field"))
-            if variability.soil.active else None)
-    start_spread = {"initial.jitter_position_m": variability.start_position_sigma_m,
-                    "initial.jitter_yaw_rad": variability.start_yaw_sigma_rad}
-    scenario = with_overrides(scenario, {k: v for k, v in start_spread.items() if v is not None},
-                              source=f"field-check {experiment}")
-    nav = dataclasses.replace(scenario.sensor_config(), **variability.nav)
-    loop = loop_config(scenario, max_time_s)
-    by_controller: dict[str, list[Any]] = {c.name: [] for c in scenario.controllers}
-    cpu_by_controller = dict.fromkeys(by_controller, 0.0)
-    for run_index, run_seed in enumerate(run_seeds(seed, spec.runs)):
-        pose = initial_pose(scenario, path, run_seed)
-        for controller_spec in scenario.controllers:
-            cpu_run = time.process_time()
-            plant = scenario.build_plant(ground, soil=soil, drive_errors=variability.drive,
-                                         rng=source_rng(run_seed, "drive-errors"))
-            controller = controller_spec.build(plant.gauge_m)
-            sensor = NavSensor(nav, np.random.default_rng(run_seed))
-            result = run_closed_loop(plant, controller, path, sensor, pose, loop, run_index=run_index,
-                                     seed=run_seed, controller_name=controller_spec.name)
-            by_controller[controller_spec.name].append(result)
-            cpu_by_controller[controller_spec.name] += time.process_time() - cpu_run
     if metrics_from not in ("navigation", "truth"):
         raise ValueError(f"metrics_from: {metrics_from!r} must be 'navigation' or 'truth'")
+    cpu_start = time.process_time()
+    spec = EXPERIMENTS[experiment]
+    scenario = experiment_scenario(experiment, variability)
+    path = scenario_world(scenario, seed).course
+    by_controller: dict[str, list[Any]] = {c.name: [] for c in scenario.controllers}
+    cpu_by_controller = dict.fromkeys(by_controller, 0.0)
+    for run_index in range(spec.runs):
+        for controller_spec in scenario.controllers:
+            cpu_run = time.process_time()
+            result = run_task(RunTask(scenario, controller_spec.name, run_index, seed, max_time_s))
+            by_controller[controller_spec.name].append(result)
+            cpu_by_controller[controller_spec.name] += time.process_time() - cpu_run
     rows = []
     for name, results in by_controller.items():
         if metrics_from == "navigation":
@@ -263,7 +226,7 @@ def replicate(experiment: str, seed: int, variability: Variability = Variability
     return rows
 
 
-def _replicate_task(task: tuple[str, int, int, Variability, float | None, str]) -> list[dict[str, Any]]:
+def _replicate_task(task: tuple[str, int, int, dict[str, Any], float | None, str]) -> list[dict[str, Any]]:
     experiment, replication, seed, variability, max_time_s, metrics_from = task
     return replicate(experiment, seed, variability, replication=replication, max_time_s=max_time_s,
                      metrics_from=metrics_from)
@@ -314,7 +277,7 @@ def cell_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 
 
 def run_field_check(out_dir: str | FsPath, replications: int, first_replication: int = 0, *,
-                    experiments: Sequence[str] = tuple(EXPERIMENTS), variability: Variability = PLAUSIBLE,
+                    experiments: Sequence[str] = tuple(EXPERIMENTS), variability: Variability = {},  # noqa: B006
                     root_seed: int = 0, jobs: int | None = None, max_time_s: float | None = None,
                     metrics_from: str = "navigation", backend: str = "local", progress: Any = None,
                     plots: bool = True) -> dict[str, Any]:
@@ -334,6 +297,8 @@ def run_field_check(out_dir: str | FsPath, replications: int, first_replication:
 
     out = FsPath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    variability = dict(variability)
+    effective = {name: variability_of(experiment_scenario(name, variability)) for name in experiments}  # validates
     tasks = [(name, r, replication_seed(root_seed, name, r), variability, max_time_s, metrics_from)
              for r in range(first_replication, first_replication + replications) for name in experiments]
     rows: list[dict[str, Any]] = []
@@ -360,10 +325,11 @@ def run_field_check(out_dir: str | FsPath, replications: int, first_replication:
         document = {
             "meta": {"root_seed": root_seed, "first_replication": first_replication, "replications": replications,
                      "experiments": list(experiments), "metrics_from": metrics_from, "jobs": workers,
-                     "status": status,
+                     "status": status, "runs": sum(int(r["runs"]) for r in rows),
+                     "runs_finished": sum(int(r["finished"]) for r in rows),
                      "wall_time_s": round(time.perf_counter() - wall_start, 3),
                      "cpu_s_per_replication": _cpu_per_replication(rows)},
-            "variability": dataclasses.asdict(variability),
+            "variability": {"overrides": variability, "effective": effective},
             "summary": cell_summary(rows),
         }
         write_json(out / "field_check.json", document)

@@ -319,8 +319,9 @@ def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any], sourc
 
     ``"terrain.amplitude_m"`` sets key ``amplitude_m`` of table ``terrain``; missing tables are created
     (``"controllers.hbz.k2"`` on a scenario without hbz adds an hbz table, which then needs a preset);
-    ``"path.start[2]"`` sets an element of an array. Keys are split at dots, so a material name containing a dot
-    cannot be addressed (none does).
+    ``"path.start[2]"`` sets an element of an array; the value None removes a key (its default applies:
+    ``{"terrain.roughness": None}`` switches the roughness off). Keys are split at dots, so a material name
+    containing a dot cannot be addressed (none does).
 
     Raises:
         ScenarioError: naming ``source`` when a key walks into a value that is not a table or array.
@@ -345,6 +346,11 @@ def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any], sourc
                 raise ScenarioError(source, dotted, value, f"{_dotted(steps[:-1])} has no element {last}")
         elif not isinstance(node, dict):
             raise ScenarioError(source, dotted, value, f"{_dotted(steps[:-1])} is not a table")
+        if value is None:
+            if isinstance(last, int):
+                raise ScenarioError(source, dotted, value, "an array element cannot be removed")
+            node.pop(last, None)
+            continue
         node[last] = copy.deepcopy(value)
     return result
 

@@ -33,7 +33,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path as FsPath
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -48,8 +48,8 @@ from tracksim.output.files import write_json, write_run_csv, write_runs_index, w
 if TYPE_CHECKING:
     from tracksim.output.recording import VehicleGeometry
 
-__all__ = ["RunTask", "run_task", "scenario_world", "run_scenario", "summary_rows", "select_controllers",
-           "TERRAIN_SPAWN_KEY", "loop_config", "build_terrain", "initial_pose"]
+__all__ = ["RunTask", "run_task", "World", "scenario_world", "run_scenario", "summary_rows", "select_controllers",
+           "TERRAIN_SPAWN_KEY", "loop_config", "build_terrain", "build_plant", "initial_pose"]
 
 #: Spawn key of the terrain's SeedSequence child; run seeds use keys 0 … k−1.
 TERRAIN_SPAWN_KEY = 2**20
@@ -162,9 +162,30 @@ def loop_config(scenario: Scenario, max_time_s: float | None = None) -> Any:
 
 
 def build_terrain(scenario: Scenario, root_seed: int) -> Any:
-    """The scenario's terrain, from the root seed's own SeedSequence child (the same for every run)."""
+    """The scenario's terrain (the same for every run): heights from the root seed's own SeedSequence child, ISO 8608
+    roughness from the ``roughness`` source stream."""
     return scenario.build_terrain(
-        np.random.default_rng(np.random.SeedSequence(root_seed, spawn_key=(TERRAIN_SPAWN_KEY,))))
+        np.random.default_rng(np.random.SeedSequence(root_seed, spawn_key=(TERRAIN_SPAWN_KEY,))),
+        seeding.source_rng(root_seed, "roughness"))
+
+
+class World(NamedTuple):
+    """What every run of a scenario under one root seed shares.
+
+    Attributes:
+        course: The reference path (``tracksim.core.paths.Course``).
+        terrain: The terrain (MuJoCo), else None.
+        soil: The soil random field of ``[terrain.soil_variation]`` (``tracksim.physics.soil.SoilField``), else None.
+    """
+
+    course: Any
+    terrain: Any
+    soil: Any
+
+
+def build_plant(scenario: Scenario, world: World, run_seed: int) -> Any:
+    """A fresh plant for the run with seed ``run_seed`` in ``world`` (drive errors from the run's own stream)."""
+    return scenario.build_plant(world.terrain, soil=world.soil, rng=seeding.source_rng(run_seed, "drive-errors"))
 
 
 def initial_pose(scenario: Scenario, path: Any, run_seed: int) -> np.ndarray:
@@ -245,7 +266,7 @@ def run_scenario(
     out.mkdir(parents=True, exist_ok=True)
     loop = loop_config(scenario, max_time_s)
 
-    path, terrain = scenario_world(scenario, root_seed)
+    path, terrain, _ = scenario_world(scenario, root_seed)
     seeds = run_seeds(root_seed, n_runs)
 
     if scenario.file.is_file():
@@ -337,18 +358,21 @@ class RunTask:
     max_time_s: float | None = None
 
 
-# The course and terrain of the last scenario built in this process: a worker runs many tasks of one scenario.
-_WORLD_CACHE: dict[bytes, tuple[Any, Any]] = {}
+# The world of the last scenario built in this process: a worker runs many tasks of one scenario.
+_WORLD_CACHE: dict[bytes, World] = {}
 
 
-def scenario_world(scenario: Scenario, root_seed: int) -> tuple[Any, Any]:
-    """The scenario's course and terrain (None for the kinematic plant); the terrain from its own child of the
-    root seed (spawn key :data:`TERRAIN_SPAWN_KEY`). Cached for the last (scenario, seed) of this process."""
+def scenario_world(scenario: Scenario, root_seed: int) -> World:
+    """The scenario's course, terrain (None for the kinematic plant) and soil field under ``root_seed``: the terrain
+    from the seed's own child (spawn key :data:`TERRAIN_SPAWN_KEY`), roughness and soil field from their source
+    streams (``tracksim.core.seeding.source_rng``). Cached for the last (scenario, seed) of this process."""
     key = pickle.dumps((scenario, root_seed))
     if key not in _WORLD_CACHE:
-        world = (scenario.build_course(), build_terrain(scenario, root_seed))
+        terrain = build_terrain(scenario, root_seed)
+        soil = (scenario.build_soil_field(terrain, seeding.source_rng(root_seed, "soil-field"))
+                if terrain is not None else None)
         _WORLD_CACHE.clear()
-        _WORLD_CACHE[key] = world
+        _WORLD_CACHE[key] = World(scenario.build_course(), terrain, soil)
     return _WORLD_CACHE[key]
 
 
@@ -360,9 +384,10 @@ def run_task(task: RunTask) -> RunResult:
     run_seed = seeding.run_seed(task.root_seed, task.run_index)
     try:
         spec = next(c for c in scenario.controllers if c.name == task.controller)
-        path, terrain = scenario_world(scenario, task.root_seed)
+        world = scenario_world(scenario, task.root_seed)
+        path = world.course
         start_pose = initial_pose(scenario, path, run_seed)
-        plant = scenario.build_plant(terrain)
+        plant = build_plant(scenario, world, run_seed)
         controller = spec.build(plant.gauge_m)
         sensor = scenario.build_sensor(np.random.default_rng(run_seed))
         return run_closed_loop(plant, controller, path, sensor, start_pose, loop_config(scenario, task.max_time_s),

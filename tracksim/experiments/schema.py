@@ -171,6 +171,21 @@ class KinematicPlant(Table):
         return self
 
 
+class DriveErrors(Table):
+    """Drive imperfections of each track (``tracksim.physics.drive``): the belt speed is not exactly the commanded one.
+
+    Plausible for a hydraulic or electric track drive under speed control (reasoning in the module's docstring):
+    gain error σ 0.005–0.03 with a correlation time of seconds to a minute, dead band 0.02–0.1 m/s.
+    """
+
+    gain_error_sigma: real("[0, 0.5]") = 0.0
+    """Stationary σ of each track's multiplicative belt-speed error g_i (a Gauss–Markov process) [-]; 0 = off."""
+    gain_error_correlation_s: real("(0, 1e5] s") = 20.0
+    """Correlation time of g_i [s]."""
+    dead_band_mps: real("[0, 1] m/s") = 0.0
+    """Belt-speed commands below this magnitude give zero belt speed [m/s]; 0 = off."""
+
+
 class MujocoPlant(Table):
     """The MuJoCo tracked vehicle on the scenario's [terrain] (``tracksim.physics.mujoco_plant``)."""
 
@@ -187,6 +202,8 @@ class MujocoPlant(Table):
     """Replaces the material friction coefficient μ everywhere [-] (cohesion term dropped); unset = the materials'."""
     motion_resistance_override: real("[0, 1]") | None = None
     """Replaces the material motion resistance coefficient f_r everywhere [-]; unset = the materials'."""
+    drive_errors: DriveErrors | None = None
+    """Drive imperfections ([plant.drive_errors]); unset = an ideal drive. Drawn per run from the run seed."""
 
 
 Plant = _tagged(KinematicPlant, MujocoPlant, selector="kind")
@@ -340,6 +357,46 @@ class Disc(Table):
 Region = _tagged(HalfPlane, Rectangle, Disc, selector="shape")
 
 
+class Roughness(Table):
+    """Vehicle-scale roughness of ISO 8608 class A–H added to the base surface (``tracksim.physics.terrain``,
+    ``with_iso8608_roughness``), before the features: a levelled start pad stays level.
+
+    ISO 8608 classifies road profiles by G_d(n0), the displacement PSD at n0 = 0.1 cycles/m (class A 16·10⁻⁶ m³,
+    ×4 per class). Off-road ground sits in its upper classes: D–E for a levelled sand test area, F–G for driven-over,
+    uneven sand, H for rough tracks (reasoning; ISO 8608 itself covers roads).
+    """
+
+    iso8608_class: Literal["A", "B", "C", "D", "E", "F", "G", "H"]
+    """ISO 8608 roughness class."""
+    longest_wavelength_m: real("(0, 1e3] m") = 5.0
+    """Longest wavelength kept [m]: longer ones are the course's shape (the fBm base), not vehicle-scale roughness."""
+
+
+class SoilVariation(Table):
+    """Spatially varying soil (``tracksim.physics.soil``): lognormal random fields that multiply each material's
+    friction μ and motion resistance f_r, with a squared-exponential correlation of length ℓ.
+
+    Plausible (sources in ``tracksim.physics.soil``): friction CV 0.03–0.10 (Phoon & Kulhawy 1999), resistance CV
+    0.1–0.3, ℓ 2–20 m. Drawn once per scenario from the root seed: every run drives over the same patches.
+    """
+
+    friction_cv: real("[0, 1]") = 0.0
+    """Coefficient of variation of the friction factor [-]; 0 = uniform."""
+    resistance_cv: real("[0, 1]") = 0.0
+    """Coefficient of variation of the motion-resistance factor [-]; 0 = uniform."""
+    correlation_length_m: real("[0.1, 1000] m") = 5.0
+    """Correlation length ℓ [m]: the fields' correlation is 1/e at distance ℓ."""
+    cell_m: real("[0.01, 500] m") = 0.5
+    """Grid spacing of the fields [m]; at most ℓ/2, so that ℓ is resolved."""
+
+    @model_validator(mode="after")
+    def _cell_resolves_the_correlation(self) -> "SoilVariation":
+        if self.cell_m > 0.5 * self.correlation_length_m:
+            raise rule_error("cell_m", self.cell_m, f"must be ≤ correlation_length_m / 2 = "
+                                                    f"{0.5 * self.correlation_length_m:g} m")
+        return self
+
+
 class _TerrainBase(Table):
     half_size_m: per_axis(Length) = 50.0
     """Half extent [m]: one number, or [x, y]; the terrain is centred on the world origin."""
@@ -349,6 +406,10 @@ class _TerrainBase(Table):
     """Shape primitives ([[terrain.features]]), added to the heights in order."""
     regions: tuple[Region, ...] = ()
     """Material regions ([[terrain.regions]]), painted over the base material in order (later ones win)."""
+    roughness: Roughness | None = None
+    """ISO 8608 roughness added to the base surface ([terrain.roughness]); unset = none."""
+    soil_variation: SoilVariation | None = None
+    """Random fields of the soil's friction and motion resistance ([terrain.soil_variation]); unset = uniform."""
 
 
 class FlatTerrain(_TerrainBase):

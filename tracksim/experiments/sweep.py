@@ -402,7 +402,7 @@ def run_sweep_task(task: SweepTask) -> dict[str, Any]:
     metrics = dict.fromkeys(RUN_METRICS, math.nan)
     trajectory = result.trajectory
     if len(trajectory) >= 2:
-        path, _ = scenario_world(scenario, task.run.root_seed)
+        path = scenario_world(scenario, task.run.root_seed).course
         row = summarize([result], path, scenario.metrics)
         for name in ("cross_track_mrms_m", "heading_mrms_rad", "max_abs_cross_track_m"):
             metrics[name] = float(row[name])

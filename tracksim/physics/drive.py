@@ -70,14 +70,6 @@ class DriveErrors:
     gain_error_correlation_s: float = 20.0
     dead_band_mps: float = 0.0
 
-    def __post_init__(self) -> None:
-        rules = {"gain_error_sigma": (0.0 <= self.gain_error_sigma <= 0.5, "must be in [0, 0.5]"),
-                 "gain_error_correlation_s": (self.gain_error_correlation_s > 0.0, "must be > 0"),
-                 "dead_band_mps": (0.0 <= self.dead_band_mps <= 1.0, "must be in [0, 1] m/s")}
-        for key, (ok, rule) in rules.items():
-            if not (ok and math.isfinite(getattr(self, key))):
-                raise ValueError(f"{key}: {getattr(self, key)!r} is out of range ({rule})")
-
     @property
     def active(self) -> bool:
         """Whether any imperfection is on."""

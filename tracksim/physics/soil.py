@@ -57,16 +57,6 @@ class SoilVariation:
     correlation_length_m: float = 5.0
     cell_m: float = 0.5
 
-    def __post_init__(self) -> None:
-        rules = {"friction_cv": (0.0 <= self.friction_cv <= 1.0, "must be in [0, 1]"),
-                 "resistance_cv": (0.0 <= self.resistance_cv <= 1.0, "must be in [0, 1]"),
-                 "correlation_length_m": (0.1 <= self.correlation_length_m <= 1000.0, "must be in [0.1, 1000] m"),
-                 "cell_m": (0.01 <= self.cell_m <= 0.5 * self.correlation_length_m,
-                            "must be in [0.01 m, correlation_length_m / 2]")}
-        for key, (ok, rule) in rules.items():
-            if not (ok and math.isfinite(getattr(self, key))):
-                raise ValueError(f"{key}: {getattr(self, key)!r} is out of range ({rule})")
-
     @property
     def active(self) -> bool:
         """Whether any parameter varies."""
