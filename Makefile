@@ -1,12 +1,13 @@
 # make run   : create .venv if missing, install tracksim into it, run the main job headless:
 #              the paper's Table 3 reproduced, then the 3D demo (curved sand course, three controllers)
 # make test  : same set-up (with the optional ray extra, so that the Ray backend is tested), then the test suite
+# make readme-reference : rewrite README.md's scenario reference from the schema (tests/test_schema_reference.py)
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test lint bench clean
+.PHONY: run test lint bench clean readme-reference
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +26,9 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+
+readme-reference: $(STAMP)
+	$(BIN)/tracksim schema --markdown --readme README.md
 
 bench: $(STAMP)
 	$(BIN)/python bench/realtime.py

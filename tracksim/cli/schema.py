@@ -1,4 +1,6 @@
-"""``tracksim schema``: the JSON Schema of scenario files, from the one declarative schema.
+"""``tracksim schema``: the JSON Schema of scenario files, from the one declarative schema; with ``--markdown`` the
+scenario reference in Markdown (:mod:`tracksim.experiments.schema_reference`), which ``--readme FILE`` writes into
+the README's generated section.
 
 Editors that understand JSON Schema for TOML (taplo / Even Better TOML: ``#:schema ./tracksim-scenario.json`` as the
 first line of a scenario, or a ``[[rule]]`` in ``.taplo.toml``) then complete and check scenario files.
@@ -9,13 +11,17 @@ from __future__ import annotations
 import argparse
 import json
 
-from tracksim.cli.common import EXIT_OK, write_json_file
+from tracksim.cli.common import EXIT_OK, UsageError, write_json_file
 
 HELP = "print the JSON Schema of scenario files (for editors)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="FILE", help="write it to FILE instead of printing it")
+    parser.add_argument("--markdown", action="store_true",
+                        help="the scenario reference in Markdown instead of the JSON Schema")
+    parser.add_argument("--readme", metavar="FILE",
+                        help="with --markdown: rewrite the generated scenario reference of FILE (README.md)")
 
 
 def scenario_json_schema() -> dict[str, object]:
@@ -28,6 +34,23 @@ def scenario_json_schema() -> dict[str, object]:
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.readme and not args.markdown:
+        raise UsageError("tracksim schema: --readme needs --markdown (see tracksim schema --help)")
+    if args.markdown:
+        from tracksim.experiments.schema_reference import scenario_reference, update_readme
+        from tracksim.output.files import write_text_atomic
+
+        if args.readme:
+            try:
+                changed = update_readme(args.readme)
+            except (OSError, ValueError) as exc:
+                raise UsageError(f"{args.readme}: {exc}") from None
+            print(f"{args.readme}: scenario reference {'rewritten' if changed else 'already up to date'}")
+        elif args.out:
+            write_text_atomic(args.out, scenario_reference())
+        else:
+            print(scenario_reference(), end="")
+        return EXIT_OK
     document = scenario_json_schema()
     if args.out:
         write_json_file(args.out, document)
