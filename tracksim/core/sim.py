@@ -40,6 +40,8 @@ class LoopConfig:
         finish_tolerance_m: The run finishes when the closest point is within this of the path end [m].
         max_cross_track_m: Farther than this from the path, the vehicle has lost it: ``diverged`` [m].
         projection_window_m: Forward search window of the closest-point projection [m].
+        record_contacts: Keep the pad contact forces every :data:`CONTACT_LOG_PERIOD_S` for the recording
+            (``RunResult.contacts``), from a plant that offers them (``pad_contact_forces``).
     """
 
     control_rate_hz: float = 50.0
@@ -47,6 +49,7 @@ class LoopConfig:
     finish_tolerance_m: float = 0.05
     max_cross_track_m: float = 10.0
     projection_window_m: float = 5.0
+    record_contacts: bool = False
 
     def __post_init__(self) -> None:
         for key in ("control_rate_hz", "timeout_s", "finish_tolerance_m", "max_cross_track_m", "projection_window_m"):
@@ -136,6 +139,8 @@ def _row_errors(path: Course, state: PlantState, s_hint: float, window: float) -
 
 #: Period of the deformed-terrain snapshots a run keeps for the recording [s] (simulated time).
 TERRAIN_LOG_PERIOD_S = 1.0
+#: Period of the pad contact-force samples a run keeps when asked to (``LoopConfig.record_contacts``) [s].
+CONTACT_LOG_PERIOD_S = 0.1
 
 
 class ClosedLoop:
@@ -172,8 +177,13 @@ class ClosedLoop:
         # per simulated second (TERRAIN_LOG_PERIOD_S) for the recording.
         self._terrain_heights = getattr(plant, "terrain_heights_m", None)
         self._next_terrain_log_s = TERRAIN_LOG_PERIOD_S
+        self._contact_forces = getattr(plant, "pad_contact_forces", None) if config.record_contacts else None
+        self._contacts: tuple[list[float], list[npt.NDArray[np.float64]], list[npt.NDArray[np.float64]]] = \
+            ([], [], [])
+        self._next_contact_log_s = 0.0
         sensor.reset()
         self.state: PlantState = plant.reset(np.asarray(initial_pose, dtype=float))
+        self._log_plant()
         self._s_hint = path.project_start(*self.state.pose[:2], config.projection_window_m)
         self._observe()
 
@@ -227,15 +237,29 @@ class ClosedLoop:
                 self.status, self.reason = "diverged", str(exc)
                 return
             self.steps += 1
-            if self._terrain_heights is not None and self.state.time_s >= self._next_terrain_log_s:
-                self._next_terrain_log_s += TERRAIN_LOG_PERIOD_S
-                heights = self._terrain_heights()
-                if heights is not None:
-                    self.terrain_updates.append((self.state.time_s, heights))
+            self._log_plant()
             if self.steps >= self.max_steps:
                 self.status, self.reason = "timeout", f"timeout after {self.config.timeout_s:g} s"
             else:
                 self._observe()
+
+    def _log_plant(self) -> None:
+        """Keep the deformed terrain (at the start, where the soil may already carry ruts, then about every
+        TERRAIN_LOG_PERIOD_S) and the contact forces (every CONTACT_LOG_PERIOD_S) for the recording."""
+        t = self.state.time_s
+        if self._terrain_heights is not None and (t >= self._next_terrain_log_s or self.steps == 0):
+            if self.steps:
+                self._next_terrain_log_s += TERRAIN_LOG_PERIOD_S
+            heights = self._terrain_heights()
+            if heights is not None:
+                self.terrain_updates.append((t, heights))
+        if self._contact_forces is not None and t >= self._next_contact_log_s - 1e-9:
+            self._next_contact_log_s += CONTACT_LOG_PERIOD_S
+            points, forces = self._contact_forces()
+            times, all_points, all_forces = self._contacts
+            times.append(t)
+            all_points.append(points)
+            all_forces.append(forces)
 
     def fail(self, exc: Exception) -> None:
         """End the run as ``error`` (a controller or plant raised)."""
@@ -247,7 +271,9 @@ class ClosedLoop:
         reason = self.reason if self.status else f"stopped after {self.steps * self.dt_s:g} s"
         return RunResult(controller=controller, run_index=run_index, seed=seed, status=status, reason=reason,
                          trajectory=self._rec.trajectory(), time_to_finish_s=self.finish_time_s,
-                         terrain_updates=list(self.terrain_updates))
+                         terrain_updates=list(self.terrain_updates),
+                         contacts=(np.array(self._contacts[0]), list(self._contacts[1]), list(self._contacts[2]))
+                         if self._contact_forces is not None else None)
 
 
 def run_closed_loop(

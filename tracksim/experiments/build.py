@@ -156,7 +156,8 @@ class Scenario:
     def build_plant(self, terrain: Any = None, soil: Any = None, rng: np.random.Generator | None = None) -> Any:
         """A fresh plant (``tracksim.core.plant.Plant``): for MuJoCo on the built ``terrain``, with the soil field
         ``soil`` (:meth:`build_soil_field`) and the drive errors of ``[plant.drive_errors]`` drawn from ``rng``
-        (required if they have a gain error).
+        (required if they have a gain error). With ``ruts = "shared"`` the plant keeps its deformed soil over ``reset``
+        (and the runner hands it on to the next run's plant, ``MujocoPlant.carry_ruts``).
         """
         plant = self.spec.plant
         if plant.kind == "kinematic":
@@ -172,7 +173,8 @@ class Scenario:
         return MujocoPlant(terrain, vehicle=self.vehicle_params, timestep_s=plant.timestep_s,
                            layer_period_s=plant.layer_period_s, friction_override=plant.friction_override,
                            motion_resistance_override=plant.motion_resistance_override, materials=self.materials,
-                           soil=soil, drive_errors=drive_errors, rng=rng)
+                           soil=soil, drive_errors=drive_errors, rng=rng, deformable=plant.deformable,
+                           soil_cell_m=plant.soil_cell_m, keep_ruts=plant.deformable and plant.ruts == "shared")
 
     def sensor_config(self) -> Any:
         """The ``tracksim.core.sensors.NavSensorConfig`` of ``[sensors]``."""

@@ -48,8 +48,9 @@ from tracksim.output.files import write_json, write_run_csv, write_runs_index, w
 if TYPE_CHECKING:
     from tracksim.output.recording import VehicleGeometry
 
-__all__ = ["RunTask", "run_task", "World", "scenario_world", "run_scenario", "summary_rows", "select_controllers",
-           "TERRAIN_SPAWN_KEY", "loop_config", "build_terrain", "build_plant", "initial_pose"]
+__all__ = ["RunChain", "RunTask", "run_chain", "run_task", "shares_ruts", "World", "scenario_world",
+           "run_scenario", "summary_rows", "select_controllers", "TERRAIN_SPAWN_KEY", "loop_config",
+           "build_terrain", "build_plant", "initial_pose"]
 
 #: Spawn key of the terrain's SeedSequence child; run seeds use keys 0 … k−1.
 TERRAIN_SPAWN_KEY = 2**20
@@ -225,6 +226,7 @@ def run_scenario(
     plots: bool = True,
     on_run: Callable[[RunResult], None] | None = None,
     workers: int = 1,
+    record_contacts: bool = False,
 ) -> list[RunResult]:
     """Run every selected controller ``runs`` times on the scenario and write the results to ``out_dir``.
 
@@ -241,7 +243,9 @@ def run_scenario(
         plots: Write the PNG plots at the end.
         on_run: Called with each result, in task order.
         workers: Processes to run the runs in (``tracksim.experiments.parallel``); 1 runs them in this process.
-            Results and files are the same for any number.
+            Results and files are the same for any number (with shared ruts, one controller's runs are one task).
+        record_contacts: Keep the pad contact forces of each run for the recording (arrows under
+            ``<run>/contacts``; :data:`tracksim.core.sim.CONTACT_LOG_PERIOD_S`).
 
     Returns:
         The results in the order run (run-major: run 0 of every controller, then run 1, ...).
@@ -286,8 +290,12 @@ def run_scenario(
     results: list[RunResult] = []
     wall_start = time.perf_counter()
     recording_name = f"{scenario.name} (seed {root_seed})"
-    tasks = [RunTask(scenario, spec.name, run_index, root_seed, max_time_s)
+    tasks = [RunTask(scenario, spec.name, run_index, root_seed, max_time_s, record_contacts)
              for run_index in range(n_runs) for spec in specs]
+    # Shared ruts: each controller's runs are one chain, in run order (see ``RunChain``).
+    chains = ([RunChain(tuple(t for t in tasks if t.controller == spec.name)) for spec in specs]
+              if shares_ruts(scenario) else [RunChain((t,)) for t in tasks])
+    position = {(t.controller, t.run_index): i for i, t in enumerate(tasks)}
     with RerunLog(rerun_mode, out, rerun_url, recording_name=recording_name) as log:  # type: ignore[arg-type]
         bar = _progress_bar(len(tasks), progress)
         # Results arrive in any order from a pool; they are logged and returned in task order, so the recording
@@ -295,9 +303,12 @@ def run_scenario(
         arrived: dict[int, RunResult] = {}
         try:
             log.log_scene(path, terrain, vehicle_geometry(scenario))
-            for index, result in run_parallel(run_task, tasks, workers=workers):
-                write_run_csv(out, result)
-                arrived[index] = result
+            for _, chain_results in run_parallel(run_chain, chains, workers=workers):
+                for result in chain_results:
+                    write_run_csv(out, result)
+                    arrived[position[result.controller, result.run_index]] = result
+                    bar.set_description(f"{result.controller} run {result.run_index + 1}/{n_runs}")
+                    bar.update(1)
                 while len(results) in arrived:
                     ordered = arrived.pop(len(results))
                     results.append(ordered)
@@ -305,8 +316,6 @@ def run_scenario(
                                  ordered)
                     if on_run is not None:
                         on_run(ordered)
-                bar.set_description(f"{result.controller} run {result.run_index + 1}/{n_runs}")
-                bar.update(1)
         except KeyboardInterrupt:
             bar.close()
             results.extend(arrived[i] for i in sorted(arrived))
@@ -349,6 +358,7 @@ class RunTask:
         run_index: Run i; its seed is ``tracksim.core.seeding.run_seed(root_seed, i)``, whatever the number of runs.
         root_seed: Root seed (the terrain's and the runs').
         max_time_s: Cap on the simulated time [s], or None.
+        record_contacts: Keep the pad contact forces for the recording (``RunResult.contacts``).
     """
 
     scenario: Scenario
@@ -356,6 +366,25 @@ class RunTask:
     run_index: int
     root_seed: int
     max_time_s: float | None = None
+    record_contacts: bool = False
+
+
+@dataclasses.dataclass(frozen=True)
+class RunChain:
+    """Runs executed one after another in one process (a picklable task of the pool).
+
+    With shared ruts (``plant.ruts = "shared"``, :func:`shares_ruts`) a chain holds one controller's runs in run
+    order and the deformed soil is carried from run to run (:func:`run_chain`), so run i drives over the ruts of
+    runs 0 … i−1 whichever worker executes the chain; otherwise each chain is a single run.
+    """
+
+    tasks: tuple[RunTask, ...]
+
+
+def shares_ruts(scenario: Scenario) -> bool:
+    """Whether the runs of one controller share a rutted terrain (a MuJoCo plant with deformable, shared ruts)."""
+    plant = scenario.spec.plant
+    return plant.kind == "mujoco" and plant.deformable and plant.ruts == "shared"
 
 
 # The world of the last scenario built in this process: a worker runs many tasks of one scenario.
@@ -377,7 +406,24 @@ def scenario_world(scenario: Scenario, root_seed: int) -> World:
 
 
 def run_task(task: RunTask) -> RunResult:
-    """Run one task; anything but KeyboardInterrupt ends only this run, as ``error`` with the reason."""
+    """Run one task on a fresh plant; anything but KeyboardInterrupt ends only this run, as ``error`` with the
+    reason."""
+    return _run_on(task, None)[0]
+
+
+def run_chain(chain: RunChain) -> list[RunResult]:
+    """Run the tasks of a chain in order; with shared ruts each run's plant takes over the soil the previous run's
+    plant left (``MujocoPlant.carry_ruts``), everything else of the run is its own (drive errors, sensor)."""
+    plant, results = None, []
+    for task in chain.tasks:
+        result, plant = _run_on(task, plant)
+        results.append(result)
+    return results
+
+
+def _run_on(task: RunTask, plant: Any) -> tuple[RunResult, Any]:
+    """One run on a new plant, which takes over the ruts of ``plant`` (the previous run's, None for the first) if
+    the scenario shares them; returns the result and the plant whose soil the next run starts from."""
     from tracksim.core.sim import run_closed_loop
 
     scenario = task.scenario
@@ -387,17 +433,21 @@ def run_task(task: RunTask) -> RunResult:
         world = scenario_world(scenario, task.root_seed)
         path = world.course
         start_pose = initial_pose(scenario, path, run_seed)
-        plant = build_plant(scenario, world, run_seed)
+        fresh = build_plant(scenario, world, run_seed)
+        if plant is not None and shares_ruts(scenario):
+            fresh.carry_ruts(plant)
+        plant = fresh
         controller = spec.build(plant.gauge_m)
         sensor = scenario.build_sensor(np.random.default_rng(run_seed))
-        return run_closed_loop(plant, controller, path, sensor, start_pose, loop_config(scenario, task.max_time_s),
-                               run_index=task.run_index, seed=run_seed, controller_name=spec.name)
+        config = dataclasses.replace(loop_config(scenario, task.max_time_s), record_contacts=task.record_contacts)
+        return run_closed_loop(plant, controller, path, sensor, start_pose, config, run_index=task.run_index,
+                               seed=run_seed, controller_name=spec.name), plant
     except KeyboardInterrupt:
         raise
     except Exception as exc:  # a failure to build or run stops only this run
         reason = " ".join(f"{type(exc).__name__}: {exc}".split())
         return RunResult(controller=task.controller, run_index=task.run_index, seed=run_seed, status="error",
-                         reason=reason, trajectory=_empty_trajectory())
+                         reason=reason, trajectory=_empty_trajectory()), plant
 
 
 def _finish(out: FsPath, meta: dict[str, Any], results: list[RunResult], path: Any, scenario: Scenario,

@@ -204,6 +204,20 @@ class MujocoPlant(Table):
     """Replaces the material motion resistance coefficient f_r everywhere [-]; unset = the materials'."""
     drive_errors: DriveErrors | None = None
     """Drive imperfections ([plant.drive_errors]); unset = an ideal drive. Drawn per run from the run seed."""
+    deformable: Boolean = False
+    """true: the soft materials (those with Bekker parameters: dry-sand, loose-sand, sandy-loam, snow) deform under
+    the pads (Bekker–Wong sinkage, ruts, compaction and slip-sinkage, ``tracksim.physics.deformable_soil``), with
+    the vehicle's own track resistance instead of their f_r; firm materials stay rigid. false (default): rigid
+    ground everywhere."""
+    soil_cell_m: real("[0.01, 0.5] m") = 0.1
+    """Vertex spacing of a deformable terrain [m] (the terrain is resampled to it; ``tracksim validate`` checks that
+    sinkage and resistance have converged at 0.1 m). Used only with deformable = true."""
+    ruts: Literal["fresh", "shared"] = "fresh"
+    """With deformable = true: "fresh" (default): every run starts on undisturbed soil. "shared": the runs of one
+    controller drive in run order over the ruts of its earlier runs (run i starts on the soil left by runs 0 … i−1
+    of the same controller, as repeated field trials do); each controller has its own rutted terrain, so the
+    controllers of run i still meet the same conditions, and those runs execute one after another in one worker,
+    so the results do not depend on the number of workers. Ignored by ``tracksim sweep`` (each run fresh)."""
 
 
 Plant = _tagged(KinematicPlant, MujocoPlant, selector="kind")

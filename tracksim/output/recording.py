@@ -735,8 +735,9 @@ class RerunLog:
             base, _, base_colors = _terrain_arrays(self._terrain, stride)
             rec.log(entity, rr_module.Mesh3D.from_fields(triangle_indices=triangles, vertex_colors=base_colors),
                     static=True)
-            rec.set_time(TIMELINE, duration=np.timedelta64(0, "ns"))
-            rec.log(entity, rr_module.Mesh3D.from_fields(vertex_positions=base))
+            if time_s > 0.0:        # a run that starts on rutted soil logs its own t = 0 heights
+                rec.set_time(TIMELINE, duration=np.timedelta64(0, "ns"))
+                rec.log(entity, rr_module.Mesh3D.from_fields(vertex_positions=base))
         rec.set_time(TIMELINE, duration=_duration_index([time_s])[0])
         rec.log(entity, rr_module.Mesh3D.from_fields(vertex_positions=vertices))
         rec.reset_time()

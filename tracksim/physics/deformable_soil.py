@@ -450,6 +450,21 @@ class DeformableTerrain:
         nrow, ncol = self.grid.shape
         self._changed = (0, nrow - 1, 0, ncol - 1)
 
+    def take_state(self, other: DeformableTerrain) -> None:
+        """Continue from the soil that ``other`` (on the same grid) left: its ruts and loading history, the soil it
+        still loads unloaded (sprung back); the whole heightfield rewritten."""
+        g, o = self.grid, other.grid
+        if g.shape != o.shape:
+            raise ValueError(f"take_state: grid {o.shape} is not this grid {g.shape}")
+        g.depth_m[:], g.z_u_m[:], g.p_u_pa[:] = o.depth_m, o.z_u_m, o.p_u_pa
+        left = o._loaded
+        zl, pl = g.z_u_m[left], g.p_u_pa[left]
+        g.depth_m[left] = _rebound(zl, pl, _unload_k(zl, pl, g._k0[left], g._au[left]))
+        g._loaded = np.zeros(0, dtype=np.intp)
+        self._data[:] = ((self._base - g.depth_m - self._low) * self._inv_elevation).astype(np.float32)
+        nrow, ncol = g.shape
+        self._changed = (0, nrow - 1, 0, ncol - 1)
+
     def press(self, center_xy_m: FloatArray, heading_xy: FloatArray, pressure_pa: FloatArray, slip: FloatArray,
               direction: FloatArray, dt_s: float, *, length_m: float,
               extend_m: FloatArray | None = None) -> PressResult:

@@ -57,6 +57,11 @@ _CHECK_EVERY_LAYERS = 10
 _COS_MAX_TILT = math.cos(MAX_TILT_RAD)
 #: A chassis faster than this has exploded [m/s].
 _MAX_SPEED_MPS = 20.0
+#: Settling on deformable soil (``MujocoPlant._settle_sinkage``): the sinkage counts as settled when no pad's
+#: changed by more than this [m] over the last check interval [s]; longest extra settling [s].
+_SETTLED_SINKAGE_M = 1e-4
+_SETTLE_CHECK_S = 0.1
+_MAX_SINK_SETTLE_S = 5.0
 
 
 class MujocoPlant:
@@ -84,7 +89,8 @@ class MujocoPlant:
             ``material`` if ``terrain`` is None) and its heightfield gets ``sink_room_m`` of room below.
         soil_cell_m: Vertex spacing of a deformable terrain [m] (converged at 0.1 m: ``tracksim validate``).
         sink_room_m: Deepest possible sinkage below the terrain's lowest point [m].
-        keep_ruts: Keep the deformed soil over :meth:`reset` (runs share a rutted terrain) instead of fresh soil.
+        keep_ruts: Keep the deformed soil over :meth:`reset` (runs share a rutted terrain) instead of fresh soil
+            (the first reset after construction still starts on fresh soil).
     """
 
     def __init__(
@@ -221,7 +227,10 @@ class MujocoPlant:
         self._steps = 0              # physics steps since reset
         self._requested_s = 0.0      # simulated time requested since reset (sum of step durations) [s]
         self._phase = 0              # physics steps into the current layer period
+        self._fresh_soil_pending = True
         self.reset(np.zeros(3))
+        # The vehicle settled at the origin here; with kept ruts the first reset still starts on fresh soil.
+        self._fresh_soil_pending = True
 
     # ------------------------------------------------------------------ accessors
     @property
@@ -292,16 +301,17 @@ class MujocoPlant:
         """Place the vehicle resting on the terrain at (x [m], y [m], yaw [rad]); time 0.
 
         The chassis is put on the local ground plane (fitted to the terrain heights under the stations) at its
-        static ride height, then settled for ``settle_s`` of simulated time at zero belt speed; the clock is then
-        reset so that t = 0 starts at rest.
+        static ride height, then settled for ``settle_s`` of simulated time at zero belt speed (on deformable soil
+        longer, until the sinkage has stopped growing); the clock is then reset so that t = 0 starts at rest.
         """
         x, y, yaw = (float(v) for v in pose)
         m, d = self._m, self._d
         mujoco.mj_resetData(m, d)
         self._drive.reset()
         self._layer.reset()
-        if self.deformation is not None and not self.keep_ruts:
+        if self.deformation is not None and (not self.keep_ruts or self._fresh_soil_pending):
             self.deformation.reset()
+        self._fresh_soil_pending = False
         self._drawbar_n_saved, self._drawbar_n = self._drawbar_n, 0.0
         if self.terrain is not None and not bool(np.all(self.terrain.contains(np.array([x]), np.array([y]),
                                                                               margin_m=self._edge_margin_m))):
@@ -319,12 +329,37 @@ class MujocoPlant:
             mujoco.mj_step(m, d, nstep=self._layer_steps)
             self._layer.update(0.0, 0.0, self.layer_period_s)
         self._layer.deforming = True
+        n_settle += self._settle_sinkage() if n_settle else 0
         self._time0, self._steps = 0.0, n_settle * self._layer_steps
         self._check_divergence()
         self._drawbar_n = self._drawbar_n_saved
         self._time0 = d.time
         self._steps, self._requested_s, self._phase = 0, 0.0, 0
         return self.state()
+
+    def _settle_sinkage(self) -> int:
+        """On deformable soil, keep settling at zero belt speed until the pads' sinkage stops growing (a deep
+        sinkage takes longer than ``settle_s`` at the soil's largest sinkage rate); returns the layer periods taken.
+
+        Settled: no pad's sinkage changed by more than :data:`_SETTLED_SINKAGE_M` over the last
+        :data:`_SETTLE_CHECK_S`; at most :data:`_MAX_SINK_SETTLE_S`.
+        """
+        if self.deformation is None:
+            return 0
+        m, d = self._m, self._d
+        every = max(1, round(_SETTLE_CHECK_S / self.layer_period_s))
+        periods = 0
+        previous = self._layer.soil.sinkage_m.copy()
+        while periods * self.layer_period_s < _MAX_SINK_SETTLE_S:
+            for _ in range(every):
+                mujoco.mj_step(m, d, nstep=self._layer_steps)
+                self._layer.update(0.0, 0.0, self.layer_period_s)
+            periods += every
+            sinkage = self._layer.soil.sinkage_m
+            if float(np.max(np.abs(sinkage - previous))) < _SETTLED_SINKAGE_M:
+                break
+            previous = sinkage.copy()
+        return periods
 
     def step(self, v_left_mps: float, v_right_mps: float, duration_s: float) -> PlantState:
         """Hold the belt-speed command for ``duration_s`` [s]; return the new state.
@@ -384,19 +419,37 @@ class MujocoPlant:
 
     def contact_points(self) -> npt.NDArray[np.float64]:
         """Load-weighted contact position per pad in world coordinates (n_pads, 3) [m]; NaN where unloaded."""
+        return self._pad_contact_sums()[0]
+
+    def pad_contact_forces(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Normal contact force of the ground on each loaded pad at its load-weighted contact point, world frame:
+        (points (k, 3) [m], forces (k, 3) [N]) for the k pads in contact (the recording's arrows)."""
+        points, forces = self._pad_contact_sums()
+        loaded = np.isfinite(points[:, 0])
+        return points[loaded], forces[loaded]
+
+    def _pad_contact_sums(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Per pad: load-weighted contact position (NaN where unloaded) and summed normal force vector on the pad,
+        world frame ((n_pads, 3) [m], (n_pads, 3) [N])."""
         d = self._d
-        out = np.full((len(self._pad_ids), 3), np.nan)
+        n_pads = len(self._pad_ids)
+        points, forces = np.full((n_pads, 3), np.nan), np.zeros((n_pads, 3))
         if d.ncon == 0:
-            return out
+            return points, forces
         pad, normal = self._pad_contacts()
-        pos = d.contact.pos[: d.ncon]
         keep = pad >= 0
-        loads = np.bincount(pad[keep], weights=normal[keep], minlength=len(self._pad_ids))
+        pad, normal = pad[keep], normal[keep]
+        pos = d.contact.pos[: d.ncon][keep]
+        # The contact normal (first frame row) points from geom1 to geom2: the force on geom2 is +normal.
+        on_second = self._pad_of_geom[d.contact.geom[: d.ncon, 1][keep]] >= 0
+        direction = d.contact.frame[: d.ncon, :3][keep] * np.where(on_second, 1.0, -1.0)[:, None]
+        loads = np.bincount(pad, weights=normal, minlength=n_pads)
         for k in range(3):
-            weighted = np.bincount(pad[keep], weights=normal[keep] * pos[keep, k], minlength=len(self._pad_ids))
+            weighted = np.bincount(pad, weights=normal * pos[:, k], minlength=n_pads)
+            forces[:, k] = np.bincount(pad, weights=normal * direction[:, k], minlength=n_pads)
             with np.errstate(invalid="ignore", divide="ignore"):
-                out[:, k] = np.where(loads > 1e-6, weighted / np.maximum(loads, 1e-12), np.nan)
-        return out
+                points[:, k] = np.where(loads > 1e-6, weighted / np.maximum(loads, 1e-12), np.nan)
+        return points, forces
 
     def terrain_heights_m(self) -> npt.NDArray[np.float64] | None:
         """Deformed terrain heights on the grid of the terrain this plant was given [m], for the recording.
@@ -408,6 +461,14 @@ class MujocoPlant:
         if self.deformation is None or self._scene_shape is None or self.deformation.take_changed() is None:
             return None
         return self.deformation.heights_on(self._scene_shape)
+
+    def carry_ruts(self, previous: MujocoPlant) -> None:
+        """Start from the deformed soil that ``previous`` (a plant on the same terrain) left: its ruts are kept over
+        the next :meth:`reset` (the runs of a scenario with shared ruts)."""
+        if self.deformation is None or previous.deformation is None:
+            raise ValueError("carry_ruts: both plants need deformable soil")
+        self.deformation.take_state(previous.deformation)
+        self._fresh_soil_pending = False
 
     def pad_belt_speeds_mps(self) -> npt.NDArray[np.float64]:
         """Belt speed at each pad [m/s] (the drive's actual speed of its track)."""
