@@ -2,14 +2,19 @@
 
 The sweep: ``scenarios/sand-straight-2m.toml`` (the MuJoCo vehicle on uneven dry sand, three controllers) over two
 initial offsets × ``--seeds`` seeds (default 2: 3 × 2 × 2 = 12 runs), each run capped at ``--max-time`` simulated
-seconds (default 12 s). Each repeat runs the whole sweep into a fresh directory with 1 worker (in this process,
-as ``--workers 1`` does) and with 2 (the process pool, its start-up included), in alternating order; the speed-up is
-the median over repeats of wall(1 worker) / wall(2 workers) from adjacent measurements. The result tables of every
-repeat are compared and must be identical (same cell, same seed → same numbers on any worker count).
+seconds (default 30 s: the 30 m course at about 1 m/s). The study sweeps' runs are 20–50 s of simulated time
+(`scenarios/sweeps/`: 30–35 m courses at 0.7 and 1.4 m/s), so 30 s is a typical run, not a short one. Each repeat
+runs the whole sweep into a fresh directory with 1 worker (in this process, as ``--workers 1`` does) and with 2
+(the process pool, its start-up included), in alternating order, each from a cold start (the per-process caches of
+courses, terrains and compiled models emptied first); the speed-up is the median over repeats of
+wall(1 worker) / wall(2 workers) from adjacent measurements. The result tables of every repeat are compared and
+must be identical (same cell, same seed → same numbers on any worker count).
 
-Wall time is what a parallel speed-up is about, so unlike the other benches this one cannot use CPU time: on a
-shared machine the figure is only as good as the idle cores it got. The load average before and after is printed
-beside it; re-run on an idle machine for the figure of record. Usage:
+Wall time is what a parallel speed-up is about: on a shared machine the figure is only as good as the idle cores it
+got. The load average before and after is printed beside it, and, as a figure other users' load does not change,
+the CPU time each way (this process plus its workers): ``cpu_bound_speedup`` = 2 × CPU(1 worker) / CPU(2 workers)
+is the speed-up two idle cores would give if the runs split evenly (what the pool costs in extra CPU: its start-up,
+pickling, the parent's bookkeeping). Re-run on an idle machine for the wall figure of record. Usage:
 ``python bench/sweep_scaling.py [--seeds N] [--max-time S] [--repeats R] [--json FILE]``.
 """
 
@@ -18,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import tempfile
 import time
@@ -25,6 +31,7 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
+from tracksim.experiments.runner import clear_caches  # noqa: E402
 from tracksim.experiments.sweep import load_sweep, run_sweep  # noqa: E402
 from tracksim.experiments.sweep_results import results_columns, results_rows  # noqa: E402
 
@@ -48,12 +55,13 @@ def table(sweep, records) -> list[tuple]:  # noqa: ANN001
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=2)
-    parser.add_argument("--max-time", type=float, default=12.0)
+    parser.add_argument("--max-time", type=float, default=30.0)
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--json", metavar="FILE")
     args = parser.parse_args()
     load_before = os.getloadavg()
     walls: dict[int, list[float]] = {1: [], 2: []}
+    cpus: dict[int, list[float]] = {1: [], 2: []}
     tables = []
     with tempfile.TemporaryDirectory() as tmp:
         sweep = load_sweep(sweep_file(Path(tmp), args.seeds, args.max_time))
@@ -61,24 +69,37 @@ def main() -> None:
         for repeat in range(args.repeats):
             for workers in ((1, 2) if repeat % 2 == 0 else (2, 1)):
                 out = Path(tmp) / f"r{repeat}-w{workers}"
+                clear_caches()
+                cpu_start = _cpu_s()
                 start = time.perf_counter()
                 records = run_sweep(sweep, out, workers=workers, progress=False)
                 walls[workers].append(time.perf_counter() - start)
+                cpus[workers].append(_cpu_s() - cpu_start)
                 tables.append(table(sweep, records))
-                print(f"repeat {repeat}: {workers} worker(s): {walls[workers][-1]:.1f} s wall for {n_runs} runs",
-                      flush=True)
+                print(f"repeat {repeat}: {workers} worker(s): {walls[workers][-1]:.1f} s wall, "
+                      f"{cpus[workers][-1]:.1f} s CPU for {n_runs} runs (load {os.getloadavg()[0]:.1f})", flush=True)
     identical = all(t == tables[0] for t in tables)
     ratios = [w1 / w2 for w1, w2 in zip(walls[1], walls[2], strict=True)]
+    cpu_bound = [2.0 * c1 / c2 for c1, c2 in zip(cpus[1], cpus[2], strict=True)]
     result = {
         "runs": n_runs, "max_time_s": args.max_time, "wall_1_worker_s": walls[1], "wall_2_workers_s": walls[2],
-        "speedup_2_workers": statistics.median(ratios), "speedups": ratios, "tables_identical": identical,
+        "cpu_1_worker_s": cpus[1], "cpu_2_workers_s": cpus[2],
+        "speedup_2_workers": statistics.median(ratios), "speedups": ratios,
+        "cpu_bound_speedup": statistics.median(cpu_bound), "tables_identical": identical,
         "loadavg_before": load_before, "loadavg_after": os.getloadavg(), "cpus": os.cpu_count(),
     }
-    print(f"speed-up with 2 workers: {result['speedup_2_workers']:.2f}× (median of {ratios}); "
+    print(f"speed-up with 2 workers: {result['speedup_2_workers']:.2f}× wall (median of "
+          f"{[round(r, 3) for r in ratios]}), {result['cpu_bound_speedup']:.2f}× from CPU time; "
           f"tables identical: {identical}; load average before {load_before[0]:.1f}, after "
           f"{result['loadavg_after'][0]:.1f} on {os.cpu_count()} CPUs")
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+
+
+def _cpu_s() -> float:
+    """CPU time [s] of this process and of its finished child processes (the pool's workers, once shut down)."""
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + children.ru_utime + children.ru_stime
 
 
 if __name__ == "__main__":

@@ -7,10 +7,15 @@ depends only on the task, so the order in which workers finish changes nothing b
 
 Backends:
     ``local`` with 1 worker: in this process, in order (no pool, as a plain loop).
-    ``local`` with N > 1: ``concurrent.futures.ProcessPoolExecutor`` on a ``forkserver`` context (``spawn`` where
-        there is none): the workers start from a clean interpreter, so no MuJoCo or Rerun state is inherited from
-        the parent by ``fork``. Workers ignore SIGINT; Ctrl-C in the parent stops them and cancels what has not
-        started.
+    ``local`` with N > 1: ``concurrent.futures.ProcessPoolExecutor``, its workers started once for all the tasks.
+        On Linux, from a parent whose only Python thread is the main one and that holds nothing a child must not
+        inherit (``fork_ok``), the workers are forked: they start with every module the parent imported
+        (numpy, MuJoCo, dm_control, tracksim: about 2 s of CPU per worker otherwise, as long as several short
+        runs) and in about a millisecond. Otherwise (other Python threads, an open Rerun recording, no ``fork``)
+        they come from a ``forkserver`` that imports those modules once before forking them (:data:`PRELOAD`;
+        ``spawn`` where there is no forkserver). The native thread pools present after the imports (OpenBLAS,
+        Arrow) re-initialise themselves in a forked child (``pthread_atfork``). Workers ignore SIGINT; Ctrl-C in
+        the parent stops them and cancels what has not started.
     ``ray``: each task is a Ray task (``ray.init(num_cpus=N)`` on this machine, or ``ray.init(address=ADDR)`` for an
         existing cluster). Ray is the optional extra ``tracksim[ray]``.
 """
@@ -20,12 +25,17 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import sys
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-__all__ = ["BACKENDS", "BackendError", "default_workers", "run_parallel"]
+__all__ = ["BACKENDS", "PRELOAD", "BackendError", "default_workers", "progress_bar", "run_parallel", "start_method"]
 
 BACKENDS = ("local", "ray")
+#: Modules a forkserver imports once before it forks the workers (what every run task needs).
+PRELOAD = ("numpy", "mujoco", "dm_control.mjcf", "tracksim_controllers", "tracksim.core.sim",
+           "tracksim.physics.mujoco_plant", "tracksim.experiments.runner", "tracksim.experiments.sweep")
 
 
 class BackendError(RuntimeError):
@@ -40,12 +50,24 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+def progress_bar(**options: Any) -> Any:
+    """A ``tqdm`` bar (``options`` as tqdm's) without tqdm's monitor thread, which would make the pool started
+    after it fall back from ``fork`` (the bar refreshes on every update anyway)."""
+    from tqdm import tqdm
+
+    class _Bar(tqdm):  # type: ignore[misc, type-arg]
+        monitor_interval = 0
+
+    return _Bar(**options)
+
+
 def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def run_parallel(function: Callable[[Any], Any], tasks: Sequence[Any], *, workers: int = 1,
-                 backend: str = "local", address: str | None = None) -> Iterator[tuple[int, Any]]:
+                 backend: str = "local", address: str | None = None,
+                 fork_ok: bool = True) -> Iterator[tuple[int, Any]]:
     """Yield ``(i, function(tasks[i]))`` for every task, each as soon as it finishes (in any order).
 
     Args:
@@ -54,6 +76,8 @@ def run_parallel(function: Callable[[Any], Any], tasks: Sequence[Any], *, worker
         workers: Processes (local) or CPUs of the local Ray instance; 1 runs locally in this process.
         backend: ``"local"`` or ``"ray"``.
         address: Address of an existing Ray cluster (``ray`` only); None starts a local one.
+        fork_ok: False if this process holds state a forked worker must not inherit (an open Rerun recording and
+            its native threads): the local pool then uses a forkserver.
 
     Raises:
         BackendError: ``ray`` is not installed or cannot start or connect.
@@ -68,15 +92,28 @@ def run_parallel(function: Callable[[Any], Any], tasks: Sequence[Any], *, worker
         for i, task in enumerate(tasks):
             yield i, function(task)
     else:
-        yield from _run_pool(function, tasks, workers)
+        yield from _run_pool(function, tasks, workers, fork_ok)
 
 
-def _run_pool(function: Callable[[Any], Any], tasks: Sequence[Any], workers: int) -> Iterator[tuple[int, Any]]:
+def start_method(fork_ok: bool = True) -> str:
+    """The local pool's start method: ``fork`` where it is safe (see the module docstring), else ``forkserver``
+    (``spawn`` where there is none)."""
+    methods = multiprocessing.get_all_start_methods()
+    if fork_ok and sys.platform == "linux" and "fork" in methods and threading.active_count() == 1:
+        return "fork"
+    return "forkserver" if "forkserver" in methods else "spawn"
+
+
+def _run_pool(function: Callable[[Any], Any], tasks: Sequence[Any], workers: int,
+              fork_ok: bool) -> Iterator[tuple[int, Any]]:
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-    method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+    method = start_method(fork_ok)
+    context = multiprocessing.get_context(method)
+    if method == "forkserver":
+        context.set_forkserver_preload(list(PRELOAD))
     executor = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), initializer=_ignore_sigint,
-                                   mp_context=multiprocessing.get_context(method))
+                                   mp_context=context)
     try:
         pending = {executor.submit(function, task): i for i, task in enumerate(tasks)}
         while pending:

@@ -50,7 +50,7 @@ if TYPE_CHECKING:
 
 __all__ = ["RunChain", "RunTask", "run_chain", "run_task", "shares_ruts", "World", "scenario_world",
            "run_scenario", "summary_rows", "select_controllers", "TERRAIN_SPAWN_KEY", "loop_config",
-           "build_terrain", "build_plant", "initial_pose"]
+           "build_terrain", "build_plant", "initial_pose", "clear_caches"]
 
 #: Spawn key of the terrain's SeedSequence child; run seeds use keys 0 … k−1.
 TERRAIN_SPAWN_KEY = 2**20
@@ -146,9 +146,9 @@ def _jsonable(value: Any) -> Any:
 
 
 def _progress_bar(total: int, enabled: bool) -> Any:
-    from tqdm import tqdm
+    from tracksim.experiments.parallel import progress_bar
 
-    return tqdm(total=total, unit="run", file=sys.stderr, disable=not (enabled and sys.stderr.isatty()),
+    return progress_bar(total=total, unit="run", file=sys.stderr, disable=not (enabled and sys.stderr.isatty()),
                 dynamic_ncols=True, leave=False)
 
 
@@ -303,7 +303,8 @@ def run_scenario(
         arrived: dict[int, RunResult] = {}
         try:
             log.log_scene(path, terrain, vehicle_geometry(scenario))
-            for _, chain_results in run_parallel(run_chain, chains, workers=workers):
+            # An open Rerun recording (native threads, sockets) must not be inherited by forked workers.
+            for _, chain_results in run_parallel(run_chain, chains, workers=workers, fork_ok=rerun_mode == "off"):
                 for result in chain_results:
                     write_run_csv(out, result)
                     arrived[position[result.controller, result.run_index]] = result
@@ -403,6 +404,14 @@ def scenario_world(scenario: Scenario, root_seed: int) -> World:
         _WORLD_CACHE.clear()
         _WORLD_CACHE[key] = World(scenario.build_course(), terrain, soil)
     return _WORLD_CACHE[key]
+
+
+def clear_caches() -> None:
+    """Forget this process's built courses, terrains and compiled models (a benchmark's cold start)."""
+    from tracksim.physics.mujoco_plant import clear_compiled_models
+
+    _WORLD_CACHE.clear()
+    clear_compiled_models()
 
 
 def run_task(task: RunTask) -> RunResult:

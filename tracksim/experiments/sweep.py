@@ -503,9 +503,7 @@ def run_sweep(sweep: Sweep, out: str | FsPath, *, workers: int = 1, backend: str
         SweepOutputError: ``out`` holds another sweep.
         BackendError: the backend cannot be used.
     """
-    from tqdm import tqdm
-
-    from tracksim.experiments.parallel import run_parallel
+    from tracksim.experiments.parallel import progress_bar, run_parallel
     from tracksim.output.files import write_json
 
     out_dir = FsPath(out)
@@ -516,8 +514,8 @@ def run_sweep(sweep: Sweep, out: str | FsPath, *, workers: int = 1, backend: str
         records.append(read_record(record_path(out_dir, task.cell, task.run.controller, task.seed)))
     missing = [i for i, record in enumerate(records) if record is None] if run_missing else []
     commit = git_hash()
-    bar = tqdm(total=len(tasks), initial=len(tasks) - len(missing), unit="run", file=sys.stderr, dynamic_ncols=True,
-               disable=not (progress and sys.stderr.isatty()), smoothing=0.1)
+    bar = progress_bar(total=len(tasks), initial=len(tasks) - len(missing), unit="run", file=sys.stderr,
+                       dynamic_ncols=True, disable=not (progress and sys.stderr.isatty()), smoothing=0.1)
     try:
         for i, record in run_parallel(run_sweep_task, [tasks[i] for i in missing], workers=workers,
                                       backend=backend, address=address):

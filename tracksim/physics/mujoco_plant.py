@@ -25,7 +25,10 @@ the EKFs describe; belt speeds = the drive model's actual belt speeds ("measured
 
 from __future__ import annotations
 
+import hashlib
 import math
+import pickle
+from collections import OrderedDict
 from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
@@ -45,7 +48,7 @@ if TYPE_CHECKING:
     from tracksim.physics.soil import SoilField
     from tracksim.physics.terrain import Terrain
 
-__all__ = ["JANOSI_FLOOR_FRACTION", "MAX_TILT_RAD", "MujocoPlant"]
+__all__ = ["JANOSI_FLOOR_FRACTION", "MAX_TILT_RAD", "MujocoPlant", "clear_compiled_models", "compiled_model"]
 
 #: Roll or pitch beyond this is a rollover [rad].
 MAX_TILT_RAD = math.radians(60.0)
@@ -62,6 +65,40 @@ _MAX_SPEED_MPS = 20.0
 _SETTLED_SINKAGE_M = 1e-4
 _SETTLE_CHECK_S = 0.1
 _MAX_SINK_SETTLE_S = 5.0
+
+
+#: Compiled models kept per process (a sweep worker builds the same vehicle on the same terrain for every
+#: controller and seed of a cell): least recently used first.
+_COMPILED: OrderedDict[bytes, BuiltModel] = OrderedDict()
+_COMPILED_KEPT = 8
+
+
+def compiled_model(vehicle: VehicleParams, terrain: Terrain | None, *, timestep_s: float,
+                   sink_room_m: float = 0.0) -> BuiltModel:
+    """:func:`tracksim.physics.vehicle.build_physics` of these inputs, compiled once per process: each call gets
+    its own copy of the compiled ``MjModel`` and ``MjData`` (a plant changes its model's friction, actuators and
+    heightfield), bit for bit what a new compilation gives. Keyed by everything the compilation reads: the vehicle
+    parameters, the time step, the sink room, and the terrain's extent and heights (not its materials, which the
+    terrain layer applies at run time)."""
+    digest = hashlib.sha256(pickle.dumps((vehicle, float(timestep_s), float(sink_room_m))))
+    if terrain is not None:
+        digest.update(pickle.dumps((terrain.half_size_x_m, terrain.half_size_y_m, terrain.heights_m.shape)))
+        digest.update(terrain.heights_m.tobytes())
+    key = digest.digest()
+    built = _COMPILED.get(key)
+    if built is None:
+        built = build_physics(vehicle, terrain, timestep_s=timestep_s, sink_room_m=sink_room_m)
+        _COMPILED[key] = built
+        while len(_COMPILED) > _COMPILED_KEPT:
+            _COMPILED.popitem(last=False)
+    _COMPILED.move_to_end(key)
+    return BuiltModel(physics=built.physics.copy(share_model=False), mjcf_model=built.mjcf_model,
+                      params=built.params, hfield_id=built.hfield_id)
+
+
+def clear_compiled_models() -> None:
+    """Forget the compiled models of :func:`compiled_model` (benchmarks measure a cold start)."""
+    _COMPILED.clear()
 
 
 class MujocoPlant:
@@ -144,8 +181,8 @@ class MujocoPlant:
             terrain = refined(terrain, soil_cell_m)
             self.terrain = terrain
         self.keep_ruts = bool(keep_ruts)
-        self._built: BuiltModel = build_physics(vehicle, terrain, timestep_s=timestep_s,
-                                                sink_room_m=sink_room_m if soft else 0.0)
+        self._built: BuiltModel = compiled_model(vehicle, terrain, timestep_s=timestep_s,
+                                                 sink_room_m=sink_room_m if soft else 0.0)
         self._m = self._built.physics.model.ptr
         self._d = self._built.physics.data.ptr
         m = self._m
