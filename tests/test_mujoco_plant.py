@@ -181,13 +181,15 @@ def test_belts_follow_the_drive_over_the_simulated_time_and_splitting_a_call_cha
 def test_a_step_well_above_the_idler_stops_the_vehicle_at_its_hull_and_a_low_step_is_climbed():
     # A near-vertical face (0.05 m cells: 85°) on dry sand. A step above the idler top (0.49 m) meets the collision
     # hull, whose front face is flush with the idler's: 0.7 m stops the vehicle at the face (before the hull, it
-    # drove through such edges); 0.15 m is climbed on the driven idler.
+    # drove through such edges); 0.15 m is climbed on the driven idler. Approached at 1 m/s, 0.55 m (above the
+    # idler top) stops it too: the driven idler alone cannot walk up the face at μ = 0.61 (at 2 m/s its impact
+    # kicks the nose over 0.55 m, not over 0.6 m: README "The 3D plant").
     front = THEMIS.roller_x_m + THEMIS.roller_radius_m
-    for height, climbed in ((0.15, True), (0.7, False)):
+    for height, speed, climbed in ((0.15, 2.0, True), (0.7, 2.0, False), (0.55, 1.0, False)):
         ter = T.with_step(T.flat(half_size_m=(15.0, 6.0), resolution=(601, 49), material="dry-sand"), height, 3.0)
         plant = MujocoPlant(ter)
         plant.reset((-1.0, 0.0, 0.0))
-        state = plant.step(2.0, 2.0, 5.0)
+        state = plant.step(speed, speed, 4.0 + 2.0 / speed)
         assert (state.z_m > THEMIS.com_height_m + height - 0.05) == climbed, (height, state.pose, state.z_m)
         if not climbed:
             assert state.pose[0] + front < 3.0 + 0.03            # stopped at the face, not through it

@@ -161,6 +161,18 @@ def test_same_table_for_one_and_two_workers_and_a_restart_runs_only_what_is_miss
     assert _table(one) == _table(two)
 
 
+def test_runs_go_seed_major_so_an_unfinished_sweep_has_as_many_seeds_in_every_cell(tmp_path: Path) -> None:
+    sweep = load_sweep(_files(tmp_path))
+    done: list[tuple[int, str, str]] = []
+    records = run_sweep(sweep, tmp_path / "out", progress=False,
+                        on_record=lambda r: done.append((r["seed"], r["cell"], r["controller"])))
+    order = {name: k for k, name in enumerate(sweep.controllers)}
+    assert done == sorted(done, key=lambda d: (d[0], d[1], order[d[2]]))
+    assert [d[0] for d in done[:8]] == [0] * 8           # every cell's seed 0 before any seed 1
+    # the table stays cell-major whatever the order the runs were done in
+    assert [(r["cell"], r["seed"]) for r in records] == sorted((r["cell"], r["seed"]) for r in records)
+
+
 def test_another_sweep_in_the_same_out_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     file = _files(tmp_path, SWEEP.replace("seeds = 2", "seeds = 1").replace("[2.0, 50.0]", "[50.0]"))
     out = tmp_path / "out"

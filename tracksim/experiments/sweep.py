@@ -44,7 +44,9 @@ Output directory::
     results.parquet, results.csv            one row per (cell, controller, seed): tracksim.experiments.sweep_results
     summary.csv, comparison.csv, *.png      per-cell means with 95 % confidence intervals, paired tests, plots
 
-A restart with the same ``--out`` runs only the (cell, controller, seed) whose record is missing; a run that fails
+The runs are done seed-major (seed 0 of every cell first, then seed 1, …), so an unfinished sweep has as many
+seeds in one cell as in the next. A restart with the same ``--out`` runs only the (cell, controller, seed) whose
+record is missing; a run that fails
 (``diverged``, ``timeout``, ``error``) is a record like any other, with its reason.
 """
 
@@ -513,6 +515,9 @@ def run_sweep(sweep: Sweep, out: str | FsPath, *, workers: int = 1, backend: str
     for task in tasks:
         records.append(read_record(record_path(out_dir, task.cell, task.run.controller, task.seed)))
     missing = [i for i, record in enumerate(records) if record is None] if run_missing else []
+    # Run seed-major (seed 0 of every cell and controller, then seed 1, ...): a sweep stopped early has the same
+    # number of seeds in every cell, so its table and plots (--report-only) cover the whole design.
+    missing.sort(key=lambda i: (tasks[i].seed, i))
     commit = git_hash()
     bar = progress_bar(total=len(tasks), initial=len(tasks) - len(missing), unit="run", file=sys.stderr,
                        dynamic_ncols=True, disable=not (progress and sys.stderr.isatty()), smoothing=0.1)
