@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import inspect
 import math
 import tomllib
 from typing import Any
@@ -160,3 +161,48 @@ def test_controller_tables_are_generated_from_the_parameter_dataclasses() -> Non
             assert any(isinstance(m, schema.Within) and m.interval is interval
                        for m in morin.model_fields[key].annotation.__args__[0].__metadata__)
     assert dataclasses.fields(controllers.MorinParams)[1].metadata["interval"].text == "(0, inf) 1/m²"
+
+
+def _variants(union: Any) -> list[type]:
+    """The models of a discriminated union of the schema."""
+    from typing import get_args
+
+    return [get_args(member)[0] for member in get_args(get_args(union)[0])]
+
+
+@pytest.mark.parametrize(("base", "union"), [(schema.PathShape, schema.Path), (schema.TerrainFeature, schema.Feature),
+                                             (schema.RegionShape, schema.Region)])
+def test_one_class_per_path_shape_feature_and_region_shape(base: type, union: Any) -> None:
+    """Every subclass is in its union (defining the class is all it takes), and builds its object itself."""
+    subclasses = [c for c in base.__subclasses__() if c.__module__ == schema.__name__]
+    assert _variants(union) == subclasses and len(subclasses) >= 3
+    for cls in subclasses:
+        if base is schema.PathShape:
+            assert cls.course is not schema.PathShape.course, cls
+        elif base is schema.TerrainFeature:  # its keys are exactly its builder's keyword arguments
+            params = list(inspect.signature(getattr(T, cls.builder)).parameters)[1:]
+            assert sorted(params) == sorted(set(cls.model_fields) - {"kind"}), cls
+        else:  # its keys are exactly the region class's fields
+            fields = [f.name for f in dataclasses.fields(getattr(T, cls.region_class))]
+            assert sorted(fields) == sorted(set(cls.model_fields) - {"shape"}), cls
+
+
+def test_each_path_shape_builds_its_course() -> None:
+    """Lengths in closed form, so a key passed to the wrong argument (radius for turns, a dropped segment) fails."""
+    pose = (1.0, 2.0, 0.5)
+    straight = schema.Straight(length_m=12.0, start=pose).course()
+    assert straight.length_m == pytest.approx(12.0) and straight.pose_at(0.0) == pytest.approx(pose)
+    assert schema.Circle(radius_m=3.0, turns=0.5, left=False).course().length_m == pytest.approx(3.0 * math.pi,
+                                                                                              rel=1e-3)
+    right_half = schema.Circle(radius_m=3.0, turns=0.5, left=False).course().pose_at(3.0 * math.pi * (1 - 1e-6))
+    assert right_half[:2] == pytest.approx((0.0, -6.0), abs=1e-3)
+    segments = schema.Segments(segments=({"length_m": 10.0}, {"radius_m": 2.0, "angle_rad": math.pi / 2}))
+    assert segments.course().length_m == pytest.approx(10.0 + math.pi, rel=1e-3)
+    inline = schema.Waypoints(points=((0.0, 0.0), (3.0, 4.0), (3.0, 10.0)), smooth=False)
+    assert inline.course().length_m == pytest.approx(11.0, rel=1e-3)
+    from_file = schema.Waypoints(file="pts.csv", smooth=False)
+    assert from_file.course(((0.0, 0.0), (0.0, 7.0))).length_m == pytest.approx(7.0, rel=1e-3)
+    from tracksim.experiments import reproduce
+
+    assert schema.Figure3(variant="sine").course().length_m == pytest.approx(reproduce.FIGURE3_PATHS["sine"]().length_m)
+    assert schema.Curved().course().pose_at(0.0)[0] == pytest.approx(-40.0)

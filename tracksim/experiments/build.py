@@ -1,7 +1,8 @@
 """Validated scenario data (:mod:`.schema`) → the objects of a run: course, terrain, plant, controllers, sensor.
 
-Nothing here validates: every value was checked once by the schema. Each variant of the schema (path shape,
-terrain kind, feature kind, region shape, plant kind) maps to its builder in one table below.
+Nothing here validates: every value was checked once by the schema. A path shape, terrain feature or region shape
+builds its own object (its schema class's ``course()``, ``apply(terrain)`` or ``region()``), so adding one touches
+only :mod:`.schema`; terrain and plant kinds are built here.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 from tracksim.core.metrics import MetricWindow
 from tracksim.experiments import schema
 
-__all__ = ["ControllerSpec", "Scenario", "region_object"]
+__all__ = ["ControllerSpec", "Scenario"]
 
 
 @dataclass(frozen=True)
@@ -35,33 +36,9 @@ class ControllerSpec:
         return controllers.make(self.name, self.preset, dict(self.overrides), gauge_m)
 
 
-def _course(path: Any, waypoints: Any) -> Any:
-    from tracksim.core import paths
-
-    if isinstance(path, schema.Straight):
-        return paths.Course.straight(path.length_m, start=path.start)
-    if isinstance(path, schema.Circle):
-        return paths.Course.circle(path.radius_m, start=path.start, turns=path.turns, left=path.left)
-    if isinstance(path, schema.Segments):
-        pieces = [paths.Straight(s.length_m) if isinstance(s, schema.StraightSegment) else
-                  paths.Arc(s.radius_m, s.angle_rad) for s in path.segments]
-        return paths.Course.from_segments(pieces, start=path.start)
-    if isinstance(path, schema.Figure3):
-        from tracksim.experiments import reproduce
-
-        variant = path.variant or reproduce.RECONSTRUCTIONS[reproduce.DEFAULT_RECONSTRUCTION].path
-        return reproduce.FIGURE3_PATHS[variant]()
-    if isinstance(path, schema.Curved):
-        return paths.curved_course()
-    return paths.Course.from_waypoints(np.asarray(waypoints, dtype=float), smooth=path.smooth,
-                                       spacing_m=path.spacing_m)
-
-
 def _terrain(spec: Any, rng: np.random.Generator, roughness_rng: np.random.Generator | None) -> Any:
     from tracksim.physics import terrain as T
 
-    features = {"slope": T.with_slope, "step": T.with_step, "bump": T.with_bump, "trench": T.with_trench,
-                "pad": T.with_flat_pad}
     if spec.kind == "fractal":
         ground = T.fractal(rng, half_size_m=spec.half_size_m, resolution=spec.resolution,
                            amplitude_m=spec.amplitude_m, wavelength_m=spec.wavelength_m,
@@ -74,20 +51,12 @@ def _terrain(spec: Any, rng: np.random.Generator, roughness_rng: np.random.Gener
         ground = T.with_iso8608_roughness(ground, roughness_rng, spec.roughness.iso8608_class,
                                           longest_wavelength_m=spec.roughness.longest_wavelength_m)
     for feature in spec.features:
-        ground = features[feature.kind](ground, **feature.model_dump(exclude={"kind"}, exclude_none=True))
+        ground = feature.apply(ground)
     # with regions and no material_resolution, painting the 1×1 map below takes the height grid's resolution
     ground = T.uniform(ground, spec.material, spec.material_resolution)
     if spec.regions:
-        ground = T.with_material_regions(ground, [region_object(r) for r in spec.regions])
+        ground = T.with_material_regions(ground, [region.region() for region in spec.regions])
     return ground
-
-
-def region_object(region: Any) -> Any:
-    """The ``tracksim.physics.terrain`` region (HalfPlane, Rectangle, Disc) of a ``[[terrain.regions]]`` table."""
-    from tracksim.physics import terrain as T
-
-    shapes = {"half_plane": T.HalfPlane, "rectangle": T.Rectangle, "disc": T.Disc}
-    return shapes[region.shape](**region.model_dump(exclude={"shape"}))
 
 
 @dataclass(frozen=True)
@@ -135,7 +104,7 @@ class Scenario:
 
     def build_course(self) -> Any:
         """The reference path (``tracksim.core.paths.Course``)."""
-        return _course(self.spec.path, self.waypoints)
+        return self.spec.path.course(self.waypoints)
 
     def build_terrain(self, rng: np.random.Generator, roughness_rng: np.random.Generator | None = None) -> Any:
         """The terrain of a MuJoCo plant (``tracksim.physics.terrain.Terrain``), else None: fractal heights from

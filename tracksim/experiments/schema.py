@@ -6,12 +6,15 @@ controllers (each a preset of Appendix A plus overrides), the navigation sensors
 seed, the stop condition and the window of the path over which the metrics of paper eq. 72 are computed (Table 5
 uses x ≥ −20 m).
 
-This module is data only: the models below validate a parsed file (strict types, no unknown key, each number inside
-the interval written on its field, ``kind``/``shape`` selecting the variant) and document it; the field docstrings
-are the descriptions of ``tracksim schema`` (JSON Schema) and of the README's scenario reference.
+The models below validate a parsed file (strict types, no unknown key, each number inside the interval written on
+its field, ``kind``/``shape`` selecting the variant) and document it; the field docstrings are the descriptions of
+``tracksim schema`` (JSON Schema) and of the README's scenario reference (:mod:`.schema_reference`).
 :mod:`.load` reads files into these models and formats errors; :mod:`.build` turns them into plants, terrains,
-courses, controllers and sensors. **Adding a key is adding one field here** (with its range and docstring) and
-using it in the builder.
+controllers and sensors. **Adding a key is adding one field here** (with its range and docstring) and using it in
+the builder. **Adding a path shape, terrain feature or region shape is adding one class here**: a subclass of
+:class:`PathShape`, :class:`TerrainFeature` or :class:`RegionShape` that also builds its object (the course, the
+terrain with the feature, the region); the unions (:data:`Path`, :data:`Feature`, :data:`Region`) collect the
+subclasses, in the order they are defined.
 
 Ranges are intervals as in mathematics with a unit, ``(0, 0.01] s`` (see ``tracksim_controllers.params.Interval``);
 controller parameters are not repeated here: their tables are generated from the controllers' parameter
@@ -240,9 +243,25 @@ Height = real("[-100, 100] m")
 Direction = real("[-2π, 2π] rad")
 
 
-class Slope(Table):
+class TerrainFeature(Table):
+    """A ``[[terrain.features]]`` kind. Adding one is one subclass below: its ``kind`` literal, its keys (the keyword
+    arguments of its builder) and ``builder``, the name of the ``tracksim.physics.terrain`` function that adds it to
+    a terrain; the :data:`Feature` union collects every subclass."""
+
+    #: The ``tracksim.physics.terrain`` function ``f(terrain, **keys) -> Terrain`` of this kind.
+    builder: ClassVar[str]
+
+    def apply(self, terrain: Any) -> Any:
+        """``terrain`` (a ``tracksim.physics.terrain.Terrain``) with this feature added."""
+        from tracksim.physics import terrain as terrain_module
+
+        return getattr(terrain_module, self.builder)(terrain, **self.model_dump(exclude={"kind"}, exclude_none=True))
+
+
+class Slope(TerrainFeature):
     """A ramp rising at angle_rad along direction_rad from start_x_m (to a plateau at end_x_m)."""
 
+    builder = "with_slope"
     kind: Literal["slope"] = "slope"
     """Feature kind: a ramp (``tracksim.physics.terrain.with_slope``)."""
     angle_rad: real("(-π/2, π/2) rad")
@@ -261,9 +280,10 @@ class Slope(Table):
         return self
 
 
-class Step(Table):
+class Step(TerrainFeature):
     """A step of height_m where the coordinate along direction_rad reaches x_m."""
 
+    builder = "with_step"
     kind: Literal["step"] = "step"
     """Feature kind: a step (``tracksim.physics.terrain.with_step``)."""
     height_m: Height
@@ -276,9 +296,10 @@ class Step(Table):
     """Width of a raised-cosine transition [m]; 0 = across one grid cell."""
 
 
-class Bump(Table):
+class Bump(TerrainFeature):
     """A smooth round bump (raised cosine, zero slope at the rim)."""
 
+    builder = "with_bump"
     kind: Literal["bump"] = "bump"
     """Feature kind: a bump (``tracksim.physics.terrain.with_bump``)."""
     height_m: Height
@@ -289,9 +310,10 @@ class Bump(Table):
     """Footprint radius [m]."""
 
 
-class Trench(Table):
+class Trench(TerrainFeature):
     """A straight ditch with a raised-cosine cross-section, crossed when driving along direction_rad."""
 
+    builder = "with_trench"
     kind: Literal["trench"] = "trench"
     """Feature kind: a ditch (``tracksim.physics.terrain.with_trench``)."""
     depth_m: real("[0, 100] m")
@@ -304,9 +326,10 @@ class Trench(Table):
     """Crossing direction from the world x axis [rad]."""
 
 
-class Pad(Table):
+class Pad(TerrainFeature):
     """A level disc (e.g. the start area), blending back to the terrain over a ring of width blend_m."""
 
+    builder = "with_flat_pad"
     kind: Literal["pad"] = "pad"
     """Feature kind: a level pad (``tracksim.physics.terrain.with_flat_pad``)."""
     center_xy_m: XY
@@ -319,12 +342,28 @@ class Pad(Table):
     """Pad height [m]; unset = the terrain height at the centre."""
 
 
-Feature = _tagged(Slope, Step, Bump, Trench, Pad, selector="kind")
+Feature = _tagged(*TerrainFeature.__subclasses__(), selector="kind")
 
 
-class HalfPlane(Table):
+class RegionShape(Table):
+    """A ``[[terrain.regions]]`` shape. Adding one is one subclass below: its ``shape`` literal, its keys (the fields
+    of its region class) and ``region_class``, the name of the ``tracksim.physics.terrain`` class with a
+    ``mask(x, y)``; the :data:`Region` union collects every subclass."""
+
+    #: The ``tracksim.physics.terrain`` region class of this shape, built from the keys.
+    region_class: ClassVar[str]
+
+    def region(self) -> Any:
+        """The ``tracksim.physics.terrain`` region object (``material`` and a ``mask(x, y)``) of this table."""
+        from tracksim.physics import terrain as terrain_module
+
+        return getattr(terrain_module, self.region_class)(**self.model_dump(exclude={"shape"}))
+
+
+class HalfPlane(RegionShape):
     """Material on the side of a line: (p − point_xy_m)·(cos direction_rad, sin direction_rad) ≥ 0."""
 
+    region_class = "HalfPlane"
     shape: Literal["half_plane"] = "half_plane"
     """Region shape: a half plane."""
     material: MaterialName
@@ -335,9 +374,10 @@ class HalfPlane(Table):
     """Direction pointing into the region, from the world x axis [rad] (0: the side towards +x)."""
 
 
-class Rectangle(Table):
+class Rectangle(RegionShape):
     """Material in the axis-aligned rectangle min_xy_m ≤ (x, y) ≤ max_xy_m."""
 
+    region_class = "Rectangle"
     shape: Literal["rectangle"] = "rectangle"
     """Region shape: an axis-aligned rectangle."""
     material: MaterialName
@@ -355,9 +395,10 @@ class Rectangle(Table):
         return self
 
 
-class Disc(Table):
+class Disc(RegionShape):
     """Material within radius_m of center_xy_m."""
 
+    region_class = "Disc"
     shape: Literal["disc"] = "disc"
     """Region shape: a disc."""
     material: MaterialName
@@ -368,7 +409,7 @@ class Disc(Table):
     """Radius [m]."""
 
 
-Region = _tagged(HalfPlane, Rectangle, Disc, selector="shape")
+Region = _tagged(*RegionShape.__subclasses__(), selector="shape")
 
 
 class Roughness(Table):
@@ -537,7 +578,17 @@ Segment = Annotated[
 ]
 
 
-class Straight(Table):
+class PathShape(Table):
+    """A ``[path]`` shape. Adding one is one subclass below: its ``shape`` literal, its keys and :meth:`course`; the
+    :data:`Path` union collects every subclass."""
+
+    def course(self, waypoints: tuple[tuple[float, float], ...] | None = None) -> Any:
+        """The ``tracksim.core.paths.Course`` of this table; ``waypoints`` are the points the loader read for it
+        (the ``waypoints`` shape's file or inline points), else None."""
+        raise NotImplementedError(f"path shape {self.shape!r} builds no course")  # type: ignore[attr-defined]
+
+
+class Straight(PathShape):
     """A straight line."""
 
     shape: Literal["straight"] = "straight"
@@ -547,8 +598,13 @@ class Straight(Table):
     start: Pose = (0.0, 0.0, 0.0)
     """Start pose [x_m, y_m, yaw_rad]."""
 
+    def course(self, waypoints: Any = None) -> Any:
+        from tracksim.core.paths import Course
 
-class Circle(Table):
+        return Course.straight(self.length_m, start=self.start)
+
+
+class Circle(PathShape):
     """A circle (or several turns of it)."""
 
     shape: Literal["circle"] = "circle"
@@ -570,8 +626,13 @@ class Circle(Table):
                                                   f"long; at most {MAX_PATH_LENGTH_M:g} m")
         return self
 
+    def course(self, waypoints: Any = None) -> Any:
+        from tracksim.core.paths import Course
 
-class Segments(Table):
+        return Course.circle(self.radius_m, start=self.start, turns=self.turns, left=self.left)
+
+
+class Segments(PathShape):
     """Straights and arcs joined in order."""
 
     shape: Literal["segments"] = "segments"
@@ -590,6 +651,13 @@ class Segments(Table):
                              f"the segments add up to {total:.0f} m; at most {MAX_PATH_LENGTH_M:g} m")
         return self
 
+    def course(self, waypoints: Any = None) -> Any:
+        from tracksim.core import paths
+
+        pieces = [paths.Straight(s.length_m) if isinstance(s, StraightSegment) else paths.Arc(s.radius_m, s.angle_rad)
+                  for s in self.segments]
+        return paths.Course.from_segments(pieces, start=self.start)
+
 
 def _figure3_variants() -> tuple[str, ...]:
     from tracksim.experiments.reproduce import FIGURE3_PATHS
@@ -597,7 +665,7 @@ def _figure3_variants() -> tuple[str, ...]:
     return tuple(FIGURE3_PATHS)
 
 
-class Figure3(Table):
+class Figure3(PathShape):
     """The paper's Fig. 3 course (Table 3), as reconstructed in ``tracksim.experiments.reproduce``."""
 
     shape: Literal["figure3"] = "figure3"
@@ -605,12 +673,23 @@ class Figure3(Table):
     variant: Literal[_figure3_variants()] | None = None  # type: ignore[valid-type]
     """Which reconstruction of the Fig. 3 course; unset = the one of the default Table 3 reconstruction."""
 
+    def course(self, waypoints: Any = None) -> Any:
+        from tracksim.experiments import reproduce
 
-class Curved(Table):
+        variant = self.variant or reproduce.RECONSTRUCTIONS[reproduce.DEFAULT_RECONSTRUCTION].path
+        return reproduce.FIGURE3_PATHS[variant]()
+
+
+class Curved(PathShape):
     """A curved course like the paper's Fig. 9 (``tracksim.core.paths.curved_course``), starting at x = −40 m."""
 
     shape: Literal["curved"] = "curved"
     """Path shape: the Fig. 9-like course."""
+
+    def course(self, waypoints: Any = None) -> Any:
+        from tracksim.core.paths import curved_course
+
+        return curved_course()
 
 
 def check_waypoints(points: Any) -> str | None:
@@ -627,7 +706,7 @@ def check_waypoints(points: Any) -> str | None:
     return None
 
 
-class Waypoints(Table):
+class Waypoints(PathShape):
     """A path through waypoints, from a CSV file or inline."""
 
     shape: Literal["waypoints"] = "waypoints"
@@ -653,8 +732,16 @@ class Waypoints(Table):
                 raise rule_error("points", [list(p) for p in self.points], problem)
         return self
 
+    def course(self, waypoints: Any = None) -> Any:
+        import numpy as np
 
-Path = _tagged(Straight, Circle, Segments, Figure3, Curved, Waypoints, selector="shape")
+        from tracksim.core.paths import Course
+
+        points = self.points if waypoints is None else waypoints
+        return Course.from_waypoints(np.asarray(points, dtype=float), smooth=self.smooth, spacing_m=self.spacing_m)
+
+
+Path = _tagged(*PathShape.__subclasses__(), selector="shape")
 
 # ---------------------------------------------------------------------------------------------------------------
 # [initial], [sensors], [control], [stop], [metrics]

@@ -65,7 +65,6 @@ from typing import Any
 import numpy as np
 
 from tracksim.core import seeding
-from tracksim.experiments.build import region_object
 from tracksim.experiments.load import read_toml
 from tracksim.experiments.runner import RunTask, git_hash, run_task, scenario_world
 from tracksim.experiments.scenario import (
@@ -364,7 +363,7 @@ def region_boundaries_along(path: Any, terrain_spec: Any) -> np.ndarray:
     xy, s = path.points_xy, path.s_m
     found: list[float] = []
     for region in regions:
-        inside = region_object(region).mask(xy[:, 0], xy[:, 1]).astype(np.int8)
+        inside = region.region().mask(xy[:, 0], xy[:, 1]).astype(np.int8)
         changes = np.flatnonzero(np.diff(inside) != 0)
         found.extend(0.5 * (s[changes] + s[changes + 1]))
     return np.sort(np.asarray(found, dtype=float))
