@@ -109,3 +109,21 @@ def test_run_result_carries_the_ruts_for_the_recording() -> None:
     assert np.all(np.diff(times) > 0.5)
     last = result.terrain_updates[-1][1]
     assert last.shape == terrain.heights_m.shape and last.min() < -0.005
+
+
+def test_at_half_slip_loose_sand_sinks_as_lyasko_predicts_and_deep_ruts_carry_no_roller() -> None:
+    """50 % slip on loose sand (the validate test, shortened): sinkage ≈ K_s(0.5) z₀ = 2 z₀; the vehicle rests in
+    the deep rut on its pads alone (the idler and sprocket, as wide as the belt, do not wedge into its walls)."""
+    from tracksim.experiments.validate import slip_sinkage
+
+    (row,) = slip_sinkage("loose-sand", run_s=6.0)
+    assert row.inputs["slip"] == pytest.approx(0.5, abs=0.05) and row.inputs["slip_factor"] > 1.8
+    assert row.measured == pytest.approx(row.theory, rel=0.2) and row.measured > 1.8 * float(
+        S.static_sinkage_m(row.inputs["pressure_pa"], MATERIALS["loose-sand"].bekker, row.inputs["width_m"]))
+    snow = MujocoPlant(T.flat(half_size_m=(6.0, 4.0), resolution=(13, 9), material="snow"), deformable=True)
+    soil = snow.terrain_layer.soil
+    weight = snow.params.total_mass_kg * 9.81
+    z0 = float(S.static_sinkage_m(soil.load_n.sum() / (2 * snow.params.track_width_m * snow.params.contact_length_m),
+                                  MATERIALS["snow"].bekker, snow.params.track_width_m))
+    assert z0 > 0.15 and soil.sinkage_m.mean() == pytest.approx(z0, rel=0.05)
+    assert soil.load_n.sum() == pytest.approx(weight, rel=0.02)

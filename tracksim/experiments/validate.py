@@ -30,6 +30,28 @@ Tests (SI units; angles of slopes in degrees, as quoted):
   so the values are not a criterion).
 * ``timestep-convergence`` (dry sand): the pivot ICR and the drawbar slip at D/W = 0.2 at dt = 1 ms against
   dt = 2 ms; 1 % for the ICR, 5 % for the slip (a small number, 1.2 %, so 5 % is 0.06 percentage points).
+
+Soil tests, on deformable soil (``MujocoPlant(deformable=True)``, :mod:`tracksim.physics.deformable_soil`), a flat
+24 m × 8 m field of the material at the plant's 0.1 m soil cells; ``pressure_pa`` is the mean track ground pressure
+from the measured pad loads, load / (2 × track width × contact length):
+
+* ``static-sinkage`` (each soft material): mean pad sinkage [m] at rest on fresh soil against Bekker's
+  z₀ = (p/(k_c/b + k_φ))^{1/n} (Wong, *Theory of Ground Vehicles*, eq. 2.46); 10 %.
+* ``compaction-resistance`` (dry sand, loose sand, sandy loam): steady soil resistance of both tracks [N] at 1 m/s on
+  fresh soil (from 4.5 s to 7 s; the track's own resistance excluded) against Bekker's
+  R_c = 2 b (k_c/b + k_φ) z₀^{n+1}/(n + 1) at the measured loads; 20 %. Not on snow: its large compaction resistance
+  pitches the vehicle (rear stations ≈ 1.14×, front 0.88× the mean load), and the rut takes the depth of the most
+  loaded stations, so the soil resistance is ≈ 1.3–1.5× the closed form at the mean pressure (which assumes a
+  uniform pressure).
+* ``multipass-resistance`` (each soft material): soil resistance of a second straight pass in the ruts of the first
+  over the first pass's; below 1. The model's closed form for a second pass at the same pressure (re-compressing
+  the elastic rebound, p_u²/(2 k_u) over ∫₀^z₀ p dz; Wong's repetitive loading) is reported; the simulated ratio is
+  larger on the sands, where the second pass still deepens the rut where the loads vary along the track.
+* ``slip-sinkage`` (loose sand): mean pad sinkage [m] at 50 % slip (belts at 1 m/s, a drawbar pull that holds the
+  vehicle at 0.5 m/s, averaged over the last 2 s of 8 s) against Lyasko's K_s(i) z₀ at the measured slip and
+  pressure (K_s = (1 + i)/(1 − 0.5 i)); 20 %.
+* ``soil-convergence`` (dry and loose sand): static sinkage and compaction resistance at dt = 1 ms against 2 ms,
+  and at 0.05 m soil cells against 0.1 m; 10 %.
 """
 
 from __future__ import annotations
@@ -46,6 +68,8 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from tracksim.experiments import characterize as ch
+from tracksim.physics import deformable_soil as S
+from tracksim.physics import terrain as T
 from tracksim.physics.materials import MATERIALS
 from tracksim.physics.mujoco_plant import JANOSI_FLOOR_FRACTION, MujocoPlant
 from tracksim.physics.vehicle import GRAVITY_MPS2
@@ -304,6 +328,144 @@ def timestep_convergence(material: str) -> list[TestResult]:
     ]
 
 
+# ---------------------------------------------------------------------------------------------------- soil tests
+#: The soil tests' ground: flat soft soil 24 m × 8 m (the plant resamples it to its soil cell).
+SOIL_FIELD_HALF_M = (12.0, 4.0)
+#: Start of the straight runs [m] (7 s at 1 m/s end at x = 0 m, inside the field).
+SOIL_START_X_M = -9.0
+#: Straight runs on fresh soil: 1 m/s, averaged after the start pit and the start-up slip.
+SOIL_SPEED_MPS = 1.0
+SOIL_RUN_S = 7.0
+SOIL_AVERAGE_FROM_S = 4.5
+
+
+def _soil_plant(material: str, **kwargs: Any) -> MujocoPlant:
+    terrain = T.flat(half_size_m=SOIL_FIELD_HALF_M, resolution=(25, 9), material=material)
+    return MujocoPlant(terrain, deformable=True, **kwargs)
+
+
+def _bekker_inputs(plant: MujocoPlant, material: str, loads_n: np.ndarray) -> dict[str, float]:
+    p = plant.params
+    soil = MATERIALS[material].bekker
+    return {"pressure_pa": float(np.sum(loads_n)) / (2.0 * p.track_width_m * p.contact_length_m),
+            "bekker_n": soil.n, "bekker_kc": soil.k_c, "bekker_kphi": soil.k_phi, "width_m": p.track_width_m,
+            "contact_length_m": p.contact_length_m}
+
+
+def _static(plant: MujocoPlant, material: str) -> tuple[float, float, dict[str, float]]:
+    """(mean pad sinkage [m], Bekker's [m], inputs) of the vehicle at rest on fresh soil."""
+    plant.reset(np.array([SOIL_START_X_M, 0.0, 0.0]))
+    soil = plant.terrain_layer.soil
+    inputs = _bekker_inputs(plant, material, soil.load_n)
+    theory = float(S.static_sinkage_m(inputs["pressure_pa"], MATERIALS[material].bekker, inputs["width_m"]))
+    return float(soil.sinkage_m.mean()), theory, inputs
+
+
+def _straight_resistance(plant: MujocoPlant, material: str, start_x_m: float = SOIL_START_X_M,
+                         run_s: float = SOIL_RUN_S, average_from_s: float = SOIL_AVERAGE_FROM_S
+                         ) -> tuple[float, float, dict[str, float]]:
+    """(steady soil resistance of both tracks [N], Bekker's compaction resistance [N], inputs) at 1 m/s."""
+    plant.reset(np.array([start_x_m, 0.0, 0.0]))
+    soil = plant.terrain_layer.soil
+    resistance, loads = [], []
+    period = 0.02
+    for i in range(round(run_s / period)):
+        plant.step(SOIL_SPEED_MPS, SOIL_SPEED_MPS, period)
+        if (i + 1) * period > average_from_s:
+            resistance.append(float(soil.resistance_soil_n.sum()))
+            loads.append(soil.load_n.copy())
+    mean_loads = np.mean(loads, axis=0)
+    inputs = _bekker_inputs(plant, material, mean_loads)
+    p = plant.params
+    theory = 2.0 * float(S.compaction_resistance_n(0.5 * float(mean_loads.sum()), MATERIALS[material].bekker,
+                                                   p.track_width_m, p.contact_length_m))
+    return float(np.mean(resistance)), theory, {**inputs, "speed_mps": SOIL_SPEED_MPS}
+
+
+def static_sinkage(material: str) -> list[TestResult]:
+    measured, theory, inputs = _static(_soil_plant(material), material)
+    tol = 0.1 * theory
+    return [TestResult("static-sinkage", material, inputs, measured, theory, tol, "m",
+                       _within(measured, theory, tol),
+                       "mean pad sinkage at rest within 10 % of Bekker's (p/(k_c/b + k_φ))^(1/n) at the measured "
+                       "mean track pressure")]
+
+
+def compaction_resistance(material: str) -> list[TestResult]:
+    measured, theory, inputs = _straight_resistance(_soil_plant(material), material)
+    tol = 0.2 * theory
+    return [TestResult("compaction-resistance", material, inputs, measured, theory, tol, "N",
+                       _within(measured, theory, tol),
+                       "steady soil resistance of both tracks at 1 m/s on fresh soil within 20 % of Bekker's "
+                       "2 b (k_c/b + k_φ) z₀^(n+1)/(n + 1) at the measured loads")]
+
+
+def multipass_resistance(material: str) -> list[TestResult]:
+    plant = _soil_plant(material, keep_ruts=True)
+    first, _, inputs = _straight_resistance(plant, material)
+    second, _, _ = _straight_resistance(plant, material)
+    soil = MATERIALS[material].bekker
+    z0 = float(S.static_sinkage_m(inputs["pressure_pa"], soil, inputs["width_m"]))
+    # Closed form of the model: a second pass at the same pressure re-compresses the elastic rebound p_u/k_u,
+    # ∫ along the reload line = p_u²/(2 k_u), against the virgin work k z₀^(n+1)/(n + 1) of the first pass.
+    p_u = inputs["pressure_pa"]
+    k_u = float(S.unload_stiffness(z0, p_u, soil))
+    theory = (p_u * p_u / (2.0 * k_u)) / float(S.compaction_work_per_area(0.0, z0, 0.0, 0.0, soil, inputs["width_m"]))
+    ratio = second / first
+    return [TestResult("multipass-resistance", material, {**inputs, "unload_k0": soil.unload_k0,
+                                                          "unload_au": soil.unload_au, "first_pass_n": first},
+                       ratio, theory, None, "-", ratio < 1.0,
+                       "second-pass / first-pass soil resistance in the same ruts below 1 (the theory column is "
+                       "the repetitive-loading closed form p_u²/(2 k_u) / ∫₀^z₀ p dz, reported)")]
+
+
+def slip_sinkage(material: str, target_slip: float = 0.5, belt_mps: float = 1.0, run_s: float = 8.0,
+                 average_s: float = 2.0) -> list[TestResult]:
+    plant = _soil_plant(material)
+    state = plant.reset(np.array([SOIL_START_X_M, 0.0, 0.0]))
+    soil = plant.terrain_layer.soil
+    period, target_v = 0.02, (1.0 - target_slip) * belt_mps
+    pull, sinkage, speeds, loads = 0.0, [], [], []
+    gain = 2.0e4        # [N per m/s per s]: the pull integrates the speed error, holding v at (1 − i) V
+    for k in range(round(run_s / period)):
+        pull = max(0.0, pull + gain * (state.twist[0] - target_v) * period)
+        plant.drawbar_force_n = pull
+        state = plant.step(belt_mps, belt_mps, period)
+        if (k + 1) * period > run_s - average_s:
+            sinkage.append(float(soil.sinkage_m.mean()))
+            speeds.append(state.twist[0])
+            loads.append(soil.load_n.copy())
+    plant.drawbar_force_n = 0.0
+    slip = 1.0 - float(np.mean(speeds)) / belt_mps
+    inputs = _bekker_inputs(plant, material, np.mean(loads, axis=0))
+    bekker = MATERIALS[material].bekker
+    theory = float(S.static_sinkage_m(inputs["pressure_pa"], bekker, inputs["width_m"], slip=slip))
+    measured = float(np.mean(sinkage))
+    tol = 0.2 * theory
+    return [TestResult("slip-sinkage", material, {**inputs, "slip": slip, "model": "Lyasko K_s = (1 + i)/(1 − 0.5 i)",
+                                                  "slip_factor": float(S.slip_sinkage_factor(slip))},
+                       measured, theory, tol, "m", _within(measured, theory, tol),
+                       "mean pad sinkage at the measured slip within 20 % of Lyasko's K_s(i) z₀")]
+
+
+def soil_convergence(material: str) -> list[TestResult]:
+    base = _soil_plant(material)
+    reference = (_static(base, material)[0], _straight_resistance(base, material)[0])
+    rows = []
+    for what, kwargs, inputs in (("dt", {"timestep_s": 0.001}, {"timesteps_s": [0.001, 0.002]}),
+                                 ("cell", {"soil_cell_m": 0.05}, {"soil_cells_m": [0.05, 0.1]})):
+        plant = _soil_plant(material, **kwargs)
+        values = (_static(plant, material)[0], _straight_resistance(plant, material)[0])
+        for quantity, units, value, ref in zip(("static sinkage", "compaction resistance"), ("m", "N"), values,
+                                               reference, strict=True):
+            tol = 0.1 * abs(ref)
+            label = "dt = 1 ms vs 2 ms" if what == "dt" else "cell 0.05 m vs 0.1 m"
+            rows.append(TestResult("soil-convergence", material, {**inputs, "quantity": f"{quantity}, {what}"},
+                                   value, ref, tol, units, _within(value, ref, tol),
+                                   f"{quantity} at {label} within 10 %"))
+    return rows
+
+
 def _every(_: str) -> bool:
     return True
 
@@ -314,6 +476,10 @@ def _soil(name: str) -> bool:
 
 def _only(*names: str) -> Callable[[str], bool]:
     return lambda name: name in names
+
+
+def _soft(name: str) -> bool:
+    return MATERIALS[name].deformable
 
 
 #: The suite: test name -> entry (run in this order).
@@ -327,6 +493,14 @@ TESTS: dict[str, ValidationTest] = {
     "turning-resistance": ValidationTest("μ_t vs R/B against Kitano", _only("dry-sand"), turning_resistance),
     "timestep-convergence": ValidationTest("pivot ICR and drawbar slip at dt 1 vs 2 ms", _only("dry-sand"),
                                            timestep_convergence),
+    "static-sinkage": ValidationTest("sinkage at rest on deformable soil vs Bekker", _soft, static_sinkage),
+    "compaction-resistance": ValidationTest("soil resistance at 1 m/s on fresh deformable soil vs Bekker",
+                                            _only("dry-sand", "loose-sand", "sandy-loam"), compaction_resistance),
+    "multipass-resistance": ValidationTest("second-pass / first-pass soil resistance in the same ruts", _soft,
+                                           multipass_resistance),
+    "slip-sinkage": ValidationTest("sinkage at 50 % slip vs Lyasko", _only("loose-sand"), slip_sinkage),
+    "soil-convergence": ValidationTest("sinkage and compaction resistance at dt 1 vs 2 ms and halved cells",
+                                       _only("dry-sand", "loose-sand"), soil_convergence),
 }
 
 

@@ -28,7 +28,10 @@ depths into the heightfield):
   "rate-limited so normal forces do not jump": a plastic soil keeps the sinkage of any momentary overload, such
   as the vehicle's own fall into a suddenly deeper rut); it does not change the final sinkage at rest nor, as
   long as a rut forms within the contact length, the compaction resistance (the telescoping sum only sees the
-  final depth). Rebound on unloading is immediate.
+  final depth). The rate limit (0.5 m/s) must still let soil reach its sinkage within the front station's
+  footprint: otherwise the front station rides on soil still sinking, carries more than its share and digs the
+  rut deeper than the mean pressure would (0.1 m/s: loose sand at 1 m/s, 9 cm, front station 1.28× the mean load,
+  compaction resistance +20 % over Bekker's). Rebound on unloading is immediate.
 
 Bulldozing (soil pushed ahead of a deep-sinking track) is not modelled: Bekker's bulldozing formula is for blades and
 wheels whose sinkage is comparable to their width, and no validated track model was at hand.
@@ -180,7 +183,7 @@ class SoilGrid:
 
     def __init__(self, shape: tuple[int, int], origin_xy_m: tuple[float, float], cell_m: tuple[float, float],
                  soil_index: npt.ArrayLike, soils: tuple[BekkerSoil, ...], *, width_m: float,
-                 lag_s: float = 0.05, max_rate_mps: float = 0.1, max_depth_m: float = 0.5) -> None:
+                 lag_s: float = 0.05, max_rate_mps: float = 0.5, max_depth_m: float = 0.5) -> None:
         nrow, ncol = (int(v) for v in shape)
         index = np.asarray(soil_index, dtype=np.int16)
         if index.shape != (nrow, ncol):
@@ -413,8 +416,13 @@ def refined(terrain: Terrain, cell_m: float) -> Terrain:
 class DeformableTerrain:
     """A :class:`SoilGrid` on the vertices of a terrain whose surface is a heightfield (``hfield_data``).
 
-    The surface written is (undisturbed height − depth − low)/elevation, in [0, 1] as long as the depth stays within
-    the room below the terrain (``max_depth_m`` ≤ the terrain's lowest point − ``low_m``).
+    The surface written is (undisturbed height − collision depth − low)/elevation, in [0, 1] as long as the depth
+    stays within the room below the terrain (``max_depth_m`` ≤ the terrain's lowest point − ``low_m``). The
+    collision depth is the soil's depth dilated by one vertex (the largest depth of a soft vertex and its four
+    neighbours): a heightfield rut's side walls slope over one cell, so an undilated rut as wide as the belt is a
+    groove narrower than it at mid-depth, and the flat-ended idler and sprocket cylinders, as wide as the belt,
+    wedge into its walls once the sinkage exceeds about twice their clearance (snow, loose sand at slip). The soil
+    state, :meth:`heights_m` and the sinkage are not dilated.
 
     Args:
         terrain: The terrain on whose vertices the soil lives (already refined, :func:`refined`).
@@ -446,9 +454,32 @@ class DeformableTerrain:
     def reset(self) -> None:
         """Undisturbed soil again (every rut removed); the whole heightfield rewritten."""
         self.grid.clear()
-        self._data[:] = ((self._base - self._low) * self._inv_elevation).astype(np.float32)
+        self._write_all()
+
+    def _write_all(self) -> None:
+        """The whole heightfield from the soil state."""
+        self._write(np.arange(self.grid.depth_m.size))
         nrow, ncol = self.grid.shape
         self._changed = (0, nrow - 1, 0, ncol - 1)
+
+    def _write(self, idx: npt.NDArray[np.intp]) -> npt.NDArray[np.intp]:
+        """Write the collision surface (dilated depth, class docstring) of ``idx`` and of their neighbours, whose
+        dilated depth they can change; returns the vertices written."""
+        g = self.grid
+        nrow, ncol = g.shape
+        row, col = np.divmod(idx, ncol)
+        near = np.unique(np.concatenate([idx, np.where(col > 0, idx - 1, idx), np.where(col < ncol - 1, idx + 1, idx),
+                                         np.where(row > 0, idx - ncol, idx),
+                                         np.where(row < nrow - 1, idx + ncol, idx)]))
+        row, col = np.divmod(near, ncol)
+        depth = g.depth_m
+        dilated = np.maximum.reduce([depth[near], depth[np.where(col > 0, near - 1, near)],
+                                     depth[np.where(col < ncol - 1, near + 1, near)],
+                                     depth[np.where(row > 0, near - ncol, near)],
+                                     depth[np.where(row < nrow - 1, near + ncol, near)]])
+        dilated = np.where(g._soft[near], dilated, depth[near])
+        self._data[near] = (self._base[near] - dilated - self._low) * self._inv_elevation
+        return near
 
     def take_state(self, other: DeformableTerrain) -> None:
         """Continue from the soil that ``other`` (on the same grid) left: its ruts and loading history, the soil it
@@ -461,9 +492,7 @@ class DeformableTerrain:
         zl, pl = g.z_u_m[left], g.p_u_pa[left]
         g.depth_m[left] = _rebound(zl, pl, _unload_k(zl, pl, g._k0[left], g._au[left]))
         g._loaded = np.zeros(0, dtype=np.intp)
-        self._data[:] = ((self._base - g.depth_m - self._low) * self._inv_elevation).astype(np.float32)
-        nrow, ncol = g.shape
-        self._changed = (0, nrow - 1, 0, ncol - 1)
+        self._write_all()
 
     def press(self, center_xy_m: FloatArray, heading_xy: FloatArray, pressure_pa: FloatArray, slip: FloatArray,
               direction: FloatArray, dt_s: float, *, length_m: float,
@@ -471,9 +500,8 @@ class DeformableTerrain:
         """:meth:`SoilGrid.press`, then the changed vertices written to the heightfield."""
         result = self.grid.press(center_xy_m, heading_xy, pressure_pa, slip, direction, dt_s, length_m=length_m,
                                  extend_m=extend_m)
-        idx = result.changed
-        if idx.size:
-            self._data[idx] = (self._base[idx] - self.grid.depth_m[idx] - self._low) * self._inv_elevation
+        if result.changed.size:
+            idx = self._write(result.changed)
             ncol = self.grid.shape[1]
             lo, hi = int(idx.min()), int(idx.max())
             cols = idx % ncol

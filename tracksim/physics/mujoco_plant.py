@@ -62,9 +62,13 @@ _COS_MAX_TILT = math.cos(MAX_TILT_RAD)
 _MAX_SPEED_MPS = 20.0
 #: Settling on deformable soil (``MujocoPlant._settle_sinkage``): the sinkage counts as settled when no pad's
 #: changed by more than this [m] over the last check interval [s]; longest extra settling [s].
-_SETTLED_SINKAGE_M = 1e-4
+_SETTLED_SINKAGE_M = 2e-5
 _SETTLE_CHECK_S = 0.1
 _MAX_SINK_SETTLE_S = 5.0
+#: Sinkage lag [s] and largest sinkage rate [m/s] while settling on deformable soil (quasi-static sinking,
+#: ``MujocoPlant.reset``).
+_SETTLE_LAG_S = 0.2
+_SETTLE_MAX_RATE_MPS = 0.1
 
 
 #: Compiled models kept per process (a sweep worker builds the same vehicle on the same terrain for every
@@ -360,13 +364,21 @@ class MujocoPlant:
         self._layer.update(0.0, 0.0, 0.0)
         n_settle = round(self.settle_s / self.layer_period_s)
         # On deformable soil the first half settles rigidly: the drop onto the ground overloads the pads for a
-        # moment, and plastic soil would keep that overload's sinkage; the second half sinks at the static load.
+        # moment, and plastic soil would keep that overload's sinkage; the second half sinks at the static load,
+        # slowly (_SETTLE_LAG_S, _SETTLE_MAX_RATE_MPS): soil dropping away faster lets the vehicle fall and
+        # overload the pads when it lands, which plastic soil would keep (8–10 % too deep on sand).
+        grid = self.deformation.grid if self.deformation is not None else None
+        lag_s, rate_mps = (grid.lag_s, grid.max_rate_mps) if grid is not None else (0.0, 0.0)
         for i in range(n_settle):
             self._layer.deforming = i >= n_settle // 2
+            if grid is not None and i == n_settle // 2:
+                grid.lag_s, grid.max_rate_mps = max(lag_s, _SETTLE_LAG_S), min(rate_mps, _SETTLE_MAX_RATE_MPS)
             mujoco.mj_step(m, d, nstep=self._layer_steps)
             self._layer.update(0.0, 0.0, self.layer_period_s)
         self._layer.deforming = True
         n_settle += self._settle_sinkage() if n_settle else 0
+        if grid is not None:
+            grid.lag_s, grid.max_rate_mps = lag_s, rate_mps
         self._time0, self._steps = 0.0, n_settle * self._layer_steps
         self._check_divergence()
         self._drawbar_n = self._drawbar_n_saved
