@@ -115,5 +115,6 @@ class Controller(Protocol):
         ...
 
     def diagnostics(self) -> dict[str, float]:
-        """Internal signals for logging (reference arc length, EKF estimates, nominal command...). SI units."""
+        """Internal signals for logging (reference arc length, EKF estimates, nominal command...). SI units.
+        Optional: the closed loop records nothing extra for a controller without it."""
         ...

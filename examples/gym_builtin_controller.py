@@ -1,9 +1,9 @@
-"""Run tracksim's built-in controllers through the Gymnasium environment and print ``tracksim run``'s metrics.
+"""Run a scenario's controllers through the Gymnasium environment and print ``tracksim run``'s metrics.
 
-The environment (``tracksim/PathFollow-v0``) is the closed loop with the controller taken out, so a built-in
-controller (``tracksim_controllers.make``) fed the environment's measurements (``controller_observation``) and
-stepping its (v, ω) reproduces ``tracksim run SCENARIO`` for the same seed: same trajectories, same
-``summary.csv`` metrics (tests/test_envs.py checks them to 1e-9).
+The environment (``tracksim/PathFollow-v0``) is the closed loop with the controller taken out, so a controller
+(built-in or plug-in, built as ``tracksim run`` builds it: ``ControllerSpec.build``) fed the environment's
+measurements (``controller_observation``) and stepping its (v, ω) reproduces ``tracksim run SCENARIO`` for the same
+seed: same trajectories, same ``summary.csv`` metrics (tests/test_envs.py checks them to 1e-9).
 
     python examples/gym_builtin_controller.py scenarios/table3-forward.toml --runs 2 --max-time 20
 """
@@ -15,7 +15,6 @@ from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
-import tracksim_controllers
 
 import tracksim.envs  # noqa: F401  (registers tracksim/PathFollow-v0)
 from tracksim.core.seeding import run_seeds
@@ -38,8 +37,7 @@ def run_through_env(scenario: str, runs: int | None = None, seed: int | None = N
     for run_index, run_seed in enumerate(run_seeds(spec.seed if seed is None else seed, n_runs)):
         for controller_spec in spec.controllers:
             env.reset(seed=run_seed)
-            controller = tracksim_controllers.make(controller_spec.name, controller_spec.preset,
-                                                   dict(controller_spec.overrides), gauge_m=base.loop.gauge_m)
+            controller = controller_spec.build(base.loop.gauge_m)  # a built-in or a plug-in, as tracksim run
             controller.reset()
             done = False
             while not done:

@@ -39,7 +39,8 @@ def add_arguments(run: argparse.ArgumentParser) -> None:
     run.add_argument("scenario", metavar="SCENARIO",
                      help="a shipped scenario's name (see tracksim list) or a scenario file (TOML)")
     run.add_argument("--controllers", nargs="+", metavar="NAME",
-                     help="subset of the scenario's controllers (space or comma separated)")
+                     help="the scenario's controllers to run (space or comma separated); a module:Class or an "
+                          "installed plug-in's name that the file lacks is added with no keyword arguments")
     run.add_argument("--runs", type=runs_option, metavar="K", help="number of runs per controller")
     run.add_argument("--seed", type=seed_option, metavar="S", help="root seed")
     run.add_argument("--out", metavar="DIR", help="output directory (default runs/<scenario>-<YYYYmmdd-HHMMSS>)")
@@ -83,12 +84,14 @@ def _split_names(values: Sequence[str] | None) -> list[str] | None:
 
 def main(args: argparse.Namespace) -> int:
     from tracksim.experiments.runner import run_scenario, select_controllers, summary_rows
-    from tracksim.experiments.scenario import load_scenario, with_overrides
+    from tracksim.experiments.scenario import load_scenario, with_controllers, with_overrides
     from tracksim.output.files import format_summary_table
 
     rerun_mode, rerun_url = _parse_rerun(args.rerun)
     names = _split_names(args.controllers)
     scenario = load_scenario(scenario_argument(args.scenario, "tracksim run"))
+    if names:  # before --set, so that --set can change a controller that --controllers adds
+        scenario, names = with_controllers(scenario, names, source=f"{scenario.file} (--controllers)")
     if args.overrides:
         scenario = with_overrides(scenario, parse_overrides(args.overrides, "tracksim run"),
                                   source=f"{scenario.file} (--set)")

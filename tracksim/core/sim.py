@@ -299,7 +299,9 @@ def run_closed_loop(
     loop = ClosedLoop(plant, path, sensor, initial_pose, config)
     try:
         # Bound methods hoisted out of the per-step loop (attribute look-ups are a visible share of it).
-        compute, diagnostics, apply, dt = controller.compute, controller.diagnostics, loop.apply, loop.dt_s
+        # diagnostics() is optional for a plug-in controller: without it nothing extra is recorded.
+        compute, apply, dt = controller.compute, loop.apply, loop.dt_s
+        diagnostics = getattr(controller, "diagnostics", dict)
         while loop.status is None:
             apply(compute(loop.observation, path, dt), diagnostics())
     except KeyboardInterrupt:

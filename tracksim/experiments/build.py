@@ -23,14 +23,30 @@ __all__ = ["ControllerSpec", "Scenario"]
 
 @dataclass(frozen=True)
 class ControllerSpec:
-    """One controller to run: its registry name, a preset and parameter overrides."""
+    """One controller to run: a built-in (registry name, preset, parameter overrides) or a plug-in (its class as
+    ``"module:Class"`` and the constructor's keyword arguments, :mod:`.plugins`).
+
+    Attributes:
+        name: The name of its ``[controllers.<name>]`` table (summary rows, run files and recording entities).
+        preset: The built-in's preset; None for a plug-in.
+        overrides: The built-in's parameter overrides, or the plug-in's keyword arguments.
+        class_ref: The plug-in's class, ``"module:Class"``; None for a built-in.
+        search_path: Directory put on ``sys.path`` before importing ``class_ref`` (the working directory at load).
+    """
 
     name: str
-    preset: str
+    preset: str | None = None
     overrides: Mapping[str, Any] = field(default_factory=dict)
+    class_ref: str | None = None
+    search_path: str | None = None
 
     def build(self, gauge_m: float) -> Any:
-        """A fresh controller (``tracksim_controllers.make``) splitting (v, ω) with track gauge ``gauge_m`` [m]."""
+        """A fresh controller splitting (v, ω) with track gauge ``gauge_m`` [m]: ``tracksim_controllers.make``, or
+        the plug-in's class (given ``gauge_m`` if its constructor has that parameter)."""
+        if self.class_ref is not None:
+            from tracksim.experiments import plugins
+
+            return plugins.construct(self.class_ref, self.overrides, gauge_m, self.search_path)
         import tracksim_controllers as controllers
 
         return controllers.make(self.name, self.preset, dict(self.overrides), gauge_m)

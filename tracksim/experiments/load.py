@@ -12,7 +12,7 @@ import csv
 import math
 import re
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path as FsPath
 from typing import Any
 
@@ -22,7 +22,7 @@ from tracksim.experiments import schema
 from tracksim.experiments.build import ControllerSpec, Scenario
 
 __all__ = ["ScenarioError", "apply_overrides", "check_option", "format_value", "load_scenario", "load_scenario_data",
-           "read_scenario_header", "validate_data", "with_overrides"]
+           "read_scenario_header", "validate_data", "with_controllers", "with_overrides"]
 
 _MISSING: Any = object()
 VEHICLES = ("themis",)
@@ -288,12 +288,39 @@ def load_scenario_data(data: dict[str, Any], file: str | FsPath) -> Scenario:
         waypoints = spec.path.points if spec.path.points is not None else _read_waypoint_csv(file, spec.path.file,
                                                                                              base_dir)
     mujoco = spec.plant.kind == "mujoco"
-    controller_specs = tuple(
-        ControllerSpec(name=name, preset=table.preset, overrides=table.overrides())
-        for name in data["controllers"] if (table := getattr(spec.controllers, name)) is not None)
+    vehicle_params = _load_vehicle(file, spec.plant.vehicle, base_dir) if mujoco else None
+    gauge_m = float(vehicle_params.gauge_m) if vehicle_params is not None else spec.plant.gauge_m
+    controller_specs = tuple(_controller_spec(file, name, spec.controllers, gauge_m) for name in data["controllers"])
     return Scenario(file=FsPath(file), spec=spec, data=copy.deepcopy(data), controllers=controller_specs,
-                    waypoints=waypoints, vehicle_params=_load_vehicle(file, spec.plant.vehicle, base_dir) if mujoco
-                    else None, materials=_materials(spec) if mujoco else None)
+                    waypoints=waypoints, vehicle_params=vehicle_params, materials=_materials(spec) if mujoco else None)
+
+
+def _controller_spec(file: str, name: str, tables: Any, gauge_m: float) -> ControllerSpec:
+    """The :class:`.build.ControllerSpec` of table ``controllers.<name>``; a plug-in is imported, checked and built
+    once here (:func:`.plugins.trial_construct`), so that its problems are found before anything runs."""
+    from tracksim.experiments import plugins
+
+    builtins = type(tables).model_fields
+    if name in builtins:
+        table = getattr(tables, name)
+        return ControllerSpec(name=name, preset=table.preset, overrides=table.overrides())
+    table = tables.model_extra[name]
+    ref = table.class_ref
+    if ref is None:
+        installed = plugins.installed_controllers()
+        if name not in installed:
+            choices = ", ".join(installed) or "none is installed"
+            raise ScenarioError(file, f"controllers.{name}", table.model_dump(by_alias=True, exclude_none=True),
+                                f"not a built-in controller ({', '.join(builtins)}) nor an installed one "
+                                f"({choices}); a controller of your own needs class = \"module:Class\"")
+        ref = installed[name]
+    search_path = plugins.search_path()
+    try:
+        plugins.trial_construct(ref, table.kwargs(), gauge_m, search_path)
+    except plugins.PluginError as error:
+        key = f"controllers.{name}.{error.key}" if error.key else f"controllers.{name}"
+        raise ScenarioError(file, key, error.value, error.message) from None
+    return ControllerSpec(name=name, overrides=table.kwargs(), class_ref=ref, search_path=search_path)
 
 
 def load_scenario(path: str | FsPath) -> Scenario:
@@ -388,3 +415,47 @@ def with_overrides(scenario: Scenario, overrides: Mapping[str, Any], source: str
         if error.file != str(scenario.file):
             raise
         raise ScenarioError(source, error.key, error.value, error.message) from None
+
+
+def with_controllers(scenario: Scenario, names: Sequence[str], source: str | FsPath) -> tuple[Scenario, list[str]]:
+    """The scenario with the controllers ``names`` asks for added, and the names of its tables to run.
+
+    Each name is a table of the scenario (``morin``, ``pp``), a ``"module:Class"`` (the table whose ``class`` it is,
+    else a new table named after the class, ``PurePursuit``, with no keyword arguments) or the name of an installed
+    plug-in (``tracksim.controllers`` entry points; a new table of that name if the scenario has none). New tables
+    are validated like the file's (:func:`with_overrides`; errors name ``source``).
+
+    Raises:
+        ScenarioError: a name that is none of these, or a ``module:Class`` whose class name is already a table's.
+    """
+    from tracksim.experiments import plugins
+
+    configured = list(scenario.controller_names)
+    selected: list[str] = []
+    added: dict[str, dict[str, Any]] = {}
+    for name in names:
+        if ":" in name:
+            table = next((c.name for c in scenario.controllers if c.class_ref == name), None)
+            if table is None:
+                table = name.rpartition(":")[2].rpartition(".")[2]
+                if added.get(table) != {"class": name}:
+                    if table in configured:
+                        raise ScenarioError(source, "controllers", name, f"would be added as table {table!r}, "
+                                                                         f"which the scenario already has")
+                    added[table] = {"class": name}
+        elif name in configured:
+            table = name
+        elif name in plugins.installed_controllers():
+            table, added[name] = name, {}
+        else:
+            installed = ", ".join(plugins.installed_controllers()) or "none"
+            raise ScenarioError(source, "controllers", name, f"not configured in this scenario (it has "
+                                                             f"{', '.join(configured)}), not an installed plug-in "
+                                                             f"({installed}) and not a \"module:Class\"")
+        if table not in configured:
+            configured.append(table)
+        if table not in selected:
+            selected.append(table)
+    if added:
+        scenario = with_overrides(scenario, {f"controllers.{table}": value for table, value in added.items()}, source)
+    return scenario, selected

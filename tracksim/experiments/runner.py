@@ -283,7 +283,8 @@ def run_scenario(
         **{table: getattr(scenario.spec, table).model_dump(by_alias=True)
            for table in ("plant", "terrain", "path", "initial", "sensors") if getattr(scenario.spec, table)},
         "loop": loop, "metrics": scenario.metrics,
-        "overrides": {s.name: {"preset": s.preset, **s.overrides} for s in specs},
+        "overrides": {s.name: {"preset": s.preset, **s.overrides} if s.class_ref is None else
+                      {"class": s.class_ref, **s.overrides} for s in specs},
     }
     write_json(out / "meta.json", _jsonable(meta))
 

@@ -21,6 +21,7 @@ from tracksim.experiments.load import (
     load_scenario,
     load_scenario_data,
     read_scenario_header,
+    with_controllers,
     with_overrides,
 )
 
@@ -36,6 +37,7 @@ __all__ = [
     "load_scenario_data",
     "shipped_scenario",
     "shipped_scenarios",
+    "with_controllers",
     "with_overrides",
 ]
 

@@ -29,6 +29,7 @@ from typing import Annotated, Any, ClassVar, Literal, Union
 
 import tracksim_controllers as controllers
 from pydantic import (
+    AfterValidator,
     AllowInfNan,
     BaseModel,
     ConfigDict,
@@ -43,6 +44,7 @@ from pydantic_core import PydanticCustomError, core_schema
 from tracksim_controllers.conventions import MIN_ICR_SPREAD_M
 from tracksim_controllers.params import Interval, choices_of, interval_of
 
+from tracksim.experiments.plugins import CLASS_REF
 from tracksim.physics.materials import MATERIALS
 
 __all__ = ["ScenarioFile", "Within", "check_waypoints", "real", "integer", "rule_error"]
@@ -905,6 +907,53 @@ def _controller_table(name: str) -> type[Table]:
     return model
 
 
+#: A controller's name (its table's): what summary rows, run files and recording entities are called.
+CONTROLLER_NAME = r"^[A-Za-z_][A-Za-z0-9_-]*$"
+
+
+def _class_ref(text: str) -> str:
+    if not re.fullmatch(CLASS_REF, text):
+        raise PydanticCustomError("class_ref", 'must be "module:Class" (e.g. "my_pkg.pure_pursuit:PurePursuit")')
+    return text
+
+
+class PluginController(Table):
+    """A controller of your own, or an installed package's (``tracksim.experiments.plugins``): ``class`` names it,
+    every other key is a keyword argument of its constructor (checked against its signature when the file is
+    loaded)."""
+
+    model_config = ConfigDict(extra="allow", frozen=True, use_attribute_docstrings=True)
+    class_ref: Annotated[Text, AfterValidator(_class_ref), Field(json_schema_extra={"pattern": CLASS_REF})] | None \
+        = Field(None, alias="class")
+    """The class, "module:Class", importable from the working directory or sys.path; unset = the controller that
+    an installed package registers under this table's name (entry-point group tracksim.controllers)."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _known_keys(cls, data: Any) -> Any:  # every key is allowed: the constructor's signature decides
+        return data
+
+    def kwargs(self) -> dict[str, Any]:
+        """The constructor's keyword arguments (every key but ``class``)."""
+        return dict(self.model_extra or {})
+
+
+class _ControllersTable(Table):
+    model_config = ConfigDict(extra="allow", frozen=True, use_attribute_docstrings=True,
+                              json_schema_extra={"propertyNames": {"pattern": CONTROLLER_NAME}})
+    __pydantic_extra__: dict[str, PluginController] = Field(init=False)  # tables not named after a built-in
+
+    @model_validator(mode="before")
+    @classmethod
+    def _known_keys(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            for key, value in data.items():
+                if not re.fullmatch(CONTROLLER_NAME, key):
+                    raise rule_error(key, value, "a controller name is letters, digits, '_' and '-', starting with "
+                                                 "a letter or '_'")
+        return data
+
+
 def _controllers_table() -> type[Table]:
     def _at_least_one(self: Table) -> Table:
         if not self.model_fields_set:
@@ -912,8 +961,9 @@ def _controllers_table() -> type[Table]:
         return self
 
     return create_model(
-        "Controllers", __base__=Table, __module__=__name__,
-        __doc__="The controllers to run, one [controllers.<name>] table each, run in the order written.",
+        "Controllers", __base__=_ControllersTable, __module__=__name__,
+        __doc__="The controllers to run, one [controllers.<name>] table each, run in the order written: a built-in "
+                "(a preset plus parameter overrides) or any other name (a plug-in, see PluginController).",
         __validators__={"_at_least_one": model_validator(mode="after")(_at_least_one)},
         **{name: (_controller_table(name) | None, Field(None, description=f"Controller {name!r}."))
            for name in controllers.CONTROLLER_NAMES})

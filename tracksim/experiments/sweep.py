@@ -72,6 +72,7 @@ from tracksim.experiments.scenario import (
     Scenario,
     ScenarioError,
     load_scenario,
+    with_controllers,
     with_overrides,
 )
 from tracksim.experiments.sweep_results import RUN_METRICS, metric_names
@@ -262,12 +263,10 @@ def load_sweep(path: str | FsPath) -> Sweep:
     controllers = data.get("controllers", list(base.controller_names))
     if not isinstance(controllers, list) or not controllers or not all(isinstance(c, str) for c in controllers):
         raise ScenarioError(file, "controllers", controllers, "must be a non-empty array of controller names")
-    for name in controllers:
-        if name not in base.controller_names:
-            raise ScenarioError(file, "controllers", name, f"not configured in the base scenario {base_file.name}; "
-                                                           f"it has {', '.join(base.controller_names)}")
     if len(set(controllers)) != len(controllers):
         raise ScenarioError(file, "controllers", controllers, "names a controller twice")
+    # a "module:Class" or an installed plug-in that the base scenario lacks is added to it, as by `run --controllers`
+    base, controllers = with_controllers(base, controllers, source=file)
 
     fixed = data.get("set", {})
     if not isinstance(fixed, dict):
