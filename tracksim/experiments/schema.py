@@ -963,7 +963,8 @@ def _controllers_table() -> type[Table]:
     return create_model(
         "Controllers", __base__=_ControllersTable, __module__=__name__,
         __doc__="The controllers to run, one [controllers.<name>] table each, run in the order written: a built-in "
-                "(a preset plus parameter overrides) or any other name (a plug-in, see PluginController).",
+                "(a preset plus parameter overrides) or any other name (a plug-in controller: class = \"module:Class\" "
+                "and its constructor's keyword arguments).",
         __validators__={"_at_least_one": model_validator(mode="after")(_at_least_one)},
         **{name: (_controller_table(name) | None, Field(None, description=f"Controller {name!r}."))
            for name in controllers.CONTROLLER_NAMES})

@@ -297,6 +297,12 @@ def _sections(root: _Child, seen: set[tuple[str, type]]) -> Iterator[_Section]:
                 children.append(_Child(model, path, variant, selector, array))
         section.rows.append((f"`{key}`", "array of tables" if array else "table", choices, "", _default(info),
                              _cell(info.description or "")))
+    extra = _extra_table(root.model)
+    if extra is not None:  # a table that also takes keys of any other name (the plug-in controllers)
+        path = _join(root.path, "<name>")
+        section.rows.append(("`<name>`", "table", "any other name", "", "unset",
+                             _cell(f"One [{path}] table per name; see below.")))
+        children.append(_Child(extra, path))
     yield section
     for child in children:
         yield from _sections(child, seen)
@@ -316,6 +322,16 @@ def _same_table_groups(model: type[BaseModel]) -> dict[str, tuple[tuple[str, ...
             out[names[0]] = (tuple(_key(n, model.model_fields[n]) for n in names), table)
             out.update(dict.fromkeys(names[1:]))
     return out
+
+
+def _extra_table(model: type[BaseModel]) -> type[BaseModel] | None:
+    """The table type of the keys a model takes besides its fields (``__pydantic_extra__: dict[str, Table]``)."""
+    for cls in model.__mro__:
+        annotation = getattr(cls, "__annotations__", {}).get("__pydantic_extra__")
+        if annotation is not None:
+            value = typing.get_args(annotation)[1] if typing.get_origin(annotation) is dict else None
+            return value if _is_table(value) else None
+    return None
 
 
 def _join(header: str, key: str) -> str:
