@@ -11,7 +11,6 @@ import pytest
 from tracksim.experiments.characterize import (
     characterize,
     format_report,
-    main,
     parked_creep_mps,
     run_drawbar,
     run_manoeuvre,
@@ -97,8 +96,10 @@ def test_drawbar_slip_grows_with_load_as_janosi_predicts():
 def test_characterize_cli_writes_the_documented_json(tmp_path, capsys):
     import json
 
+    from tracksim.cli import main as cli_main
+
     out = tmp_path / "c.json"
-    assert main(["--material", "concrete", "--json", str(out), "--timestep", "0.002"]) == 0
+    assert cli_main(["characterize", "--material", "concrete", "--json", str(out), "--timestep", "0.002"]) == 0
     data = json.loads(out.read_text())
     assert data["gauge_m"] == THEMIS.gauge_m and data["contact_length_m"] == THEMIS.contact_length_m
     pairs = [(m["v_left"], m["v_right"]) for m in data["manoeuvres"]]

@@ -15,16 +15,13 @@ where u_i = (v_x − ω y_i − V_i, v_y + ω x_i) is the belt–ground slip vel
 resistance damping (``tracksim/physics/vehicle.py``). The right side is the steady centripetal force (zero in a
 pivot turn, so there the prediction is purely quasi-static).
 
-CLI: ``python -m tracksim.experiments.characterize --material dry-sand [--json out.json] [--friction MU]
-[--motion-resistance F] [--timestep S]``.
+CLI: ``tracksim characterize --material dry-sand [--json out.json] [--friction MU] [--motion-resistance F]
+[--timestep S]`` (:mod:`tracksim.cli.characterize`).
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import sys
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
@@ -34,7 +31,7 @@ from scipy.optimize import brentq, least_squares
 from tracksim_controllers.conventions import icr_from_twist
 
 from tracksim.core.plant import PlantDiverged
-from tracksim.physics.materials import MATERIALS, Material, material
+from tracksim.physics.materials import Material, material
 from tracksim.physics.mujoco_plant import JANOSI_FLOOR_FRACTION, MujocoPlant
 from tracksim.physics.vehicle import GRAVITY_MPS2, RESISTANCE_SATURATION_MPS
 
@@ -317,24 +314,6 @@ def format_report(result: dict) -> str:
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """CLI entry point (see module docstring)."""
-    parser = argparse.ArgumentParser(prog="tracksim characterize", description=__doc__.split("\n")[0])
-    parser.add_argument("--material", required=True, choices=list(MATERIALS), help="terrain material")
-    parser.add_argument("--json", metavar="FILE", help="write the result as JSON")
-    parser.add_argument("--friction", type=float, metavar="MU", help="override the Coulomb friction μ")
-    parser.add_argument("--motion-resistance", type=float, metavar="F", help="override f_r (0 turns it off)")
-    parser.add_argument("--timestep", type=float, metavar="S", help="physics step [s] (default 0.002)")
-    args = parser.parse_args(argv)
-    result = characterize(args.material, friction=args.friction, motion_resistance=args.motion_resistance,
-                          timestep_s=args.timestep)
-    print(format_report(result))
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(result, fh, indent=2)
-    return 0
-
-
 def _opt(value: float | None) -> float | None:
     return None if value is None else float(value)
 
@@ -342,6 +321,3 @@ def _opt(value: float | None) -> float | None:
 def _material(name: str) -> Material:
     return material(name)
 
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -24,7 +24,6 @@ Output directory::
 from __future__ import annotations
 
 import dataclasses
-import math
 import pickle
 import platform
 import shutil
@@ -123,26 +122,6 @@ def _versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             continue
     return versions
-
-
-def _jsonable(value: Any) -> Any:
-    """``value`` as JSON types; unlike ``tracksim.output.files.write_json`` it falls back to ``repr`` for objects JSON
-    cannot hold (the vehicle parameters and terrain of ``meta.json``), so writing the metadata never fails."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, FsPath):
-        return str(value)
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, np.generic):
-        return _jsonable(value.item())
-    if value is None or isinstance(value, bool | int | float | str):
-        return value
-    return repr(value)
 
 
 def _progress_bar(total: int, enabled: bool) -> Any:
@@ -286,7 +265,7 @@ def run_scenario(
         "overrides": {s.name: {"preset": s.preset, **s.overrides} if s.class_ref is None else
                       {"class": s.class_ref, **s.overrides} for s in specs},
     }
-    write_json(out / "meta.json", _jsonable(meta))
+    write_json(out / "meta.json", meta, fallback=repr)
 
     results: list[RunResult] = []
     wall_start = time.perf_counter()
@@ -480,4 +459,4 @@ def _finish(out: FsPath, meta: dict[str, Any], results: list[RunResult], path: A
                 results=[{"controller": r.controller, "run_index": r.run_index, "seed": r.seed, "status": r.status,
                           "reason": r.reason, "time_to_finish_s": r.time_to_finish_s, "samples": len(r.trajectory)}
                          for r in results])
-    write_json(out / "meta.json", _jsonable(meta))
+    write_json(out / "meta.json", meta, fallback=repr)

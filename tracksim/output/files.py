@@ -23,7 +23,7 @@ import math
 import os
 import tempfile
 import warnings
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path as FsPath
 from typing import Any
 
@@ -83,10 +83,15 @@ def write_text_atomic(path: FsPath | str, text: str) -> FsPath:
     return target
 
 
+def safe_name(name: str) -> str:
+    """``name`` usable as a file name or one Rerun entity-path part: characters other than letters, digits, ``-``
+    and ``_`` become ``_`` ("controller" if empty)."""
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name) or "controller"
+
+
 def run_csv_name(result: RunResult) -> str:
-    """File name of one run's CSV: ``<controller>_run<k>.csv`` (unsafe characters replaced by ``_``)."""
-    safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in result.controller) or "controller"
-    return f"{safe}_run{result.run_index}.csv"
+    """File name of one run's CSV: ``<controller>_run<k>.csv`` (:func:`safe_name` of the controller)."""
+    return f"{safe_name(result.controller)}_run{result.run_index}.csv"
 
 
 def _ordered_columns(names: Sequence[str]) -> list[str]:
@@ -139,7 +144,7 @@ def _cell(value: Any) -> str:
     if isinstance(value, np.integer):
         return str(int(value))
     if isinstance(value, list | tuple | Mapping):  # an array or table (a sweep axis of poses or regions): as JSON
-        return json.dumps(_jsonable(value))
+        return json.dumps(jsonable(value))
     return str(value)
 
 
@@ -230,16 +235,18 @@ def format_summary_table(rows: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(s.rstrip() for s in out)
 
 
-def _jsonable(obj: Any) -> Any:
-    """Convert numpy scalars/arrays, paths, dataclasses, tuples and sets; non-finite floats become null."""
+def jsonable(obj: Any, fallback: Callable[[Any], Any] | None = None) -> Any:
+    """``obj`` as JSON types: numpy scalars and arrays, paths, dataclasses, tuples and sets converted, non-finite
+    floats as null. Any other object is returned as it is, or as ``fallback(obj)`` if given (``repr``: metadata that
+    must be written whatever it holds)."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return _jsonable(dataclasses.asdict(obj))
+        return {f.name: jsonable(getattr(obj, f.name), fallback) for f in dataclasses.fields(obj)}
     if isinstance(obj, Mapping):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v, fallback) for k, v in obj.items()}
     if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
+        return jsonable(obj.tolist(), fallback)
     if isinstance(obj, list | tuple | set | frozenset):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v, fallback) for v in obj]
     if isinstance(obj, np.bool_):
         return bool(obj)
     if isinstance(obj, np.integer):
@@ -248,12 +255,15 @@ def _jsonable(obj: Any) -> Any:
         return float(obj) if math.isfinite(obj) else None
     if isinstance(obj, os.PathLike):
         return os.fspath(obj)
-    return obj
+    if fallback is None or obj is None or isinstance(obj, bool | int | str):
+        return obj
+    return fallback(obj)
 
 
-def write_json(path: FsPath | str, obj: Any) -> FsPath:
-    """Write ``obj`` as indented, strict JSON (NaN/inf → null, numpy types converted) atomically."""
-    text = json.dumps(_jsonable(obj), indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+def write_json(path: FsPath | str, obj: Any, fallback: Callable[[Any], Any] | None = None) -> FsPath:
+    """Write ``obj`` as indented, strict JSON (:func:`jsonable`: NaN/inf → null, numpy types converted, other
+    objects through ``fallback``) atomically."""
+    text = json.dumps(jsonable(obj, fallback), indent=2, ensure_ascii=False, allow_nan=False) + "\n"
     return write_text_atomic(path, text)
 
 

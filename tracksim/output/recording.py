@@ -54,6 +54,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tracksim.core.trajectory import RunResult, Trajectory
+from tracksim.output.files import safe_name
 from tracksim.output.plots import controller_color, windowed_icr_fit
 
 if TYPE_CHECKING:
@@ -148,8 +149,8 @@ class VehicleGeometry:
 
 
 def entity_name(controller: str) -> str:
-    """Controller name usable as one entity-path part (characters other than ``[A-Za-z0-9_-]`` become ``_``)."""
-    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in controller) or "controller"
+    """Controller name usable as one entity-path part (:func:`tracksim.output.files.safe_name`)."""
+    return safe_name(controller)
 
 
 def run_entity(controller: str, run_index: int) -> str:
