@@ -215,9 +215,10 @@ def test_a_controller_name_that_cannot_name_files_and_entities_is_refused(plugin
 
 def test_a_bad_controllers_option_and_set_are_one_line_exit_2(plugin_dir: Path,
                                                                capsys: pytest.CaptureFixture[str]) -> None:
-    file = _scenario(plugin_dir, 'class = "plugs:Probe"')
+    file = _scenario(plugin_dir, 'class = "plugs:Probe"', '[controllers.Plain]\nclass = "plugs:Probe"\n')
     for argv, fragment in ((["--controllers", "plugs:NoReset"], "controllers.NoReset.class"),
                            (["--controllers", "pidd"], "not configured in this scenario"),
+                           (["--controllers", "plugs:Plain"], "would be added as table 'Plain', which the scenario"),
                            (["--set", "controllers.pp.kk=2"], "controllers.pp.kk: 2 — Probe() takes no keyword")):
         code = cli.main(["run", str(file), *argv, "--out", str(plugin_dir / "out"), "--rerun", "off"])
         err = capsys.readouterr().err.strip()

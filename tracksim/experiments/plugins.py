@@ -35,7 +35,7 @@ from importlib import metadata
 from typing import Any
 
 __all__ = ["ENTRY_POINT_GROUP", "CLASS_REF", "PluginError", "checked_class", "construct", "installed_controllers",
-           "trial_construct"]
+           "search_path", "trial_construct"]
 
 #: The entry-point group installed packages register controllers under.
 ENTRY_POINT_GROUP = "tracksim.controllers"
