@@ -8,57 +8,9 @@ import math
 import numpy as np
 import pytest
 import tracksim_controllers as controllers
+from conftest import LeftCircle, StraightX
 from tracksim_controllers import AdrcController, HbzController, InvalidParameter, MorinController, Observation
 from tracksim_controllers.morin import MorinParams, morin_law
-
-
-class StraightX:
-    """y = 0, heading 0, from x = 0 to ``length_m`` (exact PathLike for unit tests)."""
-
-    def __init__(self, length_m: float = 100.0) -> None:
-        self._length = length_m
-
-    @property
-    def length_m(self) -> float:
-        return self._length
-
-    def pose_at(self, s_m: float) -> tuple[float, float, float]:
-        return min(max(s_m, 0.0), self._length), 0.0, 0.0
-
-    def curvature_at(self, s_m: float) -> float:
-        return 0.0
-
-    def project(self, x_m: float, y_m: float, s_hint_m: float, window_m: float) -> float:
-        return min(max(x_m, max(0.0, s_hint_m - window_m / 4)), min(self._length, s_hint_m + window_m))
-
-
-class LeftCircle:
-    """Counter-clockwise circle of ``radius_m`` centred at (0, R), starting at the origin heading +x."""
-
-    def __init__(self, radius_m: float = 10.0) -> None:
-        self.radius_m = radius_m
-
-    @property
-    def length_m(self) -> float:
-        return 2 * math.pi * self.radius_m
-
-    def pose_at(self, s_m: float) -> tuple[float, float, float]:
-        phi = min(max(s_m, 0.0), self.length_m) / self.radius_m
-        r = self.radius_m
-        return r * math.sin(phi), r - r * math.cos(phi), controllers.conventions.wrap_angle(phi)
-
-    def curvature_at(self, s_m: float) -> float:
-        return 1.0 / self.radius_m
-
-    def project(self, x_m: float, y_m: float, s_hint_m: float, window_m: float) -> float:
-        phi = math.atan2(x_m, self.radius_m - y_m) % (2 * math.pi)
-        s = phi * self.radius_m
-        lo, hi = s_hint_m - window_m / 4, s_hint_m + window_m
-        while s < lo:
-            s += self.length_m
-        while s > hi and s - self.length_m >= lo:
-            s -= self.length_m
-        return min(max(s, 0.0), self.length_m)
 
 
 def obs(x: float, y: float, yaw: float, yaw_rate: float = 0.0, *, new: bool = True, t: float = 0.0,

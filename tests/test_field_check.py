@@ -108,17 +108,17 @@ def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv):
 
 
 def test_as_navigated_measures_the_errors_of_the_measured_pose():
+    from conftest import synthetic_trajectory
+
     from tracksim.core.paths import Course
-    from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
+    from tracksim.core.trajectory import RunResult
 
     path = Course.straight(10.0)
     n = 50
     x = np.linspace(0.0, 9.0, n)
-    columns = {name: np.zeros(n) for name in STANDARD_COLUMNS}
-    columns |= {"x_m": x, "y_m": np.full(n, 0.2), "s_m": x, "cross_track_error_m": np.full(n, 0.2),
-                "meas_x_m": x, "meas_y_m": np.full(n, 0.5), "meas_yaw_rad": np.full(n, 0.1)}
-    result = RunResult(controller="morin", run_index=0, seed=0, status="finished", reason="",
-                       trajectory=Trajectory(columns))
+    trajectory = synthetic_trajectory(n, x_m=x, y_m=np.full(n, 0.2), s_m=x, cross_track_error_m=np.full(n, 0.2),
+                                      meas_x_m=x, meas_y_m=np.full(n, 0.5), meas_yaw_rad=np.full(n, 0.1))
+    result = RunResult(controller="morin", run_index=0, seed=0, status="finished", reason="", trajectory=trajectory)
     navigated = fc.as_navigated(result, path).trajectory
     np.testing.assert_allclose(navigated["cross_track_error_m"], 0.5, atol=1e-9)
     np.testing.assert_allclose(navigated["heading_error_rad"], 0.1, atol=1e-9)

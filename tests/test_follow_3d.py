@@ -27,6 +27,7 @@ def concrete_plant():
 
 
 @pytest.mark.parametrize("name", controllers.CONTROLLER_NAMES)
+@pytest.mark.slow
 def test_paper_real_tuning_follows_the_figure3_course_on_concrete(concrete_plant, name):
     path, plant = concrete_plant
     result = run_closed_loop(

@@ -13,32 +13,12 @@ import math
 
 import numpy as np
 import pytest
+from conftest import LeftCircle
 from tracksim_controllers import HbzController, Observation
 from tracksim_controllers.hbz import HbzParams, hbz_speed
 from tracksim_controllers.icr_ekf import IcrEkfParams
 
 DT = 0.02
-
-
-class Circle:
-    """Counter-clockwise circle of radius R centred at (0, R), from the origin heading +x (exact geometry)."""
-
-    def __init__(self, radius_m: float) -> None:
-        self.radius_m = radius_m
-
-    @property
-    def length_m(self) -> float:
-        return 2.0 * math.pi * self.radius_m
-
-    def pose_at(self, s_m: float) -> tuple[float, float, float]:
-        phi = s_m / self.radius_m
-        return self.radius_m * math.sin(phi), self.radius_m * (1.0 - math.cos(phi)), phi
-
-    def curvature_at(self, s_m: float) -> float:
-        return 1.0 / self.radius_m
-
-    def project(self, x_m: float, y_m: float, s_hint_m: float, window_m: float) -> float:
-        return (math.atan2(x_m, self.radius_m - y_m) % (2.0 * math.pi)) * self.radius_m
 
 
 def params(**icr: float) -> HbzParams:
@@ -96,7 +76,7 @@ CASES = {
 @pytest.mark.parametrize("case", CASES)
 def test_first_step_every_term_against_the_paper(case: str) -> None:
     pose, omega_m, branch = CASES[case]
-    path, p = Circle(5.0), params(**ICR)
+    path, p = LeftCircle(5.0), params(**ICR)
     ctl = HbzController(p)
     cmd = ctl.compute(obs(pose, omega_m), path, DT)
     s0 = path.project(pose[0], pose[1], 0.0, 0.0)
@@ -118,7 +98,7 @@ def test_first_step_every_term_against_the_paper(case: str) -> None:
 def test_second_step_includes_psi_dot_and_the_integrated_virtual_vehicle(case: str) -> None:
     """Step 2 (no pose update, so the ICR estimates stay put): ψ̇ is a finite difference and s advanced by ṡΔt."""
     pose, omega_m, _ = CASES[case]
-    path, p = Circle(5.0), params(**ICR)
+    path, p = LeftCircle(5.0), params(**ICR)
     ctl = HbzController(p)
     ctl.compute(obs(pose, omega_m), path, DT)
     s0 = path.project(pose[0], pose[1], 0.0, 0.0)
@@ -135,7 +115,7 @@ def test_second_step_includes_psi_dot_and_the_integrated_virtual_vehicle(case: s
 
 def test_the_measured_yaw_rate_is_used_not_the_command() -> None:
     """Same pose and state, different measured ω: the output follows the reference evaluated with ω_m."""
-    path, p = Circle(5.0), params(**ICR)
+    path, p = LeftCircle(5.0), params(**ICR)
     pose = (0.9, 0.02, 0.5)
     s0 = path.project(pose[0], pose[1], 0.0, 0.0)
     outputs = []
@@ -184,7 +164,7 @@ def test_speed_law_branch_boundaries() -> None:
 
 def test_speed_law_in_the_controller_uses_the_ekf_icrs() -> None:
     """The same pose with two initial ICR estimates: the commanded v is eq. 15 with each estimate."""
-    path = Circle(5.0)
+    path = LeftCircle(5.0)
     pose = (0.8, -0.6, 0.2)
     for icr in ((3.0, -1.6, 0.0), (1.1, -2.5, 0.0)):
         p = params(initial_y_left_m=icr[0], initial_y_right_m=icr[1], initial_x_c_m=icr[2])
@@ -194,7 +174,7 @@ def test_speed_law_in_the_controller_uses_the_ekf_icrs() -> None:
 
 def test_heading_error_beyond_the_clip_uses_the_clipped_d() -> None:
     """|d| > max_heading_error_rad: eq. 13 uses d clipped to the limit in 1/cos d and d² (stays finite)."""
-    path, p = Circle(5.0), params(**ICR)
+    path, p = LeftCircle(5.0), params(**ICR)
     pose = (0.9, 0.02, 0.5 + 1.6)
     ctl = HbzController(p)
     cmd = ctl.compute(obs(pose, 0.8), path, DT)

@@ -6,10 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from conftest import synthetic_trajectory
 
 from tracksim.core.metrics import MetricWindow, arc_length_grid, mrms_mstd, summarize
 from tracksim.core.paths import Course
-from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
+from tracksim.core.trajectory import RunResult
 
 
 def test_eq72_hand_computed():
@@ -27,12 +28,8 @@ def test_identical_runs_give_mean_abs_error_and_zero_std():
 
 
 def _run(s, y_e, name="morin", ok=True):
-    n = len(s)
-    cols = {c: np.zeros(n) for c in STANDARD_COLUMNS}
-    cols["s_m"] = np.asarray(s, float)
-    cols["cross_track_error_m"] = np.asarray(y_e, float)
-    cols["time_s"] = np.arange(n) * 0.1
-    return RunResult(name, 0, 0, "finished" if ok else "diverged", "", Trajectory(cols), 1.0 if ok else None)
+    trajectory = synthetic_trajectory(len(s), s_m=s, cross_track_error_m=y_e, time_s=np.arange(len(s)) * 0.1)
+    return RunResult(name, 0, 0, "finished" if ok else "diverged", "", trajectory, 1.0 if ok else None)
 
 
 def test_runs_are_aligned_on_arc_length_not_time():

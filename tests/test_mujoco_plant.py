@@ -31,6 +31,7 @@ def test_reset_places_vehicle_at_pose_at_rest(plane_plant):
     assert plane_plant.gauge_m == THEMIS.gauge_m
 
 
+@pytest.mark.slow
 def test_twist_is_in_the_yaw_aligned_frame_and_belt_speeds_follow_the_drive(plane_plant):
     yaw = 0.5 * math.pi
     plane_plant.reset((0.0, 0.0, yaw))
@@ -47,6 +48,7 @@ def test_twist_is_in_the_yaw_aligned_frame_and_belt_speeds_follow_the_drive(plan
     assert state.time_s == pytest.approx(0.2)
 
 
+@pytest.mark.slow
 def test_left_turn_for_faster_right_track(plane_plant):
     plane_plant.reset((0.0, 0.0, 0.0))
     state = plane_plant.step(0.5, 1.5, 3.0)
@@ -83,6 +85,7 @@ def test_contact_diagnostics(plane_plant):
     assert np.allclose(points[: THEMIS.stations_per_track, 1], 1.0 + THEMIS.gauge_m / 2, atol=0.01)
 
 
+@pytest.mark.slow
 def test_divergence_is_reported(plane_plant):
     plane_plant.reset((0.0, 0.0, 0.0))
     plane_plant.data.qvel[0] = np.nan
@@ -99,6 +102,7 @@ def test_divergence_is_reported(plane_plant):
         small.step(5.0, 5.0, 10.0)
 
 
+@pytest.mark.slow
 def test_60_s_at_5_mps_over_rough_terrain_and_up_a_15_degree_slope():
     # 340 m strip, 1 m cells (coarse, cheap), 0.3 m amplitude, a 15° ramp up 5.4 m at x = 0..20 m.
     ter = T.fractal(np.random.default_rng(1), half_size_m=(170.0, 15.0), resolution=(341, 31), amplitude_m=0.3,
@@ -120,6 +124,7 @@ def test_60_s_at_5_mps_over_rough_terrain_and_up_a_15_degree_slope():
     assert math.degrees(max_tilt) < 40.0
 
 
+@pytest.mark.slow
 def test_works_in_the_closed_loop():
     import tracksim_controllers as controllers
 
@@ -135,6 +140,7 @@ def test_works_in_the_closed_loop():
     assert abs(result.trajectory["cross_track_error_m"][-1]) < 0.1
 
 
+@pytest.mark.slow
 def test_climbs_a_step_on_its_driven_rollers():
     # 0.25 m step (one 0.125 m cell wide): only the front roller, whose surface moves with the belt, can take it.
     ter = T.with_step(T.flat(half_size_m=(15.0, 6.0), resolution=(121, 49)), 0.25, 3.0)
@@ -145,6 +151,7 @@ def test_climbs_a_step_on_its_driven_rollers():
     assert state.z_m == pytest.approx(THEMIS.com_height_m + 0.25, abs=0.02)
 
 
+@pytest.mark.slow
 def test_time_is_exact_for_any_call_duration():
     # 300 calls of 1/30 s (a 30 Hz loop) are 10 s to within one physics step, whatever the layer period.
     plant = MujocoPlant(None)

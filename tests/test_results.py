@@ -10,17 +10,15 @@ from pathlib import Path
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
+from conftest import SampledPath, mesh_terrain, synthetic_trajectory
 
 from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
 from tracksim.output import files as results
 from tracksim.output import plots
 
 
-class _Path:
-    def __init__(self, length_m: float = 20.0) -> None:
-        self.length_m = length_m
-        s = np.linspace(0.0, length_m, 201)
-        self.points_xy = np.column_stack([s, 2.0 * np.sin(s / 5.0)])
+def _Path() -> SampledPath:  # noqa: N802 - the sine course every plot here draws
+    return SampledPath(20.0, lambda x: 2.0 * np.sin(x / 5.0), n=201)
 
 
 def _run(controller: str, run_index: int, n: int = 300, seed: int = 7) -> RunResult:
@@ -78,7 +76,7 @@ def test_run_csv_default_precision_and_header(tmp_path: Path) -> None:
 
 
 def test_empty_trajectory_csv_has_header_only(tmp_path: Path) -> None:
-    run = RunResult("morin", 0, 0, "error", "boom", Trajectory({c: np.zeros(0) for c in STANDARD_COLUMNS}))
+    run = RunResult("morin", 0, 0, "error", "boom", synthetic_trajectory(0))
     path = results.write_run_csv(tmp_path, run)
     assert path.read_text().strip().split(",") == list(STANDARD_COLUMNS)
     assert all(len(v) == 0 for v in results.read_run_csv(path).values())
@@ -154,12 +152,9 @@ def _assert_png(path: Path | None, min_width: int = 400) -> np.ndarray:
 
 
 def _grid_terrain():
-    xs, ys = np.linspace(-2.0, 22.0, 49), np.linspace(-6.0, 6.0, 25)
-    gx, gy = np.meshgrid(xs, ys)
-    z = 0.3 * np.sin(gx / 3.0) * np.cos(gy / 4.0)
-    vertices = np.column_stack([gx.ravel(), gy.ravel(), z.ravel()])
-    colors = np.where((gx.ravel() > 10.0)[:, None], [214, 190, 130], [100, 150, 70]).astype(np.uint8)
-    return vertices, None, colors
+    return mesh_terrain(np.linspace(-2.0, 22.0, 49), np.linspace(-6.0, 6.0, 25),
+                        lambda x, y: 0.3 * np.sin(x / 3.0) * np.cos(y / 4.0), 10.0, ((100, 150, 70), (214, 190, 130)),
+                        triangles=False)
 
 
 @pytest.fixture(scope="module")
@@ -196,12 +191,12 @@ def test_plot_estimates_has_hbz_and_adrc_panels(tmp_path: Path, runs: list[RunRe
 def _turning_run(omega: np.ndarray, y_left: float, y_right: float, x_c: float, noise: float) -> RunResult:
     n = len(omega)
     rng = np.random.default_rng(3)
-    cols = {c: np.zeros(n) for c in STANDARD_COLUMNS}
     v_x = np.full(n, 1.0)
-    cols.update(time_s=np.arange(n) * 0.02, v_x_mps=v_x, omega_radps=omega, v_y_mps=-x_c * omega + noise *
-                rng.normal(size=n), belt_v_left_mps=v_x - y_left * omega + noise * rng.normal(size=n),
-                belt_v_right_mps=v_x - y_right * omega + noise * rng.normal(size=n))
-    return RunResult("hbz", 0, 0, "finished", "", Trajectory(cols))
+    trajectory = synthetic_trajectory(
+        n, time_s=np.arange(n) * 0.02, v_x_mps=v_x, omega_radps=omega, v_y_mps=-x_c * omega + noise *
+        rng.normal(size=n), belt_v_left_mps=v_x - y_left * omega + noise * rng.normal(size=n),
+        belt_v_right_mps=v_x - y_right * omega + noise * rng.normal(size=n))
+    return RunResult("hbz", 0, 0, "finished", "", trajectory)
 
 
 def test_icr_fit_from_truth_recovers_the_icrs_where_turning_and_is_blank_on_straights() -> None:

@@ -19,6 +19,7 @@ ROT_TEST_TIME_S = 3.0
 
 
 @pytest.mark.parametrize("file", shipped_scenarios(), ids=lambda p: p.stem)
+@pytest.mark.slow
 def test_every_shipped_scenario_runs_shortened(file: Path, tmp_path: Path) -> None:
     scenario = load_scenario(file)
     results = run_scenario(scenario, tmp_path, "off", runs=1, progress=False, max_time_s=ROT_TEST_TIME_S,

@@ -34,6 +34,7 @@ def _rel(a: float, b: float) -> float:
     return abs(a - b) / abs(b)
 
 
+@pytest.mark.slow
 def test_pivot_icrs_match_coulomb_theory_on_own_contacts_and_loads():
     r = _pivot("concrete", motion_resistance=0.0)
     t = r["theory"]
@@ -44,6 +45,7 @@ def test_pivot_icrs_match_coulomb_theory_on_own_contacts_and_loads():
     assert abs(r["x_c"]) < 0.02
 
 
+@pytest.mark.slow
 def test_turn_icrs_match_steady_coulomb_theory_with_resistance():
     plant = MujocoPlant(None, material="dry-sand")
     r = run_manoeuvre(plant, 0.0, 2.0)
@@ -53,18 +55,21 @@ def test_turn_icrs_match_steady_coulomb_theory_with_resistance():
     assert r["y_left"] < abs(r["y_right"])           # inner ICR moves in, outer moves out (track-model.md §6)
 
 
+@pytest.mark.slow
 def test_pivot_icrs_do_not_depend_on_friction():
     low, high = _pivot("concrete", 0.4, 0.0), _pivot("concrete", 0.8, 0.0)
     assert _rel(low["y_left"], high["y_left"]) < 0.03
     assert _rel(low["y_right"], high["y_right"]) < 0.03
 
 
+@pytest.mark.slow
 def test_pivot_icrs_converge_in_timestep():
     fine, coarse = _pivot("concrete", None, 0.0, 0.001), _pivot("concrete", None, 0.0, 0.002)
     assert _rel(fine["y_left"], coarse["y_left"]) < 0.03
     assert _rel(fine["y_right"], coarse["y_right"]) < 0.03
 
 
+@pytest.mark.slow
 def test_pivot_is_mirror_symmetric():
     plant = MujocoPlant(None, material="dry-sand")
     left, right = run_manoeuvre(plant, -1.0, 1.0), run_manoeuvre(plant, 1.0, -1.0)
@@ -72,6 +77,7 @@ def test_pivot_is_mirror_symmetric():
     assert right["y_left"] == pytest.approx(-left["y_right"], rel=0.01)
 
 
+@pytest.mark.slow
 def test_terrain_moves_icrs_outward_and_dry_sand_matches_field_estimate():
     spread = {name: (_pivot(name)["y_left"], -_pivot(name)["y_right"])
               for name in ("concrete", "dry-sand", "loose-sand")}
@@ -80,6 +86,7 @@ def test_terrain_moves_icrs_outward_and_dry_sand_matches_field_estimate():
         assert abs(spread["dry-sand"][side] - 1.3) <= 0.15             # paper §3.2, Fig. 8 HBZ estimate
 
 
+@pytest.mark.slow
 def test_drawbar_slip_grows_with_load_as_janosi_predicts():
     plant = MujocoPlant(None, material="dry-sand")
     weight = THEMIS.total_mass_kg * GRAVITY_MPS2
@@ -93,6 +100,7 @@ def test_drawbar_slip_grows_with_load_as_janosi_predicts():
     assert fast["slip"] == pytest.approx(runs[1]["slip"], rel=0.1)
 
 
+@pytest.mark.slow
 def test_characterize_cli_writes_the_documented_json(tmp_path, capsys):
     import json
 

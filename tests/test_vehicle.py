@@ -47,6 +47,7 @@ def test_model_compiles_without_warnings_and_has_the_documented_mass():
     assert "surfacevel" in build_vehicle(THEMIS).to_xml_string()
 
 
+@pytest.mark.slow
 def test_rests_stably_with_uniform_station_loads():
     plant = MujocoPlant(None)
     start = plant.state()
@@ -61,6 +62,7 @@ def test_rests_stably_with_uniform_station_loads():
     assert all(w.number == 0 for w in plant.data.warning)
 
 
+@pytest.mark.slow
 def test_rests_on_a_slope_without_sliding():
     from tracksim.physics import terrain as T
 

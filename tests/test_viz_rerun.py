@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SampledPath, mesh_terrain, synthetic_trajectory
 from rerun.chunk import RrdReader
 
 from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
@@ -19,12 +20,7 @@ from tracksim.output.recording import GroundHeight, RerunLog, VehicleGeometry, w
 NS_PER_S = 1_000_000_000
 
 
-class _Path:
-    """Minimal path object: straight line along x."""
-
-    def __init__(self, length_m: float = 10.0) -> None:
-        self.length_m = length_m
-        self.points_xy = np.column_stack([np.linspace(0.0, length_m, 51), np.zeros(51)])
+_Path = SampledPath  # a straight line along x
 
 
 def synthetic_run(controller: str, run_index: int, n: int = 400, dt_s: float = 0.02, z_m: float = 0.4,
@@ -57,16 +53,8 @@ def synthetic_run(controller: str, run_index: int, n: int = 400, dt_s: float = 0
 
 
 def _grid_terrain(slope_x: float = 0.1, slope_y: float = -0.05, offset_m: float = 0.2):
-    xs, ys = np.linspace(-5.0, 20.0, 26), np.linspace(-6.0, 6.0, 13)
-    grid_x, grid_y = np.meshgrid(xs, ys)
-    z = offset_m + slope_x * grid_x + slope_y * grid_y
-    vertices = np.column_stack([grid_x.ravel(), grid_y.ravel(), z.ravel()]).astype(np.float32)
-    idx = np.arange(len(vertices)).reshape(len(ys), len(xs))
-    a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, :-1], idx[1:, 1:]
-    triangles = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3),
-                                np.stack([a, d, c], -1).reshape(-1, 3)]).astype(np.uint32)
-    colors = np.where(grid_x.ravel()[:, None] > 5.0, [200, 180, 120], [90, 140, 60]).astype(np.uint8)
-    return vertices, triangles, colors
+    return mesh_terrain(np.linspace(-5.0, 20.0, 26), np.linspace(-6.0, 6.0, 13),
+                        lambda x, y: offset_m + slope_x * x + slope_y * y, 5.0, ((90, 140, 60), (200, 180, 120)))
 
 
 def _chunks(rrd: Path, entity: str, *, static: bool | None = None):
@@ -428,10 +416,9 @@ def test_measurements_arrive_as_points_with_dropouts_as_gaps_and_estimates_as_po
 def test_track_slip_is_belt_minus_ground_speed_over_belt_speed() -> None:
     from tracksim.output.recording import track_slip
 
-    cols = {c: np.zeros(3) for c in STANDARD_COLUMNS}
-    cols.update(v_x_mps=np.array([1.0, 1.0, 0.0]), omega_radps=np.array([0.0, 0.5, 0.0]),
-                belt_v_left_mps=np.array([1.25, 1.0, 0.01]), belt_v_right_mps=np.array([1.0, 2.0, 0.0]))
-    left, right = track_slip(Trajectory(cols), gauge_m=2.0)
+    trajectory = synthetic_trajectory(3, v_x_mps=[1.0, 1.0, 0.0], omega_radps=[0.0, 0.5, 0.0],
+                                      belt_v_left_mps=[1.25, 1.0, 0.01], belt_v_right_mps=[1.0, 2.0, 0.0])
+    left, right = track_slip(trajectory, gauge_m=2.0)
     # row 1: ground under the left track 1 − 0.5 = 0.5 m/s, right 1.5 m/s
     np.testing.assert_allclose(left[:2], [0.2, 0.5])
     np.testing.assert_allclose(right[:2], [0.0, 0.25])
