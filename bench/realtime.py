@@ -9,12 +9,17 @@
   commands written straight to the belts' surfacevel (no drive, no terrain layer, no divergence check).
 * bare_mujoco_rtf_by_solver: bare_mujoco_rtf with each of MuJoCo's CG and Newton solvers, for the solver choice.
 
+With ``--deformable`` the sand deforms (``MujocoPlant(deformable=True)``: the 256² terrain resampled to 0.1 m soil
+cells, 1001² vertices): the JSON says ``"terrain_deformable": true`` and adds, from the physics replay, the share of
+its CPU time spent in the soil update (``deformation_share``) and the replay's RTF on the same terrain kept rigid
+(``rigid_physics_rtf``, same commands, same run), so the cost of deformation is a ratio within one run.
+
 Both are measured in one run on one core, ``--repeats`` times alternately (default 5). Times are this process's
 CPU time (``time.process_time``: everything here is single-threaded and does no I/O, so on an idle core it equals
 wall time, and other processes on the shared 2-core machines do not distort it); wall-clock factors are in the JSON
 too. The ratio is the median over repeats of each closed loop against the physics replay next to it; the reported
 factors are medians; closed_loop_over_bare is the median per-repeat ratio of the closed loop to the bare model.
-Usage: ``python bench/realtime.py [--json FILE] [--repeats N]``.
+Usage: ``python bench/realtime.py [--json FILE] [--repeats N] [--deformable]``.
 """
 
 from __future__ import annotations
@@ -48,10 +53,11 @@ def rough_sand(seed: int = 0) -> T.Terrain:
                           wavelength_m=4.0, material="dry-sand")
 
 
-def closed_loop_run(terrain: T.Terrain) -> tuple[float, float, float, str, np.ndarray, np.ndarray]:
+def closed_loop_run(terrain: T.Terrain, deformable: bool = False
+                    ) -> tuple[float, float, float, str, np.ndarray, np.ndarray]:
     """One closed-loop run; returns (CPU RTF, wall RTF, simulated time [s], status, start pose, commands (n, 2))."""
     path = figure3_path()
-    plant = MujocoPlant(terrain)
+    plant = MujocoPlant(terrain, deformable=deformable)
     controller = controllers.make("hbz", "paper-real")
     sensor = NavSensor(NavSensorConfig(**SAND_NAV_SENSOR_KW), np.random.default_rng(0))
     pose = np.array(path.pose_at(0.0))
@@ -64,24 +70,37 @@ def closed_loop_run(terrain: T.Terrain) -> tuple[float, float, float, str, np.nd
     return sim_time / cpu, sim_time / wall, sim_time, result.status, pose, commands
 
 
-def physics_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray,
-                dt_s: float = 0.02) -> tuple[float, float]:
+def physics_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, dt_s: float = 0.02,
+                deformable: bool = False) -> tuple[float, float, float]:
     """Replay the closed loop's belt-speed commands open loop: the same physics without controller, EKF, sensor.
 
-    Returns (CPU RTF, wall RTF)."""
-    plant = MujocoPlant(terrain)
+    Returns (CPU RTF, wall RTF, share of the CPU time in the deformable soil's update, 0 on rigid ground)."""
+    plant = MujocoPlant(terrain, deformable=deformable)
     plant.reset(pose)
+    soil_cpu = [0.0]
+    if plant.deformation is not None:
+        press = plant.deformation.press
+
+        def timed_press(*args: object, **kwargs: object) -> object:
+            t0 = time.process_time()
+            try:
+                return press(*args, **kwargs)
+            finally:
+                soil_cpu[0] += time.process_time() - t0
+
+        plant.deformation.press = timed_press  # type: ignore[method-assign]
     start, start_cpu = time.perf_counter(), time.process_time()
     for v_left, v_right in commands:
         plant.step(float(v_left), float(v_right), dt_s)
     cpu, wall = time.process_time() - start_cpu, time.perf_counter() - start
-    return len(commands) * dt_s / cpu, len(commands) * dt_s / wall
+    return len(commands) * dt_s / cpu, len(commands) * dt_s / wall, soil_cpu[0] / cpu
 
 
 def bare_mujoco_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, dt_s: float = 0.02,
-                    solver: str | None = None) -> float:
-    """CPU RTF of ``mj_step`` alone on the plant's compiled model, the commands held as belt speeds for ``dt_s``."""
-    plant = MujocoPlant(terrain)
+                    solver: str | None = None, deformable: bool = False) -> float:
+    """CPU RTF of ``mj_step`` alone on the plant's compiled model, the commands held as belt speeds for ``dt_s``
+    (deformable: the same model, its heightfield at the soil cells, not deforming)."""
+    plant = MujocoPlant(terrain, deformable=deformable)
     if solver is not None:
         plant.model.opt.solver = getattr(mujoco.mjtSolver, f"mjSOL_{solver.upper()}")
     plant.reset(pose)
@@ -98,17 +117,22 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--json", metavar="FILE", help="write the result as JSON")
     parser.add_argument("--repeats", type=int, default=5, help="alternate measurements; medians are reported")
+    parser.add_argument("--deformable", action="store_true",
+                        help="the sand deforms (0.1 m soil cells); adds the deformation's cost to the JSON")
     args = parser.parse_args(argv)
     terrain = rough_sand()
-    physics_runs, loop_runs, bare_runs = [], [], []
+    deformable = bool(args.deformable)
+    physics_runs, loop_runs, bare_runs, rigid_runs = [], [], [], []
     by_solver: dict[str, list[float]] = {"CG": [], "Newton": []}
     for _ in range(max(1, args.repeats)):
-        loop_runs.append(closed_loop_run(terrain))
+        loop_runs.append(closed_loop_run(terrain, deformable))
         pose, commands = loop_runs[-1][4], loop_runs[-1][5]
-        physics_runs.append(physics_rtf(terrain, pose, commands))
-        bare_runs.append(bare_mujoco_rtf(terrain, pose, commands))
+        physics_runs.append(physics_rtf(terrain, pose, commands, deformable=deformable))
+        bare_runs.append(bare_mujoco_rtf(terrain, pose, commands, deformable=deformable))
+        if deformable:
+            rigid_runs.append(physics_rtf(terrain, pose, commands)[0])
         for solver, runs in by_solver.items():
-            runs.append(bare_mujoco_rtf(terrain, pose, commands, solver=solver))
+            runs.append(bare_mujoco_rtf(terrain, pose, commands, solver=solver, deformable=deformable))
     phys = float(np.median([p[0] for p in physics_runs]))
     loop = float(np.median([r[0] for r in loop_runs]))
     bare = float(np.median(bare_runs))
@@ -125,7 +149,15 @@ def main(argv: list[str] | None = None) -> int:
               "closed_loop_sim_s": loop_sim_s, "closed_loop_status": status,
               "terrain": repr(terrain), "controller": "hbz paper-real", "timestep_s": 0.002,
               "solver": mujoco.mjtSolver(MujocoPlant(None).model.opt.solver).name,
-              "cpu_count": os.cpu_count(), "load_average": os.getloadavg()}
+              "cpu_count": os.cpu_count(), "load_average": os.getloadavg(), "terrain_deformable": deformable}
+    if deformable:
+        share = float(np.median([p[2] for p in physics_runs]))
+        rigid = float(np.median(rigid_runs))
+        result |= {"soil_cell_m": 0.1, "deformation_share": share,
+                   "deformation_share_runs": [p[2] for p in physics_runs],
+                   "rigid_physics_rtf": rigid, "rigid_physics_rtf_runs": rigid_runs,
+                   "physics_over_rigid": float(np.median([p[0] / r for p, r in zip(physics_runs, rigid_runs,
+                                                                                     strict=True)]))}
     print(f"physics RTF      {phys:6.1f}x  (the closed loop's commands replayed open loop)")
     print(f"closed-loop RTF  {loop:6.1f}x  ({loop_sim_s:.1f} s simulated, run {status}); ratio {ratio:.2f}")
     print(f"bare mj_step RTF {bare:6.1f}x  (same model, no Python layer); closed loop / bare {over_bare:.2f}")
@@ -133,6 +165,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"bare mj_step by solver: {by_solver_text}")
     print(f"(CPU time; wall clock: physics {np.median(result['physics_rtf_wall_runs']):.1f}x, closed loop "
           f"{np.median(result['closed_loop_rtf_wall_runs']):.1f}x)")
+    if deformable:
+        print(f"deformable sand: soil update {100 * result['deformation_share']:.0f} % of the physics replay's CPU; "
+              f"rigid replay {result['rigid_physics_rtf']:.1f}x (deformable / rigid "
+              f"{result['physics_over_rigid']:.2f})")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(result, fh, indent=2)

@@ -28,7 +28,9 @@ SOFT.pop("materials")
 
 
 def _times_s(rrd: Path, entity: str) -> np.ndarray:
-    chunks = [c for c in RrdReader(rrd).stream().to_chunks() if c.entity_path == entity and not c.is_static]
+    """Times [s] at which ``entity`` or an entity under it was logged."""
+    chunks = [c for c in RrdReader(rrd).stream().to_chunks()
+              if (c.entity_path == entity or c.entity_path.startswith(entity + "/")) and not c.is_static]
     if not chunks:
         return np.zeros(0)
     return np.unique(np.concatenate([c.to_record_batch().column("sim_time").cast("int64").to_numpy()

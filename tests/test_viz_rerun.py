@@ -451,11 +451,12 @@ def test_vehicle_is_drawn_from_the_mjcf_geoms(tmp_path: Path) -> None:
 
 
 def test_terrain_update_hook_logs_the_deformed_heights_and_hides_the_shared_terrain(tmp_path: Path) -> None:
+    from tracksim.output.recording import TERRAIN_TILE_SIDE
     from tracksim.physics.terrain import flat
 
-    terrain = flat(half_size_m=(10.0, 5.0), resolution=(21, 11), material="dry-sand")
+    terrain = flat(half_size_m=(34.5, 5.0), resolution=(70, 11), material="dry-sand")   # 1 m cells
     rut = np.zeros_like(terrain.heights_m)
-    rut[5, 4:12] = -0.07  # a rut along y = 0, x ∈ [−6, 1] m
+    rut[5, 4:12] = -0.07  # a rut along y = 0, x ∈ [−30.5, −23.5] m: in the first of three tiles along x
     with RerunLog("save", tmp_path) as log:
         log.log_scene(_Path(), terrain=terrain, terrain_stride=1)
         log.log_run(synthetic_run("hbz", 0, n=50))
@@ -465,11 +466,25 @@ def test_terrain_update_hook_logs_the_deformed_heights_and_hides_the_shared_terr
         with pytest.raises(ValueError, match="shape"):
             log.log_terrain_update("adrc", 0, 0.6, rut[:, :5])
     rrd = tmp_path / "recording.rrd"
-    assert _sim_times_s(rrd, "/runs/adrc/run0/terrain").tolist() == [0.0, 0.5]
-    first, deformed = (np.asarray(v) for v in _column(rrd, "/runs/adrc/run0/terrain", "Mesh3D:vertex_positions"))
+    side = TERRAIN_TILE_SIDE
+    tiles = {"0_0": slice(0, side), "0_1": slice(side - 1, 2 * side - 1), "0_2": slice(2 * side - 2, 70)}
+    # Only the changed tile is logged again; every tile starts from the undeformed heights at t = 0.
+    assert _sim_times_s(rrd, "/runs/adrc/run0/terrain/0_0").tolist() == [0.0, 0.5]
+    assert _sim_times_s(rrd, "/runs/adrc/run0/terrain/0_2").tolist() == [0.0]
+    first, deformed = (np.asarray(v) for v in _column(rrd, "/runs/adrc/run0/terrain/0_0",
+                                                      "Mesh3D:vertex_positions"))
     assert np.all(first[:, 2] == 0.0)
-    np.testing.assert_allclose(deformed[:, 2], rut.ravel(), atol=1e-6)  # row-major vertices of the grid
-    assert not _chunks(rrd, "/runs/hbz/run0/terrain")
+    np.testing.assert_allclose(deformed[:, 2], rut[:, tiles["0_0"]].ravel(), atol=1e-6)  # row-major tile vertices
+    # The tiles share their edge columns and together hold every cell's two triangles once.
+    triangles = 0
+    for name, cols in tiles.items():
+        (static,) = _chunks(rrd, f"/runs/adrc/run0/terrain/{name}", static=True)
+        (tri,) = static.to_record_batch().column("Mesh3D:triangle_indices").to_pylist()
+        (xyz,) = _column(rrd, f"/runs/adrc/run0/terrain/{name}", "Mesh3D:vertex_positions")[:1]
+        np.testing.assert_allclose(np.asarray(xyz)[:, 0].reshape(11, -1)[0], terrain.grid_xy()[0][cols])
+        triangles += len(tri)
+    assert triangles == 2 * 10 * 69
+    assert not [c for c in RrdReader(rrd).stream().to_chunks() if c.entity_path.startswith("/runs/hbz/run0/terrain")]
     spatial = {name: query for cls, name, query in _blueprint_views(rrd).values() if cls == "3D"}
     assert "- /world/terrain" in spatial["adrc run0"] and "- /world/terrain" not in spatial["hbz run0"]
 

@@ -50,8 +50,12 @@ from the measured pad loads, load / (2 × track width × contact length):
 * ``slip-sinkage`` (loose sand): mean pad sinkage [m] at 50 % slip (belts at 1 m/s, a drawbar pull that holds the
   vehicle at 0.5 m/s, averaged over the last 2 s of 8 s) against Lyasko's K_s(i) z₀ at the measured slip and
   pressure (K_s = (1 + i)/(1 − 0.5 i)); 20 %.
+* ``deformable-pivot-icr`` (dry sand): mean |y_ICR| of a (−1, 1) m/s pivot turn on deformable soil (the soil's
+  compaction resistance plus the vehicle's track resistance instead of the calibrated f_r) against the paper's field
+  estimate 1.3 m; ± 0.15 m.
 * ``soil-convergence`` (dry and loose sand): static sinkage and compaction resistance at dt = 1 ms against 2 ms,
-  and at 0.05 m soil cells against 0.1 m; 10 %.
+  at 0.05 m soil cells against 0.1 m, and with the soil updated every 20 ms (``MujocoPlant(soil_period_s=0.02)``,
+  half the soil's cost) against every 10 ms; 10 %.
 """
 
 from __future__ import annotations
@@ -448,18 +452,39 @@ def slip_sinkage(material: str, target_slip: float = 0.5, belt_mps: float = 1.0,
                        "mean pad sinkage at the measured slip within 20 % of Lyasko's K_s(i) z₀")]
 
 
+#: The paper's field estimate of the pivot-turn track ICR on dry sand, |y_ICR| [m], and the band it must stay in.
+FIELD_PIVOT_ICR_M = 1.3
+FIELD_PIVOT_ICR_BAND_M = 0.15
+
+
+def deformable_pivot_icr(material: str) -> list[TestResult]:
+    plant = _soil_plant(material)
+    r = ch.run_manoeuvre(plant, -1.0, 1.0)
+    measured = 0.5 * (abs(float(r["y_left"])) + abs(float(r["y_right"])))
+    return [TestResult("deformable-pivot-icr", material, {"v_left_mps": -1.0, "v_right_mps": 1.0,
+                                                          "track_resistance": plant.params.track_resistance,
+                                                          "mean_sinkage_m": float(
+                                                              plant.terrain_layer.soil.sinkage_m.mean())},
+                       measured, FIELD_PIVOT_ICR_M, FIELD_PIVOT_ICR_BAND_M, "m",
+                       _within(measured, FIELD_PIVOT_ICR_M, FIELD_PIVOT_ICR_BAND_M),
+                       "mean |y_ICR| of a (−1, 1) m/s pivot turn on deformable soil within the paper's field value "
+                       "1.3 ± 0.15 m (the dry-sand calibration holds with the soil deforming)")]
+
+
 def soil_convergence(material: str) -> list[TestResult]:
     base = _soil_plant(material)
     reference = (_static(base, material)[0], _straight_resistance(base, material)[0])
     rows = []
     for what, kwargs, inputs in (("dt", {"timestep_s": 0.001}, {"timesteps_s": [0.001, 0.002]}),
-                                 ("cell", {"soil_cell_m": 0.05}, {"soil_cells_m": [0.05, 0.1]})):
+                                 ("cell", {"soil_cell_m": 0.05}, {"soil_cells_m": [0.05, 0.1]}),
+                                 ("soil period", {"soil_period_s": 0.02}, {"soil_periods_s": [0.02, 0.01]})):
         plant = _soil_plant(material, **kwargs)
         values = (_static(plant, material)[0], _straight_resistance(plant, material)[0])
         for quantity, units, value, ref in zip(("static sinkage", "compaction resistance"), ("m", "N"), values,
                                                reference, strict=True):
             tol = 0.1 * abs(ref)
-            label = "dt = 1 ms vs 2 ms" if what == "dt" else "cell 0.05 m vs 0.1 m"
+            label = {"dt": "dt = 1 ms vs 2 ms", "cell": "cell 0.05 m vs 0.1 m",
+                     "soil period": "soil update every 20 ms vs 10 ms"}[what]
             rows.append(TestResult("soil-convergence", material, {**inputs, "quantity": f"{quantity}, {what}"},
                                    value, ref, tol, units, _within(value, ref, tol),
                                    f"{quantity} at {label} within 10 %"))
@@ -499,6 +524,8 @@ TESTS: dict[str, ValidationTest] = {
     "multipass-resistance": ValidationTest("second-pass / first-pass soil resistance in the same ruts", _soft,
                                            multipass_resistance),
     "slip-sinkage": ValidationTest("sinkage at 50 % slip vs Lyasko", _only("loose-sand"), slip_sinkage),
+    "deformable-pivot-icr": ValidationTest("pivot-turn ICR on deformable dry sand vs the field value",
+                                           _only("dry-sand"), deformable_pivot_icr),
     "soil-convergence": ValidationTest("sinkage and compaction resistance at dt 1 vs 2 ms and halved cells",
                                        _only("dry-sand", "loose-sand"), soil_convergence),
 }

@@ -17,7 +17,7 @@ run has its own subtree ``/runs/<controller>/run<k>`` (``<run>`` below):
                                                 ``diag_ref_x_m``/``diag_ref_y_m``) with a static point child
 ``<run>/trail``                                 one LineStrips3D segment per time step (the trail grows)
 ``<run>/contacts``                              Arrows3D of the pad contact forces (if the run carries them)
-``<run>/terrain``                               the deformed terrain, if the soil deforms
+``<run>/terrain/<i>_<j>``                       the deformed terrain, if the soil deforms, in tiles
                                                 (:meth:`RerunLog.log_terrain_update`)
 ``<run>/plots/<quantity>``                      Scalars: cross_track, heading_error, speed, yaw_rate,
                                                 belt_speed (commanded and actual), slip (per track), icr (EKF
@@ -111,6 +111,9 @@ _ESTIMATE_COLOR = (0, 200, 230)
 _CONTACT_COLOR = (255, 120, 0)
 #: Contact-force arrows are drawn this long per newton [m/N] (1 m per 2 kN).
 CONTACT_ARROW_M_PER_N = 5e-4
+#: The deformed terrain of a run is drawn in tiles of at most this many vertices per side
+#: (:meth:`RerunLog.log_terrain_update`).
+TERRAIN_TILE_SIDE = 32
 
 
 @dataclass(frozen=True)
@@ -285,6 +288,27 @@ def _terrain_arrays(terrain: Any, stride: int | None) -> tuple[np.ndarray, np.nd
     return np.asarray(vertices, np.float32), np.asarray(triangles, np.uint32), np.asarray(colors, np.uint8)
 
 
+def _strided_count(n: int, stride: int) -> int:
+    """Vertices per axis that ``terrain_mesh`` keeps of ``n`` at ``stride`` (every stride-th, plus the last)."""
+    return len(range(0, n, stride)) + (1 if (n - 1) % stride else 0)
+
+
+def _tiles(nrow: int, ncol: int, side: int) -> list[tuple[str, slice, slice]]:
+    """Tiles ("i_j", row slice, column slice) of at most ``side`` vertices per side covering an nrow × ncol vertex
+    grid; neighbouring tiles share their edge row or column, so the tiled mesh has no gaps."""
+    step = side - 1
+    return [(f"{i}_{j}", slice(r0, min(r0 + side, nrow)), slice(c0, min(c0 + side, ncol)))
+            for i, r0 in enumerate(range(0, max(nrow - 1, 1), step))
+            for j, c0 in enumerate(range(0, max(ncol - 1, 1), step))]
+
+
+def _grid_triangles(nrow: int, ncol: int) -> npt.NDArray[np.uint32]:
+    """Triangles of a row-major nrow × ncol vertex grid, split and wound as ``terrain_mesh`` does."""
+    ids = np.arange(nrow * ncol, dtype=np.uint32).reshape(nrow, ncol)
+    a, b, c, d = ids[:-1, :-1], ids[:-1, 1:], ids[1:, :-1], ids[1:, 1:]
+    return np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
+
+
 def _shade(rgb: tuple[int, int, int], index: int, count: int) -> list[int]:
     """Distinct shades of one controller colour for the series of one entity (darker → lighter)."""
     if count <= 1:
@@ -421,6 +445,8 @@ class RerunLog:
         # (controller, run index) of every logged run, and the runs with a deformed terrain, for the blueprint.
         self._runs: list[tuple[str, int]] = []
         self._deformed: set[tuple[str, int]] = set()
+        # The last logged deformed-terrain vertices of each run (its tiles are logged again only where they change).
+        self._terrain_last: dict[tuple[str, int], np.ndarray] = {}
         self._rr: Any = None
         self._rec: rr.RecordingStream | None = None
         if mode == "off":
@@ -707,11 +733,13 @@ class RerunLog:
         """The terrain of one run after the soil deformed, at ``time_s`` [s] (the hook of a deformable terrain).
 
         ``heights_m`` (nrow, ncol) [m] are the vertex heights on the grid of the scene's terrain (the
-        ``heights_m`` layout of :class:`tracksim.physics.terrain.Terrain`). The run's ``terrain`` entity gets the
-        decimated mesh's vertex positions at ``time_s`` (triangles and colours are static, logged with the first
-        update together with the undeformed heights at t = 0), and that run's 3D views hide the shared
-        undeformed terrain. Each update costs 12 bytes per drawn vertex (≈ 100 kB for a 256² grid at stride 2):
-        call it about once per simulated second, not every step.
+        ``heights_m`` layout of :class:`tracksim.physics.terrain.Terrain`). The run's terrain is the decimated mesh
+        cut into tiles of at most :data:`TERRAIN_TILE_SIDE` vertices per side that share their edges,
+        ``<run>/terrain/<i>_<j>`` (tile row i along y, column j along x); triangles and colours are static, the
+        vertex positions temporal: every tile at the run's first update (and the undeformed heights at t = 0 if
+        that update is later), then only the tiles whose heights changed since the run's previous update. That
+        run's 3D views hide the shared undeformed terrain. A changed tile costs 12 bytes per vertex (12 kB at 32²):
+        call this about once per simulated second, not every step.
 
         Raises:
             ValueError: no terrain in the scene (:meth:`log_scene`) or heights of another shape.
@@ -726,22 +754,37 @@ class RerunLog:
         import dataclasses
 
         rr_module, rec = self._require()
-        entity = f"{run_root(controller, run_index)}/terrain"
+        root = f"{run_root(controller, run_index)}/terrain"
         stride = self._terrain_stride if self._terrain_stride is not None else auto_stride(self._terrain)
-        deformed = dataclasses.replace(self._terrain, heights_m=heights)
-        vertices, triangles, colors = _terrain_arrays(deformed, stride)
+        nrow, ncol = heights.shape
+        shape = (_strided_count(nrow, stride), _strided_count(ncol, stride))
+        vertices = _terrain_arrays(dataclasses.replace(self._terrain, heights_m=heights), stride)[0].reshape(
+            *shape, 3)
         key = (controller, run_index)
-        if key not in self._deformed:
+        tiles = _tiles(*shape, TERRAIN_TILE_SIDE)
+        previous = self._terrain_last.get(key)
+        if previous is None:
             self._deformed.add(key)
-            base, _, base_colors = _terrain_arrays(self._terrain, stride)
-            rec.log(entity, rr_module.Mesh3D.from_fields(triangle_indices=triangles, vertex_colors=base_colors),
+            base, _, colors = _terrain_arrays(self._terrain, stride)
+            base, colors = base.reshape(*shape, 3), colors.reshape(*shape, 3)
+            for name, rows, cols in tiles:
+                tile = base[rows, cols]
+                rec.log(f"{root}/{name}", rr_module.Mesh3D.from_fields(
+                    triangle_indices=_grid_triangles(*tile.shape[:2]), vertex_colors=colors[rows, cols].reshape(-1, 3)),
                     static=True)
             if time_s > 0.0:        # a run that starts on rutted soil logs its own t = 0 heights
                 rec.set_time(TIMELINE, duration=np.timedelta64(0, "ns"))
-                rec.log(entity, rr_module.Mesh3D.from_fields(vertex_positions=base))
+                for name, rows, cols in tiles:
+                    rec.log(f"{root}/{name}", rr_module.Mesh3D.from_fields(
+                        vertex_positions=base[rows, cols].reshape(-1, 3)))
+                previous = base
         rec.set_time(TIMELINE, duration=_duration_index([time_s])[0])
-        rec.log(entity, rr_module.Mesh3D.from_fields(vertex_positions=vertices))
+        for name, rows, cols in tiles:
+            if previous is None or not np.array_equal(vertices[rows, cols, 2], previous[rows, cols, 2]):
+                rec.log(f"{root}/{name}", rr_module.Mesh3D.from_fields(
+                    vertex_positions=vertices[rows, cols].reshape(-1, 3)))
         rec.reset_time()
+        self._terrain_last[key] = vertices
 
     @staticmethod
     def _static(key: tuple[Any, ...], make: Callable[[], Any]) -> list[Any]:

@@ -218,8 +218,8 @@ class SoilGrid:
         self._k0 = np.array([s.unload_k0 for s in self.soils] + [1.0])[self._index]
         self._au = np.array([s.unload_au for s in self.soils] + [0.0])[self._index]
         self._soft = self._index >= 0
-        self._stencil: tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]] | None = None
-        self._stencil_key: tuple[float, float] | None = None
+        self._owner = np.zeros(n, dtype=np.intp)
+        self._stencils: dict[tuple[float, float], tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]] = {}
 
     def clear(self) -> None:
         """Undisturbed soil everywhere, no work done."""
@@ -251,13 +251,13 @@ class SoilGrid:
     def _offsets(self, half_length_m: float, half_width_m: float) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
         """(drow, dcol) of every vertex that can lie in a footprint or the strip just ahead of or behind it."""
         key = (round(half_length_m, 9), round(half_width_m, 9))
-        if self._stencil is None or self._stencil_key != key:
+        stencil = self._stencils.get(key)
+        if stencil is None:
             reach = math.hypot(half_length_m + max(self.cell_m), half_width_m) + max(self.cell_m)
             nc, nr = math.ceil(reach / self.cell_m[0]), math.ceil(reach / self.cell_m[1])
             dr, dc = np.meshgrid(np.arange(-nr, nr + 1), np.arange(-nc, nc + 1), indexing="ij")
-            self._stencil = (dr.ravel(), dc.ravel())
-            self._stencil_key = key
-        return self._stencil
+            stencil = self._stencils[key] = (dr.ravel(), dc.ravel())
+        return stencil
 
     def press(self, center_xy_m: FloatArray, heading_xy: FloatArray, pressure_pa: FloatArray,
               slip: FloatArray, direction: FloatArray, dt_s: float, *, length_m: float,
@@ -280,42 +280,54 @@ class SoilGrid:
         k = len(pressure_pa)
         nrow, ncol = self.shape
         half_l, half_w = 0.5 * length_m, 0.5 * self.width_m
-        if extend_m is None:
-            s_lo, s_hi = np.full((k, 1), -half_l), np.full((k, 1), half_l)
+        extend = np.zeros((k, 2)) if extend_m is None else np.asarray(extend_m, dtype=float)
+        s_lo, s_hi = -half_l - extend[:, 0], half_l + extend[:, 1]
+        # Candidate vertices of each footprint in contact (flat arrays, pad_index says whose): a stencil around its
+        # centre as large as its own extent (footprints of one extent share one stencil).
+        reach = np.maximum(-s_lo, s_hi)
+        in_contact = np.asarray(pressure_pa) > 0.0
+        groups = []
+        for r in np.unique(reach[in_contact]):
+            members = np.flatnonzero(in_contact & (reach == r))
+            dr, dc = self._offsets(float(r), half_w)
+            groups.append((np.repeat(members, len(dr)), np.tile(dr, len(members)), np.tile(dc, len(members))))
+        if groups:
+            pad_index, dr, dc = (np.concatenate(parts) for parts in zip(*groups, strict=True))
         else:
-            s_lo, s_hi = -half_l - extend_m[:, 0:1], half_l + extend_m[:, 1:2]
-        dr, dc = self._offsets(float(max(-s_lo.min(), s_hi.max())), half_w)
+            pad_index, dr, dc = (np.zeros(0, dtype=np.intp) for _ in range(3))
         cx, cy = center_xy_m[:, 0], center_xy_m[:, 1]
         col0 = np.rint((cx - self.origin_xy_m[0]) / self.cell_m[0]).astype(np.intp)
         row0 = np.rint((cy - self.origin_xy_m[1]) / self.cell_m[1]).astype(np.intp)
-        rows = row0[:, None] + dr[None, :]
-        cols = col0[:, None] + dc[None, :]
+        rows = row0[pad_index] + dr
+        cols = col0[pad_index] + dc
         inside_grid = (rows >= 0) & (rows < nrow) & (cols >= 0) & (cols < ncol)
         rows = np.clip(rows, 0, nrow - 1)
         cols = np.clip(cols, 0, ncol - 1)
         flat = rows * ncol + cols
-        ex = self.origin_xy_m[0] + cols * self.cell_m[0] - cx[:, None]
-        ey = self.origin_xy_m[1] + rows * self.cell_m[1] - cy[:, None]
-        hx, hy = heading_xy[:, 0:1], heading_xy[:, 1:2]
+        ex = self.origin_xy_m[0] + cols * self.cell_m[0] - cx[pad_index]
+        ey = self.origin_xy_m[1] + rows * self.cell_m[1] - cy[pad_index]
+        hx, hy = heading_xy[pad_index, 0], heading_xy[pad_index, 1]
         s = ex * hx + ey * hy
         w = -ex * hy + ey * hx
         across = np.abs(w) <= half_w
         soft = self._soft[flat] & inside_grid
-        contact = (pressure_pa > 0.0)[:, None]
-        under = across & (s >= s_lo) & (s < s_hi) & soft & contact
-        forward = (np.asarray(direction, dtype=float) >= 0.0)[:, None]
-        front = np.where(forward, s_hi, -s_lo)            # distance from the centre to the edge ahead
-        back = np.where(forward, -s_lo, s_hi)             # ... and to the edge behind
+        lo, hi = s_lo[pad_index], s_hi[pad_index]
+        under = across & (s >= lo) & (s < hi) & soft
+        forward = (np.asarray(direction, dtype=float) >= 0.0)[pad_index]
+        front = np.where(forward, hi, -lo)                # distance from the centre to the edge ahead
+        back = np.where(forward, -lo, hi)                 # ... and to the edge behind
         sd = np.where(forward, s, -s)
         strip = max(self.cell_m)
-        ahead = across & (sd >= front) & (sd < front + strip) & soft & contact
+        ahead = across & (sd >= front) & (sd < front + strip) & soft
 
-        # Vertices under a footprint: target depth, lagged lowering, plastic state.
-        pad_index = np.broadcast_to(np.arange(k)[:, None], flat.shape)
+        # Vertices under a footprint: target depth, lagged lowering, plastic state. A vertex in two footprints is
+        # loaded by the first of them (the last of the reversed writes wins).
         pad_of = pad_index[under]
         idx = flat[under]
-        idx, first = np.unique(idx, return_index=True)   # a vertex in two footprints is loaded by one of them
-        pad_of = pad_of[first]
+        order = np.arange(len(idx))
+        self._owner[idx[::-1]] = order[::-1]
+        first = self._owner[idx] == order
+        idx, pad_of = idx[first], pad_of[first]
         ks = slip_sinkage_factor(np.asarray(slip, dtype=float))
         ks_v = ks[pad_of]
         p = np.asarray(pressure_pa, dtype=float)[pad_of]
@@ -458,28 +470,28 @@ class DeformableTerrain:
 
     def _write_all(self) -> None:
         """The whole heightfield from the soil state."""
-        self._write(np.arange(self.grid.depth_m.size))
         nrow, ncol = self.grid.shape
-        self._changed = (0, nrow - 1, 0, ncol - 1)
+        self._changed = self._write((0, nrow - 1, 0, ncol - 1))
 
-    def _write(self, idx: npt.NDArray[np.intp]) -> npt.NDArray[np.intp]:
-        """Write the collision surface (dilated depth, class docstring) of ``idx`` and of their neighbours, whose
-        dilated depth they can change; returns the vertices written."""
+    def _write(self, box: tuple[int, int, int, int]) -> tuple[int, int, int, int]:
+        """Write the collision surface (dilated depth, class docstring) of the vertices in ``box`` = (row0, row1,
+        col0, col1), inclusive, and of their neighbours, whose dilated depth they can change; returns the box
+        written."""
         g = self.grid
         nrow, ncol = g.shape
-        row, col = np.divmod(idx, ncol)
-        near = np.unique(np.concatenate([idx, np.where(col > 0, idx - 1, idx), np.where(col < ncol - 1, idx + 1, idx),
-                                         np.where(row > 0, idx - ncol, idx),
-                                         np.where(row < nrow - 1, idx + ncol, idx)]))
-        row, col = np.divmod(near, ncol)
-        depth = g.depth_m
-        dilated = np.maximum.reduce([depth[near], depth[np.where(col > 0, near - 1, near)],
-                                     depth[np.where(col < ncol - 1, near + 1, near)],
-                                     depth[np.where(row > 0, near - ncol, near)],
-                                     depth[np.where(row < nrow - 1, near + ncol, near)]])
-        dilated = np.where(g._soft[near], dilated, depth[near])
-        self._data[near] = (self._base[near] - dilated - self._low) * self._inv_elevation
-        return near
+        r0, r1, c0, c1 = max(box[0] - 1, 0), min(box[1] + 1, nrow - 1), max(box[2] - 1, 0), min(box[3] + 1, ncol - 1)
+        depth = g.depth_grid()
+        rows, cols = np.arange(r0, r1 + 1), np.arange(c0, c1 + 1)
+        up, down = np.maximum(rows - 1, 0), np.minimum(rows + 1, nrow - 1)       # the grid's edge: itself
+        left, right = np.maximum(cols - 1, 0), np.minimum(cols + 1, ncol - 1)
+        centre = depth[r0:r1 + 1, c0:c1 + 1]
+        dilated = np.maximum.reduce([centre, depth[np.ix_(up, cols)], depth[np.ix_(down, cols)],
+                                     depth[np.ix_(rows, left)], depth[np.ix_(rows, right)]])
+        soft = g._soft.reshape(g.shape)[r0:r1 + 1, c0:c1 + 1]
+        collision = np.where(soft, dilated, centre)
+        base = self._base.reshape(g.shape)[r0:r1 + 1, c0:c1 + 1]
+        self._data.reshape(g.shape)[r0:r1 + 1, c0:c1 + 1] = (base - collision - self._low) * self._inv_elevation
+        return r0, r1, c0, c1
 
     def take_state(self, other: DeformableTerrain) -> None:
         """Continue from the soil that ``other`` (on the same grid) left: its ruts and loading history, the soil it
@@ -500,12 +512,11 @@ class DeformableTerrain:
         """:meth:`SoilGrid.press`, then the changed vertices written to the heightfield."""
         result = self.grid.press(center_xy_m, heading_xy, pressure_pa, slip, direction, dt_s, length_m=length_m,
                                  extend_m=extend_m)
-        if result.changed.size:
-            idx = self._write(result.changed)
+        idx = result.changed
+        if idx.size:
             ncol = self.grid.shape[1]
-            lo, hi = int(idx.min()), int(idx.max())
             cols = idx % ncol
-            box = (lo // ncol, hi // ncol, int(cols.min()), int(cols.max()))
+            box = self._write((int(idx.min()) // ncol, int(idx.max()) // ncol, int(cols.min()), int(cols.max())))
             old = self._changed
             self._changed = box if old is None else (min(old[0], box[0]), max(old[1], box[1]),
                                                      min(old[2], box[2]), max(old[3], box[3]))

@@ -132,6 +132,11 @@ class MujocoPlant:
         sink_room_m: Deepest possible sinkage below the terrain's lowest point [m].
         keep_ruts: Keep the deformed soil over :meth:`reset` (runs share a rutted terrain) instead of fresh soil
             (the first reset after construction still starts on fresh soil).
+        soil_period_s: Period of the deformable soil's update [s], rounded to whole layer periods (at least one).
+            20 ms halves the soil's cost (``bench/realtime.py --deformable``) and keeps static sinkage and
+            compaction resistance on 0.1 m cells within 2 % (``tracksim validate`` soil-convergence), but not the
+            slip-sinkage test (+23 % against Lyasko instead of +19 %) nor the compaction resistance on 0.05 m cells
+            (+42 %: the update should resolve a footprint's crossing of a cell), so the default is 10 ms.
     """
 
     def __init__(
@@ -154,6 +159,7 @@ class MujocoPlant:
         soil_cell_m: float = 0.1,
         sink_room_m: float = 0.5,
         keep_ruts: bool = False,
+        soil_period_s: float = 0.01,
     ) -> None:
         # The scenario schema (tracksim.experiments.schema.MujocoPlant) declares and checks the ranges of
         # timestep_s, layer_period_s and the overrides. Rounded to whole physics steps (at least one).
@@ -263,7 +269,8 @@ class MujocoPlant:
                                    resistance_actuator_ids=resist_ids, terrain=terrain, material_friction=mu,
                                    material_resistance=layer_fr, material_janosi_k_m=self._mat_k,
                                    janosi=self.janosi, soil=soil, track_resistance=track_resistance,
-                                   deformation=self.deformation)
+                                   deformation=self.deformation,
+                                   soil_every=max(1, round(soil_period_s / self.layer_period_s)))
         self._time0 = 0.0
         self._steps = 0              # physics steps since reset
         self._requested_s = 0.0      # simulated time requested since reset (sum of step durations) [s]

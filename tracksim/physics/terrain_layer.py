@@ -129,6 +129,9 @@ class TerrainLayer:
             Lyasko's slip-sinkage is the steady state of a track that has slipped along its length, not of a belt
             just starting to move); its compaction resistance is added to the soil resistance limit, like f_r N.
             The materials it covers should then have f_r = 0 here.
+        soil_every: Press the deformable soil every this many layer periods (over their summed duration) and hold
+            its sinkage and compaction resistance in between (the soil update costs a fixed ≈ 0.5 ms of numpy
+            calls; ``MujocoPlant`` ``soil_period_s``).
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, *, params: VehicleParams,
@@ -138,7 +141,7 @@ class TerrainLayer:
                  terrain: Terrain | None,
                  material_friction: FloatArray, material_resistance: FloatArray, material_janosi_k_m: FloatArray,
                  janosi: bool = True, track_resistance: float = 0.0, soil: SoilField | None = None,
-                 deformation: DeformableTerrain | None = None) -> None:
+                 deformation: DeformableTerrain | None = None, soil_every: int = 1) -> None:
         self._m, self._d = model, data
         n = len(pad_ids)
         per_track = n // 2
@@ -155,7 +158,9 @@ class TerrainLayer:
         self.track_resistance = float(track_resistance)
         self._soil_field = soil
         one_material = terrain is None or (len(self._mu) == 1 and not np.any(terrain.material_index))
-        self._uniform = soil is None and one_material and deformation is None
+        # One material and no soil field: the same coefficients under every pad (no look-up of the material map).
+        self._one_soil = soil is None and one_material
+        self._uniform = self._one_soil and deformation is None
         self._deform = deformation
         #: Whether the deformable soil is pressed (the plant settles the vehicle on it rigidly first).
         self.deforming = True
@@ -163,6 +168,9 @@ class TerrainLayer:
         self._inv_footprint_m2 = 1.0 / (params.station_pitch_m * params.track_width_m)
         self._heading = np.zeros((n, 2))
         self._slip_eff = np.zeros(n)
+        #: The deformable soil is pressed every this many layer periods, over their summed duration.
+        self.soil_every = max(1, int(soil_every))
+        self._soil_phase, self._soil_dt_s = 0, 0.0
         self._inv_contact_length = 1.0 / params.contact_length_m
         # The end stations' footprints reach under the idler and sprocket (DeformableTerrain.press, extend_m).
         reach = params.roller_x_m + params.roller_radius_m - 0.5 * params.contact_length_m
@@ -229,6 +237,7 @@ class TerrainLayer:
         self._set_other_friction()
         self.soil = PadSoil.zeros(self.n_pads)
         self._slip_eff[:] = 0.0
+        self._soil_phase, self._soil_dt_s = 0, 0.0
         self._xfrc[:] = 0.0
         self._forcerange[self._resist] = 0.0
 
@@ -245,7 +254,7 @@ class TerrainLayer:
         self.set_belt_speeds(v_left_mps, v_right_mps)
         soil = self._pad_soil(dt_s)
         self._friction_flat[self._pad_friction_flat] = soil.friction
-        if not self._uniform:
+        if not self._one_soil:
             self._set_other_friction()
         limit = soil.resistance_soil_n + soil.resistance_internal_n if self.track_resistance else soil.resistance_soil_n
         self._forcerange[self._resist, 1] = limit
@@ -255,7 +264,7 @@ class TerrainLayer:
             self._drawbar_on = bool(drawbar_n)
 
     def _set_other_friction(self) -> None:
-        if self._uniform:
+        if self._one_soil:
             self._friction_flat[self._other_friction_flat] = self._mu[0]
             return
         pos = self._d.geom_xpos[self._other_ids]
@@ -288,9 +297,13 @@ class TerrainLayer:
             x, y, z = self.pad_x_m, self.pad_y_m, self.pad_z_m
             px = com[0] + rot[0, 0] * x + rot[0, 1] * y + rot[0, 2] * z
             py = com[1] + rot[1, 0] * x + rot[1, 1] * y + rot[1, 2] * z
-            idx = (soil.material_index if self._terrain is None
-                   else np.asarray(self._terrain.material_index_at(px, py), dtype=np.intp))
-            mu, k, fr = self._mu[idx], self._k[idx], self._fr[idx]
+            if self._one_soil:        # pad positions only for the deformable soil
+                idx = soil.material_index
+                mu, k, fr = self._mu[0], self._k[0], self._fr[0]
+            else:
+                idx = (soil.material_index if self._terrain is None
+                       else np.asarray(self._terrain.material_index_at(px, py), dtype=np.intp))
+                mu, k, fr = self._mu[idx], self._k[idx], self._fr[idx]
             if self._soil_field is not None:
                 friction_factor, resistance_factor = self._soil_field.factors_at(px, py)
                 mu, fr = mu * friction_factor, fr * resistance_factor
@@ -314,6 +327,10 @@ class TerrainLayer:
         else:
             friction = np.broadcast_to(mu, (n,))
         if self._deform is not None and dt_s > 0.0 and self.deforming:
+            self._soil_dt_s += dt_s
+            self._soil_phase += 1
+        if self._deform is not None and self._soil_phase >= self.soil_every:
+            dt_s, self._soil_dt_s, self._soil_phase = self._soil_dt_s, 0.0, 0
             heading = self._heading
             norm = 1.0 / max(float(np.hypot(self._rot[0, 0], self._rot[1, 0])), 1e-9)
             heading[:, 0], heading[:, 1] = self._rot[0, 0] * norm, self._rot[1, 0] * norm
