@@ -59,6 +59,8 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Largest slip the slip-sinkage factor accepts (K_s(1) = 4).
 MAX_SLIP = 1.0
+#: Sets of footprints in contact whose candidate vertices a grid keeps (:meth:`SoilGrid._candidates`).
+_CANDIDATE_CACHE_SIZE = 64
 
 
 @dataclass(frozen=True)
@@ -219,6 +221,7 @@ class SoilGrid:
         self._au = np.array([s.unload_au for s in self.soils] + [0.0])[self._index]
         self._soft = self._index >= 0
         self._owner = np.zeros(n, dtype=np.intp)
+        self._candidate_cache: dict[tuple[bytes, bytes, float], tuple[npt.NDArray[np.intp], ...]] = {}
         self._stencils: dict[tuple[float, float], tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]] = {}
 
     def clear(self) -> None:
@@ -259,6 +262,28 @@ class SoilGrid:
             stencil = self._stencils[key] = (dr.ravel(), dc.ravel())
         return stencil
 
+    def _candidates(self, in_contact: npt.NDArray[np.bool_], reach_m: FloatArray, half_width_m: float
+                    ) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], npt.NDArray[np.intp]]:
+        """(footprint, drow, dcol) of every candidate vertex of the footprints in contact: each footprint's stencil
+        for its own reach [m] (cached: the same footprints come back every update)."""
+        key = (in_contact.tobytes(), reach_m.tobytes(), half_width_m)
+        cached = self._candidate_cache.get(key)
+        if cached is not None:
+            return cached
+        groups = []
+        for r in sorted(set(reach_m[in_contact].tolist())):
+            members = np.flatnonzero(in_contact & (reach_m == r))
+            dr, dc = self._offsets(float(r), half_width_m)
+            groups.append((np.repeat(members, len(dr)), np.tile(dr, len(members)), np.tile(dc, len(members))))
+        if groups:
+            out = tuple(np.concatenate(parts) for parts in zip(*groups, strict=True))
+        else:
+            out = tuple(np.zeros(0, dtype=np.intp) for _ in range(3))
+        if len(self._candidate_cache) >= _CANDIDATE_CACHE_SIZE:
+            self._candidate_cache.clear()
+        self._candidate_cache[key] = out  # type: ignore[assignment]
+        return out  # type: ignore[return-value]
+
     def press(self, center_xy_m: FloatArray, heading_xy: FloatArray, pressure_pa: FloatArray,
               slip: FloatArray, direction: FloatArray, dt_s: float, *, length_m: float,
               extend_m: FloatArray | None = None) -> PressResult:
@@ -286,15 +311,7 @@ class SoilGrid:
         # centre as large as its own extent (footprints of one extent share one stencil).
         reach = np.maximum(-s_lo, s_hi)
         in_contact = np.asarray(pressure_pa) > 0.0
-        groups = []
-        for r in np.unique(reach[in_contact]):
-            members = np.flatnonzero(in_contact & (reach == r))
-            dr, dc = self._offsets(float(r), half_w)
-            groups.append((np.repeat(members, len(dr)), np.tile(dr, len(members)), np.tile(dc, len(members))))
-        if groups:
-            pad_index, dr, dc = (np.concatenate(parts) for parts in zip(*groups, strict=True))
-        else:
-            pad_index, dr, dc = (np.zeros(0, dtype=np.intp) for _ in range(3))
+        pad_index, dr, dc = self._candidates(in_contact, reach, half_w)
         cx, cy = center_xy_m[:, 0], center_xy_m[:, 1]
         col0 = np.rint((cx - self.origin_xy_m[0]) / self.cell_m[0]).astype(np.intp)
         row0 = np.rint((cy - self.origin_xy_m[1]) / self.cell_m[1]).astype(np.intp)
