@@ -54,7 +54,7 @@ def icr_convergence(condition: str, p0_icr_std_m: float, duration_s: float = 120
 
 def adrc_alpha3(feed: str) -> float:
     ctl = controllers.make("adrc")
-    if feed == "nominal":  # the mistake of design §6.2: the EKF sees Morin's U instead of the applied U′
+    if feed == "nominal":  # the mistake disturbance_ekf's docstring warns of: the EKF sees Morin's U, not U′
         original = ctl.compute
 
         def compute(observation, path, dt_s):

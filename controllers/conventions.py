@@ -1,6 +1,6 @@
 """Sign conventions and the ICR kinematics, written once and used everywhere.
 
-Frames (``design/controllers.md`` §3):
+Frames:
 
 * World frame: x, y, yaw counter-clockwise (ENU-style). Body frame: x forward, y left.
 * Errors of a pose relative to a reference point (x_r, y_r, θ_r) on the path:
@@ -9,7 +9,7 @@ Frames (``design/controllers.md`` §3):
 * Track-speed split of every controller (paper §2.1): v_L = v − ωL/2, v_R = v + ωL/2.
 * Track ICR kinematics (paper eq. 1, eq. 20–22): v_x = (v_R y_L − v_L y_R)/(y_L − y_R),
   v_y = (v_L − v_R) x_c/(y_L − y_R), ω = −(v_L − v_R)/(y_L − y_R). The ideal ICRs are (L/2, −L/2, 0).
-* Inverse (Martínez et al. 2005, ``design/track-model.md``): y_L = (v_x − v_L)/ω, y_R = (v_x − v_R)/ω, x_c = −v_y/ω.
+* Inverse (Martínez et al. 2005): y_L = (v_x − v_L)/ω, y_R = (v_x − v_R)/ω, x_c = −v_y/ω.
 
 All quantities SI: metres, seconds, radians.
 """

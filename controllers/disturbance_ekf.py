@@ -1,8 +1,8 @@
 """Fifteen-state EKF estimating the ADRC disturbances (paper §2.2.5, eq. 45–71; Sebastian & Ben-Tzvi 2019).
 
 State x = [x, y, θ, α1, α2, α3, β1, β2, β3, α̇1, α̇2, α̇3, β̇1, β̇2, β̇3] (SI: m, rad, m/s, rad/s and their rates),
-input u = (v′ [m/s], ω′ [rad/s]), the command actually applied after compensation (``design/controllers.md`` §6:
-feeding the nominal U makes α̂ converge to √α). Measurement z = (x, y, θ), H = [I₃ 0].
+input u = (v′ [m/s], ω′ [rad/s]), the command actually applied after compensation (feeding the
+nominal U instead makes α̂ converge to √α). Measurement z = (x, y, θ), H = [I₃ 0].
 
 Process model (eq. 45–47, 50–56): ẋ = α1 v cos θ + β1, ẏ = α2 v sin θ + β2, θ̇ = α3 ω + β3, disturbances with
 constant rates, rates as random walks. The paper is inconsistent on the heading used in ẋ, ẏ: eq. 50–51 use a

@@ -1,7 +1,7 @@
 """HBZ: Lyapunov path following with the ICR kinematic model (Huskić, Buck, Zell 2017; paper eq. 8–16).
 
 Per control step, with ICR estimates (ŷ_L, ŷ_R, x̂_c) from the 6-state ICR EKF (:mod:`.icr_ekf`) and the
-measured yaw rate ω_m (``design/controllers.md`` §5, after the authors' gerona code)::
+measured yaw rate ω_m (after the authors' code: gerona, ``robotcontroller_kinematic_HBZ.cpp``)::
 
     x_e, y_e, θ_e = errors w.r.t. the virtual vehicle at arc length s
     ψ   = −θ_a tanh(y_e)                                       (eq. 14, forward driving: sgn(v) dropped)

@@ -6,9 +6,12 @@ z = (x, y, θ) with H = [I₃ 0] (eq. 27, 29).
 Process model (eq. 20–26): the ICR twist (eq. 20–22) with D = y_L − y_R, the configuration integrated by the
 2nd-order Runge–Kutta midpoint rule θ_r = θ + ωΔt/2 (eq. 24–26), the ICRs as random walks (eq. 23).
 
-Jacobian Φ (eq. 31–39): the paper's Φ14, Φ15, Φ24, Φ25 (eq. 33, 34, 36, 37) are wrong in their first term
-(``design/controllers.md`` §7.1); this module uses the exact derivative of its own midpoint model, i.e. the corrected
-entries evaluated at θ_r plus the O(Δt²) terms from ∂θ_r/∂(y_L, y_R).
+Jacobian Φ (eq. 31–39): the paper's Φ14, Φ15, Φ24, Φ25 (eq. 33, 34, 36, 37) are wrong in their first term: with
+d = v_L − v_R the derivative of the model is Φ14 = d(y_R cos θ + x_c sin θ)Δt/D², Φ15 = −d(y_L cos θ + x_c sin θ)Δt/D²,
+Φ24 = d(y_R sin θ − x_c cos θ)Δt/D², Φ25 = −d(y_L sin θ − x_c cos θ)Δt/D², whereas the paper's first numerator
+(v_L y_R − v_R y_L) is −v_x D (the authors' gerona ``extended_kalman_filter.cpp`` has the correct entries;
+``tests/test_ekfs.py`` checks them and finite differences); this module uses the exact derivative of its own midpoint
+model, i.e. the corrected entries evaluated at θ_r plus the O(Δt²) terms from ∂θ_r/∂(y_L, y_R).
 
 Choices where the paper is silent:
 

@@ -1,6 +1,6 @@
 """Morin: tracking of a reference vehicle with unicycle kinematics (Morin & Samson, Handbook §34.4.2; paper eq. 3–4).
 
-The paper prints only the ω part (eq. 3–4); the full law, with the k1 speed term, is (``design/controllers.md`` §4)::
+The paper prints only the ω part (eq. 3–4); the full law, with the k1 speed term, is the Handbook's (§34.4.2)::
 
     z1 = x_e,  z2 = y_e,  z3 = tan θ_e
     w1 = −k1 |v_r| (z1 + z2 z3)

@@ -1,8 +1,8 @@
 """What the two EKFs share: filterpy's EKF measured by navigation poses (paper eq. 27–29, 42–44, 58–60, 69–71).
 
 Both filters observe z = (x [m], y [m], θ [rad]) with H = [I₃ 0] and white noise R = diag(σ_p², σ_p², σ_θ²), and
-propagate a nonlinear process model f(x, u) with Jacobian Φ over a step Δt. On filterpy
-(``design/controllers.md`` §8): :meth:`predict_x` sets ``self.F = Φ(x̂, u)`` and then ``self.x = f(x̂, u)``, so
+propagate a nonlinear process model f(x, u) with Jacobian Φ over a step Δt. On filterpy's ``ExtendedKalmanFilter``
+(1.4.5 and 2.0 have the same EKF API): :meth:`predict_x` sets ``self.F = Φ(x̂, u)`` and then ``self.x = f(x̂, u)``, so
 ``predict`` propagates P with the pre-update Jacobian; ``update`` gets (3, 1) measurements and a residual that
 wraps the heading, and the heading state is wrapped after every step.
 

@@ -7,8 +7,10 @@ uses as overrides. Keys starting with ``ekf_`` address the controller's EKF para
 from them below (a built-in controller names its changes in ``tracksim_controllers.BUILTINS``).
 
 * ``paper-sim``: Tables 6–9, simulation column. The kinematic study specifies no saturations; the limits here are
-  generous (50 m/s, 50 rad/s) so that they never bind on the paper's conditions (a 3 rad/s yaw-rate clip breaks Morin
-  and ADRC in Outward, ``design/controllers.md`` §9). v_r = 5 m/s (= HBZ's V_m, §4 of the design notes).
+  generous (50 m/s, 50 rad/s) so that they never bind on the paper's conditions (with a 3 rad/s yaw-rate clip and
+  v_r ≥ 3 m/s, Morin and ADRC break down in Outward: they need about 5× the feed-forward ω). v_r = 5 m/s: the paper
+  gives none for the simulation; it says HBZ (V_m = 5 m/s) "uses longer time to complete the path", so v_r ≳ 4 m/s,
+  taken as V_m.
 * ``paper-real``: Tables 6–9, real-world column (note Table 9's separate α3 entries: P0 = 0.2², Q = (5π/180)²).
   Speeds and limits are choices for a THEMIS-like vehicle at walking pace (the paper gives none): v_r = 1 m/s
   (= HBZ's V_m), |v| ≤ 3 m/s, |ω| ≤ 1.5 rad/s.

@@ -57,7 +57,8 @@ def test_heading_error_alone_is_corrected(name: str, heading_rad: float) -> None
 
 
 def test_morin_law_matches_handbook_lyapunov_decrease() -> None:
-    """V = ½(x_e² + y_e²) + tan²θ_e/(2k2) decreases along the error dynamics (design §4) at random errors."""
+    """V = ½(x_e² + y_e²) + tan²θ_e/(2k2) (Morin & Samson's Lyapunov function) decreases along the error dynamics at
+    random errors."""
     rng = np.random.default_rng(0)
     k1, k2, k3, v_r = 1.0, 5.0, 4.0, 3.0
     for _ in range(200):

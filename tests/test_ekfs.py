@@ -42,7 +42,7 @@ def test_icr_jacobian_matches_finite_differences(seed: int) -> None:
 
 
 def test_icr_jacobian_has_the_corrected_paper_entries() -> None:
-    """At small Δt the Φ14, Φ15, Φ24, Φ25 of design §7.1 (not the paper's eq. 33–37) hold to O(Δt²)."""
+    """At small Δt the Φ14, Φ15, Φ24, Φ25 of the icr_ekf docstring (not the paper's eq. 33–37) hold to O(Δt²)."""
     y_left, y_right, x_c, theta = 2.0, -1.5, 0.3, 0.7
     v_left, v_right = 1.0, 3.0
     dt = 1e-4

@@ -46,7 +46,7 @@ TABLE9 = {
                    "Q": [(1, 2, 0.5), (3, 3, 5 * PI / 180), (4, 5, 0.01), (6, 6, 5 * PI / 180), (7, 15, 0.01)]},
 }
 
-# Values the paper leaves open (controllers/presets.py docstring, design/controllers.md §4, §6, §9).
+# Values the paper leaves open (the controllers/presets.py docstring says why each was chosen).
 CHOICES = {
     ("morin", "paper-sim"): {"reference_speed_mps": 5.0, "reference": "closest", "max_speed_mps": 50.0,
                              "max_yaw_rate_radps": 50.0},

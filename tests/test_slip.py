@@ -52,7 +52,7 @@ def test_turn_icrs_match_steady_coulomb_theory_with_resistance():
     t = r["theory"]
     assert _rel(r["y_left"], t["y_left"]) < 0.03
     assert _rel(r["y_right"], t["y_right"]) < 0.03
-    assert r["y_left"] < abs(r["y_right"])           # inner ICR moves in, outer moves out (track-model.md §6)
+    assert r["y_left"] < abs(r["y_right"])           # inner ICR moves in, outer moves out (Coulomb skid-steer theory)
 
 
 @pytest.mark.slow
@@ -95,7 +95,7 @@ def test_drawbar_slip_grows_with_load_as_janosi_predicts():
     assert slips[0] < slips[1] < slips[2]
     for r in runs:
         assert r["slip"] == pytest.approx(r["slip_janosi"], rel=0.15)
-    # Janosi slip is speed-independent (track-model.md §7.2)
+    # Janosi slip is speed-independent (steady j = |u| s/V: i = u/V for any V)
     fast = run_drawbar(plant, 4.0, 0.2 * weight)
     assert fast["slip"] == pytest.approx(runs[1]["slip"], rel=0.1)
 

@@ -5,7 +5,8 @@ Drives constant belt-speed manoeuvres (v_L, v_R) on flat ground of one material,
 (Martínez et al. 2005; ``tracksim_controllers.conventions.icr_from_twist``, inverse of paper eq. 1):
 y_L = (v_x − v_L)/ω, y_R = (v_x − v_R)/ω, x_c = −v_y/ω. Longitudinal slip per track: i = 1 − (v_x − ω y_track)/V.
 
-Theory (``track-model.md`` §6, §9): the steady Coulomb skid-steer balance on the model's own contact points,
+Theory (the quasi-static Coulomb theory of skid steering, Wong, *Theory of Ground Vehicles*, ch. 7, here on the
+model's own contact points instead of a uniform pressure): the steady Coulomb skid-steer balance on those points,
 measured normal loads N_i and per-pad friction μ_i, with the model's motion resistance, solved for (v_x, v_y, ω)
 with ``scipy.optimize.least_squares``:
 

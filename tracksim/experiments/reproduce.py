@@ -4,7 +4,7 @@ What is fixed by the paper: the ICR kinematic plant (eq. 1–2) with the ICRs of
 split with L = 2 m, the simulation gains and filter tunings of Appendix A (preset ``paper-sim``), k = 5 runs per
 cell and the cross-track mRMS/mSTD of eq. 72.
 
-What the paper leaves open (``design/controllers.md`` §9–10) is chosen by a :class:`Reconstruction`: the course
+What the paper leaves open is chosen by a :class:`Reconstruction`: the course
 of Figure 3 ("large curvatures", left and right turns), the reference speed v_r, the control period and how
 Morin's reference point is chosen. Several plausible reconstructions are defined in :data:`RECONSTRUCTIONS`;
 :func:`compare_reconstructions` runs them all, and :data:`DEFAULT_RECONSTRUCTION` is the one chosen by

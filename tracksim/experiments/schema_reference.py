@@ -36,7 +36,7 @@ BEGIN_MARKER = ("<!-- scenario-reference: begin (generated from tracksim/experim
                 "`make readme-reference`; edit the schema, not this part) -->")
 END_MARKER = "<!-- scenario-reference: end -->"
 
-#: Unit of a key without an interval unit, from its name's suffix (the naming convention of style.md).
+#: Unit of a key without an interval unit, from its name's suffix (config keys carry their unit: ``_m``, ``_s``…).
 _SUFFIX_UNITS = {"_m": "m", "_rad": "rad", "_s": "s", "_hz": "Hz", "_mps": "m/s", "_radps": "rad/s", "_pa": "Pa"}
 
 

@@ -9,7 +9,7 @@ Janosi–Hanamoto predictions).
 Tests (SI units; angles of slopes in degrees, as quoted):
 
 * ``pivot-icr`` (each material): left-track ICR y [m] of a (−1, 1) m/s pivot turn against the quasi-static Coulomb
-  balance on the model's own contact points, loads and friction (``track-model.md`` §9.1); 2 %.
+  balance on the model's own contact points, loads and friction (:mod:`.characterize`; Wong ch. 7); 2 %.
 * ``drawbar-slip`` (soils): straight-line slip at D/W = 0.1, 0.2, 0.3 at 2 m/s against Janosi–Hanamoto on the
   measured loads (Wong, *Theory of Ground Vehicles*, §2.5), after 8 s at the pull; 10 % of the prediction, at least
   0.05 percentage points (1 mm/s at 2 m/s) (the prediction assumes the steady shear profile j = i·s; the simulated

@@ -24,8 +24,8 @@ depths into the heightfield):
   i ∈ [0, 1] (K_s = 1 at no slip, 2 at 50 %, 4 for a track spinning in place) [transcribed from memory of the
   paper; not re-checked against the original]. It is applied as a softer virgin curve,
   p = (k_c/b + k_φ)(z/K_s)ⁿ, so the extra sinkage of a spinning track is also plastic and costs compaction work.
-* Sinkage develops with a first-order lag of ``lag_s`` and at most ``max_rate_mps`` (track-model.md §7.4:
-  "rate-limited so normal forces do not jump": a plastic soil keeps the sinkage of any momentary overload, such
+* Sinkage develops with a first-order lag of ``lag_s`` and at most ``max_rate_mps`` (rate-limited so that the
+  normal forces do not jump: a plastic soil keeps the sinkage of any momentary overload, such
   as the vehicle's own fall into a suddenly deeper rut); it does not change the final sinkage at rest nor, as
   long as a rut forms within the contact length, the compaction resistance (the telescoping sum only sees the
   final depth). The rate limit (0.5 m/s) must still let soil reach its sinkage within the front station's

@@ -1,4 +1,5 @@
-"""Terrain materials: Coulomb friction, motion resistance and Janosi–Hanamoto shear (``track-model.md`` §7–8).
+"""Terrain materials: Coulomb friction, motion resistance and Janosi–Hanamoto shear (Wong, *Theory of Ground
+Vehicles*, ch. 2), and Bekker pressure–sinkage parameters for deformable soil.
 
 How the MuJoCo plant uses a material under a contact station (``tracksim/mujoco_plant.py``):
 
@@ -72,7 +73,7 @@ MATERIALS: dict[str, Material] = {
             internal_friction_rad=math.atan(0.80), cohesion_pa=0.0, rgb=(0.62, 0.62, 0.60),
             source="μ: rubber on dry concrete 0.7–0.9 (Wong, Theory of Ground Vehicles, Table 1.1 tyre peak values) "
                    "[unverified transcription]; f_r: rubber-track rolling + internal losses on hard ground 0.02–0.05 "
-                   "(Wong ch. 3 / track-model.md §6) [unverified range]; K: rubber pad shear compliance, estimate.",
+                   "(Wong ch. 3) [unverified range]; K: rubber pad shear compliance, estimate.",
         ),
         Material(
             name="packed-dirt", friction=0.70, motion_resistance=0.05, janosi_k_m=0.010,
@@ -93,9 +94,9 @@ MATERIALS: dict[str, Material] = {
             source="φ = 28°, c = 1.04 kPa: Land Locomotion Lab dry sand (Wong Table 2.3, as transcribed in public "
                    "code tables); K ≈ 0.025 m typical for dry sand [unverified]; f_r calibrated so the pivot-turn "
                    "ICRs match the paper's field estimate |y| ≈ 1.3 m (README step 13); 0.05–0.1 is the realistic "
-                   "range for total track resistance on sand (track-model.md §8) [unverified]. Bekker n = 1.1, "
-                   "k_c = 0.99 kN/m^(n+1), k_φ = 1528.43 kN/m^(n+2): the same LLL dry-sand row of Wong Table 2.3 "
-                   "(track-model.md §8); unloading k₀ = 0, A_u = 503,000 kN/m⁴: Wong's repetitive-loading value "
+                   "range for total track resistance on sand [unverified estimate]. Bekker n = 1.1, "
+                   "k_c = 0.99 kN/m^(n+1), k_φ = 1528.43 kN/m^(n+2): the same LLL dry-sand row of Wong Table 2.3; "
+                   "unloading k₀ = 0, A_u = 503,000 kN/m⁴: Wong's repetitive-loading value "
                    "for LETE sand (Terramechanics and Off-Road Vehicle Engineering, ch. 2) [unverified "
                    "transcription].",
             bekker=BekkerSoil(n=1.1, k_c=0.99e3, k_phi=1528.43e3, unload_k0=0.0, unload_au=5.03e8),
@@ -105,9 +106,9 @@ MATERIALS: dict[str, Material] = {
             internal_friction_rad=math.radians(25.0), cohesion_pa=0.0, rgb=(0.88, 0.80, 0.58),
             source="φ ≈ 25°, c = 0 for loose dry sand (lower end of sand φ 25–35°) [unverified]; K ≈ 0.04 m "
                    "(softer than dry sand, estimate); f_r 0.13 within the 0.08–0.15 loose-sand range "
-                   "(track-model.md §6) [unverified range]: sinkage and bulldozing. Bekker n = 1.1, k_c = 0, "
+                   "[unverified range]: sinkage and bulldozing. Bekker n = 1.1, k_c = 0, "
                    "k_φ = 0.2 MN/m^(n+2): Chrono SCM's soft soil (SCMTerrain InitializeParametersAsSoft, "
-                   "track-model.md §8), used here for loose dry sand [the assignment is an estimate]; unloading "
+                   "projectchrono/chrono), used here for loose dry sand [the assignment is an estimate]; unloading "
                    "A_u as for dry sand [unverified transcription].",
             bekker=BekkerSoil(n=1.1, k_c=0.0, k_phi=0.2e6, unload_k0=0.0, unload_au=5.03e8),
         ),
@@ -115,7 +116,7 @@ MATERIALS: dict[str, Material] = {
             name="sandy-loam", friction=math.tan(math.radians(29.0)), motion_resistance=0.03, janosi_k_m=0.025,
             internal_friction_rad=math.radians(29.0), cohesion_pa=1.72e3, rgb=(0.55, 0.45, 0.33),
             source="Cohesive soft soil. Sandy loam at 15 % moisture, Land Locomotion Lab (Wong, Theory of Ground "
-                   "Vehicles, Table 2.3, as transcribed in public code tables; track-model.md §8): n = 0.7, "
+                   "Vehicles, Table 2.3, as transcribed in public code tables): n = 0.7, "
                    "k_c = 5.27 kN/m^(n+1), k_φ = 1515.04 kN/m^(n+2), c = 1.72 kPa, φ = 29°; unloading k₀ = 0, "
                    "A_u = 86,000 kN/m⁴: Wong's value for Rubicon sandy loam [unverified transcription]; "
                    "K = 0.025 m typical for sandy loam [estimate]; motion_resistance (used only where the terrain "

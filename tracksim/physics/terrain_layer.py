@@ -12,12 +12,13 @@ outputs over the period (``tracksim/physics/mujoco_plant.py`` calls it):
    velocity u_i, the Janosi–Hanamoto shear state j_i and the motion resistance, kept in named parts:
    the track's internal/rolling resistance (coefficient :attr:`TerrainLayer.track_resistance`) and the soil
    resistance (coefficient f_r of the material under the pad).
-3. **Friction** (``track-model.md`` §7.2): dj/dt = |u_i| − j_i |V|/s_i (s_i: distance behind the patch's leading
-   edge), integrated exactly over the period, then μ_i = μ_eff [f₀ + (1 − f₀)(1 − exp(−j_i/K))] to
+3. **Friction** (Janosi–Hanamoto shear as a per-pad friction state; Wong, *Theory of Ground Vehicles*, §2.5):
+   dj/dt = |u_i| − j_i |V|/s_i (s_i: distance behind the patch's leading edge; its steady state is Wong's
+   j = |u| s/V), integrated exactly over the period, then μ_i = μ_eff [f₀ + (1 − f₀)(1 − exp(−j_i/K))] to
    ``geom_friction``.
-4. **Resistance** (``track-model.md`` §7.1, made static): at each pad's contact point a MuJoCo actuator applies
-   F_i = clip(−k v_i, −F_max,i, F_max,i) along the chassis x axis (v_i: the contact point's longitudinal ground
-   speed; ``tracksim/physics/vehicle.py``); the layer writes F_max,i = (f_track + f_r,i) N_i to
+4. **Resistance** (motion resistance f_r N, Wong ch. 2; made static): at each pad's contact point a MuJoCo
+   actuator applies F_i = clip(−k v_i, −F_max,i, F_max,i) along the chassis x axis (v_i: the contact point's
+   longitudinal ground speed; ``tracksim/physics/vehicle.py``); the layer writes F_max,i = (f_track + f_r,i) N_i to
    ``actuator_forcerange``. implicitfast integrates the stiff k implicitly, so the resistance is a Coulomb-like
    force that holds a vehicle still up to F_max (it does not fade at low speed) and is stable at any k. The
    drawbar pull of experiments goes to the chassis ``xfrc_applied``.

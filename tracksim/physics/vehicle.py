@@ -1,6 +1,6 @@
 """The THEMIS-like tracked vehicle and its arena, built with ``dm_control.mjcf`` from one parameter set.
 
-Model (``design/track-model.md`` approach B): a rigid chassis on a free joint carries, per track, a row of
+Model: a rigid chassis on a free joint carries, per track, a row of
 ``stations_per_track`` suspended contact stations (vertical slide joint with a spring-damper, a small sphere pad)
 plus a front and a rear roller (idler/sprocket, cylinders raised ``roller_clearance_m`` above flat ground). The
 belt is not a body: the pads' surface moves with MuJoCo's ``geom/surfacevel`` (linear, −V along body x: the belt

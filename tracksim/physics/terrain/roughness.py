@@ -31,7 +31,8 @@ def fractal(
     i.e. a power spectral density ∝ f^(−β) (f the radial spatial frequency [1/m]), with every component of
     wavelength longer than ``wavelength_m`` (f < 1/wavelength_m) removed. The radially summed power then falls
     as f^(1−β) from its maximum at 1/wavelength_m, so ``wavelength_m`` is the dominant feature size (crest to crest)
-    and there are no longer hills. β ≈ 2.2 is rough, 2.6–3.0 rolling (``apis.md`` §4). The field is periodic over the
+    and there are no longer hills. β ≈ 2.2 is rough, 2.6–3.0 rolling hills (values of the
+    procedural-terrain practice this follows, not measured ground). The field is periodic over the
     FFT grid (n·cell) and has zero mean.
 
     **Amplitude meaning:** the heights are scaled so that their RMS (about the zero mean) is exactly
