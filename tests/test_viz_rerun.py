@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import logging
+import os
 import shutil
+import signal
 import socket
 import subprocess
 import time
@@ -249,8 +251,10 @@ def test_connect_streams_to_viewer_and_saves(tmp_path: Path) -> None:
     exe = shutil.which("rerun") or str(Path(__file__).parents[1] / ".venv/bin/rerun")
     port = _free_port()
     received = tmp_path / "received.rrd"
+    # its own session: the rerun entry point runs the viewer binary as a child, which the group kill below reaches
     server = subprocess.Popen([exe, "--bind", "127.0.0.1", "--port", str(port), "--save", str(received)],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={"CI": "true", "PATH": ""})
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={"CI": "true", "PATH": ""},
+                              start_new_session=True)
     try:
         deadline = time.monotonic() + 20.0
         while time.monotonic() < deadline:
@@ -264,7 +268,7 @@ def test_connect_streams_to_viewer_and_saves(tmp_path: Path) -> None:
             log.log_run(synthetic_run("adrc", 0, n=30))
         time.sleep(0.5)
     finally:
-        server.terminate()
+        os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=10)
     local_times = _sim_times_s(tmp_path / "local" / "recording.rrd", "/runs/adrc/run0/vehicle")
     assert len(local_times) == 30
