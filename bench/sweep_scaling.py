@@ -14,7 +14,10 @@ Wall time is what a parallel speed-up is about: on a shared machine the figure i
 got. The load average before and after is printed beside it, and, as a figure other users' load does not change,
 the CPU time each way (this process plus its workers): ``cpu_bound_speedup`` = 2 × CPU(1 worker) / CPU(2 workers)
 is the speed-up two idle cores would give if the runs split evenly (what the pool costs in extra CPU: its start-up,
-pickling, the parent's bookkeeping). Re-run on an idle machine for the wall figure of record. Usage:
+pickling, the parent's bookkeeping). ``worker_start_s`` is the wall time for a pool of 2 workers to start and import
+what a run needs, per start method (``fork`` from this process, which has imported it, against a ``forkserver``
+with and without the preloaded imports: what a pool would cost per sweep without the fork). Re-run on an idle machine
+for the wall figure of record. Usage:
 ``python bench/sweep_scaling.py [--seeds N] [--max-time S] [--repeats R] [--json FILE]``.
 """
 
@@ -79,6 +82,8 @@ def main() -> None:
                 print(f"repeat {repeat}: {workers} worker(s): {walls[workers][-1]:.1f} s wall, "
                       f"{cpus[workers][-1]:.1f} s CPU for {n_runs} runs (load {os.getloadavg()[0]:.1f})", flush=True)
     identical = all(t == tables[0] for t in tables)
+    start_up = worker_start_s()
+    print("pool of 2 workers started and imports done: " + ", ".join(f"{k} {v:.2f} s" for k, v in start_up.items()))
     ratios = [w1 / w2 for w1, w2 in zip(walls[1], walls[2], strict=True)]
     cpu_bound = [2.0 * c1 / c2 for c1, c2 in zip(cpus[1], cpus[2], strict=True)]
     result = {
@@ -86,6 +91,7 @@ def main() -> None:
         "cpu_1_worker_s": cpus[1], "cpu_2_workers_s": cpus[2],
         "speedup_2_workers": statistics.median(ratios), "speedups": ratios,
         "cpu_bound_speedup": statistics.median(cpu_bound), "tables_identical": identical,
+        "worker_start_s": start_up,
         "loadavg_before": load_before, "loadavg_after": os.getloadavg(), "cpus": os.cpu_count(),
     }
     print(f"speed-up with 2 workers: {result['speedup_2_workers']:.2f}× wall (median of "
@@ -94,6 +100,36 @@ def main() -> None:
           f"{result['loadavg_after'][0]:.1f} on {os.cpu_count()} CPUs")
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+
+
+def _import_run_modules(_: int) -> int:
+    import tracksim.core.sim  # noqa: F401
+    import tracksim.experiments.sweep  # noqa: F401
+    import tracksim.physics.mujoco_plant  # noqa: F401
+
+    return os.getpid()
+
+
+def worker_start_s() -> dict[str, float]:
+    """Wall time [s] of starting 2 workers that import the run modules, per start method."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tracksim.experiments.parallel import PRELOAD
+
+    times = {}
+    for label, method, preload in (("fork", "fork", False), ("forkserver+preload", "forkserver", True),
+                                   ("forkserver", "forkserver", False)):
+        context = multiprocessing.get_context(method)
+        context.set_forkserver_preload(list(PRELOAD) if preload else [])
+        start = time.perf_counter()
+        with ProcessPoolExecutor(2, mp_context=context) as pool:
+            list(pool.map(_import_run_modules, range(2)))
+        times[label] = time.perf_counter() - start
+        if method == "forkserver":  # a fresh server for the next variant
+            from multiprocessing import forkserver
+            forkserver._forkserver._stop()  # type: ignore[attr-defined]
+    return times
 
 
 def _cpu_s() -> float:

@@ -207,6 +207,14 @@ class MujocoPlant:
             raise RuntimeError("vehicle root body has no free joint")
         self._root_qpos = m.jnt_qposadr[root_joint]
         self._root_dof = m.jnt_dofadr[root_joint]
+        # Views into mjData read every control step (its arrays do not move for the life of the data): cheaper
+        # than MjData's attribute look-ups each time.
+        d = self._d
+        self._qpos, self._qvel = d.qpos, d.qvel
+        self._root_pose = d.qpos[self._root_qpos:self._root_qpos + 7]
+        self._root_twist = d.qvel[self._root_dof:self._root_dof + 6]
+        self._chassis_xmat = d.xmat[self._chassis_id]
+        self._warning_counts = d.warning.number[_WARNING_SLICE]
         self._susp_qpos = np.array([m.jnt_qposadr[m.joint(f"{ns}/susp_{s}{i}").id] for s in "LR" for i in range(n)])
         self._ground_id = m.geom("ground").id
         # geom id -> pad index (-1: not a pad), for vectorised contact bookkeeping.
@@ -452,15 +460,13 @@ class MujocoPlant:
 
     def state(self) -> PlantState:
         """Current true state (see module docstring for the frames)."""
-        d = self._d
-        q, dof = self._root_qpos, self._root_dof
-        x, y, z, qw, qx, qy, qz = d.qpos[q:q + 7].tolist()
-        r00, _, _, r10, _, _, r20, r21, r22 = d.xmat[self._chassis_id].tolist()
-        vx_w, vy_w, _, wx, wy, wz = d.qvel[dof:dof + 6].tolist()
+        x, y, z, qw, qx, qy, qz = self._root_pose.tolist()
+        r00, _, _, r10, _, _, r20, r21, r22 = self._chassis_xmat.tolist()
+        vx_w, vy_w, _, wx, wy, wz = self._root_twist.tolist()
         yaw = math.atan2(r10, r00)
         c, s = math.cos(yaw), math.sin(yaw)
         return PlantState(
-            time_s=float(d.time - self._time0),
+            time_s=float(self._d.time - self._time0),
             pose=np.array([x, y, yaw]),
             twist=np.array([c * vx_w + s * vy_w, -s * vx_w + c * vy_w, r20 * wx + r21 * wy + r22 * wz]),
             belt_speeds_mps=self._drive.speeds_mps,
@@ -572,29 +578,28 @@ class MujocoPlant:
 
     def _check_divergence(self) -> None:
         d = self._d
-        t = d.time - self._time0
-        if not (math.isfinite(d.qpos.sum()) and math.isfinite(d.qvel.sum())):
-            raise PlantDiverged(f"non-finite state at t = {t:.3f} s")
+        if not (math.isfinite(self._qpos.sum()) and math.isfinite(self._qvel.sum())):
+            raise PlantDiverged(f"non-finite state at t = {d.time - self._time0:.3f} s")
         # MuJoCo resets mjData itself when it meets NaN/huge qpos, qvel or qacc; its warning counters record it.
-        if d.warning.number[_WARNING_SLICE].any():
+        if any(self._warning_counts.tolist()):
             what = ", ".join(name for w, name in _INSTABILITY_WARNINGS if d.warning[w].number > 0)
             raise PlantDiverged(f"non-finite or exploding state ({what}; MuJoCo reset the simulation) "
                                 f"at t = {self._steps * self.timestep_s:.3f} s")
-        z_axis_up = d.xmat[self._chassis_id, 8]
+        z_axis_up = float(self._chassis_xmat[8])
         if z_axis_up < _COS_MAX_TILT:
             tilt = math.degrees(math.acos(max(-1.0, min(1.0, z_axis_up))))
-            raise PlantDiverged(f"rolled over: tilt {tilt:.0f}° > {math.degrees(MAX_TILT_RAD):.0f}° at t = {t:.3f} s")
+            raise PlantDiverged(f"rolled over: tilt {tilt:.0f}° > {math.degrees(MAX_TILT_RAD):.0f}° at "
+                                f"t = {d.time - self._time0:.3f} s")
         x, y, _, vx, vy, vz = self._root_xyz_v()
         if vx * vx + vy * vy + vz * vz > _MAX_SPEED_MPS ** 2:
             speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-            raise PlantDiverged(f"exploded: chassis speed {speed:.1f} m/s at t = {t:.3f} s")
+            raise PlantDiverged(f"exploded: chassis speed {speed:.1f} m/s at t = {d.time - self._time0:.3f} s")
         if self.terrain is not None and (abs(x) > self._inside_x_m or abs(y) > self._inside_y_m):
-            raise PlantDiverged(f"off the terrain edge at ({x:.1f}, {y:.1f}) m, t = {t:.3f} s")
+            raise PlantDiverged(f"off the terrain edge at ({x:.1f}, {y:.1f}) m, t = {d.time - self._time0:.3f} s")
 
     def _root_xyz_v(self) -> list[float]:
         """(x, y, z) [m] and world velocity (v_x, v_y, v_z) [m/s] of the chassis origin."""
-        q, dof = self._root_qpos, self._root_dof
-        return self._d.qpos[q:q + 3].tolist() + self._d.qvel[dof:dof + 3].tolist()
+        return self._root_pose[:3].tolist() + self._root_twist[:3].tolist()
 
 
 def _lookup(registry: Mapping[str, Material], name: str) -> Material:

@@ -228,6 +228,9 @@ class TerrainLayer:
                                                                            inv_behind[0 if fwd_r else 1]])
                             for fwd_l in (True, False) for fwd_r in (True, False)}
         self._no_resistance = np.zeros(n)
+        # One material everywhere: its f_r at every pad, built once (np.broadcast_to costs more than the maths).
+        self._uniform_resistance = np.full(n, self._fr[0])
+        self._uniform_resistance.setflags(write=False)
         self._drawbar_on = False
         self.soil = PadSoil.zeros(n)
 
@@ -345,7 +348,8 @@ class TerrainLayer:
                                          extend_m=self._extend)
             soil.sinkage_m, soil.compaction_n = pressed.depth_m, pressed.resistance_n
         soil.material_index, soil.load_n, soil.ground_speed_mps = idx, load, v_x
-        soil.resistance_coefficient = np.broadcast_to(fr, (n,))
+        # fr is one number when a single material covers the ground (with or without a deformable soil).
+        soil.resistance_coefficient = fr if isinstance(fr, np.ndarray) else self._uniform_resistance
         soil.slip_mps, soil.slip_speed_mps, soil.shear_m, soil.friction = (u_x, u_y), slip_speed, shear, friction
         soil.resistance_soil_n = fr * load
         if self._deform is not None:
