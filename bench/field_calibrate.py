@@ -9,9 +9,9 @@ Protocol (every candidate inside the documented plausible ranges of its sources;
    everywhere; for each group in turn keep the level that scores best; one pass (``--passes`` for more).
 2. Score of a candidate, from ``straight-1m`` (Table 4) only: the number of Table 4 cells inside the simulated
    5–95 % band, ties broken by the mean |log(field / median)| over the 12 cells (smaller is better). The
-   ``straight-2m`` replications are run beside it and their EKF estimates (HBZ's ICRs, ADRC's α̂3) reported, but
-   not scored: the variability sources are not meant to move them (they follow the soil's f_r, fixed in
-   ``tracksim/physics/materials.py``).
+   ``straight-2m`` experiment (Fig. 6–8) has no table to score; its EKF estimates (HBZ's ICRs, ADRC's α̂3) are in
+   the field check's ``details.csv`` and ``--ekf-study`` (the variability sources are not meant to move them:
+   they follow the soil's f_r, fixed in ``tracksim/physics/materials.py``).
 3. Prediction: the chosen candidate runs ``curved`` (Table 5) once, with the same seeds scheme; nothing is changed
    after looking at it. The ablation runs the chosen candidate with each source off in turn on all experiments.
 4. Everything is written to ``--out``: ``calibration.json`` (candidates, scores, choice, prediction, ablation) and
@@ -124,9 +124,13 @@ def calibrate(args: argparse.Namespace) -> dict[str, Any]:
     def evaluate(levels: dict[str, str]) -> tuple[int, float]:
         name = "-".join(f"{g}_{lv}" for g, lv in levels.items())
         if name not in tried:
-            document = _check(out, name, candidate(levels), ["straight-1m", "straight-2m"], args)
-            tried[name] = {"levels": dict(levels), "score": score(document["summary"]),
-                           "estimates_2m": _estimates(out, name)}
+            done = out / name / "field_check.json"
+            document = json.loads(done.read_text()) if done.exists() else None
+            if document is None or document["meta"]["replications"] != args.replications \
+                    or document["meta"]["status"] != "done" \
+                    or document["variability"]["overrides"] != candidate(levels):
+                document = _check(out, name, candidate(levels), ["straight-1m"], args)
+            tried[name] = {"levels": dict(levels), "score": score(document["summary"])}
             print(f"  {name}: Table 4 inside {tried[name]['score'][0]}/12, mean |log ratio| "
                   f"{tried[name]['score'][1]:.3f}", file=sys.stderr)
         inside, spread = tried[name]["score"]
@@ -134,7 +138,7 @@ def calibrate(args: argparse.Namespace) -> dict[str, Any]:
 
     best = evaluate(levels)
     for _ in range(args.passes):
-        for group in LEVELS:
+        for group in args.groups:
             for level in ("low", "high"):
                 trial = levels | {group: level}
                 result = evaluate(trial)
@@ -142,7 +146,7 @@ def calibrate(args: argparse.Namespace) -> dict[str, Any]:
                     best, levels = result, trial
     chosen = candidate(levels)
     print(f"chosen: {levels} (Table 4 inside {best[0]}/12)", file=sys.stderr)
-    prediction = _check(out, "prediction", chosen, ["curved"], args)["summary"]
+    prediction = _check(out, "prediction", chosen, ["curved"], args)["summary"] if args.prediction else {}
     ablation = {}
     if args.ablation:
         for source in fc.SOURCES:
@@ -152,7 +156,9 @@ def calibrate(args: argparse.Namespace) -> dict[str, Any]:
               "chosen": chosen, "candidates": tried, "prediction": prediction,
               "ablation": ablation}
     (out / "calibration.json").write_text(json.dumps(report, indent=2, default=str))
-    print(fc.format_summary(prediction))
+    print(json.dumps(chosen, indent=2))
+    if prediction:
+        print(fc.format_summary(prediction))
     return report
 
 
@@ -183,8 +189,12 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--jobs", type=int, default=None)
     parser.add_argument("--passes", type=int, default=1)
+    parser.add_argument("--groups", nargs="+", choices=list(LEVELS), default=list(LEVELS),
+                        help="source groups searched, in this order (default: all)")
     parser.add_argument("--max-time", type=float, default=None, help="cap on each run's simulated time [s]")
     parser.add_argument("--no-ablation", dest="ablation", action="store_false")
+    parser.add_argument("--no-prediction", dest="prediction", action="store_false",
+                        help="stop after choosing (predict with tracksim field-check once the scenarios carry it)")
     parser.add_argument("--ekf-study", action="store_true")
     args = parser.parse_args()
     if args.ekf_study:
