@@ -10,8 +10,8 @@ source file:
 * a constant off by one: 0, 1, 2 → ±1; any other number doubled
 * ``min`` ↔ ``max``, ``abs(x)`` → ``x``, ``math.sin`` ↔ ``math.cos``
 
-Not mutated: docstrings, type annotations, and parameter validation (``__post_init__``, ``check_real``/
-``check_choice`` and their calls, ``raise`` statements): input checking, covered by the schema tests, not maths.
+Not mutated: docstrings, type annotations, and parameter validation (``check_parameters``/``check_choice`` and
+their calls, ``raise`` statements): input checking, covered by the schema tests, not maths.
 
 Every mutant runs in a temporary copy of the package directories (the working tree is never touched), in a forked
 child of a process that has already imported numpy, scipy, filterpy and pytest (so a mutant costs its tests, not an
@@ -78,9 +78,9 @@ _BINOP_SWAPS: dict[type, list[type]] = {
 _SYMBOL = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!=", ast.Is: "is",
            ast.IsNot: "is not", ast.In: "in", ast.NotIn: "not in", ast.Add: "+", ast.Sub: "-", ast.Mult: "*",
            ast.Div: "/", ast.Pow: "**", ast.FloorDiv: "//", ast.Mod: "%"}
-_SKIPPED_CALLS = {"check_real", "check_choice"}
+_SKIPPED_CALLS = {"check_parameters", "check_choice"}
 #: Validation functions (input checking, not maths).
-_SKIPPED_FUNCTIONS = {"__post_init__", "check_real", "check_choice", "_interval"}
+_SKIPPED_FUNCTIONS = {"check_parameters", "check_choice"}
 
 
 @dataclass(frozen=True)

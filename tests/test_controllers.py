@@ -330,3 +330,76 @@ def test_adrc_estimates_outward_alpha3_in_closed_loop() -> None:
     assert result.status == "finished", result.reason
     alpha_3 = result.trajectory.diagnostics()["alpha_3"]
     np.testing.assert_allclose(alpha_3[len(alpha_3) // 2:], 0.2, atol=0.02)
+
+
+class QuarterArc:
+    """Left quarter circle of radius R from the origin heading +x to (R, R) heading +y (exact PathLike)."""
+
+    radius_m = 4.0
+
+    @property
+    def length_m(self) -> float:
+        return 0.5 * math.pi * self.radius_m
+
+    def pose_at(self, s_m: float) -> tuple[float, float, float]:
+        phi = min(max(s_m, 0.0), self.length_m) / self.radius_m
+        return self.radius_m * math.sin(phi), self.radius_m * (1.0 - math.cos(phi)), phi
+
+    def curvature_at(self, s_m: float) -> float:
+        return 1.0 / self.radius_m
+
+
+def test_morin_reference_beyond_the_ends_is_the_straight_extension() -> None:
+    """Behind the start and past the end the reference continues along the end tangent with zero curvature
+    (a vehicle that starts behind the path, or overshoots its end, is led onto the line, not to a clamped point)."""
+    from tracksim_controllers.morin import reference_pose
+
+    arc, r = QuarterArc(), QuarterArc.radius_m
+    assert reference_pose(arc, arc.length_m + 2.0) == pytest.approx((r, r + 2.0, 0.5 * math.pi, 0.0))
+    assert reference_pose(arc, -3.0) == pytest.approx((-3.0, 0.0, 0.0, 0.0))
+    inside = 0.5 * arc.length_m
+    assert reference_pose(arc, inside) == pytest.approx((*arc.pose_at(inside), 1.0 / r))
+    assert reference_pose(StraightX(10.0), 12.5) == pytest.approx((12.5, 0.0, 0.0, 0.0))
+
+
+def test_morin_projection_continues_beyond_both_ends() -> None:
+    """The arc length of a vehicle behind the start is negative (its distance behind), past the end L + distance;
+    inside, the plain closest point."""
+    from tracksim_controllers.morin import closest_arc_length, initial_projection
+
+    path = StraightX(10.0)
+    assert initial_projection(path, -3.0, 0.5) == pytest.approx(-3.0)
+    assert closest_arc_length(path, -2.0, -0.4, 0.0, 3.0) == pytest.approx(-2.0)
+    assert closest_arc_length(path, 13.0, 0.4, 10.0, 3.0) == pytest.approx(13.0)
+    assert closest_arc_length(path, 5.0, 0.4, 5.0, 3.0) == pytest.approx(5.0)
+    assert initial_projection(path, 0.0, 1.0) == pytest.approx(0.0)
+
+
+def test_morin_starting_behind_the_path_drives_onto_it_along_the_extension() -> None:
+    """Two metres behind the start, on the line: no turn, the reference speed, y_e = 0 and x_e = 0 (closest point
+    on the extension)."""
+    controller = MorinController(MorinParams(reference_speed_mps=1.0))
+    command = controller.compute(Observation(0.0, np.array([-2.0, 0.0, 0.0]), True, 0.0), StraightX(10.0), 0.02)
+    assert command.yaw_rate_radps == pytest.approx(0.0, abs=1e-12)
+    assert command.speed_mps == pytest.approx(1.0)
+    diag = controller.diagnostics()
+    assert diag["ref_s_m"] == pytest.approx(-2.0) and diag["cross_track_error_m"] == pytest.approx(0.0)
+
+
+def test_adrc_diagnostics_report_each_disturbance_estimate_and_its_clamp() -> None:
+    """alpha_i / beta_i are the EKF's components in order, alpha_i_clamped the values the law divides by."""
+    controller = AdrcController()
+    path = StraightX(50.0)
+    for k in range(30):
+        pose = np.array([0.1 * k, 0.3 + 0.01 * k, 0.05], dtype=float)
+        controller.compute(Observation(0.02 * k, pose, True, 0.2), path, 0.02)
+    controller.ekf.x[3:6, 0] = [0.05, 1.7, 9.0]  # one below alpha_min, one inside, one above alpha_max
+    controller.ekf.x[6:9, 0] = [0.1, -0.2, 0.3]
+    controller.compute(Observation(0.6, np.array([3.0, 0.6, 0.05]), False, 0.2), path, 0.02)
+    diag, p = controller.diagnostics(), controller.params
+    alpha, beta = controller.ekf.alpha, controller.ekf.beta
+    assert [diag[f"alpha_{i}"] for i in (1, 2, 3)] == pytest.approx(list(alpha))
+    assert [diag[f"beta_{i}"] for i in (1, 2, 3)] == pytest.approx(list(beta))
+    assert len(set(alpha)) == 3 and len(set(beta)) == 3
+    assert [diag[f"alpha_{i}_clamped"] for i in (1, 2, 3)] == pytest.approx(
+        [min(max(a, p.alpha_min), p.alpha_max) for a in alpha])
