@@ -338,6 +338,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-stage2", action="store_true", help="skip the Table 3 stage for stage-1 survivors")
     parser.add_argument("--list", action="store_true", help="only list the mutants")
     parser.add_argument("--json", type=Path, default=None, help="write every mutant's outcome to this file")
+    parser.add_argument("--survivors-of", type=Path, default=None, metavar="JSON",
+                        help="rerun only the survivors of an earlier --json report (after adding tests: a killed "
+                             "mutant stays killed when tests are only added)")
     args = parser.parse_args(argv)
     unknown = [f for f in args.files if f not in TARGETS]
     if unknown:
@@ -347,6 +350,11 @@ def main(argv: list[str] | None = None) -> int:
         found = [m for f in args.files for m in enumerate_mutants(f, sources[f])]
         if args.sample is not None:
             found = random.Random(args.seed).sample(found, min(args.sample, len(found)))
+        if args.survivors_of is not None:
+            earlier = json.loads(args.survivors_of.read_text())
+            rows = earlier["mutants"] if isinstance(earlier, dict) else earlier
+            wanted = {(r["path"], r["index"], r["change"]) for r in rows if r["outcome"] == "survived"}
+            found = [m for m in found if (m.path, m.index, m.change) in wanted]
         return found
 
     if args.list:
