@@ -303,6 +303,8 @@ def _controller_spec(file: str, name: str, tables: Any, gauge_m: float) -> Contr
     builtins = type(tables).model_fields
     if name in builtins:
         table = getattr(tables, name)
+        if table is None:  # only reachable from Python data: TOML has no null
+            raise ScenarioError(file, f"controllers.{name}", None, "must be a table")
         return ControllerSpec(name=name, preset=table.preset, overrides=table.overrides())
     table = tables.model_extra[name]
     ref = table.class_ref
