@@ -124,3 +124,12 @@ def test_as_navigated_measures_the_errors_of_the_measured_pose():
     np.testing.assert_allclose(navigated["heading_error_rad"], 0.1, atol=1e-9)
     np.testing.assert_allclose(navigated["s_m"], x, atol=1e-6)
     assert np.all(result.trajectory["cross_track_error_m"] == 0.2)  # the original is untouched
+
+
+def test_cli_bad_set_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "fc"
+    code = main(["field-check", "--set", "terrain.roughness.iso8608_class=Z", "--replications", "1", "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "terrain.roughness.iso8608_class" in err and '"Z"' in err
+    assert not out.exists()

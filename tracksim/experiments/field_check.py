@@ -295,10 +295,10 @@ def run_field_check(out_dir: str | FsPath, replications: int, first_replication:
     from tracksim.experiments.parallel import default_workers, run_parallel
     from tracksim.output.files import write_json, write_table_csv
 
-    out = FsPath(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     variability = dict(variability)
     effective = {name: variability_of(experiment_scenario(name, variability)) for name in experiments}  # validates
+    out = FsPath(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
     tasks = [(name, r, replication_seed(root_seed, name, r), variability, max_time_s, metrics_from)
              for r in range(first_replication, first_replication + replications) for name in experiments]
     rows: list[dict[str, Any]] = []
