@@ -370,6 +370,7 @@ def test_morin_projection_continues_beyond_both_ends() -> None:
     path = StraightX(10.0)
     assert initial_projection(path, -3.0, 0.5) == pytest.approx(-3.0)
     assert closest_arc_length(path, -2.0, -0.4, 0.0, 3.0) == pytest.approx(-2.0)
+    assert closest_arc_length(path, -0.4, 0.3, 0.0, 3.0) == pytest.approx(-0.4)  # a little behind is behind too
     assert closest_arc_length(path, 13.0, 0.4, 10.0, 3.0) == pytest.approx(13.0)
     assert closest_arc_length(path, 5.0, 0.4, 5.0, 3.0) == pytest.approx(5.0)
     assert initial_projection(path, 0.0, 1.0) == pytest.approx(0.0)

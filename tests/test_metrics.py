@@ -61,3 +61,13 @@ def test_backtracking_samples_are_ignored_and_diverged_runs_counted():
     row = summarize([_run(s, np.zeros(6)), _run(s[:3], np.ones(3), ok=False)], path)
     assert row["runs"] == 2 and row["finished"] == 1
     assert row["max_abs_cross_track_m"] == 1.0
+
+
+def test_two_samples_are_enough_for_a_grid_and_one_is_not():
+    """A run of two samples spans an arc-length interval (linear interpolation), one sample does not."""
+    path = Course.straight(10.0)
+    two = _run(np.array([0.0, 1.0]), np.array([0.2, 0.2]))
+    assert len(arc_length_grid([two.trajectory], path)) == 20
+    assert summarize([two], path)["cross_track_mrms_m"] == pytest.approx(0.2)
+    one = _run(np.array([0.5]), np.array([0.2]))
+    assert len(arc_length_grid([one.trajectory], path)) == 0
