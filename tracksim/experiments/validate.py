@@ -386,22 +386,25 @@ def _straight_resistance(plant: MujocoPlant, material: str, start_x_m: float = S
     return float(np.mean(resistance)), theory, {**inputs, "speed_mps": SOIL_SPEED_MPS}
 
 
+def _against_closed_form(name: str, material: str, outcome: tuple[float, float, dict[str, float]],
+                         relative_tolerance: float, units: str, criterion: str) -> list[TestResult]:
+    """One result: ``outcome`` = (measured, closed form, inputs) within ``relative_tolerance`` of the closed form."""
+    measured, theory, inputs = outcome
+    tol = relative_tolerance * theory
+    return [TestResult(name, material, inputs, measured, theory, tol, units, _within(measured, theory, tol), criterion)]
+
+
 def static_sinkage(material: str) -> list[TestResult]:
-    measured, theory, inputs = _static(_soil_plant(material), material)
-    tol = 0.1 * theory
-    return [TestResult("static-sinkage", material, inputs, measured, theory, tol, "m",
-                       _within(measured, theory, tol),
-                       "mean pad sinkage at rest within 10 % of Bekker's (p/(k_c/b + k_φ))^(1/n) at the measured "
-                       "mean track pressure")]
+    return _against_closed_form("static-sinkage", material, _static(_soil_plant(material), material), 0.1, "m",
+                                "mean pad sinkage at rest within 10 % of Bekker's (p/(k_c/b + k_φ))^(1/n) at the "
+                                "measured mean track pressure")
 
 
 def compaction_resistance(material: str) -> list[TestResult]:
-    measured, theory, inputs = _straight_resistance(_soil_plant(material), material)
-    tol = 0.2 * theory
-    return [TestResult("compaction-resistance", material, inputs, measured, theory, tol, "N",
-                       _within(measured, theory, tol),
-                       "steady soil resistance of both tracks at 1 m/s on fresh soil within 20 % of Bekker's "
-                       "2 b (k_c/b + k_φ) z₀^(n+1)/(n + 1) at the measured loads")]
+    return _against_closed_form("compaction-resistance", material,
+                                _straight_resistance(_soil_plant(material), material), 0.2, "N",
+                                "steady soil resistance of both tracks at 1 m/s on fresh soil within 20 % of Bekker's "
+                                "2 b (k_c/b + k_φ) z₀^(n+1)/(n + 1) at the measured loads")
 
 
 def multipass_resistance(material: str) -> list[TestResult]:
