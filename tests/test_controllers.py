@@ -404,3 +404,18 @@ def test_adrc_diagnostics_report_each_disturbance_estimate_and_its_clamp() -> No
     assert len(set(alpha)) == 3 and len(set(beta)) == 3
     assert [diag[f"alpha_{i}_clamped"] for i in (1, 2, 3)] == pytest.approx(
         [min(max(a, p.alpha_min), p.alpha_max) for a in alpha])
+
+
+def test_start_arc_length_finds_a_vehicle_placed_near_the_end_of_an_open_path() -> None:
+    """Placed 0.2 m before the end of a 10 m straight, the vehicle starts there (the whole-path search reaches the
+    end), not at the end of the first 5 m window."""
+    from tracksim_controllers.types import start_arc_length
+
+    assert start_arc_length(StraightX(10.0), 9.8, 0.3) == pytest.approx(9.8)
+    assert start_arc_length(StraightX(10.0), 1.5, 0.3) == pytest.approx(1.5)
+
+
+def test_invalid_parameter_rule_defaults_to_the_message() -> None:
+    error = InvalidParameter("k2: -1 must be > 0", key="k2", value=-1)
+    assert (error.key, error.value, error.rule) == ("k2", -1, "k2: -1 must be > 0")
+    assert InvalidParameter("x", rule="must be > 0").rule == "must be > 0"
