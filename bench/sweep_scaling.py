@@ -17,8 +17,14 @@ is the speed-up two idle cores would give if the runs split evenly (what the poo
 pickling, the parent's bookkeeping). ``worker_start_s`` is the wall time for a pool of 2 workers to start and import
 what a run needs, per start method (``fork`` from this process, which has imported it, against a ``forkserver``
 with and without the preloaded imports: what a pool would cost per sweep without the fork). Re-run on an idle machine
-for the wall figure of record. Usage:
-``python bench/sweep_scaling.py [--seeds N] [--max-time S] [--repeats R] [--json FILE]``.
+for the wall figure of record.
+
+The limit: what two workers can give on this machine at all. Adjacent to each pair of sweep measurements, the
+same compiled vehicle model is stepped by bare ``mj_step`` (no Python layer, nothing shared) for ``--ceiling-steps``
+steps in one forked process, then in two at once; ``host_ceiling_speedup`` = 2 × wall(one) / wall(both) is the
+speed-up of perfectly parallel MuJoCo work on these cores (2.0 on two idle physical cores; less where the
+virtual CPUs slow each other down), and ``efficiency_vs_host`` = the sweep's speed-up / that ceiling. Usage:
+``python bench/sweep_scaling.py [--seeds N] [--max-time S] [--repeats R] [--ceiling-steps N] [--json FILE]``.
 """
 
 from __future__ import annotations
@@ -34,7 +40,10 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
-from tracksim.experiments.runner import clear_caches  # noqa: E402
+import mujoco  # noqa: E402
+
+from tracksim.experiments.load import load_scenario  # noqa: E402
+from tracksim.experiments.runner import build_plant, clear_caches, initial_pose, scenario_world  # noqa: E402
 from tracksim.experiments.sweep import load_sweep, run_sweep  # noqa: E402
 from tracksim.experiments.sweep_results import results_columns, results_rows  # noqa: E402
 
@@ -60,16 +69,21 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=2)
     parser.add_argument("--max-time", type=float, default=30.0)
     parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--ceiling-steps", type=int, default=40000,
+                        help="mj_step calls per process in the host-ceiling measurement (default 40000)")
     parser.add_argument("--json", metavar="FILE")
     args = parser.parse_args()
     load_before = os.getloadavg()
     walls: dict[int, list[float]] = {1: [], 2: []}
     cpus: dict[int, list[float]] = {1: [], 2: []}
     tables = []
+    ceilings: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
         sweep = load_sweep(sweep_file(Path(tmp), args.seeds, args.max_time))
         n_runs = len(sweep.cells) * len(sweep.controllers) * sweep.seeds
         for repeat in range(args.repeats):
+            ceilings.append(host_ceiling_speedup(args.ceiling_steps))
+            print(f"repeat {repeat}: host ceiling (bare mj_step, 2 processes): {ceilings[-1]:.2f}×", flush=True)
             for workers in ((1, 2) if repeat % 2 == 0 else (2, 1)):
                 out = Path(tmp) / f"r{repeat}-w{workers}"
                 clear_caches()
@@ -91,15 +105,51 @@ def main() -> None:
         "cpu_1_worker_s": cpus[1], "cpu_2_workers_s": cpus[2],
         "speedup_2_workers": statistics.median(ratios), "speedups": ratios,
         "cpu_bound_speedup": statistics.median(cpu_bound), "tables_identical": identical,
+        "host_ceiling_speedup": statistics.median(ceilings), "host_ceiling_speedups": ceilings,
+        "efficiency_vs_host": statistics.median(ratios) / statistics.median(ceilings),
         "worker_start_s": start_up,
         "loadavg_before": load_before, "loadavg_after": os.getloadavg(), "cpus": os.cpu_count(),
     }
     print(f"speed-up with 2 workers: {result['speedup_2_workers']:.2f}× wall (median of "
-          f"{[round(r, 3) for r in ratios]}), {result['cpu_bound_speedup']:.2f}× from CPU time; "
+          f"{[round(r, 3) for r in ratios]}), {result['cpu_bound_speedup']:.2f}× from CPU time; host ceiling "
+          f"{result['host_ceiling_speedup']:.2f}× (median of {[round(c, 3) for c in ceilings]}), so "
+          f"{result['efficiency_vs_host']:.0%} of it; "
           f"tables identical: {identical}; load average before {load_before[0]:.1f}, after "
           f"{result['loadavg_after'][0]:.1f} on {os.cpu_count()} CPUs")
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+
+
+_barrier = None  # the ceiling's start line, inherited by the forked processes
+
+
+def _bare_steps(n_steps: int) -> tuple[float, float]:
+    """Step the sweep's compiled vehicle model ``n_steps`` times by bare ``mj_step`` once every process is ready;
+    returns (start, end) on the system-wide monotonic clock [s]."""
+    scenario = load_scenario(REPO / "scenarios" / "sand-straight-2m.toml")
+    world = scenario_world(scenario, scenario.seed)
+    plant = build_plant(scenario, world, scenario.seed)
+    plant.reset(initial_pose(scenario, world.course, scenario.seed))
+    plant.terrain_layer.set_belt_speeds(1.0, 1.0)
+    _barrier.wait()  # type: ignore[attr-defined]
+    start = time.perf_counter()
+    mujoco.mj_step(plant.model, plant.data, nstep=n_steps)
+    return start, time.perf_counter()
+
+
+def host_ceiling_speedup(n_steps: int) -> float:
+    """2 × wall(one process) / wall(two at once) of the same bare ``mj_step`` work: this machine's parallel limit."""
+    import multiprocessing
+
+    global _barrier
+    context = multiprocessing.get_context("fork")
+    walls = {}
+    for processes in (1, 2):
+        _barrier = context.Barrier(processes)
+        with context.Pool(processes) as pool:
+            spans = pool.map(_bare_steps, [n_steps] * processes)
+        walls[processes] = max(end for _, end in spans) - min(start for start, _ in spans)
+    return 2.0 * walls[1] / walls[2]
 
 
 def _import_run_modules(_: int) -> int:
