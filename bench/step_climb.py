@@ -14,6 +14,7 @@ The vehicle class is expected to stop at about its idler top (roller clearance +
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 
@@ -24,15 +25,16 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 
 from tracksim.physics import terrain as T  # noqa: E402
 from tracksim.physics.mujoco_plant import MujocoPlant  # noqa: E402
-from tracksim.physics.vehicle import THEMIS  # noqa: E402
+from tracksim.physics.vehicle import THEMIS, VehicleParams  # noqa: E402
 
 FACE_X_M = 3.0
 
 
-def climb(material: str, speed_mps: float, height_m: float) -> dict[str, float | bool | str]:
+def climb(material: str, speed_mps: float, height_m: float, vehicle: VehicleParams = THEMIS
+          ) -> dict[str, float | bool | str]:
     """One approach to a ``height_m`` [m] step on ``material`` at ``speed_mps`` [m/s]."""
     ter = T.with_step(T.flat(half_size_m=(15.0, 6.0), resolution=(601, 49), material=material), height_m, FACE_X_M)
-    plant = MujocoPlant(ter)
+    plant = MujocoPlant(ter, vehicle=vehicle)
     plant.reset((-1.0, 0.0, 0.0))
     m, d = plant.model, plant.data
     idlers = {m.geom("themis/roller_fL").id: 0, m.geom("themis/roller_fR").id: 1}
@@ -71,15 +73,20 @@ def main() -> None:
     parser.add_argument("--material", action="append", help="default: dry-sand")
     parser.add_argument("--speed", type=float, action="append", help="approach speed [m/s]; default 1 and 2")
     parser.add_argument("--height", type=float, action="append", help="step height [m]; default 0.45 … 0.6")
+    parser.add_argument("--max-track-force", type=float, metavar="N",
+                        help="the drive-force limit per track [N] (default: the vehicle's; inf: none)")
     parser.add_argument("--json", metavar="FILE")
     args = parser.parse_args()
+    vehicle = THEMIS if args.max_track_force is None else dataclasses.replace(
+        THEMIS, drive=dataclasses.replace(THEMIS.drive, max_force_n=args.max_track_force))
+    print(f"drive-force limit {vehicle.drive.max_force_n:.0f} N per track")
     idler_top = THEMIS.roller_clearance_m + 2.0 * THEMIS.roller_radius_m
     print(f"idler top {idler_top:.2f} m above flat ground; face at x = {FACE_X_M} m")
     rows = []
     for material in args.material or ["dry-sand"]:
         for speed in args.speed or [1.0, 2.0]:
             for height in args.height or [0.45, 0.5, 0.55, 0.6]:
-                row = climb(material, speed, height)
+                row = climb(material, speed, height, vehicle)
                 rows.append(row)
                 edge = "never" if row["edge_contact_s"] is None else f"{row['edge_contact_s']:.2f} s"
                 print(f"{material:12s} {speed:4.1f} m/s  step {height:.2f} m: "
@@ -90,7 +97,8 @@ def main() -> None:
                       f"edge top touched: {edge}", flush=True)
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump({"idler_top_m": idler_top, "face_x_m": FACE_X_M, "runs": rows}, fh, indent=2)
+            json.dump({"idler_top_m": idler_top, "face_x_m": FACE_X_M,
+                       "max_track_force_n": vehicle.drive.max_force_n, "runs": rows}, fh, indent=2)
 
 
 if __name__ == "__main__":

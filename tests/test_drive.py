@@ -73,3 +73,77 @@ def test_the_same_generator_state_gives_the_same_drive_and_a_different_one_does_
     assert belt_speeds(5) != belt_speeds(6)
     # errors switched off draw nothing and need no generator
     assert TrackDrive(PARAMS, DriveErrors(), None).errors is None
+
+
+# ---------------------------------------------------------------------------------------------- drive-force limit
+LIMITED = DriveParams(max_speed_mps=5.0, max_accel_mps2=2.0, time_constant_s=0.2, max_force_n=6000.0,
+                      belt_mass_kg=150.0)
+
+
+def test_below_the_force_limit_the_drive_is_exactly_the_speed_law() -> None:
+    free, limited = TrackDrive(LIMITED), TrackDrive(LIMITED)
+    for k in range(40):
+        cmd = (2.0 - 0.1 * k, -1.0 + 0.07 * k)
+        # traction + slope·Δv + m_b·Δv/Δt stays under 6 kN: 5 kN at most, slope 1e4 N s/m, ramps of 0.04 m/s/step
+        expected = free.update(*cmd, 0.02)
+        assert limited.update(*cmd, 0.02, (5000.0, -4800.0), (1e4, 1e4)) == expected
+        assert not limited.force_limited
+
+
+def test_a_saturated_motor_decelerates_the_belt_at_the_force_balance() -> None:
+    # Constant traction 9 kN (slope 0, a sliding contact) against a 6 kN motor: m_b dv/dt = 6 kN − 9 kN exactly.
+    drive = TrackDrive(LIMITED)
+    drive.reset(1.0, -1.0)
+    dt = 0.002
+    for step in range(1, 51):
+        v_left, v_right = drive.update(1.0, -1.0, dt, (9000.0, -9000.0))
+        assert drive.force_limited
+        assert v_left == pytest.approx(1.0 - step * dt * 3000.0 / 150.0, abs=1e-12)
+        assert v_right == pytest.approx(-v_left, abs=1e-12)            # reverse: the mirror image
+
+
+def test_a_stiff_contact_settles_the_belt_where_the_traction_equals_the_limit_without_oscillating() -> None:
+    """A sticking contact: F(v) = b (v − v₀) with b = 5·10⁵ N s/m (Δt b / m_b ≈ 7: an explicit Euler step of the
+    belt's dynamics would oscillate and diverge). The linearly implicit update with the slope converges
+    monotonically to F = F_max, i.e. v* = v₀ + F_max/b, and the motor holds it there."""
+    b, v0, dt = 5e5, 0.2, 0.002
+    drive = TrackDrive(LIMITED)
+    drive.reset(1.0, 1.0)
+    v_star = v0 + LIMITED.max_force_n / b
+    previous = 1.0
+    for _ in range(200):
+        v = drive.speeds_mps[0]
+        v_new, _ = drive.update(1.0, 1.0, dt, (b * (v - v0), b * (drive.speeds_mps[1] - v0)), (b, b))
+        assert v_star - 1e-9 <= v_new <= previous + 1e-12                 # monotone, never below v*
+        previous = v_new
+    assert previous == pytest.approx(v_star, rel=1e-6)
+    # the explicit step (no slope) overshoots below v* at once: the reason for the implicit form
+    explicit = TrackDrive(LIMITED)
+    explicit.reset(1.0, 1.0)
+    v_explicit, _ = explicit.update(1.0, 1.0, dt, (b * (1.0 - v0),) * 2)
+    assert v_explicit < v0
+
+
+def test_the_speed_loop_does_not_wind_up_while_the_motor_is_saturated() -> None:
+    # Stalled at 0.2 m/s by the limit, then released: the lag starts from 0.2 m/s, not from where an unlimited
+    # speed loop would have got to (1 m/s).
+    b = 1e6                                           # a sticking contact whose traction reaches F_max at 0.2 m/s
+    v0 = 0.2 - LIMITED.max_force_n / b
+    drive = TrackDrive(LIMITED)
+    drive.reset(0.2, 0.2)
+    for _ in range(100):
+        v = drive.speeds_mps
+        drive.update(1.0, 1.0, 0.002, (b * (v[0] - v0), b * (v[1] - v0)), (b, b))
+        assert drive.force_limited
+    v_held = drive.speeds_mps[0]
+    assert v_held == pytest.approx(0.2, abs=1e-6)
+    released = drive.update(1.0, 1.0, 0.1)
+    assert released[0] == pytest.approx(lag_rate_limited_step(v_held, 1.0, 0.1, 0.2, 2.0), abs=1e-12)
+
+
+def test_drive_params_reject_a_non_positive_force_limit_or_belt_mass() -> None:
+    with pytest.raises(ValueError, match="max_force_n"):
+        DriveParams(max_force_n=0.0)
+    with pytest.raises(ValueError, match="belt_mass_kg"):
+        DriveParams(belt_mass_kg=-1.0)
+    assert DriveParams(max_force_n=math.inf).max_force_n == math.inf

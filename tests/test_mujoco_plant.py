@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import mujoco
@@ -119,7 +120,9 @@ def test_60_s_at_5_mps_over_rough_terrain_and_up_a_15_degree_slope():
         max_speed = max(max_speed, float(np.linalg.norm(plant.data.qvel[:3])))
         max_tilt = max(max_tilt, math.acos(min(1.0, plant.data.xmat[plant.chassis_body_id][8])))
     assert np.all(np.isfinite(plant.data.qpos))
-    assert state.pose[0] > 60.0 and state.z_m > 5.0          # crossed the rough part and climbed the ramp
+    # crossed the rough part and climbed the ramp (x 0 … 20 m, 5.4 m up); the drive-force limit slows it on the
+    # bumps its idlers hit at 5 m/s, so it gets about 50 m, not the 78 m of an unlimited (kinematic) belt
+    assert state.pose[0] > 25.0 and state.z_m > 5.0
     assert max_speed < 7.0                                    # no explosion: never much above the belt speed
     assert math.degrees(max_tilt) < 40.0
 
@@ -186,18 +189,60 @@ def test_belts_follow_the_drive_over_the_simulated_time_and_splitting_a_call_cha
 
 @pytest.mark.slow
 def test_a_step_well_above_the_idler_stops_the_vehicle_at_its_hull_and_a_low_step_is_climbed():
-    # A near-vertical face (0.05 m cells: 85°) on dry sand. A step above the idler top (0.49 m) meets the collision
-    # hull, whose front face is flush with the idler's: 0.7 m stops the vehicle at the face (before the hull, it
-    # drove through such edges); 0.15 m is climbed on the driven idler. Approached at 1 m/s, 0.55 m (above the
-    # idler top) stops it too: the driven idler alone cannot walk up the face at μ = 0.61 (at 2 m/s its impact
-    # kicks the nose over 0.55 m, not over 0.6 m: README "The 3D plant").
-    front = THEMIS.roller_x_m + THEMIS.roller_radius_m
-    for height, speed, climbed in ((0.15, 2.0, True), (0.7, 2.0, False), (0.55, 1.0, False)):
-        ter = T.with_step(T.flat(half_size_m=(15.0, 6.0), resolution=(601, 49), material="dry-sand"), height, 3.0)
+    # A near-vertical face (0.05 m cells: 85°). A step above the idler top (0.49 m) meets the collision hull, whose
+    # front face is flush with the idler's: 0.7 m stops the vehicle at the face (before the hull, it drove through
+    # such edges); 0.15 m is climbed on the driven idler. 0.55 m stops it at 1 and 2 m/s, on dry sand and on
+    # concrete: the idler can only walk up the face on its friction, which the drive-force limit bounds (before
+    # the limit, a kinematic belt pushed with any force: the 2 m/s impact kicked the nose over 0.55 m and concrete's
+    # μ = 0.8 walked it up at 1 m/s; README "The 3D plant").
+    for material, height, speed, climbed in (("dry-sand", 0.15, 2.0, True), ("dry-sand", 0.7, 2.0, False),
+                                             ("dry-sand", 0.55, 1.0, False), ("dry-sand", 0.55, 2.0, False),
+                                             ("concrete", 0.55, 1.0, False)):
+        ter = T.with_step(T.flat(half_size_m=(15.0, 6.0), resolution=(601, 49), material=material), height, 3.0)
         plant = MujocoPlant(ter)
         plant.reset((-1.0, 0.0, 0.0))
         state = plant.step(speed, speed, 4.0 + 2.0 / speed)
-        assert (state.z_m > THEMIS.com_height_m + height - 0.05) == climbed, (height, state.pose, state.z_m)
+        assert (state.z_m > THEMIS.com_height_m + height - 0.05) == climbed, (material, height, speed, state.z_m)
         if not climbed:
-            assert state.pose[0] + front < 3.0 + 0.03            # stopped at the face, not through it
-            assert abs(state.twist[0]) < 0.15 and state.z_m < THEMIS.com_height_m + 0.1
+            assert abs(state.twist[0]) < 0.15 and state.z_m < THEMIS.com_height_m + 0.35
+            # stopped at the face or with the idlers lifted onto its edge, never through it
+            for idler in ("themis/roller_fL", "themis/roller_fR"):
+                x, _, z = plant.data.geom_xpos[plant.model.geom(idler).id]
+                assert x + THEMIS.roller_radius_m < 3.0 + 0.03 or z - THEMIS.roller_radius_m > height - 0.03, \
+                    (material, height, speed, x, z)
+
+
+@pytest.mark.slow
+def test_belt_traction_balances_the_motion_resistance_and_a_drawbar_pull():
+    # Steady 1 m/s on flat dry sand: what the belts deliver is what the motion resistance takes (Σ F_resist), and
+    # with a 3 kN drawbar pull that plus 3 kN; a wrong sign, direction or friction row breaks the balance.
+    plant = MujocoPlant(None, material="dry-sand")
+    plant.reset((0.0, 0.0, 0.0))
+    plant.step(1.0, 1.0, 3.0)
+    layer = plant.terrain_layer
+    left, right = layer.belt_traction_n()
+    assert left == pytest.approx(right, rel=1e-3)
+    assert left + right == pytest.approx(-layer.resistance_forces_n().sum(), rel=5e-3)
+    plant.drawbar_force_n = 3000.0
+    plant.step(1.0, 1.0, 4.0)
+    traction, resistance = [], []
+    for _ in range(25):
+        plant.step(1.0, 1.0, 0.02)
+        traction.append(sum(layer.belt_traction_n()))
+        resistance.append(-layer.resistance_forces_n().sum())
+    assert np.mean(traction) == pytest.approx(3000.0 + np.mean(resistance), rel=5e-3)
+
+
+@pytest.mark.slow
+def test_below_the_drive_force_limit_the_plant_is_exactly_that_of_an_unlimited_drive():
+    # Accelerating, turning and braking on flat dry sand stays below 6.4 kN per belt: the limit only watches.
+    unlimited = dataclasses.replace(THEMIS, drive=dataclasses.replace(THEMIS.drive, max_force_n=math.inf))
+    plants = [MujocoPlant(None, material="dry-sand"), MujocoPlant(None, material="dry-sand", vehicle=unlimited)]
+    states = [[], []]
+    for plant, log in zip(plants, states, strict=True):
+        plant.reset((0.0, 0.0, 0.0))
+        for cmd in [(1.5, 1.5)] * 60 + [(1.8, 0.6)] * 60 + [(0.0, 0.0)] * 30:
+            state = plant.step(*cmd, 0.02)
+            log.append(np.concatenate([state.pose, state.twist, state.belt_speeds_mps]))
+    assert THEMIS.drive.max_force_n == 6400.0
+    assert np.array_equal(np.array(states[0]), np.array(states[1]))

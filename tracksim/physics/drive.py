@@ -9,6 +9,18 @@ For a command held over a step the update is exact (closed form), so the result 
 interval is split: while |u − v| > a_max τ the belt ramps at a_max, then the error decays as exp(−t/τ).
 The actual belt speeds are what the plant reports as the "measured track speeds" (encoders) for the EKFs.
 
+**Drive-force limit** (a torque-limited motor; ``max_force_n`` F_max per track, ``belt_mass_kg`` m_b the belt's and
+drivetrain's inertia reflected to the belt): the speed law above is what the drive's speed loop asks for; the
+motor delivers it only while the force that takes, F_m = F(v_lag) + m_b (v_lag − v)/Δt, is within ±F_max, where
+F(v) is the traction the ground and obstacles take from the belt at belt speed v (the plant measures it from the
+contact forces, with its slope b = ∂F/∂v, by evaluating MuJoCo's constraint forces at v and at v + δ). Beyond it
+the motor saturates and the belt obeys its own dynamics, m_b dv/dt = ±F_max − F(v), integrated linearly implicitly,
+v⁺ = v + Δt (±F_max − F(v))/(m_b + Δt b): the traction of a sticking contact rises steeply with belt speed (b of
+order 10⁵–10⁶ N s/m), which an explicit step would turn into an oscillation. So a belt that meets more resistance
+than its motor can give slows down and stalls instead of pushing with any force it needs (a kinematic belt would).
+The speed loop does not wind up: the lag continues from the actual speed. Below the limit the update is exactly
+the speed law (the limit changes nothing).
+
 State: belt speeds (v_L, v_R) [m/s]. Input: commanded (v_L, v_R) [m/s]. Parameters: :class:`DriveParams`.
 
 Drive imperfections (:class:`DriveErrors`, off by default; field variability, not a property of the vehicle):
@@ -43,17 +55,23 @@ class DriveParams:
         max_speed_mps: Belt speed limit [m/s].
         max_accel_mps2: Belt acceleration limit [m/s²].
         time_constant_s: First-order lag time constant τ [s].
+        max_force_n: Largest tractive force the motor can put through one belt, F_max [N] (inf: no limit).
+        belt_mass_kg: Inertia of one belt and its drivetrain reflected to the belt, m_b [kg].
     """
 
     max_speed_mps: float = 5.56
     max_accel_mps2: float = 2.0
     time_constant_s: float = 0.15
+    max_force_n: float = math.inf
+    belt_mass_kg: float = 150.0
 
     def __post_init__(self) -> None:
-        for name in ("max_speed_mps", "max_accel_mps2", "time_constant_s"):
+        for name in ("max_speed_mps", "max_accel_mps2", "time_constant_s", "belt_mass_kg"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"DriveParams.{name} must be a finite number > 0, got {value!r}")
+        if not self.max_force_n > 0.0:
+            raise ValueError(f"DriveParams.max_force_n must be > 0 (inf: no limit), got {self.max_force_n!r}")
 
 
 @dataclass(frozen=True)
@@ -106,13 +124,16 @@ class TrackDrive:
         if self.errors is not None and self.errors.gain_error_sigma > 0.0 and rng is None:
             raise ValueError("rng: None is invalid with gain_error_sigma > 0 (must be a numpy.random.Generator)")
         self._rng = rng
-        self._speeds = np.zeros(2)
+        self._speeds = [0.0, 0.0]        # a list: two floats read and written every layer period
         self._gain_error = np.zeros(2)
+        #: Whether the last update saturated the motor on either track (the drive-force limit acted).
+        self.force_limited = False
 
     def reset(self, v_left_mps: float = 0.0, v_right_mps: float = 0.0) -> None:
         """Set the belt speeds [m/s] (clipped to the speed limit) and draw new gain errors."""
         limit = self.params.max_speed_mps
-        self._speeds[:] = np.clip([v_left_mps, v_right_mps], -limit, limit)
+        self._speeds = [min(max(float(v), -limit), limit) for v in (v_left_mps, v_right_mps)]
+        self.force_limited = False
         if self.errors is not None and self.errors.gain_error_sigma > 0.0:
             self._gain_error = self._rng.standard_normal(2) * self.errors.gain_error_sigma  # type: ignore[union-attr]
 
@@ -124,24 +145,41 @@ class TrackDrive:
     @property
     def speeds_mps(self) -> tuple[float, float]:
         """Actual belt speeds (v_L, v_R) [m/s]."""
-        return float(self._speeds[0]), float(self._speeds[1])
+        return self._speeds[0], self._speeds[1]
 
-    def update(self, cmd_left_mps: float, cmd_right_mps: float, dt_s: float) -> tuple[float, float]:
-        """Advance by ``dt_s`` [s] under held commands [m/s]; return the new belt speeds [m/s]."""
+    def update(self, cmd_left_mps: float, cmd_right_mps: float, dt_s: float,
+               traction_n: tuple[float, float] | None = None,
+               traction_slope_nspm: tuple[float, float] = (0.0, 0.0)) -> tuple[float, float]:
+        """Advance by ``dt_s`` [s] under held commands [m/s]; return the new belt speeds [m/s].
+
+        ``traction_n``: the force (F_L, F_R) [N] each belt delivers to the ground and obstacles at its present
+        speed (positive: driving the vehicle forward), for the drive-force limit; None: the limit is not checked
+        (the caller knows it cannot act). ``traction_slope_nspm``: ∂F/∂v of each belt [N s/m] (module docstring)."""
         p = self.params
         if not (dt_s >= 0.0):
             raise ValueError(f"dt_s must be >= 0, got {dt_s!r}")
         errors = self.errors
+        limited = False
         if errors is not None and errors.gain_error_sigma > 0.0 and dt_s > 0.0:
             phi = math.exp(-dt_s / errors.gain_error_correlation_s)
             self._gain_error = (phi * self._gain_error + errors.gain_error_sigma * math.sqrt(1.0 - phi * phi)
                                 * self._rng.standard_normal(2))  # type: ignore[union-attr]
+        speeds = self._speeds
         for i, cmd in enumerate((cmd_left_mps, cmd_right_mps)):
             if not math.isfinite(cmd):
                 raise ValueError(f"track speed command must be finite, got {cmd!r}")
             if errors is not None:
                 cmd = 0.0 if abs(cmd) < errors.dead_band_mps else cmd * (1.0 + self._gain_error[i])
             target = min(max(cmd, -p.max_speed_mps), p.max_speed_mps)
-            self._speeds[i] = lag_rate_limited_step(float(self._speeds[i]), target, dt_s, p.time_constant_s,
-                                                    p.max_accel_mps2)
-        return self.speeds_mps
+            before = speeds[i]
+            after = lag_rate_limited_step(before, target, dt_s, p.time_constant_s, p.max_accel_mps2)
+            if traction_n is not None and dt_s > 0.0:
+                slope = max(traction_slope_nspm[i], 0.0)
+                motor_n = traction_n[i] + slope * (after - before) + p.belt_mass_kg * (after - before) / dt_s
+                if abs(motor_n) > p.max_force_n:
+                    after = before + dt_s * (math.copysign(p.max_force_n, motor_n) - traction_n[i]) / (
+                        p.belt_mass_kg + dt_s * slope)
+                    limited = True
+            speeds[i] = float(after)
+        self.force_limited = limited
+        return speeds[0], speeds[1]

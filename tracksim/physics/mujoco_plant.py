@@ -57,6 +57,10 @@ _INSTABILITY_WARNINGS = ((mujoco.mjtWarning.mjWARN_BADQPOS, "bad qpos"), (mujoco
 _WARNING_SLICE = slice(min(int(w) for w, _ in _INSTABILITY_WARNINGS), max(int(w) for w, _ in _INSTABILITY_WARNINGS) + 1)
 #: Within one long step() call the divergence check runs every this many layer periods (and always at its end).
 _CHECK_EVERY_LAYERS = 10
+#: The drive-force limit's belt dynamics start when a belt's measured traction exceeds this fraction of F_max
+#: (the margin covers the belt's own inertia force m_b a ≤ 150 kg × 2 m/s², 5 % of the limit; from then on each
+#: step checks the motor's force exactly).
+_LIMIT_ENGAGE_FRACTION = 0.9
 _COS_MAX_TILT = math.cos(MAX_TILT_RAD)
 #: A chassis faster than this has exploded [m/s].
 _MAX_SPEED_MPS = 20.0
@@ -274,15 +278,19 @@ class MujocoPlant:
                                    roller_ids=np.concatenate([self._roller_ids["L"], self._roller_ids["R"]]),
                                    hull_id=m.geom(f"{ns}/hull_collision").id,
                                    chassis_id=self._chassis_id, root_dof=self._root_dof, load_sensor_adr=load_adr,
+                                   roller_load_sensor_adr=np.array([m.sensor_adr[m.sensor(f"{ns}/load_roller_{e}{s}").id]
+                                                                    for s in "LR" for e in "fr"]),
                                    resistance_actuator_ids=resist_ids, terrain=terrain, material_friction=mu,
                                    material_resistance=layer_fr, material_janosi_k_m=self._mat_k,
                                    janosi=self.janosi, soil=soil, track_resistance=track_resistance,
                                    deformation=self.deformation,
-                                   soil_every=max(1, round(soil_period_s / self.layer_period_s)))
+                                   soil_every=max(1, round(soil_period_s / self.layer_period_s)),
+                                   belt_force_limit_n=vehicle.drive.max_force_n)
         self._time0 = 0.0
         self._steps = 0              # physics steps since reset
         self._requested_s = 0.0      # simulated time requested since reset (sum of step durations) [s]
         self._phase = 0              # physics steps into the current layer period
+        self._belts_limited = False  # whether the drive-force limit acts (the belts' own dynamics)
         self._fresh_soil_pending = True
         self.reset(np.zeros(3))
         # The vehicle settled at the origin here; with kept ruts the first reset still starts on fresh soil.
@@ -364,6 +372,7 @@ class MujocoPlant:
         m, d = self._m, self._d
         mujoco.mj_resetData(m, d)
         self._drive.reset()
+        self._belts_limited = False
         self._layer.reset()
         if self.deformation is not None and (not self.keep_ruts or self._fresh_soil_pending):
             self.deformation.reset()
@@ -441,16 +450,33 @@ class MujocoPlant:
         self._requested_s += duration_s
         remaining = round(self._requested_s / self.timestep_s) - self._steps
         per_layer, dt = self._layer_steps, self.timestep_s
+        limit_n = self._drive.params.max_force_n
+        limited_drive = math.isfinite(limit_n)
         layers = 0
         while remaining > 0:
-            n = min(remaining, per_layer - self._phase)
-            mujoco.mj_step(m, d, nstep=n)
+            if self._belts_limited:
+                # The drive-force limit acts: the belts follow their own dynamics, one physics step at a time,
+                # from the traction and its slope at the present state (TrackDrive; exactly the speed law as soon
+                # as the motor can deliver it again).
+                traction, slope = layer.belt_traction_slope()
+                v_left, v_right = drive.update(v_left_mps, v_right_mps, dt, traction, slope)
+                self._belts_limited = drive.force_limited
+                layer.set_belt_speeds(v_left, v_right)
+                mujoco.mj_step(m, d)
+                n = 1
+            else:
+                n = min(remaining, per_layer - self._phase)
+                mujoco.mj_step(m, d, nstep=n)
+                v_left, v_right = drive.update(v_left_mps, v_right_mps, n * dt)
             remaining -= n
             self._steps += n
             self._phase += n
-            v_left, v_right = drive.update(v_left_mps, v_right_mps, n * dt)
             if self._phase == per_layer:
                 layer.update(v_left, v_right, self.layer_period_s, self._drawbar_n)
+                # Checked once per period, and only where it could act: below the limit it changes nothing.
+                if limited_drive and not self._belts_limited and layer.traction_may_exceed_limit:
+                    left_n, right_n = layer.belt_traction_n()
+                    self._belts_limited = max(abs(left_n), abs(right_n)) > _LIMIT_ENGAGE_FRACTION * limit_n
                 self._phase = 0
                 layers += 1
                 if layers % _CHECK_EVERY_LAYERS == 0 and remaining > 0:

@@ -32,6 +32,7 @@ constants and output buffers are built once in the constructor.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -115,6 +116,7 @@ class TerrainLayer:
         chassis_id: Chassis body id (its origin is the CoM).
         root_dof: First dof of the vehicle's free joint.
         load_sensor_adr: sensordata address of each station's touch sensor (pad order).
+        roller_load_sensor_adr: sensordata address of each roller's touch sensor (``roller_ids`` order).
         resistance_actuator_ids: Each station's resistance actuator (pad order).
         terrain: Terrain with a material map (None: one material everywhere).
         material_friction, material_resistance, material_janosi_k_m: Per material index: μ_eff (incl. cohesion),
@@ -138,11 +140,12 @@ class TerrainLayer:
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, *, params: VehicleParams,
                  pad_ids: npt.NDArray[np.int64], roller_ids: npt.NDArray[np.int64], hull_id: int, chassis_id: int,
                  root_dof: int,
-                 load_sensor_adr: npt.NDArray[np.int64], resistance_actuator_ids: npt.NDArray[np.int64],
-                 terrain: Terrain | None,
+                 load_sensor_adr: npt.NDArray[np.int64], roller_load_sensor_adr: npt.NDArray[np.int64],
+                 resistance_actuator_ids: npt.NDArray[np.int64], terrain: Terrain | None,
                  material_friction: FloatArray, material_resistance: FloatArray, material_janosi_k_m: FloatArray,
                  janosi: bool = True, track_resistance: float = 0.0, soil: SoilField | None = None,
-                 deformation: DeformableTerrain | None = None, soil_every: int = 1) -> None:
+                 deformation: DeformableTerrain | None = None, soil_every: int = 1,
+                 belt_force_limit_n: float = math.inf) -> None:
         self._m, self._d = model, data
         n = len(pad_ids)
         per_track = n // 2
@@ -203,6 +206,22 @@ class TerrainLayer:
         self._sv_side = np.concatenate([self.side, np.repeat([0, 1], n_roll)])
         self._sv_scale = np.concatenate([np.full(n, -1.0), np.full(2 * n_roll, -1.0 / params.roller_radius_m)])
         self._sv_buf = np.zeros(len(self._sv_flat))
+        # Belt traction (the drive-force limit): geom id -> index into the belt geoms (pads, then rollers; -1: not
+        # part of a belt), each belt geom's side, and which are rollers.
+        self._belt_ids = np.concatenate([self._pad_ids, roller_ids])
+        self._belt_of_geom = np.full(model.ngeom, -1, dtype=np.intp)
+        self._belt_of_geom[self._belt_ids] = np.arange(len(self._belt_ids))
+        self._belt_is_roller = np.arange(len(self._belt_ids)) >= n
+        self._capacity_adr = np.concatenate([self.load_sensor_adr, np.asarray(roller_load_sensor_adr)])
+        self._belt_limit_n = float(belt_force_limit_n)
+        #: Whether a belt's friction capacity exceeded ``belt_force_limit_n`` at the last update (the traction
+        #: itself is then worth measuring: :meth:`belt_traction_n`).
+        self.traction_may_exceed_limit = False
+        self._loads = np.zeros(len(self._belt_ids))
+        self._capacity_buf = np.zeros(len(self._belt_ids))
+        self._belt_sides = np.vstack([self._sv_side == 0, self._sv_side == 1]).astype(float)
+        self._roller_friction_flat = roller_ids * 3
+        self._inv_roller_radius = 1.0 / params.roller_radius_m
 
         # Contact points in the chassis frame r_i = (x_i, y_i, −h). One matrix product of the state vector
         # (v_b, ω_b, V_L, V_R) gives every pad's ground velocity v_x and slip velocity (u_x, u_y) = (v_x − V, v_y).
@@ -263,6 +282,14 @@ class TerrainLayer:
         limit = soil.resistance_soil_n + soil.resistance_internal_n if self.track_resistance else soil.resistance_soil_n
         self._forcerange[self._resist, 1] = limit
         self._forcerange[self._resist, 0] = -limit
+        if self._belt_limit_n < math.inf:
+            # Each belt's friction capacity Σ μ_k N_k over its pads and rollers (touch sensors; an elliptic cone
+            # holds each friction force within μ_k N_k): an upper bound of the traction it can deliver.
+            weighted, n, loads = self._capacity_buf, self.n_pads, self._loads
+            np.multiply(loads[:n], soil.friction, out=weighted[:n])
+            np.multiply(loads[n:], self._friction_flat[self._roller_friction_flat], out=weighted[n:])
+            left, right = self._belt_sides @ weighted
+            self.traction_may_exceed_limit = bool(left > self._belt_limit_n or right > self._belt_limit_n)
         if drawbar_n or self._drawbar_on:
             self._xfrc[:3] = -drawbar_n * self._rot[:, 0]
             self._drawbar_on = bool(drawbar_n)
@@ -278,6 +305,60 @@ class TerrainLayer:
         if self._soil_field is not None:
             mu = mu * self._soil_field.factors_at(pos[:, 0], pos[:, 1])[0]
         self._friction_flat[self._other_friction_flat] = mu
+
+    def belt_traction_n(self) -> tuple[float, float]:
+        """Force each belt (pads and rollers) delivered to what it touches over the last physics step, along the
+        belt's surface motion [N] (left, right; positive: driving the vehicle forward), from the contact forces.
+
+        At a contact point p the belt surface moves at −V e (e: the pad's x axis, or ẑ × (p − c)/r on a roller of
+        centre c, radius r and axis ẑ, MuJoCo's local z of the roller), so the traction is Σ f·e over the belt's
+        contacts (f: the friction force on the belt geom; elliptic cones: efc_force holds its contact-frame
+        components)."""
+        d = self._d
+        ncon = d.ncon
+        if ncon == 0:
+            return 0.0, 0.0
+        contact = d.contact
+        geom = contact.geom[:ncon]
+        first, second = self._belt_of_geom[geom[:, 0]], self._belt_of_geom[geom[:, 1]]
+        on_second = second >= 0
+        belt = np.where(on_second, second, first)
+        adr = contact.efc_address[:ncon]
+        rows = np.flatnonzero((belt >= 0) & (adr >= 0))
+        if len(rows) == 0:
+            return 0.0, 0.0
+        belt, adr = belt[rows], adr[rows]
+        # Only the friction rows: the belt's surface velocity enters them alone, so they are what the drive works
+        # against (where a heightfield edge tilts the normal off a roller's radius, the normal force does not load
+        # the belt). Contact frame rows: normal (from geom1 to geom2), then the two tangents; the force on geom2
+        # is +f.
+        frame = contact.frame[rows]
+        efc = d.efc_force
+        force = efc[adr + 1][:, None] * frame[:, 3:6] + efc[adr + 2][:, None] * frame[:, 6:9]
+        xmat = d.geom_xmat[self._belt_ids[belt]]
+        direction = xmat[:, 0::3]                              # pads: their local x axis in the world
+        roller = self._belt_is_roller[belt]
+        if roller.any():
+            arm = (contact.pos[rows[roller]] - d.geom_xpos[self._belt_ids[belt[roller]]]) * self._inv_roller_radius
+            axis = xmat[roller, 2::3]
+            direction[roller] = (axis[:, [1, 2, 0]] * arm[:, [2, 0, 1]]
+                                 - axis[:, [2, 0, 1]] * arm[:, [1, 2, 0]])      # axis × arm / r
+        traction = np.einsum("kj,kj->k", force, direction) * np.where(on_second[rows], 1.0, -1.0)
+        left, right = np.bincount(self._sv_side[belt], weights=traction, minlength=2)
+        return float(left), float(right)
+
+    def belt_traction_slope(self, delta_mps: float = 0.01) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Traction (F_L, F_R) [N] of :meth:`belt_traction_n` at the present state and belt speeds, and its slope
+        ∂F/∂V per belt [N s/m], from MuJoCo's constraint forces evaluated (``mj_forward``) at the belt speeds and at
+        both raised by ``delta_mps``; the belt speeds are restored."""
+        mujoco.mj_forward(self._m, self._d)
+        base = self.belt_traction_n()
+        v_left, v_right = float(self._belts[0]), float(self._belts[1])
+        self.set_belt_speeds(v_left + delta_mps, v_right + delta_mps)
+        mujoco.mj_forward(self._m, self._d)
+        raised = self.belt_traction_n()
+        self.set_belt_speeds(v_left, v_right)
+        return base, ((raised[0] - base[0]) / delta_mps, (raised[1] - base[1]) / delta_mps)
 
     def resistance_forces_n(self) -> FloatArray:
         """Motion resistance force on each pad along chassis x of the last physics step [N] (signed)."""
@@ -311,7 +392,8 @@ class TerrainLayer:
             if self._soil_field is not None:
                 friction_factor, resistance_factor = self._soil_field.factors_at(px, py)
                 mu, fr = mu * friction_factor, fr * resistance_factor
-        load = self._sensordata[self.load_sensor_adr]
+        self._loads = self._sensordata[self._capacity_adr]       # pads, then rollers
+        load = self._loads[:n]
 
         slip_speed = np.hypot(u_x, u_y)
         shear = soil.shear_m

@@ -183,7 +183,9 @@ def load_params(path: str | Path = DEFAULT_PARAMS_FILE) -> VehicleParams:
         static_deflection_m=susp["static_deflection_m"], damping_ratio=susp["damping_ratio"],
         travel_m=susp["travel_m"],
         drive=DriveParams(max_speed_mps=drive["max_track_speed_mps"], max_accel_mps2=drive["max_track_accel_mps2"],
-                          time_constant_s=drive["time_constant_s"]),
+                          time_constant_s=drive["time_constant_s"],
+                          max_force_n=float(drive.get("max_track_force_n", math.inf)),
+                          belt_mass_kg=float(drive.get("belt_mass_kg", DriveParams.belt_mass_kg))),
         solref=(contact["solref_timeconst_s"], contact["solref_dampratio"]), solimp=tuple(contact["solimp"]),
         track_resistance=float(track.get("track_resistance", 0.03)),
     )
@@ -242,6 +244,9 @@ def build_vehicle(params: VehicleParams = THEMIS) -> mjcf.RootElement:
             chassis.add("geom", name=f"roller_{end}{side}", dclass="track", type="cylinder",
                         size=[params.roller_radius_m, 0.5 * params.track_width_m], pos=[x, y, roller_z],
                         quat=roller_quat, mass=0, surfacevel=[0, 0, 0, 0, 0, 0], rgba=[0.35, 0.35, 0.35, 1])
+            # Its normal load (touch sensor, in C): the terrain layer's cheap bound on what the belt can deliver.
+            chassis.add("site", name=f"touch_roller_{end}{side}", type="cylinder", pos=[x, y, roller_z],
+                        quat=roller_quat, size=[1.2 * params.roller_radius_m, 0.6 * params.track_width_m], group=4)
         for i, x in enumerate(params.station_x_m):
             body = chassis.add("body", name=f"st_{side}{i}", pos=[float(x), y, pad_z], childclass="station")
             body.add("joint", name=f"susp_{side}{i}")
@@ -256,6 +261,9 @@ def build_vehicle(params: VehicleParams = THEMIS) -> mjcf.RootElement:
     for side in SIDES:
         for i in range(params.stations_per_track):
             veh.sensor.add("touch", name=f"load_{side}{i}", site=f"touch_{side}{i}")
+    for side in SIDES:
+        for end in ("f", "r"):
+            veh.sensor.add("touch", name=f"load_roller_{end}{side}", site=f"touch_roller_{end}{side}")
     for side in SIDES:
         for i in range(params.stations_per_track):
             # Motion resistance as a saturated viscous force along chassis x at the contact point, F = −k v
