@@ -14,6 +14,11 @@ cells, 1001² vertices): the JSON says ``"terrain_deformable": true`` and adds, 
 its CPU time spent in the soil update (``deformation_share``) and the replay's RTF on the same terrain kept rigid
 (``rigid_physics_rtf``, same commands, same run), so the cost of deformation is a ratio within one run.
 
+The drive-force limit's cost: each repeat also runs the closed loop with an unlimited (kinematic) drive, so
+``drive_limit_cost`` = 1 − closed loop / unlimited closed loop is a ratio within one run (the two runs differ a little
+in their paths as well); ``drive_limited_steps`` counts the physics steps of the closed loop in which the limit
+acted (the belts' own dynamics, two extra ``mj_forward`` each).
+
 Both are measured in one run on one core, ``--repeats`` times alternately (default 5). Times are this process's
 CPU time (``time.process_time``: everything here is single-threaded and does no I/O, so on an idle core it equals
 wall time, and other processes on the shared 2-core machines do not distort it); wall-clock factors are in the JSON
@@ -25,7 +30,9 @@ Usage: ``python bench/realtime.py [--json FILE] [--repeats N] [--deformable]``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import math
 import os
 import time
 
@@ -40,6 +47,10 @@ from tracksim.core.sim import LoopConfig, run_closed_loop  # noqa: E402
 from tracksim.experiments.reproduce import figure3_path  # noqa: E402
 from tracksim.physics import terrain as T  # noqa: E402
 from tracksim.physics.mujoco_plant import MujocoPlant  # noqa: E402
+from tracksim.physics.vehicle import THEMIS, VehicleParams  # noqa: E402
+
+#: THEMIS with a kinematic drive (no force limit): the reference of the drive-force limit's cost.
+UNLIMITED = dataclasses.replace(THEMIS, drive=dataclasses.replace(THEMIS.drive, max_force_n=math.inf))
 
 #: The navigation sensor of the shipped sand scenarios (scenarios/sand-*.toml): GNSS/INS at 10 Hz, Table 8 noise,
 #: 20 ms latency, measured belt speeds. The controller and its EKF run at 50 Hz and update on each fix.
@@ -53,11 +64,12 @@ def rough_sand(seed: int = 0) -> T.Terrain:
                           wavelength_m=4.0, material="dry-sand")
 
 
-def closed_loop_run(terrain: T.Terrain, deformable: bool = False
-                    ) -> tuple[float, float, float, str, np.ndarray, np.ndarray]:
-    """One closed-loop run; returns (CPU RTF, wall RTF, simulated time [s], status, start pose, commands (n, 2))."""
+def closed_loop_run(terrain: T.Terrain, deformable: bool = False, vehicle: VehicleParams = THEMIS
+                    ) -> tuple[float, float, float, str, np.ndarray, np.ndarray, int]:
+    """One closed-loop run; returns (CPU RTF, wall RTF, simulated time [s], status, start pose, commands (n, 2),
+    physics steps under the drive-force limit)."""
     path = figure3_path()
-    plant = MujocoPlant(terrain, deformable=deformable)
+    plant = MujocoPlant(terrain, deformable=deformable, vehicle=vehicle)
     controller = controllers.make("hbz", "paper-real")
     sensor = NavSensor(NavSensorConfig(**SAND_NAV_SENSOR_KW), np.random.default_rng(0))
     pose = np.array(path.pose_at(0.0))
@@ -67,7 +79,7 @@ def closed_loop_run(terrain: T.Terrain, deformable: bool = False
     tr = result.trajectory
     commands = np.column_stack([tr["cmd_v_left_mps"], tr["cmd_v_right_mps"]])
     sim_time = len(commands) * LoopConfig().dt_s
-    return sim_time / cpu, sim_time / wall, sim_time, result.status, pose, commands
+    return sim_time / cpu, sim_time / wall, sim_time, result.status, pose, commands, plant.drive_limited_steps
 
 
 def physics_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, dt_s: float = 0.02,
@@ -122,10 +134,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     terrain = rough_sand()
     deformable = bool(args.deformable)
-    physics_runs, loop_runs, bare_runs, rigid_runs = [], [], [], []
+    physics_runs, loop_runs, bare_runs, rigid_runs, unlimited_runs = [], [], [], [], []
     by_solver: dict[str, list[float]] = {"CG": [], "Newton": []}
     for _ in range(max(1, args.repeats)):
         loop_runs.append(closed_loop_run(terrain, deformable))
+        unlimited_runs.append(closed_loop_run(terrain, deformable, UNLIMITED)[0])
         pose, commands = loop_runs[-1][4], loop_runs[-1][5]
         physics_runs.append(physics_rtf(terrain, pose, commands, deformable=deformable))
         bare_runs.append(bare_mujoco_rtf(terrain, pose, commands, deformable=deformable))
@@ -147,6 +160,10 @@ def main(argv: list[str] | None = None) -> int:
               "physics_rtf_wall_runs": [p[1] for p in physics_runs],
               "closed_loop_rtf_wall_runs": [r[1] for r in loop_runs],
               "closed_loop_sim_s": loop_sim_s, "closed_loop_status": status,
+              "max_track_force_n": THEMIS.drive.max_force_n, "drive_limited_steps": loop_runs[0][6],
+              "unlimited_closed_loop_rtf": float(np.median(unlimited_runs)), "unlimited_closed_loop_rtf_runs":
+              unlimited_runs, "drive_limit_cost": float(np.median([1.0 - r[0] / u for r, u in zip(
+                  loop_runs, unlimited_runs, strict=True)])),
               "terrain": repr(terrain), "controller": "hbz paper-real", "timestep_s": 0.002,
               "solver": mujoco.mjtSolver(MujocoPlant(None).model.opt.solver).name,
               "cpu_count": os.cpu_count(), "load_average": os.getloadavg(), "terrain_deformable": deformable}
@@ -161,6 +178,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"physics RTF      {phys:6.1f}x  (the closed loop's commands replayed open loop)")
     print(f"closed-loop RTF  {loop:6.1f}x  ({loop_sim_s:.1f} s simulated, run {status}); ratio {ratio:.2f}")
     print(f"bare mj_step RTF {bare:6.1f}x  (same model, no Python layer); closed loop / bare {over_bare:.2f}")
+    print(f"drive-force limit: acted in {loop_runs[0][6]} physics steps; closed loop with an unlimited drive "
+          f"{result['unlimited_closed_loop_rtf']:.1f}x, so the limit costs {100 * result['drive_limit_cost']:.1f} %")
     by_solver_text = ", ".join(f"{k} {v:.1f}x" for k, v in result["bare_mujoco_rtf_by_solver"].items())
     print(f"bare mj_step by solver: {by_solver_text}")
     print(f"(CPU time; wall clock: physics {np.median(result['physics_rtf_wall_runs']):.1f}x, closed loop "

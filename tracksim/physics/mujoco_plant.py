@@ -373,6 +373,8 @@ class MujocoPlant:
         mujoco.mj_resetData(m, d)
         self._drive.reset()
         self._belts_limited = False
+        #: Physics steps since the last reset in which the belts followed the drive-force limit's dynamics.
+        self.drive_limited_steps = 0
         self._layer.reset()
         if self.deformation is not None and (not self.keep_ruts or self._fresh_soil_pending):
             self.deformation.reset()
@@ -464,6 +466,7 @@ class MujocoPlant:
                 layer.set_belt_speeds(v_left, v_right)
                 mujoco.mj_step(m, d)
                 n = 1
+                self.drive_limited_steps += 1
             else:
                 n = min(remaining, per_layer - self._phase)
                 mujoco.mj_step(m, d, nstep=n)

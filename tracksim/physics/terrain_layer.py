@@ -22,6 +22,10 @@ outputs over the period (``tracksim/physics/mujoco_plant.py`` calls it):
    ``actuator_forcerange``. implicitfast integrates the stiff k implicitly, so the resistance is a Coulomb-like
    force that holds a vehicle still up to F_max (it does not fade at low speed) and is stable at any k. The
    drawbar pull of experiments goes to the chassis ``xfrc_applied``.
+5. **Belt traction** (for the drive-force limit of ``tracksim/physics/drive.py``): each update bounds what each
+   belt can deliver by its friction capacity Σ μ_k N_k over its pads and rollers (touch sensors), and only where
+   that exceeds the limit does :meth:`TerrainLayer.belt_traction_n` measure the traction itself from the
+   contacts' friction forces (:meth:`TerrainLayer.belt_traction_slope` adds ∂F/∂V by two ``mj_forward`` calls).
 
 The pad kinematics use the free joint's velocity directly: with v_b = Rᵀ v_world and ω_b the body-frame angular
 velocity, the contact point r_i = (x_i, y_i, −h) (h: CoM height) moves at v_b + ω_b × r_i; one constant matrix
