@@ -9,7 +9,9 @@ Per physics step MuJoCo does everything in C (``mj_step`` with ``nstep``). The *
 spatially varying soil (``tracksim/physics/soil.py``) if one is given, Janosi–Hanamoto shear, motion resistance)
 runs in numpy every ``layer_period_s`` (default 10 ms = 5 steps at dt = 2 ms) and holds its outputs
 over the period. The drive model (``tracksim/physics/drive.py``, exact for any interval) turns commands into belt
-speeds.
+speeds. Its force limit acts through the plant: once per layer period the layer bounds each belt's traction by its
+friction capacity; only where a belt delivers more than 0.9 F_max do the belts switch to their own dynamics, one
+physics step at a time (traction and slope from ``mj_forward``), until the motor can deliver the speed law again.
 
 **Time.** :meth:`MujocoPlant.step` advances the simulation to the absolute time t₀ + Σ durations, rounded to whole
 physics steps (the rounding never accumulates: after any sequence of calls the plant is within half a step of the
