@@ -195,21 +195,21 @@ def test_a_step_well_above_the_idler_stops_the_vehicle_at_its_hull_and_a_low_ste
     # concrete: the idler can only walk up the face on its friction, which the drive-force limit bounds (before
     # the limit, a kinematic belt pushed with any force: the 2 m/s impact kicked the nose over 0.55 m and concrete's
     # μ = 0.8 walked it up at 1 m/s; README "The 3D plant").
-    for material, height, speed, climbed in (("dry-sand", 0.15, 2.0, True), ("dry-sand", 0.7, 2.0, False),
-                                             ("dry-sand", 0.55, 1.0, False), ("dry-sand", 0.55, 2.0, False),
-                                             ("concrete", 0.55, 1.0, False)):
-        ter = T.with_step(T.flat(half_size_m=(15.0, 6.0), resolution=(601, 49), material=material), height, 3.0)
+    for ground, height, speed, climbed in (("dry-sand", 0.15, 2.0, True), ("dry-sand", 0.7, 2.0, False),
+                                           ("dry-sand", 0.55, 1.0, False), ("dry-sand", 0.55, 2.0, False),
+                                           ("concrete", 0.55, 1.0, False)):
+        ter = T.with_step(T.flat(half_size_m=(15.0, 6.0), resolution=(601, 49), material=ground), height, 3.0)
         plant = MujocoPlant(ter)
         plant.reset((-1.0, 0.0, 0.0))
         state = plant.step(speed, speed, 4.0 + 2.0 / speed)
-        assert (state.z_m > THEMIS.com_height_m + height - 0.05) == climbed, (material, height, speed, state.z_m)
+        assert (state.z_m > THEMIS.com_height_m + height - 0.05) == climbed, (ground, height, speed, state.z_m)
         if not climbed:
             assert abs(state.twist[0]) < 0.15 and state.z_m < THEMIS.com_height_m + 0.35
             # stopped at the face or with the idlers lifted onto its edge, never through it
             for idler in ("themis/roller_fL", "themis/roller_fR"):
                 x, _, z = plant.data.geom_xpos[plant.model.geom(idler).id]
                 assert x + THEMIS.roller_radius_m < 3.0 + 0.03 or z - THEMIS.roller_radius_m > height - 0.03, \
-                    (material, height, speed, x, z)
+                    (ground, height, speed, x, z)
 
 
 @pytest.mark.slow

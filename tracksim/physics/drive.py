@@ -180,6 +180,6 @@ class TrackDrive:
                     after = before + dt_s * (math.copysign(p.max_force_n, motor_n) - traction_n[i]) / (
                         p.belt_mass_kg + dt_s * slope)
                     limited = True
-            speeds[i] = float(after)
+            speeds[i] = after
         self.force_limited = limited
         return speeds[0], speeds[1]

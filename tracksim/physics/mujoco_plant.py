@@ -293,6 +293,7 @@ class MujocoPlant:
         self._requested_s = 0.0      # simulated time requested since reset (sum of step durations) [s]
         self._phase = 0              # physics steps into the current layer period
         self._belts_limited = False  # whether the drive-force limit acts (the belts' own dynamics)
+        self._engage_n = _LIMIT_ENGAGE_FRACTION * vehicle.drive.max_force_n   # [N]
         self._fresh_soil_pending = True
         self.reset(np.zeros(3))
         # The vehicle settled at the origin here; with kept ruts the first reset still starts on fresh soil.
@@ -454,8 +455,6 @@ class MujocoPlant:
         self._requested_s += duration_s
         remaining = round(self._requested_s / self.timestep_s) - self._steps
         per_layer, dt = self._layer_steps, self.timestep_s
-        limit_n = self._drive.params.max_force_n
-        limited_drive = math.isfinite(limit_n)
         layers = 0
         while remaining > 0:
             if self._belts_limited:
@@ -479,9 +478,10 @@ class MujocoPlant:
             if self._phase == per_layer:
                 layer.update(v_left, v_right, self.layer_period_s, self._drawbar_n)
                 # Checked once per period, and only where it could act: below the limit it changes nothing.
-                if limited_drive and not self._belts_limited and layer.traction_may_exceed_limit:
+                # (the layer's bound is never exceeded by an unlimited drive: max_force_n = inf)
+                if layer.traction_may_exceed_limit and not self._belts_limited:
                     left_n, right_n = layer.belt_traction_n()
-                    self._belts_limited = max(abs(left_n), abs(right_n)) > _LIMIT_ENGAGE_FRACTION * limit_n
+                    self._belts_limited = max(abs(left_n), abs(right_n)) > self._engage_n
                 self._phase = 0
                 layers += 1
                 if layers % _CHECK_EVERY_LAYERS == 0 and remaining > 0:
