@@ -6,7 +6,14 @@
 * physics_rtf: the same for ``MujocoPlant.step`` alone (MuJoCo + the numpy terrain layer), replaying that run's
   belt-speed commands open loop, so both figures cover the same manoeuvres.
 * bare_mujoco_rtf: the limit: the same compiled model (same solver options) stepped by ``mj_step`` alone, the
-  commands written straight to the belts' surfacevel (no drive, no terrain layer, no divergence check).
+  commands written straight to the belts' surfacevel (no drive, no terrain layer, no divergence check), with the
+  contact parameters the layer would write held at nominal values (pads at the material's μ_eff, each station's
+  resistance actuator at its static share of the motion resistance), so that it steps the same physics: the
+  vehicle drives the course (``bare_distance_m`` next to ``closed_loop_distance_m``). ``bare_floor_friction_rtf``
+  is the figure reported before, whose pads kept the settle's unsheared Janosi friction (0.1 μ_eff): that vehicle
+  does not move (``bare_floor_friction_distance_m``), and its solver converges in one iteration a step.
+* closed_loop_mj_step_share: the share of a closed loop's CPU time spent inside ``mj_step`` (one more run per
+  repeat, with ``mj_step`` timed): the same limit without choosing contact parameters for a bare model.
 * bare_mujoco_rtf_by_solver: bare_mujoco_rtf with each of MuJoCo's CG and Newton solvers, for the solver choice.
 
 With ``--deformable`` the sand deforms (``MujocoPlant(deformable=True)``: the 256² terrain resampled to 0.1 m soil
@@ -35,6 +42,7 @@ import json
 import math
 import os
 import time
+from collections.abc import Callable
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
@@ -47,7 +55,7 @@ from tracksim.core.sim import LoopConfig, run_closed_loop  # noqa: E402
 from tracksim.experiments.reproduce import figure3_path  # noqa: E402
 from tracksim.physics import terrain as T  # noqa: E402
 from tracksim.physics.mujoco_plant import MujocoPlant  # noqa: E402
-from tracksim.physics.vehicle import THEMIS, VehicleParams  # noqa: E402
+from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS, VehicleParams  # noqa: E402
 
 #: THEMIS with a kinematic drive (no force limit): the reference of the drive-force limit's cost.
 UNLIMITED = dataclasses.replace(THEMIS, drive=dataclasses.replace(THEMIS.drive, max_force_n=math.inf))
@@ -65,9 +73,9 @@ def rough_sand(seed: int = 0) -> T.Terrain:
 
 
 def closed_loop_run(terrain: T.Terrain, deformable: bool = False, vehicle: VehicleParams = THEMIS
-                    ) -> tuple[float, float, float, str, np.ndarray, np.ndarray, int]:
+                    ) -> tuple[float, float, float, str, np.ndarray, np.ndarray, int, float]:
     """One closed-loop run; returns (CPU RTF, wall RTF, simulated time [s], status, start pose, commands (n, 2),
-    physics steps under the drive-force limit)."""
+    physics steps under the drive-force limit, distance from start to end [m])."""
     path = figure3_path()
     plant = MujocoPlant(terrain, deformable=deformable, vehicle=vehicle)
     controller = controllers.make("hbz", "paper-real")
@@ -79,7 +87,35 @@ def closed_loop_run(terrain: T.Terrain, deformable: bool = False, vehicle: Vehic
     tr = result.trajectory
     commands = np.column_stack([tr["cmd_v_left_mps"], tr["cmd_v_right_mps"]])
     sim_time = len(commands) * LoopConfig().dt_s
-    return sim_time / cpu, sim_time / wall, sim_time, result.status, pose, commands, plant.drive_limited_steps
+    distance = float(np.hypot(tr["x_m"][-1] - pose[0], tr["y_m"][-1] - pose[1]))
+    return (sim_time / cpu, sim_time / wall, sim_time, result.status, pose, commands, plant.drive_limited_steps,
+            distance)
+
+
+def _timed(function: Callable[..., object]) -> tuple[Callable[..., object], list[float]]:
+    """``function`` wrapped to add the CPU time [s] of each call to the single element of the returned list."""
+    spent = [0.0]
+
+    def timed(*args: object, **kwargs: object) -> object:
+        t0 = time.process_time()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            spent[0] += time.process_time() - t0
+
+    return timed, spent
+
+
+def closed_loop_mj_step_share(terrain: T.Terrain, deformable: bool = False) -> float:
+    """Share of a closed-loop run's CPU time spent inside ``mj_step`` (an extra, instrumented run): the closed loop
+    over the speed of its own MuJoCo steps, a limit that needs no choice of contact parameters for a bare model."""
+    step = mujoco.mj_step
+    mujoco.mj_step, inside = _timed(step)
+    try:
+        rtf, _, sim_s = closed_loop_run(terrain, deformable)[:3]
+    finally:
+        mujoco.mj_step = step
+    return inside[0] / (sim_s / rtf)
 
 
 def physics_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, dt_s: float = 0.02,
@@ -91,16 +127,7 @@ def physics_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, dt_s
     plant.reset(pose)
     soil_cpu = [0.0]
     if plant.deformation is not None:
-        press = plant.deformation.press
-
-        def timed_press(*args: object, **kwargs: object) -> object:
-            t0 = time.process_time()
-            try:
-                return press(*args, **kwargs)
-            finally:
-                soil_cpu[0] += time.process_time() - t0
-
-        plant.deformation.press = timed_press  # type: ignore[method-assign]
+        plant.deformation.press, soil_cpu = _timed(plant.deformation.press)  # type: ignore[method-assign]
     start, start_cpu = time.perf_counter(), time.process_time()
     for v_left, v_right in commands:
         plant.step(float(v_left), float(v_right), dt_s)
@@ -109,20 +136,38 @@ def physics_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, dt_s
 
 
 def bare_mujoco_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, dt_s: float = 0.02,
-                    solver: str | None = None, deformable: bool = False) -> float:
+                    solver: str | None = None, deformable: bool = False, nominal_contacts: bool = True
+                    ) -> tuple[float, float]:
     """CPU RTF of ``mj_step`` alone on the plant's compiled model, the commands held as belt speeds for ``dt_s``
-    (deformable: the same model, its heightfield at the soil cells, not deforming)."""
+    (deformable: the same model, its heightfield at the soil cells, not deforming), and the distance the chassis
+    travelled [m].
+
+    ``nominal_contacts``: the contact parameters the terrain layer would otherwise write are held at their nominal
+    values, as a plain MuJoCo track model would have them: every pad at the material's μ_eff, every station's
+    resistance actuator limited to its static share of the motion resistance, (f_track + f_r) W / n_pads. Without
+    it (the figure reported before) the pads keep the friction the settle left, the Janosi floor 0.1 μ_eff of an
+    unsheared belt: the vehicle slides on almost frictionless pads, one Newton iteration a step, which is not the
+    cost of the physics the closed loop steps."""
     plant = MujocoPlant(terrain, deformable=deformable)
     if solver is not None:
         plant.model.opt.solver = getattr(mujoco.mjtSolver, f"mjSOL_{solver.upper()}")
     plant.reset(pose)
     m, d, belts = plant.model, plant.data, plant.terrain_layer.set_belt_speeds
+    if nominal_contacts:
+        layer = plant.terrain_layer
+        coefficients = plant.material_coefficients
+        mu, f_r = float(coefficients["friction"][0]), float(coefficients["motion_resistance"][0])
+        m.geom_friction[plant.pad_geom_ids, 0] = mu
+        share_n = (layer.track_resistance + f_r) * plant.params.total_mass_kg * GRAVITY_MPS2 / layer.n_pads
+        m.actuator_forcerange[layer.resistance_actuator_ids] = (-share_n, share_n)
     nstep = round(dt_s / plant.timestep_s)
+    start_xy = plant.state().pose[:2]
     start_cpu = time.process_time()
     for v_left, v_right in commands:
         belts(float(v_left), float(v_right))
         mujoco.mj_step(m, d, nstep=nstep)
-    return len(commands) * dt_s / (time.process_time() - start_cpu)
+    rtf = len(commands) * dt_s / (time.process_time() - start_cpu)
+    return rtf, float(np.hypot(*(plant.state().pose[:2] - start_xy)))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -135,17 +180,26 @@ def main(argv: list[str] | None = None) -> int:
     terrain = rough_sand()
     deformable = bool(args.deformable)
     physics_runs, loop_runs, bare_runs, rigid_runs, unlimited_runs = [], [], [], [], []
+    floor_runs: list[float] = []
+    mj_step_shares: list[float] = []
+    bare_distance, floor_distance = [], []
     by_solver: dict[str, list[float]] = {"CG": [], "Newton": []}
     for _ in range(max(1, args.repeats)):
         loop_runs.append(closed_loop_run(terrain, deformable))
+        mj_step_shares.append(closed_loop_mj_step_share(terrain, deformable))
         unlimited_runs.append(closed_loop_run(terrain, deformable, UNLIMITED)[0])
         pose, commands = loop_runs[-1][4], loop_runs[-1][5]
         physics_runs.append(physics_rtf(terrain, pose, commands, deformable=deformable))
-        bare_runs.append(bare_mujoco_rtf(terrain, pose, commands, deformable=deformable))
+        rtf, distance = bare_mujoco_rtf(terrain, pose, commands, deformable=deformable)
+        bare_runs.append(rtf)
+        bare_distance.append(distance)
+        rtf, distance = bare_mujoco_rtf(terrain, pose, commands, deformable=deformable, nominal_contacts=False)
+        floor_runs.append(rtf)
+        floor_distance.append(distance)
         if deformable:
             rigid_runs.append(physics_rtf(terrain, pose, commands)[0])
         for solver, runs in by_solver.items():
-            runs.append(bare_mujoco_rtf(terrain, pose, commands, solver=solver, deformable=deformable))
+            runs.append(bare_mujoco_rtf(terrain, pose, commands, solver=solver, deformable=deformable)[0])
     phys = float(np.median([p[0] for p in physics_runs]))
     loop = float(np.median([r[0] for r in loop_runs]))
     bare = float(np.median(bare_runs))
@@ -154,6 +208,15 @@ def main(argv: list[str] | None = None) -> int:
     loop_sim_s, status = loop_runs[0][2], loop_runs[0][3]
     result = {"physics_rtf": phys, "closed_loop_rtf": loop, "closed_loop_over_physics": ratio,
               "bare_mujoco_rtf": bare, "closed_loop_over_bare": over_bare, "bare_mujoco_rtf_runs": bare_runs,
+              "bare_contacts": "nominal: pads at mu_eff, resistance actuators at their static share",
+              "bare_distance_m": float(np.median(bare_distance)),
+              "closed_loop_distance_m": float(np.median([r[7] for r in loop_runs])),
+              "bare_floor_friction_rtf": float(np.median(floor_runs)), "bare_floor_friction_rtf_runs": floor_runs,
+              "bare_floor_friction_distance_m": float(np.median(floor_distance)),
+              "closed_loop_mj_step_share": float(np.median(mj_step_shares)),
+              "closed_loop_mj_step_share_runs": mj_step_shares,
+              "closed_loop_over_bare_floor_friction": float(np.median(
+                  [r[0] / b for r, b in zip(loop_runs, floor_runs, strict=True)])),
               "bare_mujoco_rtf_by_solver": {k: float(np.median(v)) for k, v in by_solver.items()},
               "bare_mujoco_rtf_by_solver_runs": by_solver,
               "physics_rtf_runs": [p[0] for p in physics_runs], "closed_loop_rtf_runs": [r[0] for r in loop_runs],
@@ -177,7 +240,13 @@ def main(argv: list[str] | None = None) -> int:
                                                                                      strict=True)]))}
     print(f"physics RTF      {phys:6.1f}x  (the closed loop's commands replayed open loop)")
     print(f"closed-loop RTF  {loop:6.1f}x  ({loop_sim_s:.1f} s simulated, run {status}); ratio {ratio:.2f}")
-    print(f"bare mj_step RTF {bare:6.1f}x  (same model, no Python layer); closed loop / bare {over_bare:.2f}")
+    print(f"bare mj_step RTF {bare:6.1f}x  (same model, no Python layer, nominal contacts); closed loop / bare "
+          f"{over_bare:.2f}")
+    print(f"  start-to-end distance: closed loop {result['closed_loop_distance_m']:.1f} m, bare "
+          f"{result['bare_distance_m']:.1f} m; with the settle's floor friction (the earlier figure) "
+          f"{result['bare_floor_friction_rtf']:.1f}x, {result['bare_floor_friction_distance_m']:.1f} m")
+    print(f"  share of the closed loop's CPU inside mj_step {result['closed_loop_mj_step_share']:.2f} (an "
+          f"instrumented run)")
     print(f"drive-force limit: acted in {loop_runs[0][6]} physics steps; closed loop with an unlimited drive "
           f"{result['unlimited_closed_loop_rtf']:.1f}x, so the limit costs {100 * result['drive_limit_cost']:.1f} %")
     by_solver_text = ", ".join(f"{k} {v:.1f}x" for k, v in result["bare_mujoco_rtf_by_solver"].items())

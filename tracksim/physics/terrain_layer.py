@@ -364,6 +364,11 @@ class TerrainLayer:
         self.set_belt_speeds(v_left, v_right)
         return base, ((raised[0] - base[0]) / delta_mps, (raised[1] - base[1]) / delta_mps)
 
+    @property
+    def resistance_actuator_ids(self) -> npt.NDArray[np.int64]:
+        """Each station's resistance actuator id (pad order)."""
+        return self._resist.copy()
+
     def resistance_forces_n(self) -> FloatArray:
         """Motion resistance force on each pad along chassis x of the last physics step [N] (signed)."""
         return self._resist_force[self._resist].copy()
