@@ -100,7 +100,7 @@ class BekkerSoil:
 
 def slip_sinkage_factor(slip: npt.ArrayLike) -> FloatArray:
     """Lyasko's slip-sinkage factor K_s(i) = (1 + i)/(1 − 0.5 i) [-], slip clipped to [0, 1]."""
-    i = np.clip(np.asarray(slip, dtype=float), 0.0, MAX_SLIP)
+    i = np.minimum(np.maximum(np.asarray(slip, dtype=float), 0.0), MAX_SLIP)
     return (1.0 + i) / (1.0 - 0.5 * i)
 
 
@@ -318,8 +318,9 @@ class SoilGrid:
         rows = row0[pad_index] + dr
         cols = col0[pad_index] + dc
         inside_grid = (rows >= 0) & (rows < nrow) & (cols >= 0) & (cols < ncol)
-        rows = np.clip(rows, 0, nrow - 1)
-        cols = np.clip(cols, 0, ncol - 1)
+        # np.minimum/np.maximum rather than np.clip: the same values, a fraction of the call overhead.
+        rows = np.minimum(np.maximum(rows, 0), nrow - 1)
+        cols = np.minimum(np.maximum(cols, 0), ncol - 1)
         flat = rows * ncol + cols
         ex = self.origin_xy_m[0] + cols * self.cell_m[0] - cx[pad_index]
         ey = self.origin_xy_m[1] + rows * self.cell_m[1] - cy[pad_index]
@@ -352,7 +353,7 @@ class SoilGrid:
         z_u, p_u = self.z_u_m[idx], self.p_u_pa[idx]
         k_u = _unload_k(z_u, p_u, self._k0[idx], self._au[idx])
         z_plastic = ks_v * (p / kv) ** (1.0 / nv)
-        z_elastic = np.clip(z_u - (p_u - p) / k_u, 0.0, z_u)
+        z_elastic = np.minimum(np.maximum(z_u - (p_u - p) / k_u, 0.0), z_u)
         target = np.minimum(np.where(z_plastic > z_u, z_plastic, z_elastic), self.max_depth_m)
         d_old = self.depth_m[idx]
         decay = math.exp(-dt_s / self.lag_s) if self.lag_s > 0.0 else 0.0
@@ -478,7 +479,17 @@ class DeformableTerrain:
                              to_soil[material].reshape(nrow, ncol), tuple(soft) or (BekkerSoil(1.0, 0.0, 1.0),),
                              width_m=width_m, lag_s=lag_s, max_depth_m=max(room, 1e-6))
         self._width_m, self._lag_s = width_m, lag_s
+        self._soft_grid = self.grid._soft.reshape(nrow, ncol)
+        self._base_grid = self._base.reshape(nrow, ncol)
+        self._data_grid = hfield_data.reshape(nrow, ncol)
+        self._padded = np.zeros((0, 0))
         self._changed: tuple[int, int, int, int] | None = None     # (row0, row1, col0, col1), inclusive
+
+    def _padded_buffer(self, nrow: int, ncol: int) -> FloatArray:
+        """A scratch (nrow, ncol) array for :meth:`_write` (reused while the written box keeps its size)."""
+        if self._padded.shape != (nrow, ncol):
+            self._padded = np.empty((nrow, ncol))
+        return self._padded
 
     def reset(self) -> None:
         """Undisturbed soil again (every rut removed); the whole heightfield rewritten."""
@@ -498,16 +509,22 @@ class DeformableTerrain:
         nrow, ncol = g.shape
         r0, r1, c0, c1 = max(box[0] - 1, 0), min(box[1] + 1, nrow - 1), max(box[2] - 1, 0), min(box[3] + 1, ncol - 1)
         depth = g.depth_grid()
-        rows, cols = np.arange(r0, r1 + 1), np.arange(c0, c1 + 1)
-        up, down = np.maximum(rows - 1, 0), np.minimum(rows + 1, nrow - 1)       # the grid's edge: itself
-        left, right = np.maximum(cols - 1, 0), np.minimum(cols + 1, ncol - 1)
+        # The box and a one-vertex border (the grid's edge: the edge vertex itself), so that the four neighbours
+        # of every vertex are slices of one array.
+        padded = self._padded_buffer(r1 - r0 + 3, c1 - c0 + 3)
         centre = depth[r0:r1 + 1, c0:c1 + 1]
-        dilated = np.maximum.reduce([centre, depth[np.ix_(up, cols)], depth[np.ix_(down, cols)],
-                                     depth[np.ix_(rows, left)], depth[np.ix_(rows, right)]])
-        soft = g._soft.reshape(g.shape)[r0:r1 + 1, c0:c1 + 1]
-        collision = np.where(soft, dilated, centre)
-        base = self._base.reshape(g.shape)[r0:r1 + 1, c0:c1 + 1]
-        self._data.reshape(g.shape)[r0:r1 + 1, c0:c1 + 1] = (base - collision - self._low) * self._inv_elevation
+        padded[1:-1, 1:-1] = centre
+        padded[0, 1:-1] = depth[max(r0 - 1, 0), c0:c1 + 1]
+        padded[-1, 1:-1] = depth[min(r1 + 1, nrow - 1), c0:c1 + 1]
+        padded[1:-1, 0] = depth[r0:r1 + 1, max(c0 - 1, 0)]
+        padded[1:-1, -1] = depth[r0:r1 + 1, min(c1 + 1, ncol - 1)]
+        dilated = np.maximum(centre, padded[:-2, 1:-1])
+        np.maximum(dilated, padded[2:, 1:-1], out=dilated)
+        np.maximum(dilated, padded[1:-1, :-2], out=dilated)
+        np.maximum(dilated, padded[1:-1, 2:], out=dilated)
+        collision = np.where(self._soft_grid[r0:r1 + 1, c0:c1 + 1], dilated, centre)
+        base = self._base_grid[r0:r1 + 1, c0:c1 + 1]
+        self._data_grid[r0:r1 + 1, c0:c1 + 1] = (base - collision - self._low) * self._inv_elevation
         return r0, r1, c0, c1
 
     def take_state(self, other: DeformableTerrain) -> None:
