@@ -14,14 +14,16 @@ Not mutated: docstrings, type annotations, and parameter validation (``check_par
 their calls, ``raise`` statements): input checking, covered by the schema tests, not maths.
 
 Every mutant runs in a temporary copy of the package directories (the working tree is never touched), in a forked
-child of a process that has already imported numpy, scipy, filterpy and pytest (so a mutant costs its tests, not an
-interpreter start-up). Stage 1 runs the fast unit tests of the mutated file with ``-x``; a mutant that survives
-stage 1 gets stage 2, the Table 3 regression test. A mutant whose tests exceed 30 s of CPU time counts as killed
-(it made the code hang or diverge). Reports killed / survived and lists the survivors with file, line and change.
+child of a process that has already imported the third-party packages the tests use (``PRELOADED``: numpy, scipy,
+filterpy, pytest, hypothesis, MuJoCo...), so a mutant costs its tests and their collection, not an interpreter
+start-up; hypothesis runs derandomised, so outcomes repeat. Stage 1 runs the fast unit tests of the mutated file with
+``-x``; a mutant that survives stage 1 gets stage 2, the Table 3 regression test. A mutant whose tests exceed 30 s of
+CPU time counts as killed (it made the code hang or diverge). Reports killed / survived and lists the survivors with
+file, line and change.
 
 Usage::
 
-    python bench/mutants.py                      # every mutant of every target (~1400; hours of CPU)
+    python bench/mutants.py --jobs 2             # every mutant of every target (~1400; about an hour)
     python bench/mutants.py --jobs 2 --files controllers/hbz.py
     python bench/mutants.py --list               # only enumerate the mutants
     python bench/mutants.py --sample 50 --seed 1 # a random subset, for a quick look
@@ -32,6 +34,7 @@ from __future__ import annotations
 import argparse
 import ast
 import copy
+import importlib
 import json
 import os
 import random
@@ -63,6 +66,9 @@ TARGETS: dict[str, list[str]] = {
     "controllers/__init__.py": ["tests/test_presets_paper.py", "tests/test_controllers.py"],
     "tracksim/core/metrics.py": ["tests/test_metrics.py"],
 }
+#: Third-party modules imported before the children fork (never mutated).
+PRELOADED = ("numpy", "scipy.linalg", "scipy.stats", "scipy.optimize", "scipy.interpolate", "scipy.ndimage",
+             "filterpy.kalman", "pytest", "hypothesis", "pydantic", "mujoco", "dm_control.mjcf")
 #: Stage 2: slower tests every stage-1 survivor is run against.
 STAGE2_TESTS = ["tests/test_reproduce.py::test_table3_cells_stay_within_two_percent_of_the_pinned_values"]
 
@@ -366,10 +372,15 @@ def main(argv: list[str] | None = None) -> int:
 
     os.environ.setdefault("MUJOCO_GL", "disable")
     os.environ["OPENBLAS_NUM_THREADS"] = os.environ["OMP_NUM_THREADS"] = "1"
-    import filterpy.kalman  # noqa: F401  (imported once, shared by every forked child)
-    import numpy  # noqa: F401
-    import pytest  # noqa: F401
-    import scipy.linalg  # noqa: F401
+    # Third-party packages the tests import (hypothesis is also a pytest plugin), imported once and shared by every
+    # forked child: a child then pays for the project's own modules, its tests and pytest's collection only.
+    for name in PRELOADED:
+        importlib.import_module(name)
+    from hypothesis import settings
+
+    # The same examples in every child, so that a property test kills a mutant or not whatever the run.
+    settings.register_profile("mutants", derandomize=True, database=None)
+    settings.load_profile("mutants")
 
     start = time.monotonic()
     jobs = max(1, args.jobs)

@@ -95,7 +95,9 @@ class AdrcController:
         self.inner.reset()
         self.ekf.initialize((0.0, 0.0, 0.0))
         self._started = False
-        self._last_command = (0.0, 0.0)
+        #: The previous step's compensated command (v′, ω′) (the EKF's input with ekf_input = "commanded"; set by the
+        #: first ``compute``, which only initialises the EKF).
+        self._last_command: tuple[float, float] | None = None
         self._diag: dict[str, float] = {}
 
     def _run_ekf(self, observation: Observation, dt_s: float) -> None:
@@ -109,6 +111,7 @@ class AdrcController:
             u = tracks_to_unicycle(*observation.track_speeds_mps, gauge_m=self.gauge_m)
         else:
             u = self._last_command
+            assert u is not None  # every compute after the first has set it
         self.ekf.advance(u, dt_s, observation.pose, observation.pose_is_new)
 
     def compute(self, observation: Observation, path: PathLike, dt_s: float) -> Command:
@@ -135,9 +138,9 @@ class AdrcController:
         self._diag.update({
             "uncompensated_speed_mps": nominal.speed_mps,
             "uncompensated_yaw_rate_radps": nominal.yaw_rate_radps,
-            "ekf_x_m": float(self.ekf.x[0, 0]),
-            "ekf_y_m": float(self.ekf.x[1, 0]),
-            "ekf_yaw_rad": float(self.ekf.x[2, 0]),
+            "ekf_x_m": self.ekf.x.item(0),
+            "ekf_y_m": self.ekf.x.item(1),
+            "ekf_yaw_rad": self.ekf.x.item(2),
             "alpha_1": alpha_raw[0],
             "alpha_2": alpha_raw[1],
             "alpha_3": alpha_raw[2],

@@ -35,8 +35,8 @@ def wrap_angle(angle_rad: float) -> float:
 
 def wrap_angles(angle_rad: np.ndarray) -> np.ndarray:
     """Vectorised :func:`wrap_angle` for arrays [rad]."""
-    wrapped = np.remainder(np.asarray(angle_rad, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
-    return np.where(wrapped == -np.pi, np.pi, wrapped)
+    # remainder ∈ [0, 2π), so π − remainder ∈ (−π, π]: the half-open end comes out right without a fix-up.
+    return np.pi - np.remainder(np.pi - np.asarray(angle_rad, dtype=float), 2.0 * np.pi)
 
 
 def path_frame_errors(

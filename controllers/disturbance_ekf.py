@@ -110,8 +110,9 @@ def _model_from_list(st: list[float], v: float, omega: float, dt_s: float, theta
         st[1] + (st[4] * v * math.sin(theta_r) + st[7]) * dt_s,
         wrap_angle(st[2] + (st[5] * omega + st[8]) * dt_s),
     ]
-    nxt += [st[i] if i < 6 and held[i - 3] else st[i] + st[i + 6] * dt_s  # disturbances with constant rates
-            for i in range(3, 9)]
+    # Disturbances with constant rates; a held α keeps its value.
+    nxt += [a if is_held else a + rate * dt_s for a, rate, is_held in zip(st[3:6], st[9:12], held, strict=True)]
+    nxt += [b + rate * dt_s for b, rate in zip(st[6:9], st[12:], strict=True)]
     nxt += st[9:]
     return np.array(nxt).reshape(DIM_X, 1)
 
@@ -121,7 +122,7 @@ def _jacobian_template(dt_s: float) -> np.ndarray:
     """Φ's entries that depend on Δt only (read-only; copied per call)."""
     jac = np.eye(DIM_X)
     jac[0, 6] = jac[1, 7] = jac[2, 8] = dt_s
-    jac[3:9, 9:15] = np.eye(6) * dt_s
+    jac[3:9, 9:] = np.eye(6) * dt_s
     jac.setflags(write=False)
     return jac
 
@@ -195,8 +196,6 @@ class DisturbanceEkf(PoseMeasuredEkf):
         p = self.params
         integrator = p.integrator
         super().__init__(DIM_X, p.r_position_std_m, p.r_yaw_std_rad,
-                         lambda x, u, dt: process_model(x, u, dt, integrator, self.held),
-                         lambda x, u, dt: process_jacobian(x, u, dt, integrator, self.held),
                          lambda x, u, dt: process_model_and_jacobian(x, u, dt, integrator, self.held))
         self.q_table = np.diag(
             [p.q_position_std_m**2, p.q_position_std_m**2, p.q_yaw_std_rad**2]
@@ -232,12 +231,12 @@ class DisturbanceEkf(PoseMeasuredEkf):
     def _update_excitation(self, v: float, omega: float, dt_s: float) -> tuple[bool, bool, bool]:
         """Which α's the recent motion does not excite: running σ of the regressor below its threshold."""
         p = self.params
-        theta = float(self.x[2, 0])
+        theta = self.x.item(2)
         phi = (v * math.cos(theta), v * math.sin(theta), omega)
         if self._regressor_mean is None:
             self._regressor_mean = list(phi)
         else:
-            a = min(1.0, dt_s / p.excitation_window_s)
+            a = dt_s / max(p.excitation_window_s, dt_s)  # ≤ 1: a window shorter than the step keeps the last φ
             for i in range(3):
                 delta = phi[i] - self._regressor_mean[i]
                 self._regressor_mean[i] += a * delta
@@ -267,9 +266,9 @@ class DisturbanceEkf(PoseMeasuredEkf):
     @property
     def alpha(self) -> tuple[float, float, float]:
         """Estimates (α̂1, α̂2, α̂3) [-], unclamped."""
-        return tuple(self.x[ALPHA, 0].tolist())  # type: ignore[return-value]
+        return tuple(self.x.ravel()[ALPHA].tolist())  # type: ignore[return-value]
 
     @property
     def beta(self) -> tuple[float, float, float]:
         """Estimates (β̂1 [m/s], β̂2 [m/s], β̂3 [rad/s])."""
-        return tuple(self.x[BETA, 0].tolist())  # type: ignore[return-value]
+        return tuple(self.x.ravel()[BETA].tolist())  # type: ignore[return-value]

@@ -42,9 +42,6 @@ from tracksim_controllers.types import Command, Observation, PathLike
 
 EKF_INPUTS = ("commanded", "measured")
 
-#: |sin d| below which eq. 13's sign(sin d)/cos d factor is taken as 0.
-_TINY_SIN = 1e-9
-
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class HbzParams:
@@ -121,7 +118,9 @@ class HbzController:
         """Forget the virtual vehicle, ψ history and the EKF state."""
         self._s_m: float | None = None
         self._psi_prev_rad: float | None = None
-        self._last_track_speeds_mps = (0.0, 0.0)
+        #: The previous step's command as track speeds (the EKF's input with ekf_input = "commanded"; set by the
+        #: first ``compute``, which only initialises the EKF).
+        self._last_track_speeds_mps: tuple[float, float] | None = None
         self.ekf.initialize((0.0, 0.0, 0.0))
         self._diag: dict[str, float] = {}
 
@@ -135,6 +134,7 @@ class HbzController:
             u = observation.track_speeds_mps
         else:
             u = self._last_track_speeds_mps
+            assert u is not None  # every compute after the first has set it
         self.ekf.advance(u, dt_s, observation.pose, observation.pose_is_new)
 
     def compute(self, observation: Observation, path: PathLike, dt_s: float) -> Command:
@@ -169,7 +169,8 @@ class HbzController:
 
         d_clipped = min(max(d, -p.max_heading_error_rad), p.max_heading_error_rad)
         sin_d = math.sin(d_clipped)
-        tr = 0.0 if abs(sin_d) < _TINY_SIN else math.copysign(1.0, sin_d) / math.cos(d_clipped)
+        # eq. 13's |sin d|/(sin d cos d) = sign(sin d)/cos d, whose sign is 0 at sin d = 0.
+        tr = math.copysign(1.0, sin_d) / math.cos(d_clipped) if sin_d else 0.0
         theta_e_dot = psi_dot + tr * (
             -p.sigma * y_e * v * math.sin(theta_e)
             + p.sigma * y_e * x_c * omega_m * math.cos(theta_e)
@@ -184,13 +185,13 @@ class HbzController:
             "icr_y_left_m": y_left,
             "icr_y_right_m": y_right,
             "icr_x_c_m": x_c,
-            "ekf_x_m": float(self.ekf.x[0, 0]),
-            "ekf_y_m": float(self.ekf.x[1, 0]),
-            "ekf_yaw_rad": float(self.ekf.x[2, 0]),
+            "ekf_x_m": self.ekf.x.item(0),
+            "ekf_y_m": self.ekf.x.item(1),
+            "ekf_yaw_rad": self.ekf.x.item(2),
             "approach_angle_rad": psi,
             "lyapunov_value": lyapunov,
         }
-        self._s_m = max(0.0, self._s_m + s_dot * dt_s)
+        self._s_m += s_dot * dt_s                          # ṡ ≥ 0: the virtual vehicle never moves back
         self._psi_prev_rad = psi
         self._last_track_speeds_mps = unicycle_to_tracks(v, omega, self.gauge_m)
         return Command(speed_mps=v, yaw_rate_radps=omega)

@@ -74,11 +74,9 @@ class IcrEkfParams:
 
 
 def guarded_spread(y_left_m: float, y_right_m: float) -> float:
-    """y_L − y_R [m] with |·| ≥ MIN_ICR_SPREAD_M, keeping its sign (0 counts as positive)."""
+    """y_L − y_R [m] with |·| ≥ MIN_ICR_SPREAD_M, keeping its sign (a zero spread counts as positive)."""
     spread = y_left_m - y_right_m
-    if abs(spread) < MIN_ICR_SPREAD_M:
-        return MIN_ICR_SPREAD_M if spread >= 0.0 else -MIN_ICR_SPREAD_M
-    return spread
+    return math.copysign(max(abs(spread), MIN_ICR_SPREAD_M), spread) if spread else MIN_ICR_SPREAD_M
 
 
 def _twist_terms(state: npt.ArrayLike, track_speeds_mps: npt.ArrayLike, dt_s: float) -> tuple[float, ...]:
@@ -115,31 +113,30 @@ def _jacobian_from_terms(terms: tuple[float, ...], dt_s: float) -> np.ndarray:
     _, _, _, y_left, y_right, x_c, v_left, v_right, spread, diff, v_x, v_y, _, c, s = terms
     frozen = abs(y_left - y_right) < MIN_ICR_SPREAD_M
     sq = spread * spread
-    # Partial derivatives of (v_x, v_y, ω) with respect to (y_L, y_R, x_c).
+    # Partial derivatives of (v_x, v_y, ω) with respect to (y_L, y_R), and of v_y with respect to x_c (x_c enters
+    # v_y alone, eq. 1: ∂v_x/∂x_c = ∂ω/∂x_c = 0).
+    dvy_c = diff / spread
     if frozen:
-        dvx_l, dvx_r, dvx_c = v_right / spread, -v_left / spread, 0.0
-        dvy_l, dvy_r, dvy_c = 0.0, 0.0, diff / spread
-        dom_l, dom_r, dom_c = 0.0, 0.0, 0.0
+        dvx_l, dvx_r = v_right / spread, -v_left / spread
+        dvy_l = dvy_r = dom_l = dom_r = 0.0
     else:
-        dvx_l, dvx_r, dvx_c = diff * y_right / sq, -diff * y_left / sq, 0.0
-        dvy_l, dvy_r, dvy_c = -diff * x_c / sq, diff * x_c / sq, diff / spread
-        dom_l, dom_r, dom_c = diff / sq, -diff / sq, 0.0
+        dvx_l, dvx_r = diff * y_right / sq, -diff * y_left / sq
+        dvy_l, dvy_r = -diff * x_c / sq, diff * x_c / sq
+        dom_l, dom_r = diff / sq, -diff / sq
     dx_dtheta_mid = (-v_x * s - v_y * c) * dt_s
     dy_dtheta_mid = (v_x * c - v_y * s) * dt_s
-    # Python floats, term for term the former numpy row expressions (so Φ is bit-identical), set one by one into a
-    # copy of I (cheaper than building the array from lists).
+    # Python floats set one by one into a copy of I (cheaper than building the array from lists).
     jac = _IDENTITY.copy()
     jac[0, 2] = dx_dtheta_mid
     jac[0, 3] = (dvx_l * c - dvy_l * s) * dt_s + dx_dtheta_mid * 0.5 * dt_s * dom_l
     jac[0, 4] = (dvx_r * c - dvy_r * s) * dt_s + dx_dtheta_mid * 0.5 * dt_s * dom_r
-    jac[0, 5] = (dvx_c * c - dvy_c * s) * dt_s + dx_dtheta_mid * 0.5 * dt_s * dom_c
+    jac[0, 5] = -dvy_c * s * dt_s
     jac[1, 2] = dy_dtheta_mid
     jac[1, 3] = (dvx_l * s + dvy_l * c) * dt_s + dy_dtheta_mid * 0.5 * dt_s * dom_l
     jac[1, 4] = (dvx_r * s + dvy_r * c) * dt_s + dy_dtheta_mid * 0.5 * dt_s * dom_r
-    jac[1, 5] = (dvx_c * s + dvy_c * c) * dt_s + dy_dtheta_mid * 0.5 * dt_s * dom_c
+    jac[1, 5] = dvy_c * c * dt_s
     jac[2, 3] = dom_l * dt_s
     jac[2, 4] = dom_r * dt_s
-    jac[2, 5] = dom_c * dt_s
     return jac
 
 
@@ -182,8 +179,7 @@ class IcrEkf(PoseMeasuredEkf):
         self.params = params if params is not None else IcrEkfParams()
         self.gauge_m = float(gauge_m)
         p = self.params
-        super().__init__(DIM_X, p.r_position_std_m, p.r_yaw_std_rad, process_model, process_jacobian,
-                         process_model_and_jacobian)
+        super().__init__(DIM_X, p.r_position_std_m, p.r_yaw_std_rad, process_model_and_jacobian)
         self.q_table = np.diag([p.q_position_std_m**2, p.q_position_std_m**2, p.q_yaw_std_rad**2]
                                + [p.q_icr_std_m**2] * 3)
         self.q_table.setflags(write=False)  # the Q cache below is built from it
@@ -226,5 +222,5 @@ class IcrEkf(PoseMeasuredEkf):
     @property
     def icr(self) -> tuple[float, float, float]:
         """Current estimates (ŷ_L, ŷ_R, x̂_c) [m]."""
-        y_left, y_right, x_c = self.x[3:, 0].tolist()
+        y_left, y_right, x_c = self.x[3:].ravel().tolist()
         return y_left, y_right, x_c

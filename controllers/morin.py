@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from tracksim_controllers.conventions import path_frame_errors
+from tracksim_controllers.conventions import PAPER_GAUGE_M, path_frame_errors
 from tracksim_controllers.params import one_of, within
 from tracksim_controllers.types import Command, Observation, PathLike, start_arc_length
 
@@ -65,16 +65,20 @@ class MorinParams:
     projection_window_m: float = within(3.0, "(0, inf) m")
 
 
+#: How close [m] to an end of the path a projection counts as that end (:func:`_extended`).
+_END_TOLERANCE_M = 1e-9
+
+
 def reference_pose(path: PathLike, s_m: float) -> tuple[float, float, float, float]:
     """(x [m], y [m], tangent [rad], curvature [1/m]) at arc length ``s_m``, extended straight beyond both ends."""
     length = path.length_m
-    if s_m > length or s_m < 0.0:
-        end = length if s_m > length else 0.0
-        x, y, yaw = path.pose_at(end)
-        beyond = s_m - end
-        return x + beyond * math.cos(yaw), y + beyond * math.sin(yaw), yaw, 0.0
-    x, y, yaw = path.pose_at(s_m)
-    return x, y, yaw, path.curvature_at(s_m)
+    if 0.0 <= s_m <= length:
+        x, y, yaw = path.pose_at(s_m)
+        return x, y, yaw, path.curvature_at(s_m)
+    end = min(max(s_m, 0.0), length)
+    x, y, yaw = path.pose_at(end)
+    beyond = s_m - end
+    return x + beyond * math.cos(yaw), y + beyond * math.sin(yaw), yaw, 0.0
 
 
 def reference_diagnostics(
@@ -101,13 +105,18 @@ def closest_arc_length(path: PathLike, x_m: float, y_m: float, s_hint_m: float, 
 
 
 def _extended(path: PathLike, x_m: float, y_m: float, s: float) -> float:
-    """``s`` continued along the straight extension of the path where the closest point is one of its ends."""
-    if s >= path.length_m - 1e-9 or s <= 1e-9:
-        x_r, y_r, yaw_r = path.pose_at(s)
-        along, _, _ = path_frame_errors(x_m, y_m, 0.0, x_r, y_r, yaw_r)
-        if (s >= path.length_m - 1e-9 and along > 0.0) or (s <= 1e-9 and along < 0.0):
-            s += along
-    return s
+    """``s`` continued along the straight extension of the path where the closest point is one of its ends, by the
+    vehicle's along-track distance from that end.
+
+    An end is the closest point only if the vehicle lies beyond it (along ≥ 0 at the end, ≤ 0 at the start: the
+    first-order condition of a minimum at the boundary), so ``s + along`` moves onto the extension and never back
+    into the path. A projection onto an end sample interval can miss the end by a rounding error, hence the
+    tolerance."""
+    if _END_TOLERANCE_M < s < path.length_m - _END_TOLERANCE_M:
+        return s
+    x_r, y_r, yaw_r = path.pose_at(s)
+    along, _, _ = path_frame_errors(x_m, y_m, yaw_r, x_r, y_r, yaw_r)
+    return s + along
 
 
 def morin_law(
@@ -139,7 +148,7 @@ class MorinController:
 
     name = "morin"
 
-    def __init__(self, params: MorinParams | None = None, gauge_m: float = 2.0) -> None:
+    def __init__(self, params: MorinParams | None = None, gauge_m: float = PAPER_GAUGE_M) -> None:
         """
         Args:
             params: Gains and limits; default = Table 6 simulation column.

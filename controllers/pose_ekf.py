@@ -24,25 +24,20 @@ from tracksim_controllers.conventions import wrap_angle
 
 DIM_Z = 3
 
-#: f(x, u, dt) or Φ(x, u, dt) of a subclass's process model.
-ProcessFunction = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
-
 #: (f(x, u, dt), Φ(x, u, dt)) computed together by a subclass (one evaluation of the shared kinematics).
 ModelAndJacobian = Callable[[np.ndarray, tuple[float, float], float], tuple[np.ndarray, np.ndarray]]
 
 
 def as_input_pair(u: npt.ArrayLike) -> tuple[float, float]:
     """A two-component input (tuple, list or array of any shape with 2 elements) as two Python floats."""
-    if isinstance(u, tuple) and len(u) == 2:
-        return float(u[0]), float(u[1])
-    first, second = np.asarray(u, dtype=float).reshape(2).tolist()
-    return first, second
+    first, second = np.ravel(u).tolist() if isinstance(u, np.ndarray) else u  # type: ignore[misc]
+    return float(first), float(second)
 
 
 def heading_residual(z: np.ndarray, hx: np.ndarray) -> np.ndarray:
     """z − h(x) with the heading component wrapped to (−π, π]."""
     residual = np.subtract(z, hx)
-    residual[2, 0] = wrap_angle(float(residual[2, 0]))
+    residual[2, :] = wrap_angle(residual.item(2))
     return residual
 
 
@@ -53,29 +48,22 @@ class PoseMeasuredEkf(ExtendedKalmanFilter):
         dim_x: State dimension (pose first: x, y, θ).
         r_position_std_m: Measurement noise σ of x and y [m].
         r_yaw_std_rad: Measurement noise σ of θ [rad].
-        model: Process model f(x, u, dt) returning the (dim_x, 1) prediction.
-        jacobian: Its Jacobian Φ(x, u, dt), shape (dim_x, dim_x).
-        model_and_jacobian: Optional (f, Φ) in one call, used by :meth:`predict_x` instead of ``jacobian`` and
-            ``model`` (must return exactly what they return).
+        model_and_jacobian: The process model and its Jacobian in one call, (f(x, u, dt), Φ(x, u, dt)): the
+            (dim_x, 1) prediction and the (dim_x, dim_x) Φ at the prior state.
     """
 
-    def __init__(self, dim_x: int, r_position_std_m: float, r_yaw_std_rad: float, model: ProcessFunction,
-                 jacobian: ProcessFunction, model_and_jacobian: ModelAndJacobian | None = None) -> None:
-        super().__init__(dim_x=dim_x, dim_z=DIM_Z, dim_u=2)
+    def __init__(self, dim_x: int, r_position_std_m: float, r_yaw_std_rad: float,
+                 model_and_jacobian: ModelAndJacobian) -> None:
+        super().__init__(dim_x=dim_x, dim_z=DIM_Z)
         self.R = np.diag([r_position_std_m**2, r_position_std_m**2, r_yaw_std_rad**2])
         # H = [I₃ 0] (update_pose uses it only in I − KH, where the product is the cheapest way to pad K).
         self._measurement_matrix = np.hstack([np.eye(DIM_Z), np.zeros((DIM_Z, dim_x - DIM_Z))])
-        self._model, self._jacobian = model, jacobian
         self._model_and_jacobian = model_and_jacobian
-        self._dt_s = 0.0
+        self._dt_s = math.nan  # the step of the prediction under way: set by every _propagate before predict
 
-    def predict_x(self, u: npt.ArrayLike = 0) -> None:
-        """filterpy hook: Φ at (x̂_{k−1}, u_{k−1}) into ``self.F``, then x̂ ← f(x̂, u)."""
-        if self._model_and_jacobian is not None:
-            self.x, self.F = self._model_and_jacobian(self.x, u, self._dt_s)  # type: ignore[arg-type]
-            return
-        self.F = self._jacobian(self.x, u, self._dt_s)
-        self.x = self._model(self.x, u, self._dt_s)
+    def predict_x(self, u: npt.ArrayLike) -> None:
+        """filterpy hook: Φ at (x̂_{k−1}, u_{k−1}) into ``self.F`` and x̂ ← f(x̂, u), from one evaluation."""
+        self.x, self.F = self._model_and_jacobian(self.x, u, self._dt_s)  # type: ignore[arg-type]
 
     def predict_step(self, u: tuple[float, float], dt_s: float) -> None:
         """Propagate over ``dt_s`` [s] with the input ``u`` applied during that interval (per subclass)."""
@@ -132,9 +120,10 @@ class PoseMeasuredEkf(ExtendedKalmanFilter):
         self.z = z
         self.x_post = self.x.copy()
         self.P_post = self.P.copy()
-        self.x[2, 0] = wrap_angle(float(self.x[2, 0]))
+        self.x[2, :] = wrap_angle(self.x.item(2))
         self._check_shapes()
 
     def _check_shapes(self) -> None:
         # filterpy broadcasts silently when shapes are off (a (3,) z turned x into (3, 3)): fail loudly instead.
-        assert self.x.shape == (self.dim_x, 1) and self.P.shape == (self.dim_x, self.dim_x)
+        assert self.x.shape == (self.dim_x, 1), self.x.shape
+        assert self.P.shape == (self.dim_x, self.dim_x), self.P.shape

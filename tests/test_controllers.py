@@ -419,3 +419,137 @@ def test_invalid_parameter_rule_defaults_to_the_message() -> None:
     error = InvalidParameter("k2: -1 must be > 0", key="k2", value=-1)
     assert (error.key, error.value, error.rule) == ("k2", -1, "k2: -1 must be > 0")
     assert InvalidParameter("x", rule="must be > 0").rule == "must be > 0"
+
+
+def test_morin_reference_at_the_ends_and_just_behind_the_start() -> None:
+    """At s = 0 and s = L exactly the reference is the path's own (its curvature: the arc's 1/R); 0.5 m behind the
+    start it is the extension (zero curvature), not the clamped start point."""
+    from tracksim_controllers.morin import reference_pose
+
+    arc, r = QuarterArc(), QuarterArc.radius_m
+    assert reference_pose(arc, arc.length_m) == pytest.approx((r, r, 0.5 * math.pi, 1.0 / r))
+    assert reference_pose(arc, 0.0) == pytest.approx((0.0, 0.0, 0.0, 1.0 / r))
+    assert reference_pose(arc, 0.4) == pytest.approx((*arc.pose_at(0.4), 1.0 / r))
+    assert reference_pose(arc, -0.5) == pytest.approx((-0.5, 0.0, 0.0, 0.0))
+
+
+def test_morin_projection_of_a_vehicle_at_an_end_is_the_end() -> None:
+    """Level with an end (along-track distance 0) the arc length is the end itself, not moved along the extension."""
+    from tracksim_controllers.morin import closest_arc_length
+
+    path = StraightX(10.0)
+    assert closest_arc_length(path, 10.0, 0.4, 10.0, 3.0) == 10.0
+    assert closest_arc_length(path, 0.0, -0.4, 0.0, 3.0) == 0.0
+    assert closest_arc_length(path, 10.5, 0.4, 10.0, 3.0) == pytest.approx(10.5)
+    assert closest_arc_length(path, -0.5, 0.4, 0.0, 3.0) == pytest.approx(-0.5)
+
+
+def test_morin_projection_hint_behind_the_start_searches_from_the_start() -> None:
+    """A reference behind the start (s < 0) searches its window from s = 0: a vehicle 2.5 m along the path is found
+    there (a window around the negative hint would end before it)."""
+    from tracksim_controllers.morin import closest_arc_length
+
+    assert closest_arc_length(StraightX(10.0), 2.5, 0.3, -5.0, 3.0) == pytest.approx(2.5)
+
+
+def test_morin_default_window_keeps_the_reference_on_its_leg_of_a_hairpin() -> None:
+    """A hairpin: 5 m along +x, a 1 m half circle, back along y = 2. A vehicle at (4, 1.2) is nearer the return leg
+    (0.8 m, about 5 m further along the path) than its own (1.2 m); the default 3 m window does not jump there."""
+    from tracksim_controllers.morin import closest_arc_length
+
+    from tracksim.core.paths import Arc, Course, Straight
+
+    hairpin = Course.from_segments([Straight(5.0), Arc(1.0, math.pi), Straight(5.0)])
+    window = MorinParams().projection_window_m
+    assert closest_arc_length(hairpin, 4.0, 1.2, 4.0, window) == pytest.approx(4.0, abs=0.02)
+    return_leg = closest_arc_length(hairpin, 4.0, 1.2, 4.0, 2.5 * window)
+    assert return_leg == pytest.approx(5.0 + math.pi + 1.0, abs=0.05)
+
+
+@pytest.mark.parametrize("reference_speed", [1.5, -1.5])
+def test_morin_law_in_reverse_uses_the_magnitude_of_the_reference_speed(reference_speed: float) -> None:
+    """The Handbook law's gains scale with |v_r| (and w2's cross-track term with v_r itself): checked for reverse
+    driving against the formula written out here."""
+    from tracksim_controllers.morin import morin_law
+
+    x_e, y_e, th_e, k1, k2, k3, w_r = 0.3, -0.4, 0.2, 0.9, 2.5, 1.7, 0.1
+    v, omega = morin_law(x_e, y_e, th_e, reference_speed, w_r, k1, k2, k3, 1.4)
+    w1 = -k1 * abs(reference_speed) * (x_e + y_e * math.tan(th_e))
+    w2 = -k2 * reference_speed * y_e - k3 * abs(reference_speed) * math.tan(th_e)
+    assert v == pytest.approx((reference_speed + w1) / math.cos(th_e), rel=1e-12)
+    assert omega == pytest.approx(w2 * math.cos(th_e) ** 2 + w_r, rel=1e-12)
+
+
+@pytest.mark.parametrize("name", ["adrc", "hbz"])
+def test_reset_reinitialises_the_ekf_at_the_origin(name: str) -> None:
+    """After a run moved the EKF's pose, reset() puts it back at (0, 0, 0) (the next compute starts it afresh; a
+    user reading the filter between reset and that compute sees no stale state)."""
+    controller = controllers.make(name, "paper-sim")
+    path = StraightX(50.0)
+    for k in range(30):
+        controller.compute(Observation(0.02 * k, np.array([0.5 + 0.1 * k, 0.3 + 0.01 * k, 0.2]), True, 0.2), path,
+                           0.02)
+    assert np.abs(controller.ekf.x[:3, 0]).min() > 0.1
+    controller.reset()
+    np.testing.assert_array_equal(controller.ekf.x[:3, 0], [0.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("name", ["adrc", "hbz"])
+def test_diagnostics_report_the_ekf_pose_estimate(name: str) -> None:
+    """ekf_x_m, ekf_y_m, ekf_yaw_rad are the filter's x̂, ŷ, θ̂ (three different values here)."""
+    controller = controllers.make(name, "paper-sim")
+    path = StraightX(50.0)
+    for k in range(5):
+        controller.compute(Observation(0.02 * k, np.array([1.0 + 0.1 * k, 0.4, 0.25]), k % 2 == 0, 0.2), path, 0.02)
+    diag = controller.diagnostics()
+    estimate = controller.ekf.x.ravel()[:3]
+    assert len(set(estimate.tolist())) == 3
+    assert (diag["ekf_x_m"], diag["ekf_y_m"], diag["ekf_yaw_rad"]) == tuple(estimate.tolist())
+
+
+def _diagonal_straight():
+    """A 20 m straight from (3, 4) heading 0.6 rad (no coordinate of its points is 0), and its unit normal."""
+    from tracksim.core.paths import Course
+
+    return Course.straight(20.0, start=(3.0, 4.0, 0.6)), np.array([-math.sin(0.6), math.cos(0.6)])
+
+
+@pytest.mark.parametrize(("along_m", "expected_m"), [(6.5, 5.0), (6.6, 6.6), (3.0, 3.0), (12.0, 12.0)])
+def test_start_arc_length_prefers_the_first_window_unless_elsewhere_is_a_quarter_window_closer(
+        along_m: float, expected_m: float) -> None:
+    """0.3 m beside the straight at s = 6.5: the first 5 m window's closest point (s ≈ 5, 1.5 m away) is within a
+    quarter window (1.25 m) of the true closest (0.3 m), so the run starts at 5; at s = 6.6 (1.6 m) it is not."""
+    from tracksim_controllers.types import start_arc_length
+
+    path, normal = _diagonal_straight()
+    x, y = np.array(path.pose_at(along_m)[:2]) + 0.3 * normal
+    # (the course's windowed projection reaches one 2 cm sample past the window: s = 5.02)
+    assert start_arc_length(path, float(x), float(y), 5.0) == pytest.approx(expected_m, abs=0.05)
+
+
+def test_start_arc_length_default_window_is_five_metres() -> None:
+    """With the default window a vehicle 0.3 m beside s = 6 starts at s = 5 (within a quarter of 5 m)."""
+    from tracksim_controllers.types import start_arc_length
+
+    path, normal = _diagonal_straight()
+    x, y = np.array(path.pose_at(6.0)[:2]) + 0.3 * normal
+    assert start_arc_length(path, float(x), float(y)) == pytest.approx(5.0, abs=0.05)
+
+
+def test_parameter_class_finds_the_dataclass_that_holds_each_flat_key() -> None:
+    """ekf_* keys belong to the EKF's dataclass, except the controllers' own ekf_input."""
+    from tracksim_controllers import parameter_class
+    from tracksim_controllers.hbz import HbzParams
+    from tracksim_controllers.icr_ekf import IcrEkfParams
+
+    assert parameter_class("hbz", "ekf_r_position_std_m") is IcrEkfParams
+    assert parameter_class("hbz", "ekf_input") is HbzParams
+    assert parameter_class("hbz", "k1") is HbzParams
+
+
+@pytest.mark.parametrize("key", ["ekf_no_such_field", "r_position_std_m"])
+def test_an_ekf_field_is_reached_only_through_its_prefix(key: str) -> None:
+    """``ekf_`` + an EKF field is an override; an unknown ekf_ key, or an EKF field without the prefix, is not."""
+    with pytest.raises(InvalidParameter, match=key):
+        controllers.make_params("hbz", "paper-sim", {key: 0.5})
+    assert controllers.make_params("hbz", "paper-sim", {"ekf_r_position_std_m": 0.5}).ekf.r_position_std_m == 0.5

@@ -253,3 +253,134 @@ def test_model_and_jacobian_in_one_call_match_the_separate_functions(integrator:
         np.testing.assert_array_equal(jac, disturbance_ekf.process_jacobian(column, u, 0.05, integrator))
         jac[0, 0] = 7.0  # a fresh array each call: the cached Δt template is not shared
         assert disturbance_ekf.process_jacobian(state15, u, 0.05, integrator)[0, 0] == 1.0
+
+
+def test_guarded_spread_floors_at_twenty_centimetres_keeping_the_sign() -> None:
+    """|y_L − y_R| below the documented 0.2 m is raised to 0.2 m with its sign; a zero spread counts as positive."""
+    from tracksim_controllers.icr_ekf import guarded_spread
+
+    assert guarded_spread(0.05, -0.05) == pytest.approx(0.2, rel=1e-15)
+    assert guarded_spread(-0.05, 0.05) == pytest.approx(-0.2, rel=1e-15)
+    assert guarded_spread(0.7, 0.7) == pytest.approx(0.2, rel=1e-15)
+    assert guarded_spread(0.3, 0.0) == 0.3
+    assert guarded_spread(-1.0, 1.0) == -2.0
+
+
+@pytest.mark.parametrize(("y_left", "y_right"), [(0.05, -0.05), (0.3, 0.36), (-0.4, -0.31)])
+def test_icr_jacobian_matches_finite_differences_below_the_spread_floor(y_left: float, y_right: float) -> None:
+    """|y_L − y_R| < 0.2 m: the model divides by the constant floor ±0.2 m, and Φ is that model's derivative (v_x, v_y
+    linear in y_L, y_R, x_c; ω constant), not the one of the free spread."""
+    state = np.array([1.0, -2.0, 0.4, y_left, y_right, 0.3])
+    u, dt = np.array([0.4, 1.1]), 0.1
+    analytic = icr_ekf.process_jacobian(state, u, dt)
+    numeric = _central_differences(lambda s: icr_ekf.process_model(s, u, dt), state, step=1e-7)
+    np.testing.assert_allclose(analytic, numeric, rtol=1e-6, atol=1e-9)
+    assert np.abs(analytic[:3, 3:]).max() > 0.01
+
+
+@pytest.mark.parametrize(("y_left", "y_right"), [(0.05, 0.5), (0.5, 0.05), (0.1, -0.1)])
+def test_icr_jacobian_of_a_free_spread_with_an_icr_near_the_centreline(y_left: float, y_right: float) -> None:
+    """Spread ≥ 0.2 m (one ICR within 0.2 m of the centreline, or a spread of exactly 0.2 m): the free-spread
+    derivative. One-sided differences on the free side of the floor (at exactly 0.2 m the floor is a kink)."""
+    state = np.array([1.0, -2.0, 0.4, y_left, y_right, 0.3])
+    u, dt, h = np.array([0.4, 1.1]), 0.1, 1e-7
+    analytic = icr_ekf.process_jacobian(state, u, dt)
+    sign = 1.0 if y_left > y_right else -1.0       # moving y_L this way (y_R the other) widens the spread
+    for j, direction in ((3, sign), (4, -sign)):
+        moved = state.copy()
+        moved[j] += direction * h
+        numeric = (icr_ekf.process_model(moved, u, dt) - icr_ekf.process_model(state, u, dt)).ravel() / (direction * h)
+        np.testing.assert_allclose(analytic[:, j], numeric, rtol=1e-5, atol=1e-8)
+
+
+def test_icr_random_walk_starts_above_the_documented_one_millimetre_per_second() -> None:
+    """min_excitation_mps defaults to 1 mm/s: |v_L − v_R| = 1.5 mm/s excites the ICRs, 0.5 mm/s does not."""
+    for difference, excited in ((1.5e-3, True), (1e-3, True), (0.5e-3, False)):
+        ekf = IcrEkf()
+        ekf.initialize((0.0, 0.0, 0.0))
+        before = np.diag(ekf.P[3:, 3:]).copy()
+        ekf.predict_step((0.0, difference), 0.02)             # exactly the threshold at 1e-3: "below" it is not
+        assert bool(np.all(np.diag(ekf.P[3:, 3:]) > before)) == excited
+
+
+@pytest.mark.parametrize("filter_cls", [IcrEkf, DisturbanceEkf])
+def test_initialize_puts_the_estimate_at_the_given_pose_with_the_heading_wrapped(filter_cls) -> None:
+    ekf = filter_cls()
+    ekf.initialize((1.5, -2.25, 0.5 + 2 * math.pi))
+    assert ekf.x[:3, 0].tolist() == pytest.approx([1.5, -2.25, 0.5], rel=1e-15)
+
+
+def _excitation_after(seconds: float, speed_of_t, yaw_rate_of_t=lambda t: 0.0, heading: float = 0.0,
+                      dt: float = 0.02) -> tuple[bool, bool, bool]:
+    """Which α's the disturbance EKF holds after ``seconds`` of commands (v(t), ω(t)) from a start at ``heading``."""
+    ekf = DisturbanceEkf()
+    ekf.initialize((0.0, 0.0, heading))
+    for k in range(round(seconds / dt)):
+        ekf.predict_step((speed_of_t(k * dt), yaw_rate_of_t(k * dt)), dt)
+    return ekf.held
+
+
+def test_disturbance_ekf_holds_nothing_before_one_two_second_window_of_motion() -> None:
+    """excitation_window_s defaults to 2 s: a straight at constant speed holds no α for 1.9 s, then α1, α2 and α3
+    (no σ in any regressor: v cos θ is constant)."""
+    assert _excitation_after(1.9, lambda t: 1.0) == (False, False, False)
+    assert _excitation_after(2.1, lambda t: 1.0) == (True, True, True)
+
+
+def test_disturbance_ekf_excitation_threshold_is_a_tenth_of_a_metre_per_second() -> None:
+    """min_excitation_speed_mps defaults to 0.1 m/s: speed swinging by ±0.21 m/s along +x (running σ of v cos θ
+    ≈ 0.15 m/s) excites α1; ±0.07 m/s (σ ≈ 0.05 m/s) does not. α2 (v sin θ = 0) and α3 (ω = 0) stay held."""
+    assert _excitation_after(10.0, lambda t: 1.0 + 0.21 * math.sin(4 * math.pi * t)) == (False, True, True)
+    assert _excitation_after(10.0, lambda t: 1.0 + 0.07 * math.sin(4 * math.pi * t)) == (True, True, True)
+
+
+def _swing(amplitude: float, stop_s: float = math.inf):
+    """v(t) = 1 + amplitude sin(4πt) [m/s] until ``stop_s``, then 1 m/s."""
+    return lambda t: 1.0 + (amplitude * math.sin(4 * math.pi * t) if t < stop_s else 0.0)
+
+
+def test_disturbance_ekf_excitation_builds_up_and_is_forgotten_over_the_window() -> None:
+    """The running variance starts at 0 and forgets with τ = 2 s: just after the first window (2.1 s) a ±0.21 m/s
+    swing already excites α1; 1 s after the swing stops α1 is still excited, 5 s after it is held again."""
+    assert _excitation_after(2.1, _swing(0.21)) == (False, True, True)
+    assert _excitation_after(7.0, _swing(0.21, stop_s=6.0)) == (False, True, True)
+    assert _excitation_after(11.0, _swing(0.21, stop_s=6.0)) == (True, True, True)
+
+
+def test_disturbance_ekf_excitation_uses_the_heading_of_the_estimate() -> None:
+    """Heading north (θ = π/2) the speed swing is in v sin θ: α2 is excited, α1 (v cos θ ≈ 0) held."""
+    assert _excitation_after(10.0, _swing(0.21), heading=0.5 * math.pi) == (True, False, True)
+
+
+def test_disturbance_ekf_yaw_rate_threshold_is_five_hundredths_of_a_radian_per_second() -> None:
+    """min_excitation_yaw_rate_radps defaults to 0.05 rad/s: ω swinging by ±0.1 rad/s (σ ≈ 0.07) excites α3, by
+    ±0.035 rad/s (σ ≈ 0.025) it does not. The heading barely moves, so α1 and α2 stay held."""
+    def omega(amplitude):
+        return lambda t: amplitude * math.sin(4 * math.pi * t)
+
+    assert _excitation_after(10.0, lambda t: 1.0, omega(0.1)) == (True, True, False)
+    assert _excitation_after(10.0, lambda t: 1.0, omega(0.035)) == (True, True, True)
+
+
+@pytest.mark.parametrize(("heading", "yaw_swing", "held"), [(0.5 * math.pi, 0.0, (True, False, True)),
+                                                             (0.0, 0.12, (True, True, False))])
+def test_disturbance_ekf_running_variance_of_every_regressor_starts_at_zero(heading, yaw_swing, held) -> None:
+    """Just after the first window (2.1 s) a swing in v sin θ (heading north) or in ω already shows as excitation:
+    the running variance of α2's and α3's regressors starts from 0, as α1's (the test above)."""
+    speed = _swing(0.21) if yaw_swing == 0.0 else (lambda t: 1.0)
+    assert _excitation_after(2.1, speed, lambda t: yaw_swing * math.sin(4 * math.pi * t), heading=heading) == held
+
+
+def test_disturbance_ekf_judges_excitation_from_a_full_window_and_never_holds_at_a_zero_threshold() -> None:
+    """Four 0.5 s steps make exactly the 2 s window: from then on a constant-speed straight holds every α; a
+    threshold of 0 ("0 = never held") holds none, even with no variance at all."""
+    def held_after(steps: int, **params: float) -> tuple[bool, bool, bool]:
+        ekf = DisturbanceEkf(DisturbanceEkfParams(**params))
+        ekf.initialize((0.0, 0.0, 0.0))
+        for _ in range(steps):
+            ekf.predict_step((1.0, 0.0), 0.5)
+        return ekf.held
+
+    assert held_after(3) == (False, False, False)
+    assert held_after(4) == (True, True, True)
+    assert held_after(4, min_excitation_speed_mps=0.0, min_excitation_yaw_rate_radps=0.0) == (False, False, False)

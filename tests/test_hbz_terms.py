@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import LeftCircle
+from conftest import LeftCircle, StraightX
 from tracksim_controllers import HbzController, Observation
 from tracksim_controllers.hbz import HbzParams, hbz_speed
 from tracksim_controllers.icr_ekf import IcrEkfParams
@@ -111,6 +111,9 @@ def test_second_step_includes_psi_dot_and_the_integrated_virtual_vehicle(case: s
     assert ctl.diagnostics()["ref_s_m"] == pytest.approx(first["s_next"], rel=1e-12)
     assert cmd.speed_mps == pytest.approx(ref["v"], rel=1e-12)
     assert cmd.yaw_rate_radps == pytest.approx(ref["omega"], rel=1e-12)
+    # Off the reference point (x_e ≠ 0): V weighs x_e squared.
+    assert abs(ctl.diagnostics()["along_track_error_m"]) > 1e-3
+    assert ctl.diagnostics()["lyapunov_value"] == pytest.approx(ref["lyapunov"], rel=1e-12)
 
 
 def test_the_measured_yaw_rate_is_used_not_the_command() -> None:
@@ -185,3 +188,44 @@ def test_heading_error_beyond_the_clip_uses_the_clipped_d() -> None:
     assert ref["s_dot"] < 0.0  # facing away: eq. 12's ṡ is clamped at 0, so only the heading term remains
     assert cmd.yaw_rate_radps == pytest.approx(heading / math.cos(d_clip), rel=1e-12)
     assert ctl.diagnostics()["nominal_speed_mps"] == 0.0
+
+
+def test_speed_law_boundary_on_the_right_turn_branch() -> None:
+    """eq. 16 (ω_m < 0) with V = ε exactly takes its V ≥ ε formula as well."""
+    p = params()
+    far = p.alpha_left * 1.6 * 4.0 / 4.6
+    assert hbz_speed(p.epsilon, -0.5, 3.0, -1.6, 0.3, p) == pytest.approx(far, rel=1e-12)
+    near = p.alpha_left * 4.0 / (1 + 3.0 * 0.3)
+    assert hbz_speed(math.nextafter(p.epsilon, 0.0), -0.5, 3.0, -1.6, 0.3, p) == pytest.approx(near, rel=1e-12)
+
+
+def test_heading_factor_is_zero_where_sin_d_is_zero() -> None:
+    """d = θ_e − ψ = 0 exactly with y_e ≠ 0: eq. 13's sign(sin d) is 0, so θ̇_e = ψ̇ and ω = ṡ c only."""
+    p = params(**ICR)
+    y_e = 0.3
+    yaw = -p.theta_a_rad * math.tanh(y_e)               # θ_e = ψ on a path along +x
+    ctl = HbzController(p)
+    cmd = ctl.compute(obs((2.0, y_e, yaw), 0.6), StraightX(), DT)
+    # The bracket of eq. 13 is far from 0 here, so a factor other than 0 would show.
+    bracket = -p.sigma * y_e * cmd.speed_mps * math.sin(yaw) + p.sigma * y_e * 0.4 * 0.6 * math.cos(yaw)
+    assert abs(bracket) > 0.05
+    assert cmd.yaw_rate_radps == 0.0
+
+
+def test_starting_behind_the_path_the_virtual_vehicle_starts_at_its_beginning() -> None:
+    """A vehicle 2 m behind the start projects to s < 0 on the extension; HBZ's virtual vehicle starts at s = 0."""
+    ctl = HbzController(params(**ICR))
+    ctl.compute(obs((-2.0, 0.1, 0.0), 0.0), StraightX(), DT)
+    assert ctl.diagnostics()["ref_s_m"] == 0.0
+
+
+
+def test_a_negative_speed_of_the_law_is_clamped_to_zero() -> None:
+    """ICR estimates both right of the centreline (ŷ_L = −0.5, ŷ_R = −1.6 m) make eq. 15 negative (−1.45 m/s here);
+    the command is clamped to 0, never reversed."""
+    p = params(initial_y_left_m=-0.5, initial_y_right_m=-1.6, initial_x_c_m=0.4)
+    pose, omega_m, _ = CASES["far, turning left (eq. 15, V >= eps)"]
+    ctl = HbzController(p)
+    cmd = ctl.compute(obs(pose, omega_m), LeftCircle(5.0), DT)
+    assert hbz_speed(ctl.diagnostics()["lyapunov_value"], omega_m, -0.5, -1.6, 0.2, p) < -1.0
+    assert cmd.speed_mps == 0.0

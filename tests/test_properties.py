@@ -212,3 +212,13 @@ def test_scenario_loader_never_raises_anything_but_a_one_line_scenario_error(fil
     except ScenarioError as error:
         message = str(error)
         assert "\n" not in message and message.startswith(str(file)), message
+
+
+def test_wrap_angle_maps_both_ends_of_the_circle_to_plus_pi() -> None:
+    """(−π, π]: −π and π (and their 2π multiples) wrap to +π, scalar and vectorised alike."""
+    for a in (-math.pi, math.pi, 3 * math.pi, -3 * math.pi):
+        assert wrap_angle(a) == math.pi
+    np.testing.assert_array_equal(wrap_angles(np.array([-math.pi, math.pi, 3 * math.pi, -3 * math.pi])),
+                                  np.full(4, math.pi))
+    np.testing.assert_allclose(wrap_angles(np.array([0.5, -0.5, 7.0])), [0.5, -0.5, 7.0 - 2 * math.pi],
+                               rtol=0, atol=1e-15)

@@ -51,9 +51,7 @@ class MetricWindow:
 def _monotone(trajectory: Trajectory) -> npt.NDArray[np.bool_]:
     """Mask of samples where the closest-point arc length reaches a new maximum (drops back-and-forth)."""
     s = trajectory["s_m"]
-    if len(s) == 0:
-        return np.zeros(0, dtype=bool)
-    prev_max = np.maximum.accumulate(np.concatenate([[-np.inf], s[:-1]]))
+    prev_max = np.maximum.accumulate(np.concatenate([[-np.inf], s[:-1]]))  # (1,) for an empty run: broadcasts
     return s > prev_max
 
 
@@ -61,7 +59,7 @@ def arc_length_grid(
     trajectories: Sequence[Trajectory], path: PathLike, window: MetricWindow | None = None, spacing_m: float = 0.05
 ) -> npt.NDArray[np.float64]:
     """Common arc-length grid [m]: where every run has data, inside ``window``, every ``spacing_m``."""
-    if not trajectories or any(len(t) < 2 for t in trajectories):
+    if not trajectories or not all(len(t) for t in trajectories):
         return np.zeros(0)
     lo = max(float(t["s_m"][_monotone(t)][0]) for t in trajectories)
     hi = min(float(t["s_m"][_monotone(t)][-1]) for t in trajectories)
@@ -70,18 +68,18 @@ def arc_length_grid(
         lo = max(lo, w.s_min_m)
     if w.s_max_m is not None:
         hi = min(hi, w.s_max_m)
-    if hi <= lo:
-        return np.zeros(0)
+    # Empty where the runs share no arc length (hi <= lo; a run of one sample spans none).
     grid = np.arange(lo, hi, spacing_m)
-    if w.x_min_m is not None or w.x_max_m is not None:
-        x = np.array([path.pose_at(s)[0] for s in grid])
-        keep = np.ones(len(grid), dtype=bool)
-        if w.x_min_m is not None:
-            keep &= x >= w.x_min_m
-        if w.x_max_m is not None:
-            keep &= x <= w.x_max_m
-        grid = grid[keep]
+    if w.x_min_m is not None:
+        grid = grid[_path_x(path, grid) >= w.x_min_m]
+    if w.x_max_m is not None:
+        grid = grid[_path_x(path, grid) <= w.x_max_m]
     return grid
+
+
+def _path_x(path: PathLike, s_m: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """x [m] of the path points at arc lengths ``s_m``."""
+    return np.array([path.pose_at(s)[0] for s in s_m])
 
 
 def aligned(trajectories: Sequence[Trajectory], column: str, grid: npt.NDArray[np.float64]) -> np.ndarray:
@@ -100,14 +98,15 @@ def summarize(
 
     mRMS/mSTD use the finished runs (all runs if none finished); max |y_e| and the run counts use every run.
     """
-    if not results:
-        raise ValueError("no runs to summarize")
+    controllers = {r.controller for r in results}
+    if len(controllers) != 1:
+        raise ValueError(f"summarize takes the runs of one controller, got {sorted(controllers) or 'none'}")
     used = [r for r in results if r.ok] or list(results)
     trajs = [r.trajectory for r in used]
     grid = arc_length_grid(trajs, path, window)
     nan = math.nan
     row: dict[str, float | int | str] = {
-        "controller": results[0].controller,
+        "controller": controllers.pop(),
         "runs": len(results),
         "finished": sum(r.ok for r in results),
         "cross_track_mrms_m": nan, "cross_track_mstd_m": nan, "heading_mrms_rad": nan, "heading_mstd_rad": nan,
@@ -118,8 +117,6 @@ def summarize(
     in_window = []
     for r in results:
         t = r.trajectory
-        if len(t) == 0:
-            continue
         mask = np.ones(len(t), dtype=bool)
         if window is not None and len(grid):
             mask = (t["s_m"] >= grid[0]) & (t["s_m"] <= grid[-1])
