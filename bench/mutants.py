@@ -23,7 +23,7 @@ file, line and change.
 
 Usage::
 
-    python bench/mutants.py --jobs 2             # every mutant of every target (~1400; about an hour)
+    python bench/mutants.py --jobs 2             # every mutant of every target (~1200; 12 min on 2 idle cores)
     python bench/mutants.py --jobs 2 --files controllers/hbz.py
     python bench/mutants.py --list               # only enumerate the mutants
     python bench/mutants.py --sample 50 --seed 1 # a random subset, for a quick look

@@ -11,7 +11,7 @@
   resistance actuator at its static share of the motion resistance), so that it steps the same physics: the
   vehicle drives the course (``bare_distance_m`` next to ``closed_loop_distance_m``). ``bare_floor_friction_rtf``
   is the figure reported before, whose pads kept the settle's unsheared Janosi friction (0.1 μ_eff): that vehicle
-  does not move (``bare_floor_friction_distance_m``), and its solver converges in one iteration a step.
+  does not move (``bare_floor_friction_distance_m``): a sliding vehicle, an easier problem for the solver.
 * closed_loop_mj_step_share: the share of a closed loop's CPU time spent inside ``mj_step`` (one more run per
   repeat, with ``mj_step`` timed): the same limit without choosing contact parameters for a bare model.
 * bare_mujoco_rtf_by_solver: bare_mujoco_rtf with each of MuJoCo's CG and Newton solvers, for the solver choice.
@@ -146,8 +146,8 @@ def bare_mujoco_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, 
     values, as a plain MuJoCo track model would have them: every pad at the material's μ_eff, every station's
     resistance actuator limited to its static share of the motion resistance, (f_track + f_r) W / n_pads. Without
     it (the figure reported before) the pads keep the friction the settle left, the Janosi floor 0.1 μ_eff of an
-    unsheared belt: the vehicle slides on almost frictionless pads, one Newton iteration a step, which is not the
-    cost of the physics the closed loop steps."""
+    unsheared belt: the vehicle slides on almost frictionless pads and does not move, which is not the cost of
+    the physics the closed loop steps."""
     plant = MujocoPlant(terrain, deformable=deformable)
     if solver is not None:
         plant.model.opt.solver = getattr(mujoco.mjtSolver, f"mjSOL_{solver.upper()}")

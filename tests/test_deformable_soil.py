@@ -164,3 +164,47 @@ def test_bad_parameters_are_refused() -> None:
         S.BekkerSoil(n=1.0, k_c=0.0, k_phi=1e6, unload_k0=0.0, unload_au=0.0)
     with pytest.raises(ValueError, match="must be > 0"):
         S.BekkerSoil(n=1.0, k_c=-1e6, k_phi=1e3).modulus(0.3)
+
+
+def test_heightfield_gets_the_soil_depth_dilated_by_one_vertex_on_soft_ground_only() -> None:
+    """The collision surface written to hfield_data: (base − depth' − low)/elevation, where depth' on a soft vertex
+    is the largest depth of it and its four neighbours (the grid's edge counts itself) and on a rigid vertex its
+    own; a partial write (a box) changes the same values as a full one. Checked against a loop written here."""
+    from tracksim.physics.terrain import Terrain
+
+    nrow, ncol = 7, 9
+    rng = np.random.default_rng(3)
+    # Cell-centred material map (4 × 4 cells): loose sand, with a rigid block in one corner.
+    material = np.zeros((4, 4), dtype=int)
+    material[:2, 2:] = 1
+    terrain = Terrain(rng.uniform(0.0, 0.2, (nrow, ncol)), 4.0, 3.0, ("loose-sand", "concrete"), material)
+    data = np.zeros(nrow * ncol, dtype=np.float32)
+    soft_soil = MATERIALS["loose-sand"].bekker
+    deform = S.DeformableTerrain(terrain, (soft_soil, None), data, low_m=-1.0, elevation_m=2.0, width_m=0.3)
+    grid, soft = np.zeros((nrow, ncol)), deform.grid._soft.reshape(nrow, ncol)
+    assert soft.any() and not soft.all()
+
+    def expected_data() -> np.ndarray:
+        out = np.empty((nrow, ncol))
+        for r in range(nrow):
+            for c in range(ncol):
+                near = [grid[r, c], grid[max(r - 1, 0), c], grid[min(r + 1, nrow - 1), c],
+                        grid[r, max(c - 1, 0)], grid[r, min(c + 1, ncol - 1)]]
+                collision = max(near) if soft[r, c] else grid[r, c]
+                out[r, c] = (terrain.heights_m[r, c] - collision + 1.0) / 2.0
+        return out
+
+    grid[:] = rng.uniform(0.0, 0.3, (nrow, ncol))
+    deform.grid.depth_m[:] = grid.ravel()
+    deform._write_all()
+    np.testing.assert_allclose(data.reshape(nrow, ncol), expected_data(), rtol=0, atol=1e-7)
+    # A box (rows 2–4, columns 3–6) is written with the ring around it; one deep vertex just outside each side of
+    # that ring must reach into it.
+    grid[:] = 0.0
+    for r, c in ((0, 3), (6, 5), (3, 1), (3, 8)):
+        assert soft[r, c]
+        grid[r, c] = 0.3
+    deform.grid.depth_m[:] = grid.ravel()
+    data[:] = 0.0
+    deform._write((2, 4, 3, 6))
+    np.testing.assert_allclose(data.reshape(nrow, ncol)[1:6, 2:8], expected_data()[1:6, 2:8], rtol=0, atol=1e-7)
