@@ -19,7 +19,9 @@
 With ``--deformable`` the sand deforms (``MujocoPlant(deformable=True)``: the 256² terrain resampled to 0.1 m soil
 cells, 1001² vertices): the JSON says ``"terrain_deformable": true`` and adds, from the physics replay, the share of
 its CPU time spent in the soil update (``deformation_share``) and the replay's RTF on the same terrain kept rigid
-(``rigid_physics_rtf``, same commands, same run), so the cost of deformation is a ratio within one run.
+(``rigid_physics_rtf``, same commands, same run), so the cost of deformation is a ratio within one run;
+``soil_kernel`` says which implementation of the soil update ran (``TRACKSIM_SOIL_KERNEL=numpy`` runs the numpy
+reference instead of the compiled kernel).
 
 The drive-force limit's cost: each repeat also runs the closed loop with an unlimited (kinematic) drive, so
 ``drive_limit_cost`` = 1 − closed loop / unlimited closed loop is a ratio within one run (the two runs differ a little
@@ -53,6 +55,7 @@ import tracksim_controllers as controllers  # noqa: E402  (imported here so that
 from tracksim.core.sensors import NavSensor, NavSensorConfig  # noqa: E402
 from tracksim.core.sim import LoopConfig, run_closed_loop  # noqa: E402
 from tracksim.experiments.reproduce import figure3_path  # noqa: E402
+from tracksim.physics import deformable_soil  # noqa: E402
 from tracksim.physics import terrain as T  # noqa: E402
 from tracksim.physics.mujoco_plant import MujocoPlant  # noqa: E402
 from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS, VehicleParams  # noqa: E402
@@ -208,6 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     loop_sim_s, status = loop_runs[0][2], loop_runs[0][3]
     result = {"physics_rtf": phys, "closed_loop_rtf": loop, "closed_loop_over_physics": ratio,
               "bare_mujoco_rtf": bare, "closed_loop_over_bare": over_bare, "bare_mujoco_rtf_runs": bare_runs,
+              "closed_loop_over_bare_runs": [r[0] / b for r, b in zip(loop_runs, bare_runs, strict=True)],
               "bare_contacts": "nominal: pads at mu_eff, resistance actuators at their static share",
               "bare_distance_m": float(np.median(bare_distance)),
               "closed_loop_distance_m": float(np.median([r[7] for r in loop_runs])),
@@ -233,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
     if deformable:
         share = float(np.median([p[2] for p in physics_runs]))
         rigid = float(np.median(rigid_runs))
-        result |= {"soil_cell_m": 0.1, "deformation_share": share,
+        result |= {"soil_cell_m": 0.1, "soil_kernel": deformable_soil.DEFAULT_KERNEL, "deformation_share": share,
                    "deformation_share_runs": [p[2] for p in physics_runs],
                    "rigid_physics_rtf": rigid, "rigid_physics_rtf_runs": rigid_runs,
                    "physics_over_rigid": float(np.median([p[0] / r for p, r in zip(physics_runs, rigid_runs,
@@ -254,7 +258,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"(CPU time; wall clock: physics {np.median(result['physics_rtf_wall_runs']):.1f}x, closed loop "
           f"{np.median(result['closed_loop_rtf_wall_runs']):.1f}x)")
     if deformable:
-        print(f"deformable sand: soil update {100 * result['deformation_share']:.0f} % of the physics replay's CPU; "
+        print(f"deformable sand ({result['soil_kernel']} soil kernel): soil update "
+              f"{100 * result['deformation_share']:.0f} % of the physics replay's CPU; "
               f"rigid replay {result['rigid_physics_rtf']:.1f}x (deformable / rigid "
               f"{result['physics_over_rigid']:.2f})")
     if args.json:

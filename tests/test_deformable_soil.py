@@ -4,6 +4,7 @@ resistance, plastic ruts, repetitive loading, Lyasko slip-sinkage, grid-resoluti
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -17,16 +18,20 @@ WIDTH_M, PITCH_M, LENGTH_M = 0.3, 0.25, 2.0
 LOAD_N = 1630.0 * 9.81 / 2.0          # one track of the THEMIS-like vehicle
 PRESSURE_PA = LOAD_N / (WIDTH_M * LENGTH_M)
 STATIONS_X_M = (np.arange(8) + 0.5) * PITCH_M - 0.5 * LENGTH_M
+#: Both implementations of the grid update run the closed-form tests (the compiled one is built by the install:
+#: test_the_compiled_kernel_is_built).
+KERNELS = [k for k in S.KERNELS if k != "compiled" or S._soil_kernel is not None]
 
 
 def _grid(soil: S.BekkerSoil, cell_m: float = 0.1, half_x_m: float = 8.0, lag_s: float = 0.05,
-          max_rate_mps: float = 1.0, rigid_x_above_m: float | None = None) -> S.SoilGrid:
+          max_rate_mps: float = 1.0, rigid_x_above_m: float | None = None, kernel: str = S.DEFAULT_KERNEL
+          ) -> S.SoilGrid:
     ncol, nrow = round(2 * half_x_m / cell_m) + 1, round(2.0 / cell_m) + 1
     index = np.zeros((nrow, ncol), dtype=int)
     if rigid_x_above_m is not None:
         index[:, -half_x_m + np.arange(ncol) * cell_m > rigid_x_above_m] = -1
     return S.SoilGrid((nrow, ncol), (-half_x_m, -1.0), (cell_m, cell_m), index, (soil,), width_m=WIDTH_M,
-                      lag_s=lag_s, max_rate_mps=max_rate_mps)
+                      lag_s=lag_s, max_rate_mps=max_rate_mps, kernel=kernel)
 
 
 def _press(grid: S.SoilGrid, x_m: float, pressure_pa: float = PRESSURE_PA, slip: float = 0.0,
@@ -73,10 +78,11 @@ def test_lyasko_slip_sinkage_factor() -> None:
         2.0 * float(S.static_sinkage_m(PRESSURE_PA, soil, WIDTH_M)), rel=1e-12)
 
 
+@pytest.mark.parametrize("kernel", KERNELS)
 @pytest.mark.parametrize("name", SOFT)
-def test_static_sinkage_on_the_grid_and_rut_stays(name: str) -> None:
+def test_static_sinkage_on_the_grid_and_rut_stays(name: str, kernel: str) -> None:
     soil = MATERIALS[name].bekker
-    grid = _grid(soil, half_x_m=3.0)
+    grid = _grid(soil, half_x_m=3.0, kernel=kernel)
     z0 = float(S.static_sinkage_m(PRESSURE_PA, soil, WIDTH_M))
     depths = [float(_press(grid, 0.0).depth_m.mean()) for _ in range(100)]   # 1 s at rest, lag 0.05 s
     assert np.all(np.diff(depths) >= 0.0)                                   # soil only compacts
@@ -92,19 +98,21 @@ def test_static_sinkage_on_the_grid_and_rut_stays(name: str) -> None:
     assert rut == pytest.approx(max(z0 - PRESSURE_PA / k_u, 0.0), rel=1e-6, abs=1e-12)
 
 
-def test_rigid_vertices_never_deform() -> None:
-    grid = _grid(MATERIALS["loose-sand"].bekker, rigid_x_above_m=0.0)
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_rigid_vertices_never_deform(kernel: str) -> None:
+    grid = _grid(MATERIALS["loose-sand"].bekker, rigid_x_above_m=0.0, kernel=kernel)
     _drive(grid)
     depth = grid.depth_grid()
     x = -8.0 + np.arange(grid.shape[1]) * 0.1
     assert np.all(depth[:, x > 0.0] == 0.0) and depth[:, x < -1.0].max() > 0.05
 
 
+@pytest.mark.parametrize("kernel", KERNELS)
 @pytest.mark.parametrize("name", SOFT)
 @pytest.mark.parametrize("cell_m", [0.1, 0.05])
-def test_moving_track_meets_bekker_compaction_resistance(name: str, cell_m: float) -> None:
+def test_moving_track_meets_bekker_compaction_resistance(name: str, cell_m: float, kernel: str) -> None:
     soil = MATERIALS[name].bekker
-    grid = _grid(soil, cell_m=cell_m)
+    grid = _grid(soil, cell_m=cell_m, kernel=kernel)
     resistance, sinkage, work_per_m = _drive(grid)
     closed = float(S.compaction_resistance_n(LOAD_N, soil, WIDTH_M, LENGTH_M))
     assert resistance == pytest.approx(closed, rel=0.01)                   # force from the terrain state
@@ -115,10 +123,11 @@ def test_moving_track_meets_bekker_compaction_resistance(name: str, cell_m: floa
     assert rut.max() == pytest.approx(float(S.rebound_depth_m(z0, PRESSURE_PA, soil)), rel=1e-3)
 
 
+@pytest.mark.parametrize("kernel", KERNELS)
 @pytest.mark.parametrize("name", SOFT)
-def test_second_pass_meets_the_reload_resistance(name: str) -> None:
+def test_second_pass_meets_the_reload_resistance(name: str, kernel: str) -> None:
     soil = MATERIALS[name].bekker
-    grid = _grid(soil)
+    grid = _grid(soil, kernel=kernel)
     first, _, _ = _drive(grid)
     second, _, _ = _drive(grid)
     z0 = float(S.static_sinkage_m(PRESSURE_PA, soil, WIDTH_M))
@@ -130,17 +139,18 @@ def test_second_pass_meets_the_reload_resistance(name: str) -> None:
     assert second < first
 
 
-def test_slip_sinkage_on_the_grid() -> None:
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_slip_sinkage_on_the_grid(kernel: str) -> None:
     soil = MATERIALS["loose-sand"].bekker
     z0 = float(S.static_sinkage_m(PRESSURE_PA, soil, WIDTH_M))
-    slipping = _grid(soil)
+    slipping = _grid(soil, kernel=kernel)
     resistance, sinkage, _ = _drive(slipping, slip=0.5)
     assert sinkage == pytest.approx(2.0 * z0, rel=0.05)                     # lagged mean over the track
     # Softer virgin curve p = k (z/K_s)^n: the compaction work grows with K_s (here by K_s = 2 exactly for n = 1.1).
     rolling = float(S.compaction_resistance_n(LOAD_N, soil, WIDTH_M, LENGTH_M))
     assert resistance == pytest.approx(2.0 * rolling, rel=0.01)
     # A track spinning in place digs in over time, to K_s(1) = 4 times the static sinkage.
-    spinning = _grid(soil, half_x_m=3.0)
+    spinning = _grid(soil, half_x_m=3.0, kernel=kernel)
     depth = [float(_press(spinning, 0.0, slip=1.0).depth_m.mean()) for _ in range(200)]
     assert np.all(np.diff(depth) >= 0.0) and depth[2] < 2.0 * z0
     assert depth[-1] == pytest.approx(4.0 * z0, rel=1e-4)
@@ -166,7 +176,8 @@ def test_bad_parameters_are_refused() -> None:
         S.BekkerSoil(n=1.0, k_c=-1e6, k_phi=1e3).modulus(0.3)
 
 
-def test_heightfield_gets_the_soil_depth_dilated_by_one_vertex_on_soft_ground_only() -> None:
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_heightfield_gets_the_soil_depth_dilated_by_one_vertex_on_soft_ground_only(kernel: str) -> None:
     """The collision surface written to hfield_data: (base − depth' − low)/elevation, where depth' on a soft vertex
     is the largest depth of it and its four neighbours (the grid's edge counts itself) and on a rigid vertex its
     own; a partial write (a box) changes the same values as a full one. Checked against a loop written here."""
@@ -180,7 +191,8 @@ def test_heightfield_gets_the_soil_depth_dilated_by_one_vertex_on_soft_ground_on
     terrain = Terrain(rng.uniform(0.0, 0.2, (nrow, ncol)), 4.0, 3.0, ("loose-sand", "concrete"), material)
     data = np.zeros(nrow * ncol, dtype=np.float32)
     soft_soil = MATERIALS["loose-sand"].bekker
-    deform = S.DeformableTerrain(terrain, (soft_soil, None), data, low_m=-1.0, elevation_m=2.0, width_m=0.3)
+    deform = S.DeformableTerrain(terrain, (soft_soil, None), data, low_m=-1.0, elevation_m=2.0, width_m=0.3,
+                                 kernel=kernel)
     grid, soft = np.zeros((nrow, ncol)), deform.grid._soft.reshape(nrow, ncol)
     assert soft.any() and not soft.all()
 
@@ -208,3 +220,118 @@ def test_heightfield_gets_the_soil_depth_dilated_by_one_vertex_on_soft_ground_on
     data[:] = 0.0
     deform._write((2, 4, 3, 6))
     np.testing.assert_allclose(data.reshape(nrow, ncol)[1:6, 2:8], expected_data()[1:6, 2:8], rtol=0, atol=1e-7)
+
+
+def test_the_compiled_kernel_is_built() -> None:
+    """The install builds it (setup.py) and grids use it by default; a wrong or unavailable kernel is refused."""
+    assert S._soil_kernel is not None
+    assert S.DEFAULT_KERNEL == (os.environ.get("TRACKSIM_SOIL_KERNEL") or "compiled")
+    assert _grid(MATERIALS["loose-sand"].bekker, half_x_m=1.0).kernel == S.DEFAULT_KERNEL
+    with pytest.raises(ValueError, match="soil kernel 'fortran'"):
+        _grid(MATERIALS["loose-sand"].bekker, half_x_m=1.0, kernel="fortran")
+
+
+def _random_footprints(rng: np.random.Generator, step: int, on_lattice: bool = False) -> dict[str, object]:
+    """Two tracks of 8 footprints driving along x while turning through every heading, with random pressures (some
+    0: off the ground), slips beyond [0, 1], some moving backwards, extended end stations; over soft soil, a rigid
+    strip and the grid's edge. ``on_lattice``: centres on multiples of 1/16 m and headings along the axes, so that on
+    a grid of 0.125 m cells vertices lie exactly on footprint edges (the half-open interval's ties)."""
+    x = -4.3 + step * 0.02 + np.r_[STATIONS_X_M, STATIONS_X_M]
+    y = np.r_[np.full(8, -0.45), np.full(8, 0.45)] + 0.05 * np.sin(0.1 * step)
+    heading = 0.015 * step
+    if on_lattice:
+        x, y, heading = np.round(x * 16.0) / 16.0, np.round(y * 16.0) / 16.0, 0.5 * math.pi * (step % 4)
+    pressure = rng.uniform(0.0, 3e4, 16)
+    pressure[rng.random(16) < 0.15] = 0.0
+    extend = np.zeros((16, 2))
+    extend[[0, 8], 0], extend[[7, 15], 1] = 0.3, 0.2
+    unit = [round(math.cos(heading)), round(math.sin(heading))] if on_lattice else [math.cos(heading),
+                                                                                    math.sin(heading)]
+    # Now and then headings that are not unit vectors (or none at all): the reference's candidates are a square
+    # stencil, whatever the footprint's shape comes out as.
+    length = 0.0 if step % 211 == 0 else 0.6 if step % 37 == 0 else 1.0
+    return dict(center_xy_m=np.column_stack([x, y]), heading_xy=length * np.tile(unit, (16, 1)).astype(float),
+                pressure_pa=pressure, slip=rng.uniform(-0.2, 1.2, 16),
+                direction=np.where(rng.random(16) < 0.85, 1.0, -1.0), dt_s=0.01, length_m=PITCH_M, extend_m=extend)
+
+
+@pytest.mark.parametrize("on_lattice", [False, True])
+def test_compiled_kernel_matches_the_numpy_reference(on_lattice: bool) -> None:
+    """Every update of a drive over fresh soil, its own ruts (a second pass) and the grid's edge: per-footprint
+    sinkage and resistance, the soil state, the loaded vertices, the changed box and the work agree to rounding
+    (module docstring: numpy's SIMD pow is not the C library's); on the lattice, with vertices exactly on the edges
+    of footprints and of the strips ahead and behind them. Stripes of two soils (different n, k, unloading) and a
+    rigid one lie across the path."""
+    soils = (MATERIALS["loose-sand"].bekker, MATERIALS["sandy-loam"].bekker)
+    cell_m = 0.125 if on_lattice else 0.1
+    ncol, nrow = round(8.0 / cell_m) + 1, round(2.0 / cell_m) + 1
+    x = -4.0 + np.arange(ncol) * cell_m
+    index = np.tile(np.where(x > 2.5, -1, (np.floor(x / 0.35) % 2).astype(int)), (nrow, 1))
+    grids = {kernel: S.SoilGrid((nrow, ncol), (-4.0, -1.0), (cell_m, cell_m), index, soils, width_m=WIDTH_M,
+                                max_rate_mps=1.0, kernel=kernel) for kernel in ("compiled", "numpy")}
+    rng = np.random.default_rng(7)
+    for step in range(2 * 420):
+        if step == 300:                    # the plant settles with another lag and rate, and then goes back
+            for grid in grids.values():
+                grid.lag_s, grid.max_rate_mps = 0.2, 0.05
+        if step == 360:
+            for grid in grids.values():
+                grid.lag_s, grid.max_rate_mps = 0.05, 1.0
+        inputs = _random_footprints(rng, step % 420, on_lattice)
+        compiled, reference = (grids[k].press(**inputs) for k in ("compiled", "numpy"))
+        assert compiled.changed_box == reference.changed_box, step
+        np.testing.assert_allclose(compiled.depth_m, reference.depth_m, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(compiled.resistance_n, reference.resistance_n, rtol=1e-10, atol=1e-9)
+        assert compiled.work_j == pytest.approx(reference.work_j, rel=1e-12, abs=1e-12)
+        a, b = grids["compiled"], grids["numpy"]
+        assert np.array_equal(np.sort(a._loaded), np.sort(b._loaded)), step
+    for name in ("depth_m", "z_u_m", "p_u_pa"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-12, atol=1e-15)
+    assert a.depth_m.max() > 0.05 and a.work_j == pytest.approx(b.work_j, rel=1e-12)
+    assert a.depth_grid()[:, -1].max() == 0.0                 # the rigid strip stayed rigid
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_recorded_heights_are_pooled_again_only_where_the_soil_changed(kernel: str) -> None:
+    """heights_on after several updates (re-pooling only near changed soil) equals pooling the whole grid."""
+    from tracksim.physics.terrain import Terrain
+
+    rng = np.random.default_rng(5)
+    nrow, ncol = 21, 81
+    terrain = Terrain(rng.uniform(0.0, 0.05, (nrow, ncol)), 4.0, 1.0, ("loose-sand",), np.zeros((1, 1), dtype=int))
+    data = np.zeros(nrow * ncol, dtype=np.float32)
+    deform = S.DeformableTerrain(terrain, (MATERIALS["loose-sand"].bekker,), data, low_m=-1.0, elevation_m=2.0,
+                                 width_m=WIDTH_M, kernel=kernel)
+    shape = (6, 17)
+
+    def pooled_everywhere() -> np.ndarray:
+        """Each coarse vertex: its height less the deepest depth among the fine vertices nearest to it (ties: the
+        later coarse vertex), over the whole grid."""
+        rows = np.rint(np.linspace(0, nrow - 1, shape[0])).astype(int)
+        cols = np.rint(np.linspace(0, ncol - 1, shape[1])).astype(int)
+
+        def owner(fine: int, coarse: np.ndarray) -> int:
+            distance = np.abs(coarse - fine)
+            return int(np.flatnonzero(distance == distance.min())[-1])
+
+        deepest = np.zeros(shape)
+        depth = deform.grid.depth_grid()
+        for r in range(nrow):
+            for c in range(ncol):
+                i, j = owner(r, rows), owner(c, cols)
+                deepest[i, j] = max(deepest[i, j], depth[r, c])
+        return terrain.heights_m[np.ix_(rows, cols)] - deepest
+
+    np.testing.assert_array_equal(deform.heights_on(shape), terrain.heights_m[
+        np.ix_(np.rint(np.linspace(0, nrow - 1, shape[0])).astype(int),
+               np.rint(np.linspace(0, ncol - 1, shape[1])).astype(int))])
+    for step in range(60):
+        inputs = _random_footprints(rng, step)
+        inputs["center_xy_m"] = inputs["center_xy_m"] * [0.5, 0.5] + [6.0 + 0.01 * step - 4.0, 0.0]
+        deform.press(**inputs)
+        if step % 7 == 0:
+            np.testing.assert_allclose(deform.heights_on(shape), pooled_everywhere(), rtol=0, atol=1e-15)
+    assert deform.grid.depth_m.max() > 0.02
+    np.testing.assert_allclose(deform.heights_on(shape), pooled_everywhere(), rtol=0, atol=1e-15)
+    deform.reset()
+    np.testing.assert_allclose(deform.heights_on(shape), pooled_everywhere(), rtol=0, atol=1e-15)

@@ -1,4 +1,4 @@
-"""Deformable soil: Bekker–Wong pressure–sinkage on a height grid, repetitive loading, slip-sinkage (pure numpy).
+"""Deformable soil: Bekker–Wong pressure–sinkage on a height grid, repetitive loading, slip-sinkage.
 
 What it models (independent of MuJoCo; :mod:`tracksim.physics.mujoco_plant` feeds it pad loads and writes its
 depths into the heightfield):
@@ -33,6 +33,13 @@ depths into the heightfield):
   rut deeper than the mean pressure would (0.1 m/s: loose sand at 1 m/s, 9 cm, front station 1.28× the mean load,
   compaction resistance +20 % over Bekker's). Rebound on unloading is immediate.
 
+Two implementations of the grid update: the numpy one here, the reference, and a compiled kernel
+(``_soil_kernel.c``: the same arithmetic in one loop over each footprint's bounding box instead of about a hundred
+numpy calls per update), which runs by default where it is built (``pip install`` builds it; the environment variable
+``TRACKSIM_SOIL_KERNEL=numpy`` or a grid's ``kernel`` argument choose the reference; :attr:`SoilGrid.kernel` says
+which runs). They agree to rounding (numpy's SIMD pow is not the C library's), which tests/test_deformable_soil.py
+checks on every update of multi-pass drives.
+
 Bulldozing (soil pushed ahead of a deep-sinking track) is not modelled: Bekker's bulldozing formula is for blades and
 wheels whose sinkage is comparable to their width, and no validated track model was at hand.
 
@@ -46,11 +53,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
+
+try:
+    from tracksim.physics import _soil_kernel
+except ImportError:          # not built (an install without a C compiler): the numpy reference runs
+    _soil_kernel = None
 
 if TYPE_CHECKING:
     from tracksim.physics.terrain import Terrain
@@ -59,6 +72,11 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Largest slip the slip-sinkage factor accepts (K_s(1) = 4).
 MAX_SLIP = 1.0
+#: The grid update's implementations (:class:`SoilGrid` ``kernel``).
+KERNELS = ("compiled", "numpy")
+#: The one that runs unless a grid is told otherwise: ``TRACKSIM_SOIL_KERNEL`` if set, else the compiled kernel where it
+#: is built.
+DEFAULT_KERNEL = os.environ.get("TRACKSIM_SOIL_KERNEL") or ("compiled" if _soil_kernel is not None else "numpy")
 #: Sets of footprints in contact whose candidate vertices a grid keeps (:meth:`SoilGrid._candidates`).
 _CANDIDATE_CACHE_SIZE = 64
 
@@ -159,13 +177,14 @@ class PressResult:
         resistance_n: Compaction resistance of each footprint [N] (≥ 0; width × work per area of bringing the soil
             just ahead of it, in its direction of motion, down to its depth).
         work_j: Compaction work done under the footprints in this call [J].
-        changed: Flat vertex indices whose depth changed (lowered, reloaded or sprung back).
+        changed_box: Vertex rows and columns (row0, row1, col0, col1), inclusive, of the box around every vertex whose
+            depth changed (lowered, reloaded or sprung back); None if none did.
     """
 
     depth_m: FloatArray
     resistance_n: FloatArray
     work_j: float
-    changed: npt.NDArray[np.intp]
+    changed_box: tuple[int, int, int, int] | None
 
 
 class SoilGrid:
@@ -181,11 +200,13 @@ class SoilGrid:
         lag_s: Time constant of the sinkage lag [s].
         max_rate_mps: Largest sinkage rate [m/s].
         max_depth_m: Sinkage cap [m] (the room the heightfield has below the terrain).
+        kernel: "compiled" or "numpy" (module docstring; default :data:`DEFAULT_KERNEL`).
     """
 
     def __init__(self, shape: tuple[int, int], origin_xy_m: tuple[float, float], cell_m: tuple[float, float],
                  soil_index: npt.ArrayLike, soils: tuple[BekkerSoil, ...], *, width_m: float,
-                 lag_s: float = 0.05, max_rate_mps: float = 0.5, max_depth_m: float = 0.5) -> None:
+                 lag_s: float = 0.05, max_rate_mps: float = 0.5, max_depth_m: float = 0.5,
+                 kernel: str = DEFAULT_KERNEL) -> None:
         nrow, ncol = (int(v) for v in shape)
         index = np.asarray(soil_index, dtype=np.int16)
         if index.shape != (nrow, ncol):
@@ -194,6 +215,11 @@ class SoilGrid:
             raise ValueError("soil_index entries must be -1 or index a soil")
         if not (width_m > 0.0 and lag_s >= 0.0 and max_depth_m > 0.0 and min(cell_m) > 0.0):
             raise ValueError("width_m, cell_m and max_depth_m must be > 0 and lag_s >= 0")
+        if kernel not in KERNELS or (kernel == "compiled" and _soil_kernel is None):
+            why = "the compiled one is not built" if kernel == "compiled" else f"expected one of {KERNELS}"
+            raise ValueError(f"soil kernel {kernel!r} (TRACKSIM_SOIL_KERNEL or kernel=): {why}")
+        #: Which implementation of the update runs ("compiled" or "numpy").
+        self.kernel = kernel
         self.shape = (nrow, ncol)
         self.origin_xy_m = (float(origin_xy_m[0]), float(origin_xy_m[1]))
         self.cell_m = (float(cell_m[0]), float(cell_m[1]))
@@ -223,6 +249,10 @@ class SoilGrid:
         self._owner = np.zeros(n, dtype=np.intp)
         self._candidate_cache: dict[tuple[bytes, bytes, float], tuple[npt.NDArray[np.intp], ...]] = {}
         self._stencils: dict[tuple[float, float], tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]] = {}
+        # The compiled kernel's state: the update count that marks the vertices an update loaded (in _owner), and
+        # two buffers it writes the loaded vertices into in turn (the previous list is read meanwhile).
+        self._updates = 0
+        self._loaded_buffers = [np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)]
 
     def clear(self) -> None:
         """Undisturbed soil everywhere, no work done."""
@@ -287,21 +317,54 @@ class SoilGrid:
     def press(self, center_xy_m: FloatArray, heading_xy: FloatArray, pressure_pa: FloatArray,
               slip: FloatArray, direction: FloatArray, dt_s: float, *, length_m: float,
               extend_m: FloatArray | None = None) -> PressResult:
-        """Load the soil under footprints for ``dt_s`` and compute their sinkage and compaction resistance.
+        """Load the soil under footprints for ``dt_s`` and compute their sinkage and compaction resistance (with
+        :attr:`kernel`).
 
         Args:
             center_xy_m: (k, 2) footprint centres [m].
             heading_xy: (k, 2) unit track headings (the footprints' s axes).
             pressure_pa: (k,) mean ground pressure of each footprint [Pa] (0: not in contact).
             slip: (k,) longitudinal slip of each footprint [-] (clipped to [0, 1]).
-            direction: (k,) sign of each footprint's longitudinal ground velocity (+1 forward along the heading,
-                −1 backward); it says which side is "ahead" for the resistance.
+            direction: (k,) each footprint's direction of motion along its heading: forward where ≥ 0 (such as
+                its longitudinal ground velocity [m/s]), backward where < 0; it says which side is "ahead" for the
+                resistance.
             dt_s: Duration of the loading step [s] (for the sinkage lag).
             length_m: Footprint length along the heading [m] (station pitch); the width is the track width.
             extend_m: (k, 2) extra length of each footprint behind and ahead of it [m] (default none): the end
                 stations of a track also lower the soil under the belt's run up to the idler and sprocket, which
                 would otherwise rest on undisturbed soil and lift the track out of its rut.
         """
+        if self.kernel == "numpy":
+            return self._press_numpy(center_xy_m, heading_xy, pressure_pa, slip, direction, dt_s, length_m, extend_m)
+        k = len(pressure_pa)
+        as_floats = np.ascontiguousarray
+        extend = np.zeros((k, 2)) if extend_m is None else as_floats(extend_m, dtype=float)
+        depth, resistance = np.empty(k), np.empty(k)
+        self._updates += 1
+        target = self._loaded_buffers[self._updates % 2]
+        # The constants as they are now (the plant settles with another lag and rate).
+        consts = np.array([*self.origin_xy_m, *self.cell_m, self.width_m, self.lag_s, self.max_rate_mps,
+                           self.max_depth_m])
+        while True:
+            out = _soil_kernel.press(self.shape, consts, self._k, self._n, self._k0, self._au, self._soft,
+                                     self.depth_m, self.z_u_m, self.p_u_pa, self._owner, self._updates, self._loaded,
+                                     len(self._loaded), target, as_floats(center_xy_m, dtype=float),
+                                     as_floats(heading_xy, dtype=float), as_floats(pressure_pa, dtype=float),
+                                     as_floats(slip, dtype=float), as_floats(direction, dtype=float), extend,
+                                     float(dt_s), float(length_m), depth, resistance)
+            if len(out) > 1:
+                break
+            target = self._loaded_buffers[self._updates % 2] = np.empty(max(-out[0], 2 * len(target)), np.int64)
+        work, n_loaded, row0, row1, col0, col1 = out
+        self._loaded = target[:n_loaded]
+        self.work_j += work
+        return PressResult(depth_m=depth, resistance_n=resistance, work_j=work,
+                           changed_box=None if row0 < 0 else (row0, row1, col0, col1))
+
+    def _press_numpy(self, center_xy_m: FloatArray, heading_xy: FloatArray, pressure_pa: FloatArray,
+                     slip: FloatArray, direction: FloatArray, dt_s: float, length_m: float,
+                     extend_m: FloatArray | None) -> PressResult:
+        """:meth:`press` in numpy, the reference of the compiled kernel."""
         k = len(pressure_pa)
         nrow, ncol = self.shape
         half_l, half_w = 0.5 * length_m, 0.5 * self.width_m
@@ -396,7 +459,11 @@ class SoilGrid:
                                 self._n[a_idx], ks[a_pad])
         a_count = np.bincount(a_pad, minlength=k)
         resistance = self.width_m * np.bincount(a_pad, weights=a_work, minlength=k) / np.maximum(a_count, 1)
-        return PressResult(depth_m=depth, resistance_n=resistance, work_j=work, changed=changed)
+        box = None
+        if changed.size:
+            cols = changed % ncol
+            box = (int(changed.min()) // ncol, int(changed.max()) // ncol, int(cols.min()), int(cols.max()))
+        return PressResult(depth_m=depth, resistance_n=resistance, work_j=work, changed_box=box)
 
 
 def _unload_k(z_u: FloatArray, p_u: FloatArray, k0: npt.ArrayLike, au: npt.ArrayLike) -> FloatArray:
@@ -459,11 +526,13 @@ class DeformableTerrain:
         soils: Per material index of the terrain, its Bekker soil or None (rigid).
         hfield_data: The heightfield's data (nrow·ncol,) float32, row-major (row 0 at −y), written in place.
         low_m, elevation_m: World heights that data 0 and 1 stand for [m].
-        width_m: Track width [m]; lag_s: sinkage lag [s].
+        width_m: Track width [m]; lag_s: sinkage lag [s]; kernel: the :class:`SoilGrid`'s (also writes the
+            heightfield).
     """
 
     def __init__(self, terrain: Terrain, soils: tuple[BekkerSoil | None, ...], hfield_data: npt.NDArray[np.float32],
-                 *, low_m: float, elevation_m: float, width_m: float, lag_s: float = 0.05) -> None:
+                 *, low_m: float, elevation_m: float, width_m: float, lag_s: float = 0.05,
+                 kernel: str = DEFAULT_KERNEL) -> None:
         nrow, ncol = terrain.heights_m.shape
         x, y = terrain.grid_xy()
         gx, gy = np.meshgrid(x, y)
@@ -477,13 +546,18 @@ class DeformableTerrain:
         room = float(self._base.min()) - float(low_m)
         self.grid = SoilGrid((nrow, ncol), (-terrain.half_size_x_m, -terrain.half_size_y_m), terrain.cell_size_m,
                              to_soil[material].reshape(nrow, ncol), tuple(soft) or (BekkerSoil(1.0, 0.0, 1.0),),
-                             width_m=width_m, lag_s=lag_s, max_depth_m=max(room, 1e-6))
+                             width_m=width_m, lag_s=lag_s, max_depth_m=max(room, 1e-6), kernel=kernel)
         self._width_m, self._lag_s = width_m, lag_s
         self._soft_grid = self.grid._soft.reshape(nrow, ncol)
         self._base_grid = self._base.reshape(nrow, ncol)
         self._data_grid = hfield_data.reshape(nrow, ncol)
         self._padded = np.zeros((0, 0))
         self._changed: tuple[int, int, int, int] | None = None     # (row0, row1, col0, col1), inclusive
+        # heights_on's pooled depths (for one coarse shape), updated only where the soil changed since.
+        self._pool_shape: tuple[int, int] | None = None
+        self._pool_dirty: tuple[int, int, int, int] | None = None
+        self._pool_edges = (np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp))
+        self._pooled, self._pool_base = np.zeros((0, 0)), np.zeros((0, 0))
 
     def _padded_buffer(self, nrow: int, ncol: int) -> FloatArray:
         """A scratch (nrow, ncol) array for :meth:`_write` (reused while the written box keeps its size)."""
@@ -499,13 +573,24 @@ class DeformableTerrain:
     def _write_all(self) -> None:
         """The whole heightfield from the soil state."""
         nrow, ncol = self.grid.shape
-        self._changed = self._write((0, nrow - 1, 0, ncol - 1))
+        self._changed = self._pool_dirty = None
+        self._note_written(self._write((0, nrow - 1, 0, ncol - 1)))
+
+    def _note_written(self, box: tuple[int, int, int, int]) -> None:
+        """Add a written box to the one :meth:`take_changed` returns and to the one :meth:`heights_on` re-pools."""
+        def union(old: tuple[int, int, int, int] | None) -> tuple[int, int, int, int]:
+            return box if old is None else (min(old[0], box[0]), max(old[1], box[1]), min(old[2], box[2]),
+                                            max(old[3], box[3]))
+        self._changed, self._pool_dirty = union(self._changed), union(self._pool_dirty)
 
     def _write(self, box: tuple[int, int, int, int]) -> tuple[int, int, int, int]:
         """Write the collision surface (dilated depth, class docstring) of the vertices in ``box`` = (row0, row1,
         col0, col1), inclusive, and of their neighbours, whose dilated depth they can change; returns the box
         written."""
         g = self.grid
+        if g.kernel == "compiled":
+            return _soil_kernel.write_surface(g.depth_m, g._soft, self._base, self._data, g.shape, box, self._low,
+                                              self._inv_elevation)
         nrow, ncol = g.shape
         r0, r1, c0, c1 = max(box[0] - 1, 0), min(box[1] + 1, nrow - 1), max(box[2] - 1, 0), min(box[3] + 1, ncol - 1)
         depth = g.depth_grid()
@@ -546,14 +631,8 @@ class DeformableTerrain:
         """:meth:`SoilGrid.press`, then the changed vertices written to the heightfield."""
         result = self.grid.press(center_xy_m, heading_xy, pressure_pa, slip, direction, dt_s, length_m=length_m,
                                  extend_m=extend_m)
-        idx = result.changed
-        if idx.size:
-            ncol = self.grid.shape[1]
-            cols = idx % ncol
-            box = self._write((int(idx.min()) // ncol, int(idx.max()) // ncol, int(cols.min()), int(cols.max())))
-            old = self._changed
-            self._changed = box if old is None else (min(old[0], box[0]), max(old[1], box[1]),
-                                                     min(old[2], box[2]), max(old[3], box[3]))
+        if result.changed_box is not None:
+            self._note_written(self._write(result.changed_box))
         return result
 
     def heights_m(self) -> FloatArray:
@@ -570,15 +649,32 @@ class DeformableTerrain:
         """Current heights on a coarser vertex grid over the same rectangle (nrow, ncol) [m].
 
         Each coarse vertex gets the undisturbed height there minus the deepest sinkage within half a coarse cell of
-        it, so that ruts narrower than a coarse cell stay visible (for the recording of a coarse scene terrain).
+        it, so that ruts narrower than a coarse cell stay visible (for the recording of a coarse scene terrain). Only
+        the coarse vertices near soil that changed since the last call are pooled again.
         """
         nrow, ncol = self.grid.shape
-        rows = np.rint(np.linspace(0, nrow - 1, shape[0])).astype(np.intp)
-        cols = np.rint(np.linspace(0, ncol - 1, shape[1])).astype(np.intp)
         depth = self.grid.depth_grid()
-        # Max over the fine vertices nearest to each coarse one: reduceat over the midpoints between coarse ones.
-        r_edges = np.concatenate([[0], (rows[:-1] + rows[1:] + 1) // 2])
-        c_edges = np.concatenate([[0], (cols[:-1] + cols[1:] + 1) // 2])
-        pooled = np.maximum.reduceat(np.maximum.reduceat(depth, r_edges, axis=0), c_edges, axis=1)
-        base = self._base.reshape(nrow, ncol)[np.ix_(rows, cols)]
-        return base - pooled
+        shape = (int(shape[0]), int(shape[1]))
+        if shape != self._pool_shape:
+            rows = np.rint(np.linspace(0, nrow - 1, shape[0])).astype(np.intp)
+            cols = np.rint(np.linspace(0, ncol - 1, shape[1])).astype(np.intp)
+            # Max over the fine vertices nearest to each coarse one: reduceat over the midpoints between coarse ones.
+            self._pool_edges = (np.concatenate([[0], (rows[:-1] + rows[1:] + 1) // 2]),
+                                np.concatenate([[0], (cols[:-1] + cols[1:] + 1) // 2]))
+            self._pool_base = self._base_grid[np.ix_(rows, cols)]
+            self._pooled = np.empty(shape)
+            self._pool_shape, self._pool_dirty = shape, (0, nrow - 1, 0, ncol - 1)
+        if self._pool_dirty is not None:
+            r_edges, c_edges = self._pool_edges
+            r0, r1, c0, c1 = self._pool_dirty
+            # The coarse vertices whose pools [edge_i, edge_i+1) hold a changed fine vertex, and their fine block.
+            i0, i1 = np.searchsorted(r_edges, (r0, r1), side="right") - 1
+            j0, j1 = np.searchsorted(c_edges, (c0, c1), side="right") - 1
+            f_r1 = r_edges[i1 + 1] if i1 + 1 < len(r_edges) else nrow
+            f_c1 = c_edges[j1 + 1] if j1 + 1 < len(c_edges) else ncol
+            block = depth[r_edges[i0]:f_r1, c_edges[j0]:f_c1]
+            rows_pooled = np.maximum.reduceat(block, r_edges[i0:i1 + 1] - r_edges[i0], axis=0)
+            self._pooled[i0:i1 + 1, j0:j1 + 1] = np.maximum.reduceat(rows_pooled, c_edges[j0:j1 + 1] - c_edges[j0],
+                                                                     axis=1)
+            self._pool_dirty = None
+        return self._pool_base - self._pooled

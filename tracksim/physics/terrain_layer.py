@@ -174,7 +174,7 @@ class TerrainLayer:
         self.deforming = True
         self._pitch_m = params.station_pitch_m
         self._inv_footprint_m2 = 1.0 / (params.station_pitch_m * params.track_width_m)
-        self._heading = np.zeros((n, 2))
+        self._heading, self._pad_xy = np.zeros((n, 2)), np.zeros((n, 2))     # the soil's footprints
         self._slip_eff = np.zeros(n)
         #: The deformable soil is pressed every this many layer periods, over their summed duration.
         self.soil_every = max(1, int(soil_every))
@@ -347,7 +347,8 @@ class TerrainLayer:
             axis = xmat[roller, 2::3]
             direction[roller] = (axis[:, [1, 2, 0]] * arm[:, [2, 0, 1]]
                                  - axis[:, [2, 0, 1]] * arm[:, [1, 2, 0]])      # axis × arm / r
-        traction = np.einsum("kj,kj->k", force, direction) * np.where(on_second[rows], 1.0, -1.0)
+        along = force[:, 0] * direction[:, 0] + force[:, 1] * direction[:, 1] + force[:, 2] * direction[:, 2]
+        traction = along * np.where(on_second[rows], 1.0, -1.0)
         left, right = np.bincount(self._sv_side[belt], weights=traction, minlength=2)
         return float(left), float(right)
 
@@ -426,17 +427,18 @@ class TerrainLayer:
             self._soil_phase += 1
         if self._deform is not None and self._soil_phase >= self.soil_every:
             dt_s, self._soil_dt_s, self._soil_phase = self._soil_dt_s, 0.0, 0
-            heading = self._heading
+            heading, xy = self._heading, self._pad_xy
             norm = 1.0 / max(float(np.hypot(self._rot[0, 0], self._rot[1, 0])), 1e-9)
             heading[:, 0], heading[:, 1] = self._rot[0, 0] * norm, self._rot[1, 0] * norm
             belt = state[6:][self.side]
-            slip = np.clip((belt - v_x) * np.sign(belt) / np.maximum(np.abs(belt), 0.05), 0.0, 1.0)
-            relax = 1.0 - np.exp(np.abs(belt) * (-dt_s * self._inv_contact_length))
+            speed = np.abs(belt)
+            # Slip in [0, 1] (np.maximum/np.minimum: np.clip's values at a fraction of its call overhead).
+            slip = np.minimum(np.maximum((belt - v_x) * np.sign(belt) / np.maximum(speed, 0.05), 0.0), 1.0)
+            relax = 1.0 - np.exp(speed * (-dt_s * self._inv_contact_length))
             self._slip_eff += (slip - self._slip_eff) * relax
-            slip = self._slip_eff
-            pressed = self._deform.press(np.column_stack([px, py]), heading, load * self._inv_footprint_m2, slip,
-                                         np.where(v_x >= 0.0, 1.0, -1.0), dt_s, length_m=self._pitch_m,
-                                         extend_m=self._extend)
+            xy[:, 0], xy[:, 1] = px, py
+            pressed = self._deform.press(xy, heading, load * self._inv_footprint_m2, self._slip_eff, v_x, dt_s,
+                                         length_m=self._pitch_m, extend_m=self._extend)
             soil.sinkage_m, soil.compaction_n = pressed.depth_m, pressed.resistance_n
         soil.material_index, soil.load_n, soil.ground_speed_mps = idx, load, v_x
         # fr is one number when a single material covers the ground (with or without a deformable soil).
