@@ -13,7 +13,10 @@
   is the figure reported before, whose pads kept the settle's unsheared Janosi friction (0.1 μ_eff): that vehicle
   does not move (``bare_floor_friction_distance_m``): a sliding vehicle, an easier problem for the solver.
 * closed_loop_mj_step_share: the share of a closed loop's CPU time spent inside ``mj_step`` (one more run per
-  repeat, with ``mj_step`` timed): the same limit without choosing contact parameters for a bare model.
+  repeat, with ``mj_step`` timed): the same limit without choosing contact parameters for a bare model. That run
+  also gives its ``mj_step``'s CPU time per physics step and solver iterations (``closed_loop_mj_step_us_per_step``,
+  ``closed_loop_solver_iterations``), next to the bare model's (``bare_mujoco_us_per_step``,
+  ``bare_solver_iterations``): how much dearer the closed loop's own physics is than the bare model's.
 * bare_mujoco_rtf_by_solver: bare_mujoco_rtf with each of MuJoCo's CG and Newton solvers, for the solver choice.
 
 With ``--deformable`` the sand deforms (``MujocoPlant(deformable=True)``: the 256² terrain resampled to 0.1 m soil
@@ -109,16 +112,30 @@ def _timed(function: Callable[..., object]) -> tuple[Callable[..., object], list
     return timed, spent
 
 
-def closed_loop_mj_step_share(terrain: T.Terrain, deformable: bool = False) -> float:
+def closed_loop_mj_step_share(terrain: T.Terrain, deformable: bool = False) -> tuple[float, float, float]:
     """Share of a closed-loop run's CPU time spent inside ``mj_step`` (an extra, instrumented run): the closed loop
-    over the speed of its own MuJoCo steps, a limit that needs no choice of contact parameters for a bare model."""
+    over the speed of its own MuJoCo steps, a limit that needs no choice of contact parameters for a bare model.
+
+    Returns (share, CPU time of its ``mj_step`` per physics step [s], mean solver iterations of the last physics step
+    of each ``mj_step`` call)."""
     step = mujoco.mj_step
-    mujoco.mj_step, inside = _timed(step)
+    totals = {"cpu_s": 0.0, "steps": 0, "calls": 0, "iterations": 0}
+
+    def counted(m: mujoco.MjModel, d: mujoco.MjData, nstep: int = 1) -> None:
+        t0 = time.process_time()
+        step(m, d, nstep=nstep)
+        totals["cpu_s"] += time.process_time() - t0
+        totals["steps"] += nstep
+        totals["calls"] += 1
+        totals["iterations"] += int(d.solver_niter[0])
+
+    mujoco.mj_step = counted
     try:
         rtf, _, sim_s = closed_loop_run(terrain, deformable)[:3]
     finally:
         mujoco.mj_step = step
-    return inside[0] / (sim_s / rtf)
+    return (totals["cpu_s"] / (sim_s / rtf), totals["cpu_s"] / totals["steps"],
+            totals["iterations"] / totals["calls"])
 
 
 def physics_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, dt_s: float = 0.02,
@@ -140,10 +157,10 @@ def physics_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, dt_s
 
 def bare_mujoco_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, dt_s: float = 0.02,
                     solver: str | None = None, deformable: bool = False, nominal_contacts: bool = True
-                    ) -> tuple[float, float]:
+                    ) -> tuple[float, float, float]:
     """CPU RTF of ``mj_step`` alone on the plant's compiled model, the commands held as belt speeds for ``dt_s``
-    (deformable: the same model, its heightfield at the soil cells, not deforming), and the distance the chassis
-    travelled [m].
+    (deformable: the same model, its heightfield at the soil cells, not deforming), the distance the chassis
+    travelled [m] and the mean solver iterations of the last physics step of each ``mj_step`` call.
 
     ``nominal_contacts``: the contact parameters the terrain layer would otherwise write are held at their nominal
     values, as a plain MuJoCo track model would have them: every pad at the material's μ_eff, every station's
@@ -165,12 +182,14 @@ def bare_mujoco_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, 
         m.actuator_forcerange[layer.resistance_actuator_ids] = (-share_n, share_n)
     nstep = round(dt_s / plant.timestep_s)
     start_xy = plant.state().pose[:2]
+    iterations = 0
     start_cpu = time.process_time()
     for v_left, v_right in commands:
         belts(float(v_left), float(v_right))
         mujoco.mj_step(m, d, nstep=nstep)
+        iterations += d.solver_niter[0]
     rtf = len(commands) * dt_s / (time.process_time() - start_cpu)
-    return rtf, float(np.hypot(*(plant.state().pose[:2] - start_xy)))
+    return rtf, float(np.hypot(*(plant.state().pose[:2] - start_xy))), float(iterations) / len(commands)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -184,8 +203,8 @@ def main(argv: list[str] | None = None) -> int:
     deformable = bool(args.deformable)
     physics_runs, loop_runs, bare_runs, rigid_runs, unlimited_runs = [], [], [], [], []
     floor_runs: list[float] = []
-    mj_step_shares: list[float] = []
-    bare_distance, floor_distance = [], []
+    mj_step_shares: list[tuple[float, float, float]] = []
+    bare_distance, floor_distance, bare_iterations = [], [], []
     by_solver: dict[str, list[float]] = {"CG": [], "Newton": []}
     for _ in range(max(1, args.repeats)):
         loop_runs.append(closed_loop_run(terrain, deformable))
@@ -193,10 +212,11 @@ def main(argv: list[str] | None = None) -> int:
         unlimited_runs.append(closed_loop_run(terrain, deformable, UNLIMITED)[0])
         pose, commands = loop_runs[-1][4], loop_runs[-1][5]
         physics_runs.append(physics_rtf(terrain, pose, commands, deformable=deformable))
-        rtf, distance = bare_mujoco_rtf(terrain, pose, commands, deformable=deformable)
+        rtf, distance, iterations = bare_mujoco_rtf(terrain, pose, commands, deformable=deformable)
         bare_runs.append(rtf)
         bare_distance.append(distance)
-        rtf, distance = bare_mujoco_rtf(terrain, pose, commands, deformable=deformable, nominal_contacts=False)
+        bare_iterations.append(iterations)
+        rtf, distance, _ = bare_mujoco_rtf(terrain, pose, commands, deformable=deformable, nominal_contacts=False)
         floor_runs.append(rtf)
         floor_distance.append(distance)
         if deformable:
@@ -206,6 +226,8 @@ def main(argv: list[str] | None = None) -> int:
     phys = float(np.median([p[0] for p in physics_runs]))
     loop = float(np.median([r[0] for r in loop_runs]))
     bare = float(np.median(bare_runs))
+    reference = MujocoPlant(None)
+    timestep_s = reference.timestep_s
     ratio = float(np.median([r[0] / p[0] for r, p in zip(loop_runs, physics_runs, strict=True)]))
     over_bare = float(np.median([r[0] / b for r, b in zip(loop_runs, bare_runs, strict=True)]))
     loop_sim_s, status = loop_runs[0][2], loop_runs[0][3]
@@ -217,8 +239,13 @@ def main(argv: list[str] | None = None) -> int:
               "closed_loop_distance_m": float(np.median([r[7] for r in loop_runs])),
               "bare_floor_friction_rtf": float(np.median(floor_runs)), "bare_floor_friction_rtf_runs": floor_runs,
               "bare_floor_friction_distance_m": float(np.median(floor_distance)),
-              "closed_loop_mj_step_share": float(np.median(mj_step_shares)),
-              "closed_loop_mj_step_share_runs": mj_step_shares,
+              "closed_loop_mj_step_share": float(np.median([s[0] for s in mj_step_shares])),
+              "closed_loop_mj_step_share_runs": [s[0] for s in mj_step_shares],
+              # Per physics step: the closed loop's own mj_step against the bare model's (same steps, other states).
+              "closed_loop_mj_step_us_per_step": 1e6 * float(np.median([s[1] for s in mj_step_shares])),
+              "bare_mujoco_us_per_step": 1e6 * timestep_s / bare,
+              "closed_loop_solver_iterations": float(np.median([s[2] for s in mj_step_shares])),
+              "bare_solver_iterations": float(np.median(bare_iterations)),
               "closed_loop_over_bare_floor_friction": float(np.median(
                   [r[0] / b for r, b in zip(loop_runs, floor_runs, strict=True)])),
               "bare_mujoco_rtf_by_solver": {k: float(np.median(v)) for k, v in by_solver.items()},
@@ -231,8 +258,8 @@ def main(argv: list[str] | None = None) -> int:
               "unlimited_closed_loop_rtf": float(np.median(unlimited_runs)), "unlimited_closed_loop_rtf_runs":
               unlimited_runs, "drive_limit_cost": float(np.median([1.0 - r[0] / u for r, u in zip(
                   loop_runs, unlimited_runs, strict=True)])),
-              "terrain": repr(terrain), "controller": "hbz paper-real", "timestep_s": 0.002,
-              "solver": mujoco.mjtSolver(MujocoPlant(None).model.opt.solver).name,
+              "terrain": repr(terrain), "controller": "hbz paper-real", "timestep_s": timestep_s,
+              "solver": mujoco.mjtSolver(reference.model.opt.solver).name,
               "cpu_count": os.cpu_count(), "load_average": os.getloadavg(), "terrain_deformable": deformable}
     if deformable:
         share = float(np.median([p[2] for p in physics_runs]))
@@ -250,7 +277,9 @@ def main(argv: list[str] | None = None) -> int:
           f"{result['bare_distance_m']:.1f} m; with the settle's floor friction (the earlier figure) "
           f"{result['bare_floor_friction_rtf']:.1f}x, {result['bare_floor_friction_distance_m']:.1f} m")
     print(f"  share of the closed loop's CPU inside mj_step {result['closed_loop_mj_step_share']:.2f} (an "
-          f"instrumented run)")
+          f"instrumented run); per physics step its mj_step {result['closed_loop_mj_step_us_per_step']:.0f} us "
+          f"({result['closed_loop_solver_iterations']:.2f} solver iterations), bare "
+          f"{result['bare_mujoco_us_per_step']:.0f} us ({result['bare_solver_iterations']:.2f})")
     print(f"drive-force limit: acted in {loop_runs[0][6]} physics steps; closed loop with an unlimited drive "
           f"{result['unlimited_closed_loop_rtf']:.1f}x, so the limit costs {100 * result['drive_limit_cost']:.1f} %")
     by_solver_text = ", ".join(f"{k} {v:.1f}x" for k, v in result["bare_mujoco_rtf_by_solver"].items())
