@@ -8,8 +8,10 @@ scaled by (1 + ε) for ten ε between −1e-13 and 1e-12 (ε = 0 is the validate
 slip-sinkage's measured / Lyasko ratio (criterion: within 20 %) and of snow's second-pass / first-pass ratio
 (criterion: below 1).
 
-Usage: ``python bench/soil_sensitivity.py [--json FILE]`` (about 40 s; ``TRACKSIM_SOIL_KERNEL=numpy`` for the
-reference kernel).
+Usage: ``python bench/soil_sensitivity.py [--run-s S] [--average-s S] [--json FILE]`` (about 30 s;
+``TRACKSIM_SOIL_KERNEL=numpy`` for the reference kernel; ``--run-s``/``--average-s``: slip-sinkage's run and the
+window it averages over, 8 s and its last 2 s as in ``tracksim validate``, to see whether a longer average narrows
+the spread).
 """
 
 from __future__ import annotations
@@ -29,9 +31,11 @@ from tracksim.physics import deformable_soil  # noqa: E402
 EPSILONS = (0.0, 1e-15, 2e-15, -1e-15, 1e-14, -1e-14, 1e-13, -1e-13, 3e-13, 1e-12)
 
 
-def rows_with_pressure_scaled(epsilon: float) -> tuple[float, float, float]:
+def rows_with_pressure_scaled(epsilon: float, run_s: float = 8.0, average_s: float = 2.0
+                              ) -> tuple[float, float, float]:
     """(slip-sinkage measured / theory, its measured slip, snow's second / first pass) with every footprint
-    pressure the soil receives multiplied by 1 + ``epsilon``."""
+    pressure the soil receives multiplied by 1 + ``epsilon``; slip-sinkage runs ``run_s`` [s] and averages over its
+    last ``average_s`` [s]."""
     press = deformable_soil.DeformableTerrain.press
 
     def scaled(self, center_xy_m, heading_xy, pressure_pa, *args, **kwargs):  # type: ignore[no-untyped-def]
@@ -39,7 +43,7 @@ def rows_with_pressure_scaled(epsilon: float) -> tuple[float, float, float]:
 
     deformable_soil.DeformableTerrain.press = scaled  # type: ignore[method-assign]
     try:
-        slip = validate.slip_sinkage("loose-sand")[0]
+        slip = validate.slip_sinkage("loose-sand", run_s=run_s, average_s=average_s)[0]
         snow = validate.multipass_resistance("snow")[0]
     finally:
         deformable_soil.DeformableTerrain.press = press  # type: ignore[method-assign]
@@ -48,17 +52,20 @@ def rows_with_pressure_scaled(epsilon: float) -> tuple[float, float, float]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--run-s", type=float, default=8.0, help="slip-sinkage's run [s] (validate: 8)")
+    parser.add_argument("--average-s", type=float, default=2.0, help="its averaging window [s] (validate: 2)")
     parser.add_argument("--json", metavar="FILE", help="write the result as JSON")
     args = parser.parse_args(argv)
     runs = []
     for epsilon in EPSILONS:
-        ratio, slip, snow = rows_with_pressure_scaled(epsilon)
+        ratio, slip, snow = rows_with_pressure_scaled(epsilon, args.run_s, args.average_s)
         runs.append({"epsilon": epsilon, "slip_sinkage_over_lyasko": ratio, "slip": slip, "snow_multipass": snow})
         print(f"epsilon {epsilon:8.0e}: slip-sinkage / Lyasko {ratio:.3f} (slip {slip:.3f}), snow second / first "
               f"pass {snow:.3f}", flush=True)
     ratios = [r["slip_sinkage_over_lyasko"] for r in runs]
     snows = [r["snow_multipass"] for r in runs]
-    summary = {"soil_kernel": deformable_soil.DEFAULT_KERNEL, "runs": runs,
+    summary = {"soil_kernel": deformable_soil.DEFAULT_KERNEL, "run_s": args.run_s, "average_s": args.average_s,
+               "runs": runs,
                "slip_sinkage_over_lyasko": {"min": min(ratios), "median": float(np.median(ratios)), "max": max(ratios)},
                "snow_multipass": {"min": min(snows), "median": float(np.median(snows)), "max": max(snows)}}
     print(f"{summary['soil_kernel']} kernel: slip-sinkage / Lyasko {min(ratios):.3f}–{max(ratios):.3f} (median "
