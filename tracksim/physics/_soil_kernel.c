@@ -152,13 +152,9 @@ static PyObject *press(PyObject *self, PyObject *args) {
     memset(b, 0, sizeof b);
     Py_ssize_t n = nrow * ncol;
     PyObject *result = NULL;
-    Py_ssize_t k;
-    {
-        Py_buffer probe;
-        if (PyObject_GetBuffer(o[B_PRESSURE], &probe, PyBUF_C_CONTIGUOUS) < 0) return NULL;
-        k = probe.len / (Py_ssize_t)sizeof(double);
-        PyBuffer_Release(&probe);
-    }
+    /* The footprint count k is the pressures' length; the other per-footprint buffers must match it. */
+    if (get(o[B_PRESSURE], &b[B_PRESSURE], 0, 8, 0, "pressure")) goto done;
+    const Py_ssize_t k = b[B_PRESSURE].b.len / 8;
     if (get(o[B_CONSTS], &b[B_CONSTS], 0, 8, 8, "consts") || get(o[B_KMOD], &b[B_KMOD], 0, 8, n, "kmod") ||
         get(o[B_NEXP], &b[B_NEXP], 0, 8, n, "nexp") || get(o[B_K0], &b[B_K0], 0, 8, n, "k0") ||
         get(o[B_AU], &b[B_AU], 0, 8, n, "au") || get(o[B_SOFT], &b[B_SOFT], 0, 1, n, "soft") ||
@@ -167,7 +163,7 @@ static PyObject *press(PyObject *self, PyObject *args) {
         get(o[B_OLD], &b[B_OLD], 0, 8, n_old, "old_loaded") || get(o[B_NEW], &b[B_NEW], 1, 8, 0, "new_loaded") ||
         get(o[B_CENTER], &b[B_CENTER], 0, 8, 2 * k, "center") ||
         get(o[B_HEADING], &b[B_HEADING], 0, 8, 2 * k, "heading") ||
-        get(o[B_PRESSURE], &b[B_PRESSURE], 0, 8, k, "pressure") || get(o[B_SLIP], &b[B_SLIP], 0, 8, k, "slip") ||
+        get(o[B_SLIP], &b[B_SLIP], 0, 8, k, "slip") ||
         get(o[B_DIRECTION], &b[B_DIRECTION], 0, 8, k, "direction") ||
         get(o[B_EXTEND], &b[B_EXTEND], 0, 8, 2 * k, "extend") ||
         get(o[B_DEPTH_OUT], &b[B_DEPTH_OUT], 1, 8, k, "depth_out") ||
