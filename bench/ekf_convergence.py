@@ -13,14 +13,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import tracksim_controllers as controllers
-from tracksim_controllers.conventions import icr_body_twist, unicycle_to_tracks
-from tracksim_controllers.icr_ekf import IcrEkf, IcrEkfParams
 
+import tracksim_controllers as controllers
 from tracksim.core.kinematic import TABLE2_CONDITIONS, KinematicPlant
 from tracksim.core.paths import Arc, Course
 from tracksim.core.sensors import NavSensor, NavSensorConfig
 from tracksim.core.sim import LoopConfig, run_closed_loop
+from tracksim_controllers.conventions import icr_body_twist, unicycle_to_tracks
+from tracksim_controllers.icr_ekf import IcrEkf, IcrEkfParams
 
 DT_S = 0.02
 

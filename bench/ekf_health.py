@@ -34,12 +34,12 @@ import sys
 import time
 
 import numpy as np
-import tracksim_controllers as controllers
-from tracksim_controllers.conventions import wrap_angle
 
+import tracksim_controllers as controllers
 from tracksim.core.kinematic import TABLE2_CONDITIONS, KinematicPlant
 from tracksim.core.paths import Arc, Course, Straight
 from tracksim.core.sensors import NavSensor, NavSensorConfig
+from tracksim_controllers.conventions import wrap_angle
 
 DT_S = 0.02
 SPEED_BOUND_MPS = 5.2  # HBZ's V_m and ADRC's v_r are 5 m/s: the course must outlast the run

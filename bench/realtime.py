@@ -53,15 +53,15 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
-import tracksim_controllers as controllers  # noqa: E402  (imported here so that no repeat pays for imports)
 
+import tracksim_controllers as controllers  # noqa: E402  (imported here so that no repeat pays for imports)
 from tracksim.core.sensors import NavSensor, NavSensorConfig  # noqa: E402
 from tracksim.core.sim import LoopConfig, run_closed_loop  # noqa: E402
-from tracksim.experiments.reproduce import figure3_path  # noqa: E402
-from tracksim.physics import deformable_soil  # noqa: E402
 from tracksim.physics import terrain as T  # noqa: E402
+from tracksim.physics import terramechanics  # noqa: E402
 from tracksim.physics.mujoco_plant import MujocoPlant  # noqa: E402
 from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS, VehicleParams  # noqa: E402
+from tracksim.studies.reproduce import figure3_path  # noqa: E402
 
 #: THEMIS with a kinematic drive (no force limit): the reference of the drive-force limit's cost.
 UNLIMITED = dataclasses.replace(THEMIS, drive=dataclasses.replace(THEMIS.drive, max_force_n=math.inf))
@@ -264,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     if deformable:
         share = float(np.median([p[2] for p in physics_runs]))
         rigid = float(np.median(rigid_runs))
-        result |= {"soil_cell_m": 0.1, "soil_kernel": deformable_soil.DEFAULT_KERNEL, "deformation_share": share,
+        result |= {"soil_cell_m": 0.1, "soil_kernel": terramechanics.DEFAULT_KERNEL, "deformation_share": share,
                    "deformation_share_runs": [p[2] for p in physics_runs],
                    "rigid_physics_rtf": rigid, "rigid_physics_rtf_runs": rigid_runs,
                    "physics_over_rigid": float(np.median([p[0] / r for p, r in zip(physics_runs, rigid_runs,

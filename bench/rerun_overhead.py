@@ -1,7 +1,7 @@
 """Cost of Rerun logging: the same run with logging on ("save") versus off, in one process.
 
 By default each repeat is one ``tracksim run`` of a shipped scenario through
-:func:`tracksim.experiments.runner.run_scenario`
+:func:`tracksim.execution.runner.run_scenario`
 (``scenarios/sand-straight-2m.toml``: the MuJoCo plant, one run of ``--controller``; rerun_mode "save" vs "off";
 CSV/JSON writing in both) — what a user times. ``--kinematic-run`` times instead the worst case: one single short
 run of the Table 3 reproduction on the kinematic ICR plant, the cheapest plant, so that the fixed cost of a log
@@ -25,7 +25,9 @@ import tempfile
 import time
 from pathlib import Path as FsPath
 
-from tracksim.experiments.reproduce import (
+from tracksim.output.files import write_json
+from tracksim.output.recording import RerunLog
+from tracksim.studies.reproduce import (
     CONDITIONS,
     CONTROLLERS,
     DEFAULT_RECONSTRUCTION,
@@ -33,8 +35,6 @@ from tracksim.experiments.reproduce import (
     RECONSTRUCTIONS,
     run_cell,
 )
-from tracksim.output.files import write_json
-from tracksim.output.recording import RerunLog
 
 
 def one_repeat(mode: str, controller: str, condition: str, out_dir: FsPath) -> dict[str, float]:
@@ -58,8 +58,8 @@ def one_repeat(mode: str, controller: str, condition: str, out_dir: FsPath) -> d
 def one_scenario_repeat(mode: str, scenario_file: FsPath, controller: str, max_time_s: float | None,
                         out_dir: FsPath) -> dict[str, float]:
     """Time one run of a scenario through the CLI's runner (CSV, meta and summary writing included)."""
-    from tracksim.experiments.runner import run_scenario
-    from tracksim.experiments.scenario import load_scenario
+    from tracksim.execution.runner import run_scenario
+    from tracksim.scenario import load_scenario
 
     scenario = load_scenario(scenario_file)
     t0 = time.perf_counter()
@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--controller", choices=CONTROLLERS, default="hbz")
     parser.add_argument("--condition", choices=CONDITIONS, default="combined")
     parser.add_argument("--scenario", type=FsPath, default=FsPath(__file__).resolve().parents[1] / "scenarios"
-                        / "sand-straight-2m.toml", help="the scenario timed through tracksim.experiments.runner")
+                        / "sand-straight-2m.toml", help="the scenario timed through tracksim.execution.runner")
     parser.add_argument("--kinematic-run", action="store_true",
                         help="time one short kinematic Table 3 run instead (the worst case)")
     parser.add_argument("--max-time-s", type=float, default=None, help="cap on the scenario's simulated time [s]")

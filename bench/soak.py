@@ -15,11 +15,11 @@ import time
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 import numpy as np  # noqa: E402
-from tracksim_controllers.conventions import wrap_angle  # noqa: E402
 
 from tracksim.core.plant import PlantDiverged  # noqa: E402
 from tracksim.physics import terrain as T  # noqa: E402
 from tracksim.physics.mujoco_plant import MujocoPlant  # noqa: E402
+from tracksim_controllers.conventions import wrap_angle  # noqa: E402
 
 RADIUS_M = 35.0
 SPEED_MPS = 5.0

@@ -2,7 +2,7 @@
 
 A vehicle that digs itself in (slip-sinkage on loose sand) or drives a second pass in deep ruts (snow) is chaotic: a
 relative change of 1e-15 in the footprint pressures the soil update receives changes the run's end state. The
-compiled soil kernel and the numpy reference differ by such errors (``tracksim.physics.deformable_soil``), so these
+compiled soil kernel and the numpy reference differ by such errors (``tracksim.physics.terramechanics``), so these
 rows differ between them by as much as between any two such runs. This script runs the two rows with the pressures
 scaled by (1 + ε) for ten ε between −1e-13 and 1e-12 (ε = 0 is the validate run itself) and prints the spread of
 slip-sinkage's measured / Lyasko ratio (criterion: within 20 %) and of snow's second-pass / first-pass ratio
@@ -24,8 +24,8 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 
 import numpy as np  # noqa: E402
 
-from tracksim.experiments import validate  # noqa: E402
-from tracksim.physics import deformable_soil  # noqa: E402
+from tracksim.physics import terramechanics  # noqa: E402
+from tracksim.studies import validate  # noqa: E402
 
 #: Relative changes of the footprint pressures [-]; 0 is the unchanged run.
 EPSILONS = (0.0, 1e-15, 2e-15, -1e-15, 1e-14, -1e-14, 1e-13, -1e-13, 3e-13, 1e-12)
@@ -36,17 +36,17 @@ def rows_with_pressure_scaled(epsilon: float, run_s: float = 8.0, average_s: flo
     """(slip-sinkage measured / theory, its measured slip, snow's second / first pass) with every footprint
     pressure the soil receives multiplied by 1 + ``epsilon``; slip-sinkage runs ``run_s`` [s] and averages over its
     last ``average_s`` [s]."""
-    press = deformable_soil.DeformableTerrain.press
+    press = terramechanics.DeformableTerrain.press
 
     def scaled(self, center_xy_m, heading_xy, pressure_pa, *args, **kwargs):  # type: ignore[no-untyped-def]
         return press(self, center_xy_m, heading_xy, np.asarray(pressure_pa) * (1.0 + epsilon), *args, **kwargs)
 
-    deformable_soil.DeformableTerrain.press = scaled  # type: ignore[method-assign]
+    terramechanics.DeformableTerrain.press = scaled  # type: ignore[method-assign]
     try:
         slip = validate.slip_sinkage("loose-sand", run_s=run_s, average_s=average_s)[0]
         snow = validate.multipass_resistance("snow")[0]
     finally:
-        deformable_soil.DeformableTerrain.press = press  # type: ignore[method-assign]
+        terramechanics.DeformableTerrain.press = press  # type: ignore[method-assign]
     return slip.measured / slip.theory, float(slip.inputs["slip"]), snow.measured
 
 
@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
               f"pass {snow:.3f}", flush=True)
     ratios = [r["slip_sinkage_over_lyasko"] for r in runs]
     snows = [r["snow_multipass"] for r in runs]
-    summary = {"soil_kernel": deformable_soil.DEFAULT_KERNEL, "run_s": args.run_s, "average_s": args.average_s,
+    summary = {"soil_kernel": terramechanics.DEFAULT_KERNEL, "run_s": args.run_s, "average_s": args.average_s,
                "runs": runs,
                "slip_sinkage_over_lyasko": {"min": min(ratios), "median": float(np.median(ratios)), "max": max(ratios)},
                "snow_multipass": {"min": min(snows), "median": float(np.median(snows)), "max": max(snows)}}

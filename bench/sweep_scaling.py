@@ -42,10 +42,10 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 
 import mujoco  # noqa: E402
 
-from tracksim.experiments.load import load_scenario  # noqa: E402
-from tracksim.experiments.runner import build_plant, clear_caches, initial_pose, scenario_world  # noqa: E402
-from tracksim.experiments.sweep import load_sweep, run_sweep  # noqa: E402
-from tracksim.experiments.sweep_results import results_columns, results_rows  # noqa: E402
+from tracksim.execution.runner import build_plant, clear_caches, initial_pose, scenario_world  # noqa: E402
+from tracksim.execution.sweep import load_sweep, run_sweep  # noqa: E402
+from tracksim.execution.sweep_results import results_columns, results_rows  # noqa: E402
+from tracksim.scenario.load import load_scenario  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -154,7 +154,7 @@ def host_ceiling_speedup(n_steps: int) -> float:
 
 def _import_run_modules(_: int) -> int:
     import tracksim.core.sim  # noqa: F401
-    import tracksim.experiments.sweep  # noqa: F401
+    import tracksim.execution.sweep  # noqa: F401
     import tracksim.physics.mujoco_plant  # noqa: F401
 
     return os.getpid()
@@ -165,7 +165,7 @@ def worker_start_s() -> dict[str, float]:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    from tracksim.experiments.parallel import PRELOAD
+    from tracksim.execution.pool import PRELOAD
 
     times = {}
     for label, method, preload in (("fork", "fork", False), ("forkserver+preload", "forkserver", True),

@@ -19,14 +19,14 @@ import gymnasium as gym
 import tracksim.envs  # noqa: F401  (registers tracksim/PathFollow-v0)
 from tracksim.core.seeding import run_seeds
 from tracksim.core.trajectory import RunResult
-from tracksim.experiments.runner import summary_rows
+from tracksim.execution.runner import summary_rows
 from tracksim.output.files import format_summary_table
 
 
 def run_through_env(scenario: str, runs: int | None = None, seed: int | None = None,
                     max_time_s: float | None = None) -> tuple[list[RunResult], list[dict[str, Any]]]:
     """Every controller of ``scenario`` × ``runs`` episodes; returns the results (run-major, as ``tracksim run``)
-    and the summary rows of :func:`tracksim.experiments.runner.summary_rows`."""
+    and the summary rows of :func:`tracksim.execution.runner.summary_rows`."""
     # Action bounds wide enough never to clip a built-in controller (its own limits apply inside it).
     env = gym.make("tracksim/PathFollow-v0", scenario=scenario, max_time_s=max_time_s, root_seed=seed,
                    max_speed_mps=1e6, max_yaw_rate_radps=1e6)

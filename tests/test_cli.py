@@ -14,8 +14,8 @@ import pytest
 from test_scenario import KINEMATIC, assert_one_line_error, mutated, run_cli, write
 
 from tracksim import cli
-from tracksim.experiments.scenario import read_scenario_header, shipped_scenarios
 from tracksim.output.files import read_run_csv
+from tracksim.scenario import read_scenario_header, shipped_scenarios
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -145,12 +145,12 @@ def test_help_exits_0(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_ctrl_c_exits_130_with_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                         monkeypatch: pytest.MonkeyPatch) -> None:
-    import tracksim.experiments.runner
+    import tracksim.execution.runner
 
     def interrupted(*args: Any, **kwargs: Any) -> None:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(tracksim.experiments.runner, "run_scenario", interrupted)
+    monkeypatch.setattr(tracksim.execution.runner, "run_scenario", interrupted)
     code, _, err = run_cli(capsys, ["run", str(write(tmp_path, KINEMATIC)), "--out", str(tmp_path / "o")])
     assert code == 130
     assert_one_line_error(err[err.index("\n") + 1:], "interrupted", str(tmp_path / "o"))
@@ -169,8 +169,8 @@ class _FakeTable3:
 
 def test_reproduce_table3_wiring(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                  monkeypatch: pytest.MonkeyPatch) -> None:
-    """The CLI passes its options to tracksim.experiments.reproduce and prints/writes what comes back."""
-    from tracksim.experiments import reproduce
+    """The CLI passes its options to tracksim.studies.reproduce and prints/writes what comes back."""
+    from tracksim.studies import reproduce
 
     monkeypatch.setattr(reproduce, "table3", lambda name=reproduce.DEFAULT_RECONSTRUCTION, *, noise=False, runs=5,
                         seed=0, progress=None: _FakeTable3(name, noise, runs, seed))
@@ -190,7 +190,7 @@ def test_reproduce_table3_wiring(tmp_path: Path, capsys: pytest.CaptureFixture[s
 
 def test_characterize_wiring(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                              monkeypatch: pytest.MonkeyPatch) -> None:
-    characterize = pytest.importorskip("tracksim.experiments.characterize")
+    characterize = pytest.importorskip("tracksim.studies.characterize")
     seen: dict[str, Any] = {}
 
     def fake(material: str, friction: float | None = None, motion_resistance: float | None = None,
@@ -217,7 +217,7 @@ def test_parser_lists_every_subcommand() -> None:
 
 def test_run_exits_1_when_a_run_raises(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                        monkeypatch: pytest.MonkeyPatch) -> None:
-    from tracksim.experiments.scenario import ControllerSpec
+    from tracksim.scenario import ControllerSpec
 
     original = ControllerSpec.build
 
@@ -228,12 +228,12 @@ def test_run_exits_1_when_a_run_raises(tmp_path: Path, capsys: pytest.CaptureFix
 
     file = write(tmp_path, mutated(KINEMATIC, "runs", 1))
     # the loader builds each controller once to validate it; break hbz only for the run
-    from tracksim.experiments.scenario import load_scenario
+    from tracksim.scenario import load_scenario
 
     scenario = load_scenario(file)
-    import tracksim.experiments.scenario
+    import tracksim.scenario
 
-    monkeypatch.setattr(tracksim.experiments.scenario, "load_scenario", lambda path: scenario)
+    monkeypatch.setattr(tracksim.scenario, "load_scenario", lambda path: scenario)
     monkeypatch.setattr(ControllerSpec, "build", broken_hbz)
     code, out, err = run_cli(capsys, ["run", str(file), "--out", str(tmp_path / "o"), "--rerun", "off", "--no-plots"])
     assert code == 1
@@ -347,7 +347,7 @@ def test_a_broken_pipe_is_silent() -> None:
 
 def test_after_ctrl_c_the_summary_says_interrupted_and_the_finished_runs_are_plotted(
         tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
-    from tracksim.experiments import runner
+    from tracksim.execution import runner
 
     real = runner.run_scenario
 

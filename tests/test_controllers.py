@@ -7,8 +7,9 @@ import math
 
 import numpy as np
 import pytest
-import tracksim_controllers as controllers
 from conftest import LeftCircle, StraightX
+
+import tracksim_controllers as controllers
 from tracksim_controllers import AdrcController, HbzController, InvalidParameter, MorinController, Observation
 from tracksim_controllers.morin import MorinParams, morin_law
 
@@ -455,9 +456,8 @@ def test_morin_projection_hint_behind_the_start_searches_from_the_start() -> Non
 def test_morin_default_window_keeps_the_reference_on_its_leg_of_a_hairpin() -> None:
     """A hairpin: 5 m along +x, a 1 m half circle, back along y = 2. A vehicle at (4, 1.2) is nearer the return leg
     (0.8 m, about 5 m further along the path) than its own (1.2 m); the default 3 m window does not jump there."""
-    from tracksim_controllers.morin import closest_arc_length
-
     from tracksim.core.paths import Arc, Course, Straight
+    from tracksim_controllers.morin import closest_arc_length
 
     hairpin = Course.from_segments([Straight(5.0), Arc(1.0, math.pi), Straight(5.0)])
     window = MorinParams().projection_window_m

@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 import pytest
-import tracksim_controllers as controllers
 
+import tracksim_controllers as controllers
 from tracksim.core.kinematic import KinematicPlant
 from tracksim.core.metrics import summarize
 from tracksim.core.paths import Arc, Course

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tracksim.physics import deformable_soil as S
 from tracksim.physics import terrain as T
+from tracksim.physics import terramechanics as S
 from tracksim.physics.materials import MATERIALS
 from tracksim.physics.mujoco_plant import MujocoPlant
 
@@ -92,11 +92,10 @@ def test_spinning_tracks_dig_in_while_the_vehicle_stalls() -> None:
 
 
 def test_run_result_carries_the_ruts_for_the_recording() -> None:
-    from tracksim_controllers import make
-
     from tracksim.core.paths import Course
     from tracksim.core.sensors import NavSensor, NavSensorConfig
     from tracksim.core.sim import LoopConfig, run_closed_loop
+    from tracksim_controllers import make
 
     terrain = T.flat(half_size_m=(10.0, 5.0), resolution=(51, 26), material="dry-sand")
     plant = MujocoPlant(terrain, deformable=True)
@@ -114,7 +113,7 @@ def test_run_result_carries_the_ruts_for_the_recording() -> None:
 def test_at_half_slip_loose_sand_sinks_as_lyasko_predicts_and_deep_ruts_carry_no_roller() -> None:
     """50 % slip on loose sand (the validate test, shortened): sinkage ≈ K_s(0.5) z₀ = 2 z₀; the vehicle rests in
     the deep rut on its pads alone (the idler and sprocket, as wide as the belt, do not wedge into its walls)."""
-    from tracksim.experiments.validate import slip_sinkage
+    from tracksim.studies.validate import slip_sinkage
 
     (row,) = slip_sinkage("loose-sand", run_s=6.0)
     assert row.inputs["slip"] == pytest.approx(0.5, abs=0.05) and row.inputs["slip_factor"] > 1.8

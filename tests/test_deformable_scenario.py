@@ -11,9 +11,9 @@ import pytest
 from rerun.chunk import RrdReader
 from test_scenario import MUJOCO, mutated, write
 
-from tracksim.experiments.runner import run_scenario
-from tracksim.experiments.scenario import ScenarioError, load_scenario
+from tracksim.execution.runner import run_scenario
 from tracksim.physics.vehicle import GRAVITY_MPS2
+from tracksim.scenario import ScenarioError, load_scenario
 
 NS_PER_S = 1e9
 

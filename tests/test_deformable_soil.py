@@ -1,4 +1,4 @@
-"""Soil model (tracksim.physics.deformable_soil) against Bekker–Wong closed forms: static sinkage, compaction work and
+"""Soil model (tracksim.physics.terramechanics) against Bekker–Wong closed forms: static sinkage, compaction work and
 resistance, plastic ruts, repetitive loading, Lyasko slip-sinkage, grid-resolution independence."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from tracksim.physics import deformable_soil as S
+from tracksim.physics import terramechanics as S
 from tracksim.physics.materials import MATERIALS
 
 SOFT = [name for name, m in MATERIALS.items() if m.deformable]
@@ -20,7 +20,7 @@ PRESSURE_PA = LOAD_N / (WIDTH_M * LENGTH_M)
 STATIONS_X_M = (np.arange(8) + 0.5) * PITCH_M - 0.5 * LENGTH_M
 #: Both implementations of the grid update run the closed-form tests (the compiled one is built by the install:
 #: test_the_compiled_kernel_is_built).
-KERNELS = [k for k in S.KERNELS if k != "compiled" or S._soil_kernel is not None]
+KERNELS = [k for k in S.KERNELS if k != "compiled" or S._terramechanics_kernel is not None]
 
 
 def _grid(soil: S.BekkerSoil, cell_m: float = 0.1, half_x_m: float = 8.0, lag_s: float = 0.05,
@@ -224,7 +224,7 @@ def test_heightfield_gets_the_soil_depth_dilated_by_one_vertex_on_soft_ground_on
 
 def test_the_compiled_kernel_is_built() -> None:
     """The install builds it (setup.py) and grids use it by default; a wrong or unavailable kernel is refused."""
-    assert S._soil_kernel is not None
+    assert S._terramechanics_kernel is not None
     assert S.DEFAULT_KERNEL == (os.environ.get("TRACKSIM_SOIL_KERNEL") or "compiled")
     assert _grid(MATERIALS["loose-sand"].bekker, half_x_m=1.0).kernel == S.DEFAULT_KERNEL
     with pytest.raises(ValueError, match="soil kernel 'fortran'"):

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from tracksim_controllers import disturbance_ekf, icr_ekf
 from tracksim_controllers.disturbance_ekf import DisturbanceEkf, DisturbanceEkfParams
 from tracksim_controllers.icr_ekf import IcrEkf, IcrEkfParams

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+
 from tracksim_controllers import disturbance_ekf, icr_ekf
 from tracksim_controllers.conventions import MIN_ICR_SPREAD_M, icr_body_twist, unicycle_to_tracks, wrap_angle
 from tracksim_controllers.disturbance_ekf import DisturbanceEkf, DisturbanceEkfParams
@@ -210,6 +211,7 @@ def test_disturbance_ekf_initial_state_and_shapes() -> None:
 def test_update_pose_equals_filterpys_generic_update(filter_cls) -> None:
     """The H = [I₃ 0] specialisation of update_pose gives bit for bit filterpy's generic update."""
     from filterpy.kalman import ExtendedKalmanFilter
+
     from tracksim_controllers.pose_ekf import heading_residual
 
     rng = np.random.default_rng(11)

@@ -20,8 +20,8 @@ from test_scenario import KINEMATIC, mutated, write
 
 import tracksim.envs
 from tracksim.core.seeding import run_seeds
-from tracksim.experiments.runner import run_scenario, summary_rows
-from tracksim.experiments.scenario import load_scenario
+from tracksim.execution.runner import run_scenario, summary_rows
+from tracksim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 

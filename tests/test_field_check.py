@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tracksim.cli import main
-from tracksim.experiments import field_check as fc
+from tracksim.studies import field_check as fc
 
 
 def _rows(values, experiment="straight-1m", controller="morin"):
@@ -65,7 +65,7 @@ def test_without_switches_each_source_off_in_the_built_scenario():
 
 @pytest.mark.slow
 def test_a_replication_is_a_pure_function_of_its_seed_and_equals_tracksim_run(tmp_path):
-    from tracksim.experiments.runner import run_scenario
+    from tracksim.execution.runner import run_scenario
 
     a = fc.replicate("straight-2m", 11, max_time_s=2.0, metrics_from="truth")
     b = fc.replicate("straight-2m", 11, max_time_s=2.0, metrics_from="truth")
@@ -77,7 +77,7 @@ def test_a_replication_is_a_pure_function_of_its_seed_and_equals_tracksim_run(tm
     # the replication is `tracksim run SCENARIO --seed 11`: same runs, same metrics
     results = run_scenario(fc.experiment_scenario("straight-2m"), tmp_path, "off", seed=11, max_time_s=2.0,
                            progress=False, plots=False)
-    from tracksim.experiments.runner import summary_rows
+    from tracksim.execution.runner import summary_rows
 
     rows = summary_rows(results, results and fc.experiment_scenario("straight-2m").build_course(),
                         fc.experiment_scenario("straight-2m").metrics)

@@ -1,6 +1,6 @@
 """Issue acceptance: the three controllers, real-world tunings, follow the Figure-3-like course in the 3D plant.
 
-The course is the Table 3 reconstruction (:func:`tracksim.experiments.reproduce.figure3_path`), on flat concrete, with
+The course is the Table 3 reconstruction (:func:`tracksim.studies.reproduce.figure3_path`), on flat concrete, with
 the
 navigation noise of Table 8; the controllers see only the simulated measurements.
 """
@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import tracksim_controllers as controllers
 
+import tracksim_controllers as controllers
 from tracksim.core.metrics import summarize
 from tracksim.core.sensors import NavSensor, NavSensorConfig
 from tracksim.core.sim import LoopConfig, run_closed_loop
-from tracksim.experiments.reproduce import figure3_path
 from tracksim.physics import terrain
 from tracksim.physics.mujoco_plant import MujocoPlant
+from tracksim.studies.reproduce import figure3_path
 
 
 @pytest.fixture(scope="module")

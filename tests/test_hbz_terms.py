@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 from conftest import LeftCircle, StraightX
+
 from tracksim_controllers import HbzController, Observation
 from tracksim_controllers.hbz import HbzParams, hbz_speed
 from tracksim_controllers.icr_ekf import IcrEkfParams

@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import pytest
-from tracksim_controllers.conventions import icr_body_twist, icr_from_twist, unicycle_to_tracks
 
 from tracksim.core.kinematic import TABLE2_CONDITIONS, KinematicPlant, integrate_constant_twist
+from tracksim_controllers.conventions import icr_body_twist, icr_from_twist, unicycle_to_tracks
 
 
 def _rk4(pose, twist, duration, n=4000):

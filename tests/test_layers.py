@@ -2,11 +2,14 @@
 
 Layers, bottom to top (a module may import its own layer and any layer below)::
 
-    tracksim_controllers  (controllers/: the laws and EKFs; never mujoco, rerun or tracksim)
+    tracksim_controllers  (the laws and EKFs; never mujoco, rerun or tracksim)
     tracksim.core         (courses, kinematic plant, sensors, closed loop, metrics)
-    tracksim.physics      (MuJoCo vehicle, drive, materials, terrain, MuJoCo plant)
+    tracksim.physics      (MuJoCo vehicle, drive, materials, terrain, terramechanics, MuJoCo plant)
     tracksim.output       (Rerun recording, result files, plots)
-    tracksim.experiments  (scenario files, runner, reproduce, characterize)
+    tracksim.scenario     (the scenario system: schema, loading, building, plug-ins, reference)
+    tracksim.execution    (runner, process pool and Ray, sweeps and their result files)
+    tracksim.studies      (reproduce, characterize, validate, field check)
+    tracksim.envs         (Gymnasium environments)
     tracksim.cli          (nothing imports it)
 """
 
@@ -20,8 +23,8 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-LAYERS = ("tracksim_controllers", "tracksim.core", "tracksim.physics", "tracksim.output", "tracksim.experiments",
-          "tracksim.envs", "tracksim.cli")
+LAYERS = ("tracksim_controllers", "tracksim.core", "tracksim.physics", "tracksim.output", "tracksim.scenario",
+          "tracksim.execution", "tracksim.studies", "tracksim.envs", "tracksim.cli")
 # Modules of the tracksim package that belong to no layer: they import nothing of tracksim (the package root and the
 # data packages of the shipped scenarios and vehicle models).
 UNLAYERED = ("tracksim", "tracksim.__main__", "tracksim.scenarios", "tracksim.models")
@@ -32,10 +35,11 @@ SETUPTOOLS = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setup
 
 
 def _source_modules() -> dict[str, Path]:
-    """Module name -> file for every module of tracksim/ and of the directories that pyproject.toml's package-dir
-    maps to other import names (controllers/ as tracksim_controllers, scenarios/ and models/ as data packages)."""
+    """Module name -> file for every module of tracksim/, tracksim_controllers/ and of the directories that
+    pyproject.toml's package-dir maps to other import names (scenarios/ and models/ as data packages)."""
     found = {}
-    roots = [(REPO / "tracksim", "tracksim")] + [(REPO / d, p) for p, d in SETUPTOOLS["package-dir"].items()]
+    roots = [(REPO / "tracksim", "tracksim"), (REPO / "tracksim_controllers", "tracksim_controllers")] + [
+        (REPO / d, p) for p, d in SETUPTOOLS["package-dir"].items()]
     for root, package in roots:
         for file in sorted(root.rglob("*.py")):
             parts = file.relative_to(root).with_suffix("").parts
@@ -151,13 +155,13 @@ def test_the_check_catches_a_back_import(tmp_path: Path) -> None:
     """A core module importing the runner is reported, and so is the cycle it closes."""
     fake = dict(MODULES)
     back = tmp_path / "back.py"
-    back.write_text("from tracksim.experiments.runner import run_scenario\n")
+    back.write_text("from tracksim.execution.runner import run_scenario\n")
     fake["tracksim.core.back"] = back
     runner = tmp_path / "runner.py"
-    runner.write_text(MODULES["tracksim.experiments.runner"].read_text() + "\nfrom tracksim.core import back\n")
-    fake["tracksim.experiments.runner"] = runner
-    assert any("tracksim.core.back imports tracksim.experiments.runner" in b for b in upward_imports(fake))
-    assert any("tracksim.core.back" in c and "tracksim.experiments.runner" in c for c in import_cycles(fake))
+    runner.write_text(MODULES["tracksim.execution.runner"].read_text() + "\nfrom tracksim.core import back\n")
+    fake["tracksim.execution.runner"] = runner
+    assert any("tracksim.core.back imports tracksim.execution.runner" in b for b in upward_imports(fake))
+    assert any("tracksim.core.back" in c and "tracksim.execution.runner" in c for c in import_cycles(fake))
 
 
 @pytest.mark.parametrize("module", ["mujoco", "rerun", "tracksim.core.sim"])

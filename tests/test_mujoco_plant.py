@@ -130,7 +130,6 @@ def test_60_s_at_5_mps_over_rough_terrain_and_up_a_15_degree_slope():
 @pytest.mark.slow
 def test_works_in_the_closed_loop():
     import tracksim_controllers as controllers
-
     from tracksim.core.paths import Course
     from tracksim.core.sensors import NavSensor, NavSensorConfig
     from tracksim.core.sim import LoopConfig, run_closed_loop

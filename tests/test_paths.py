@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import pytest
-from tracksim_controllers.conventions import wrap_angle
 
 from tracksim.core.paths import PIVOT_LENGTH_M, Arc, Course, PathError, Straight, curved_course
+from tracksim_controllers.conventions import wrap_angle
 
 
 def test_circle_length_curvature_and_pose():

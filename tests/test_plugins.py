@@ -1,4 +1,4 @@
-"""Plug-in controllers (``tracksim.experiments.plugins``): a user's class named ``module:Class`` in a scenario or on the
+"""Plug-in controllers (``tracksim.scenario.plugins``): a user's class named ``module:Class`` in a scenario or on the
 command line, or an installed package's under the ``tracksim.controllers`` entry points, runs like a built-in, and
 every problem with it is one line (exit 2) before anything runs."""
 
@@ -22,7 +22,7 @@ from rerun.chunk import RrdReader
 
 from tracksim import cli
 from tracksim.cli.schema import scenario_json_schema
-from tracksim.experiments.scenario import ScenarioError, load_scenario, with_controllers, with_overrides
+from tracksim.scenario import ScenarioError, load_scenario, with_controllers, with_overrides
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLE_PY = REPO / "examples" / "pure_pursuit.py"
@@ -230,7 +230,7 @@ def test_a_plugin_run_follows_its_law_with_its_arguments_and_the_plants_gauge(pl
     """ω = −k·y at v = 1 m/s from y = 0.3 m on the exact kinematic plant: ẏ = sin ψ, ψ̇ = −k y, so for small angles
     y(t) = 0.3 cos(√k t) (k = 2 from the file, not the constructor's default 1); the gauge it was given is the
     plant's (diagnostics recorded as diag_* columns); a class without gauge_m or diagnostics() runs too."""
-    from tracksim.experiments.runner import run_scenario
+    from tracksim.execution.runner import run_scenario
 
     scenario = load_scenario(_scenario(plugin_dir, 'class = "plugs:Probe"\nk = 2.0'))
     scenario, names = with_controllers(scenario, ["pp", "plugs:Plain"], "test")

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+
 import tracksim_controllers as controllers
 from tracksim_controllers.disturbance_ekf import DisturbanceEkf
 from tracksim_controllers.icr_ekf import IcrEkf

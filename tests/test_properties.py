@@ -10,6 +10,9 @@ import tomllib
 import numpy as np
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
+
+from tracksim.core.paths import Course
+from tracksim.scenario import ScenarioError, load_scenario_data, shipped_scenarios
 from tracksim_controllers.conventions import (
     icr_body_twist,
     icr_from_twist,
@@ -19,9 +22,6 @@ from tracksim_controllers.conventions import (
     wrap_angle,
     wrap_angles,
 )
-
-from tracksim.core.paths import Course
-from tracksim.experiments.scenario import ScenarioError, load_scenario_data, shipped_scenarios
 
 FAST = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 finite = st.floats(min_value=-1e3, max_value=1e3, allow_nan=False, allow_infinity=False)

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from tracksim.cli import main
-from tracksim.experiments import reproduce
+from tracksim.studies import reproduce
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from tracksim import cli
-from tracksim.experiments.scenario import (
+from tracksim.scenario import (
     SCENARIOS_DIR,
     Scenario,
     ScenarioError,

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from test_scenario import KINEMATIC, mutated, write
 
-from tracksim.experiments.runner import run_scenario, summary_rows
-from tracksim.experiments.scenario import ControllerSpec, load_scenario, shipped_scenarios
+from tracksim.execution.runner import run_scenario, summary_rows
+from tracksim.scenario import ControllerSpec, load_scenario, shipped_scenarios
 
 #: Simulated seconds per run in the rot test: enough to start, settle and drive a few metres.
 ROT_TEST_TIME_S = 3.0
@@ -136,7 +136,7 @@ def test_ctrl_c_writes_what_finished_and_a_readable_rrd(tmp_path: Path) -> None:
 def test_table3_scenario_matches_the_reproduction(tmp_path: Path, controller: str) -> None:
     """scenarios/table3-outward.toml is the same experiment as `tracksim reproduce table3` (default reconstruction)."""
     from tracksim.core.metrics import summarize
-    from tracksim.experiments import reproduce
+    from tracksim.studies import reproduce
 
     scenario = load_scenario(shipped_scenarios()[0].parent / "table3-outward.toml")
     ours = run_scenario(scenario, tmp_path, "off", controllers=[controller], runs=1, progress=False, plots=False)

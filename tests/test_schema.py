@@ -12,13 +12,12 @@ from typing import Any
 
 import numpy as np
 import pytest
-import tracksim_controllers as controllers
 from test_scenario import MUJOCO
 
-from tracksim.experiments import schema
-from tracksim.experiments.scenario import ScenarioError, load_scenario_data
+import tracksim_controllers as controllers
 from tracksim.physics import terrain as T
 from tracksim.physics.materials import MATERIALS
+from tracksim.scenario import ScenarioError, load_scenario_data, schema
 
 TERRAIN_TOML = """
 [terrain]
@@ -202,7 +201,7 @@ def test_each_path_shape_builds_its_course() -> None:
     assert inline.course().length_m == pytest.approx(11.0, rel=1e-3)
     from_file = schema.Waypoints(file="pts.csv", smooth=False)
     assert from_file.course(((0.0, 0.0), (0.0, 7.0))).length_m == pytest.approx(7.0, rel=1e-3)
-    from tracksim.experiments import reproduce
+    from tracksim.studies import reproduce
 
     assert schema.Figure3(variant="sine").course().length_m == pytest.approx(reproduce.FIGURE3_PATHS["sine"]().length_m)
     assert schema.Curved().course().pose_at(0.0)[0] == pytest.approx(-40.0)

@@ -11,7 +11,7 @@ import pytest
 from tracksim import cli
 from tracksim.cli.run import parse_overrides
 from tracksim.cli.schema import scenario_json_schema
-from tracksim.experiments.scenario import shipped_scenarios
+from tracksim.scenario import shipped_scenarios
 
 
 @pytest.fixture(scope="module")

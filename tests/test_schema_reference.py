@@ -10,8 +10,8 @@ import pytest
 
 from tracksim import cli
 from tracksim.cli.schema import scenario_json_schema
-from tracksim.experiments import schema
-from tracksim.experiments.schema_reference import BEGIN_MARKER, END_MARKER, scenario_reference, with_reference
+from tracksim.scenario import schema
+from tracksim.scenario.reference import BEGIN_MARKER, END_MARKER, scenario_reference, with_reference
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 REGENERATE = "run `make readme-reference` (or `tracksim schema --markdown --readme README.md`) and commit README.md"

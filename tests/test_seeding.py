@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from tracksim.core.seeding import SOURCE_SPAWN_KEYS, run_rng, run_seed, run_seeds, source_rng
-from tracksim.experiments import runner, schema
+from tracksim.execution import runner
+from tracksim.scenario import schema
 
 
 def test_run_seeds_are_the_spawned_children_of_the_root_seed() -> None:

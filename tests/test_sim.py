@@ -6,13 +6,13 @@ import math
 
 import numpy as np
 import pytest
-from tracksim_controllers.types import Command, Observation
 
 from tracksim.core.kinematic import KinematicPlant
 from tracksim.core.paths import Course
 from tracksim.core.plant import PlantDiverged
 from tracksim.core.sensors import NavSensor, NavSensorConfig
 from tracksim.core.sim import LoopConfig, run_closed_loop
+from tracksim_controllers.types import Command, Observation
 
 
 class _PurePursuitStub:
@@ -118,9 +118,8 @@ def test_every_recorded_column_holds_what_it_names():
     """Each column against an independent source: the controller's own log (time, measurement, command), the
     kinematic plant's closed forms (belt speeds = the previous step's track split, flat ground, yaw quaternion), the
     track split and the inverse ICR kinematics. A field written into the wrong position of the row fails here."""
-    from tracksim_controllers.conventions import icr_from_twist
-
     from tracksim.core.trajectory import STANDARD_COLUMNS
+    from tracksim_controllers.conventions import icr_from_twist
 
     ctrl = _LoggingStub()
     plant = KinematicPlant()

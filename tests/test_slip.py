@@ -8,7 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from tracksim.experiments.characterize import (
+from tracksim.physics.mujoco_plant import MujocoPlant
+from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS
+from tracksim.studies.characterize import (
     characterize,
     format_report,
     parked_creep_mps,
@@ -16,8 +18,6 @@ from tracksim.experiments.characterize import (
     run_manoeuvre,
     uphill_speed,
 )
-from tracksim.physics.mujoco_plant import MujocoPlant
-from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS
 
 PIVOT = ((-1.0, 1.0),)
 REPO = Path(__file__).resolve().parents[1]

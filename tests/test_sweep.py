@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 from tracksim.cli import main as cli_main
-from tracksim.experiments import sweep as sweep_module
-from tracksim.experiments.scenario import ScenarioError
-from tracksim.experiments.sweep import load_sweep, run_sweep, transition_response, with_overrides
-from tracksim.experiments.sweep_results import mean_ci, paired_test, results_rows, summary_rows
+from tracksim.execution import sweep as sweep_module
+from tracksim.execution.sweep import load_sweep, run_sweep, transition_response, with_overrides
+from tracksim.execution.sweep_results import mean_ci, paired_test, results_rows, summary_rows
+from tracksim.scenario import ScenarioError
 
 # A short kinematic course with a turn, noisy sensor and a jittered start: runs take milliseconds and differ by seed.
 BASE = """
@@ -295,7 +295,7 @@ def test_a_runs_seed_depends_only_on_the_root_seed_and_its_index() -> None:
 
 
 def test_transition_boundary_is_where_the_course_enters_the_region() -> None:
-    from tracksim.experiments.sweep import region_boundaries_along
+    from tracksim.execution.sweep import region_boundaries_along
 
     sweep = load_sweep("transitions")  # a shipped sweep by name
     assert sweep.file == Path(__file__).resolve().parents[1] / "scenarios" / "sweeps" / "transitions.toml"

@@ -11,7 +11,7 @@ from tracksim.core.plant import PlantState
 from tracksim.core.seeding import SOURCE_SPAWN_KEYS, source_rng
 from tracksim.core.sensors import NavSensor, NavSensorConfig
 from tracksim.physics.drive import DriveErrors, DriveParams, TrackDrive
-from tracksim.physics.soil import SoilField, SoilVariation, gaussian_field
+from tracksim.physics.soil_variation import SoilField, SoilVariation, gaussian_field
 from tracksim.physics.terrain import ISO8608_GD_N0_M3, flat, iso8608_heights, with_iso8608_roughness
 
 
@@ -97,7 +97,7 @@ def test_outages_have_the_configured_rate_and_mean_length():
 def test_invalid_field_error_config_names_the_key(key):
     from test_scenario import KINEMATIC
 
-    from tracksim.experiments.scenario import ScenarioError, load_scenario_data
+    from tracksim.scenario import ScenarioError, load_scenario_data
 
     with pytest.raises(ScenarioError, match=rf"sensors\.{key}: 0\.0 — must be in \(0, "):
         load_scenario_data({**KINEMATIC, "sensors": {key: 0.0}}, "s.toml")
@@ -201,7 +201,7 @@ def test_start_pose_spread_has_the_configured_sigma():
     from test_scenario import KINEMATIC
 
     from tracksim.core.paths import Course
-    from tracksim.experiments.scenario import load_scenario_data
+    from tracksim.scenario import load_scenario_data
 
     data = {**KINEMATIC, "initial": {"offset_m": 1.0, "jitter_position_m": 0.3, "jitter_yaw_rad": 0.1}}
     spec = load_scenario_data(data, "jitter.toml")
@@ -238,8 +238,8 @@ def test_mujoco_plant_applies_the_soil_factors_under_each_pad_and_the_drive_erro
 
 
 def test_navigation_field_errors_are_scenario_keys():
-    from tracksim.experiments.field_check import VARIABILITY_PRESETS
-    from tracksim.experiments.scenario import SCENARIOS_DIR, ScenarioError, load_scenario, with_overrides
+    from tracksim.scenario import SCENARIOS_DIR, ScenarioError, load_scenario, with_overrides
+    from tracksim.studies.field_check import VARIABILITY_PRESETS
 
     shipped = load_scenario(SCENARIOS_DIR / "sand-straight-1m.toml")
     nav = with_overrides(shipped, {"sensors.position_error_sigma_m": 0.05, "sensors.outage_rate_hz": 0.01}
@@ -254,9 +254,9 @@ def test_ground_and_drive_sources_reach_the_world_and_the_plant():
     """[terrain.roughness], [terrain.soil_variation] and [plant.drive_errors] of a scenario are what its runs get:
     roughness added to the base surface but not to the levelled start pad, the soil field drawn with the table's
     parameters, the drive's errors; each switched off by removing its table."""
-    from tracksim.experiments.field_check import SOURCES
-    from tracksim.experiments.runner import build_plant, scenario_world
-    from tracksim.experiments.scenario import SCENARIOS_DIR, load_scenario, with_overrides
+    from tracksim.execution.runner import build_plant, scenario_world
+    from tracksim.scenario import SCENARIOS_DIR, load_scenario, with_overrides
+    from tracksim.studies.field_check import SOURCES
 
     shipped = load_scenario(SCENARIOS_DIR / "sand-straight-1m.toml")
     smooth = with_overrides(shipped, SOURCES["roughness"] | SOURCES["soil"] | SOURCES["drive"])

@@ -509,8 +509,8 @@ def test_a_scenario_recording_has_truth_measurement_estimate_and_a_tab_per_run(t
     """Acceptance (issue 14): read back a real session and find each run's entities and its 3D tab."""
     from test_scenario import KINEMATIC, mutated, write
 
-    from tracksim.experiments.runner import run_scenario
-    from tracksim.experiments.scenario import load_scenario
+    from tracksim.execution.runner import run_scenario
+    from tracksim.scenario import load_scenario
 
     data = mutated(KINEMATIC, "controllers", {"morin": {"preset": "paper-sim"}, "adrc": {"preset": "paper-sim"},
                                               "hbz": {"preset": "paper-sim"}})

@@ -56,7 +56,7 @@ def build_parser() -> Parser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point. Returns the exit code (0 ok, 1 a run failed, 2 bad input, 130 interrupted)."""
-    from tracksim.experiments.scenario import ScenarioError
+    from tracksim.scenario import ScenarioError
 
     # Rerun's Rust side logs to the terminal (with ANSI colours) unless told otherwise; its failures reach the user
     # through tracksim's own one-line messages instead.

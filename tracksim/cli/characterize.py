@@ -24,8 +24,8 @@ def add_arguments(char: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from tracksim.experiments import characterize as characterize_module
     from tracksim.physics.materials import MATERIALS
+    from tracksim.studies import characterize as characterize_module
 
     check_json_target(args.json, "tracksim characterize")
     if args.material not in MATERIALS:

@@ -50,8 +50,8 @@ def schema_option(convert: type, table: str, key: str) -> Callable[[str], Any]:
 
     def violated(value: Any) -> str | None:
         # imported when parsing, not at import: `tracksim --help` stays fast
-        from tracksim.experiments import schema
-        from tracksim.experiments.load import check_option
+        from tracksim.scenario import schema
+        from tracksim.scenario.load import check_option
 
         return check_option(getattr(schema, table), key, value)
 
@@ -85,7 +85,7 @@ def write_json_file(path: str, obj: Any) -> None:
 
 def shipped_scenario_file(name: str, prog: str) -> FsPath:
     """The shipped scenario ``name`` (see ``tracksim list``), or a :class:`UsageError` naming the choices."""
-    from tracksim.experiments.scenario import shipped_scenario, shipped_scenarios
+    from tracksim.scenario import shipped_scenario, shipped_scenarios
 
     file = shipped_scenario(name)
     if file is None:

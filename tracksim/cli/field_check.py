@@ -24,7 +24,7 @@ _index = option_type(int, lambda value: None if 0 <= value <= 1_000_000 else "in
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from tracksim.experiments.field_check import EXPERIMENTS, SOURCES, VARIABILITY_PRESETS
+    from tracksim.studies.field_check import EXPERIMENTS, SOURCES, VARIABILITY_PRESETS
 
     parser.add_argument("--replications", type=_count, default=30, metavar="N",
                         help="replications of each experiment (default 30)")
@@ -52,8 +52,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from tracksim.experiments import field_check
-    from tracksim.experiments.parallel import BackendError
+    from tracksim.execution.pool import BackendError
+    from tracksim.studies import field_check
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():

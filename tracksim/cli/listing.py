@@ -15,7 +15,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from tracksim.experiments.scenario import SCENARIOS_DIR, ScenarioError, read_scenario_header, shipped_scenarios
+    from tracksim.scenario import SCENARIOS_DIR, ScenarioError, read_scenario_header, shipped_scenarios
 
     files = shipped_scenarios()
     if not files:

@@ -29,7 +29,7 @@ def add_arguments(rep: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from tracksim.experiments import reproduce
+    from tracksim.studies import reproduce
 
     check_json_target(args.json, "tracksim reproduce")
     name = args.reconstruction

@@ -83,9 +83,9 @@ def _split_names(values: Sequence[str] | None) -> list[str] | None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from tracksim.experiments.runner import run_scenario, select_controllers, summary_rows
-    from tracksim.experiments.scenario import load_scenario, with_controllers, with_overrides
+    from tracksim.execution.runner import run_scenario, select_controllers, summary_rows
     from tracksim.output.files import format_summary_table
+    from tracksim.scenario import load_scenario, with_controllers, with_overrides
 
     rerun_mode, rerun_url = _parse_rerun(args.rerun)
     names = _split_names(args.controllers)

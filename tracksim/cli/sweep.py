@@ -2,7 +2,7 @@
 
 Runs what is missing in ``--out`` (a restart after a kill runs only the runs without a record), on every core or on
 Ray, then writes the results table, the per-cell summary, the paired comparisons and the plots
-(``tracksim.experiments.sweep``, ``tracksim.experiments.sweep_results``). Exit 0 when every run finished, 1 when
+(``tracksim.execution.sweep``, ``tracksim.execution.sweep_results``). Exit 0 when every run finished, 1 when
 any did not (listed, and in the table's ``status``/``reason``), 2 for bad input, 130 on Ctrl-C.
 """
 
@@ -20,7 +20,7 @@ _LISTED_FAILURES = 20
 
 
 def add_arguments(sweep: argparse.ArgumentParser) -> None:
-    from tracksim.experiments.parallel import BACKENDS
+    from tracksim.execution.pool import BACKENDS
 
     sweep.add_argument("file", metavar="FILE.toml",
                        help="sweep file, e.g. scenarios/sweeps/roughness.toml, or a shipped one's name (roughness)")
@@ -36,9 +36,9 @@ def add_arguments(sweep: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from tracksim.experiments.parallel import BackendError, default_workers
-    from tracksim.experiments.sweep import SweepOutputError, load_sweep, records_from_other_commits, run_sweep
-    from tracksim.experiments.sweep_results import write_results
+    from tracksim.execution.pool import BackendError, default_workers
+    from tracksim.execution.sweep import SweepOutputError, load_sweep, records_from_other_commits, run_sweep
+    from tracksim.execution.sweep_results import write_results
 
     if args.address and args.backend != "ray":
         raise UsageError("tracksim sweep: --address needs --backend ray")

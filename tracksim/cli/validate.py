@@ -18,8 +18,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from tracksim.experiments import validate
     from tracksim.physics.materials import MATERIALS
+    from tracksim.studies import validate
 
     prog = "tracksim validate"
     check_json_target(args.json, prog)

@@ -16,9 +16,9 @@ import math
 
 import numpy as np
 import numpy.typing as npt
-from tracksim_controllers.conventions import MIN_ICR_SPREAD_M, PAPER_GAUGE_M, icr_body_twist, wrap_angle
 
 from tracksim.core.plant import PlantDiverged, PlantState
+from tracksim_controllers.conventions import MIN_ICR_SPREAD_M, PAPER_GAUGE_M, icr_body_twist, wrap_angle
 
 #: The track ICRs (y_L, y_R, x_c) [m] of the paper's simulated terrain conditions (Table 2).
 TABLE2_CONDITIONS: dict[str, tuple[float, float, float]] = {

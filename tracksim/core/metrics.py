@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from tracksim_controllers.types import PathLike
 
 from tracksim.core.trajectory import RunResult, Trajectory
+from tracksim_controllers.types import PathLike
 
 
 def mrms_mstd(errors: npt.ArrayLike) -> tuple[float, float]:

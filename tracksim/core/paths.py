@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 from scipy.interpolate import CubicSpline
+
 from tracksim_controllers.conventions import path_frame_errors, wrap_angle
 from tracksim_controllers.types import start_arc_length
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 #: Spawn key of each variability source's stream (disjoint from the run indices 0 … k−1 of :func:`run_seeds`, the
-#: start-pose key 1 and the terrain key 2**20 of ``tracksim.experiments.runner``).
+#: start-pose key 1 and the terrain key 2**20 of ``tracksim.execution.runner``).
 SOURCE_SPAWN_KEYS: dict[str, int] = {
     "nav-errors": 2**20 + 1,
     "drive-errors": 2**20 + 2,

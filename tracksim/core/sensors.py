@@ -39,10 +39,10 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from tracksim_controllers.conventions import wrap_angle
-from tracksim_controllers.types import Observation
 
 from tracksim.core.plant import PlantState
+from tracksim_controllers.conventions import wrap_angle
+from tracksim_controllers.types import Observation
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -21,13 +21,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from tracksim_controllers.conventions import icr_from_twist
-from tracksim_controllers.types import Command, Controller, Observation
 
 from tracksim.core.paths import Course
 from tracksim.core.plant import Plant, PlantDiverged, PlantState
 from tracksim.core.sensors import NavSensor
 from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
+from tracksim_controllers.conventions import icr_from_twist
+from tracksim_controllers.types import Command, Controller, Observation
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

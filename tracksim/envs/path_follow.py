@@ -4,7 +4,7 @@ The environment is the closed loop of :mod:`tracksim.core.sim` with the controll
 control period of :class:`tracksim.core.sim.ClosedLoop` (the same per-step code as ``tracksim run``), so a
 built-in controller driven through the environment reproduces ``tracksim run`` for the same run seed
 (``examples/gym_builtin_controller.py``). The plant, course, sensors, stop conditions and terrain are the
-scenario's (:mod:`tracksim.experiments.scenario`); the seeding follows :mod:`tracksim.experiments.runner`.
+scenario's (:mod:`tracksim.scenario`); the seeding follows :mod:`tracksim.execution.runner`.
 """
 
 from __future__ import annotations
@@ -18,12 +18,12 @@ import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
-from tracksim_controllers.types import Command, Observation
 
 from tracksim.core.sim import ClosedLoop
 from tracksim.core.trajectory import RunResult
-from tracksim.experiments.runner import build_plant, initial_pose, loop_config, scenario_world
-from tracksim.experiments.scenario import Scenario, load_scenario, shipped_scenario
+from tracksim.execution.runner import build_plant, initial_pose, loop_config, scenario_world
+from tracksim.scenario import Scenario, load_scenario, shipped_scenario
+from tracksim_controllers.types import Command, Observation
 
 ACTION_TYPES = ("unicycle", "tracks")
 

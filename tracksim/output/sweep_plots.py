@@ -1,4 +1,4 @@
-"""Plots of a sweep's per-cell summary (``tracksim.experiments.sweep_results``), as PNG files.
+"""Plots of a sweep's per-cell summary (``tracksim.execution.sweep_results``), as PNG files.
 
 - ``heatmap_<metric>.png``: the mean of ``metric`` over seeds on two axes, one row of panels per controller.
 - ``ratio_<metric>.png``: mean(controller) / mean(baseline) on the same axes (< 1: the controller does better).

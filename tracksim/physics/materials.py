@@ -10,9 +10,9 @@ How the MuJoCo plant uses a material under a contact station (``tracksim/mujoco_
   pad's shear displacement j, μ_pad = μ_eff [f₀ + (1 − f₀)(1 − exp(−j/K))], with K = ``janosi_k_m``.
 * Motion resistance (compaction, bulldozing and the track's internal losses): a force f_r·N opposing each station's
   longitudinal ground speed (smoothed), with f_r = ``motion_resistance``.
-* Soft soils carry Bekker–Wong parameters (``bekker``, :class:`tracksim.physics.deformable_soil.BekkerSoil`: n,
+* Soft soils carry Bekker–Wong parameters (``bekker``, :class:`tracksim.physics.terramechanics.BekkerSoil`: n,
   k_c, k_φ and the unloading–reloading stiffness k₀, A_u) for the deformable-terrain model of
-  :mod:`tracksim.physics.deformable_soil`; firm materials (``bekker`` None) are rigid.
+  :mod:`tracksim.physics.terramechanics`; firm materials (``bekker`` None) are rigid.
 
 Numbers and sources are in :data:`MATERIALS` (``source``) and ``models/themis/README.md``. The motion resistance
 values are calibrated (README step 13), within the literature ranges where those exist.
@@ -24,13 +24,13 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from tracksim.physics.deformable_soil import BekkerSoil
+from tracksim.physics.terramechanics import BekkerSoil
 
 
 @dataclass(frozen=True)
 class Material:
     """Mechanical properties of one terrain material (SI units); the valid range of each property is declared once,
-    in the scenario schema (``tracksim.experiments.schema.MaterialChanges``), and the registry is tested against it.
+    in the scenario schema (``tracksim.scenario.schema.MaterialChanges``), and the registry is tested against it.
 
     Attributes:
         name: Registry name, e.g. ``"dry-sand"``.
@@ -61,7 +61,7 @@ class Material:
 
     def replace(self, **changes: object) -> Material:
         """A copy with some fields changed, e.g. ``m.replace(friction=0.4)`` (a scenario's changes are checked by
-        the schema's ``[materials.<name>]``, ``tracksim.experiments.schema.MaterialChanges``)."""
+        the schema's ``[materials.<name>]``, ``tracksim.scenario.schema.MaterialChanges``)."""
         return dataclasses.replace(self, **changes)
 
 

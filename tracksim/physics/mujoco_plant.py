@@ -6,8 +6,8 @@ and EKFs run on it unchanged. There is no ICR, steering-efficiency or slip param
 
 Per physics step MuJoCo does everything in C (``mj_step`` with ``nstep``). The *terrain layer*
 (:mod:`tracksim.physics.terrain_layer`: belt surfacevel, material under each pad times the local factors of a
-spatially varying soil (``tracksim/physics/soil.py``) if one is given, Janosi–Hanamoto shear, motion resistance)
-runs in numpy every ``layer_period_s`` (default 10 ms = 5 steps at dt = 2 ms) and holds its outputs
+spatially varying soil (``tracksim/physics/soil_variation.py``) if one is given, Janosi–Hanamoto shear, motion
+resistance) runs in numpy every ``layer_period_s`` (default 10 ms = 5 steps at dt = 2 ms) and holds its outputs
 over the period. The drive model (``tracksim/physics/drive.py``, exact for any interval) turns commands into belt
 speeds. Its force limit acts through the plant: once per layer period the layer bounds each belt's traction by its
 friction capacity; only where a belt delivers more than 0.9 F_max do the belts switch to their own dynamics, one
@@ -46,9 +46,9 @@ from tracksim.physics.terrain_layer import JANOSI_FLOOR_FRACTION, TerrainLayer
 from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS, VEHICLE_NAMESCOPE, BuiltModel, VehicleParams, build_physics
 
 if TYPE_CHECKING:
-    from tracksim.physics.deformable_soil import DeformableTerrain
-    from tracksim.physics.soil import SoilField
+    from tracksim.physics.soil_variation import SoilField
     from tracksim.physics.terrain import Terrain
+    from tracksim.physics.terramechanics import DeformableTerrain
 
 __all__ = ["JANOSI_FLOOR_FRACTION", "MAX_TILT_RAD", "MujocoPlant", "clear_compiled_models", "compiled_model"]
 
@@ -130,7 +130,7 @@ class MujocoPlant:
         drive_errors: Drive imperfections (belt-speed gain error, dead band; None: an ideal drive).
         rng: Generator of the drive's gain errors (required if ``drive_errors`` has a gain error).
         deformable: Let soft materials (those with Bekker parameters) deform under the pads
-            (:mod:`tracksim.physics.deformable_soil`): sinkage, ruts and their compaction resistance come from the
+            (:mod:`tracksim.physics.terramechanics`): sinkage, ruts and their compaction resistance come from the
             terrain state, plus the vehicle's ``track_resistance``; firm materials stay rigid with their f_r
             (minus the track's share). The terrain is resampled to ``soil_cell_m`` (a flat 60 m × 60 m field of
             ``material`` if ``terrain`` is None) and its heightfield gets ``sink_room_m`` of room below.
@@ -167,7 +167,7 @@ class MujocoPlant:
         keep_ruts: bool = False,
         soil_period_s: float = 0.01,
     ) -> None:
-        # The scenario schema (tracksim.experiments.schema.MujocoPlant) declares and checks the ranges of
+        # The scenario schema (tracksim.scenario.schema.MujocoPlant) declares and checks the ranges of
         # timestep_s, layer_period_s and the overrides. Rounded to whole physics steps (at least one).
         self._layer_steps = max(1, round(layer_period_s / timestep_s))
         if not settle_s >= 0.0:
@@ -188,7 +188,7 @@ class MujocoPlant:
                 raise ValueError(f"soil_cell_m must be in [0.01, 0.5] m and sink_room_m in (0, 5] m, got "
                                  f"{soil_cell_m!r}, {sink_room_m!r}")
             from tracksim.physics import terrain as terrain_mod
-            from tracksim.physics.deformable_soil import refined
+            from tracksim.physics.terramechanics import refined
 
             if terrain is None:
                 registry[plane.name] = plane
@@ -254,8 +254,8 @@ class MujocoPlant:
         track_resistance = 0.0
         layer_fr = fr
         if soft:
-            from tracksim.physics.deformable_soil import DeformableTerrain
             from tracksim.physics.terrain import hfield_arrays
+            from tracksim.physics.terramechanics import DeformableTerrain
 
             m_hf = self._built.hfield_id
             adr = m.hfield_adr[m_hf]

@@ -7,7 +7,7 @@ outputs over the period (``tracksim/physics/mujoco_plant.py`` calls it):
    roller angular surfacevel z = −V/r (their local z is −y_body), written through one precomputed flat index.
 2. **Per-pad soil quantities** (:meth:`TerrainLayer._pad_soil`, the one place that computes them, all vectorised
    across pads into :class:`PadSoil`): the material under each pad (times the local factors of a spatially
-   varying soil, ``tracksim/physics/soil.py``, if one is given), its normal load N_i (one touch sensor per
+   varying soil, ``tracksim/physics/soil_variation.py``, if one is given), its normal load N_i (one touch sensor per
    station), the contact point's velocity in the chassis frame from the chassis twist, the belt–ground slip
    velocity u_i, the Janosi–Hanamoto shear state j_i and the motion resistance, kept in named parts:
    the track's internal/rolling resistance (coefficient :attr:`TerrainLayer.track_resistance`) and the soil
@@ -47,9 +47,9 @@ import numpy.typing as npt
 from tracksim.physics.vehicle import VehicleParams
 
 if TYPE_CHECKING:
-    from tracksim.physics.deformable_soil import DeformableTerrain
-    from tracksim.physics.soil import SoilField
+    from tracksim.physics.soil_variation import SoilField
     from tracksim.physics.terrain import Terrain
+    from tracksim.physics.terramechanics import DeformableTerrain
 
 #: Friction fraction available at zero shear displacement, f₀ (keeps the contact well posed at j = 0).
 JANOSI_FLOOR_FRACTION = 0.1
@@ -129,7 +129,7 @@ class TerrainLayer:
         track_resistance: The track's internal/rolling resistance coefficient [-] (resistance / load; 0: the
             calibrated material f_r carries all of the motion resistance).
         soil: Spatially varying soil: factors on μ and f_r at each point (None: uniform materials).
-        deformation: Deformable soil under the pads (``tracksim/physics/deformable_soil.py``): each period every
+        deformation: Deformable soil under the pads (``tracksim/physics/terramechanics.py``): each period every
             pad's footprint (station pitch × track width, centred at its contact point, along the chassis x axis)
             presses it at the pad's ground pressure N_i/(pitch × width) and longitudinal slip
             i = (V − v_x)/V ∈ [0, 1], relaxed over one contact length of belt travel (di_eff/dt = (i − i_eff)|V|/L:

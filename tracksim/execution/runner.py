@@ -39,10 +39,9 @@ import numpy as np
 from tracksim.core import seeding
 from tracksim.core.seeding import run_seeds
 from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
-from tracksim.experiments import schema
-from tracksim.experiments.load import check_option
-from tracksim.experiments.scenario import Scenario, ScenarioError
 from tracksim.output.files import write_json, write_run_csv, write_runs_index, write_summary
+from tracksim.scenario import Scenario, ScenarioError, schema
+from tracksim.scenario.load import check_option
 
 if TYPE_CHECKING:
     from tracksim.output.recording import VehicleGeometry
@@ -125,7 +124,7 @@ def _versions() -> dict[str, str]:
 
 
 def _progress_bar(total: int, enabled: bool) -> Any:
-    from tracksim.experiments.parallel import progress_bar
+    from tracksim.execution.pool import progress_bar
 
     return progress_bar(total=total, unit="run", file=sys.stderr, disable=not (enabled and sys.stderr.isatty()),
                 dynamic_ncols=True, leave=False)
@@ -155,7 +154,8 @@ class World(NamedTuple):
     Attributes:
         course: The reference path (``tracksim.core.paths.Course``).
         terrain: The terrain (MuJoCo), else None.
-        soil: The soil random field of ``[terrain.soil_variation]`` (``tracksim.physics.soil.SoilField``), else None.
+        soil: The soil random field of ``[terrain.soil_variation]``
+            (``tracksim.physics.soil_variation.SoilField``), else None.
     """
 
     course: Any
@@ -221,7 +221,7 @@ def run_scenario(
         rerun_url: gRPC URL for ``rerun_mode="connect"``.
         plots: Write the PNG plots at the end.
         on_run: Called with each result, in task order.
-        workers: Processes to run the runs in (``tracksim.experiments.parallel``); 1 runs them in this process.
+        workers: Processes to run the runs in (``tracksim.execution.pool``); 1 runs them in this process.
             Results and files are the same for any number (with shared ruts, one controller's runs are one task).
         record_contacts: Keep the pad contact forces of each run for the recording (arrows under
             ``<run>/contacts``; :data:`tracksim.core.sim.CONTACT_LOG_PERIOD_S`).
@@ -233,7 +233,7 @@ def run_scenario(
         ScenarioError: ``controllers`` names one the scenario does not configure, or ``runs``/``seed`` invalid.
         KeyboardInterrupt: after writing what finished.
     """
-    from tracksim.experiments.parallel import run_parallel
+    from tracksim.execution.pool import run_parallel
     from tracksim.output.recording import RerunLog
 
     specs = select_controllers(scenario, controllers)

@@ -34,7 +34,7 @@ ALPHA = 0.05
 
 #: Per-run metrics of the results table: the names of summary.csv (one run: mRMS = mean |e| along the path).
 RUN_METRICS = ("cross_track_mrms_m", "heading_mrms_rad", "max_abs_cross_track_m", "time_to_finish_s")
-#: Transition metrics (``tracksim.experiments.sweep.transition_response``), present when the course crosses a
+#: Transition metrics (``tracksim.execution.sweep.transition_response``), present when the course crosses a
 #: material boundary of the terrain.
 TRANSITION_METRICS = ("transition_s_m", "transition_peak_cross_track_m", "transition_recovery_s")
 

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from tracksim.core.metrics import MetricWindow
-from tracksim.experiments import schema
+from tracksim.scenario import schema
 
 __all__ = ["ControllerSpec", "Scenario"]
 
@@ -44,7 +44,7 @@ class ControllerSpec:
         """A fresh controller splitting (v, ω) with track gauge ``gauge_m`` [m]: ``tracksim_controllers.make``, or
         the plug-in's class (given ``gauge_m`` if its constructor has that parameter)."""
         if self.class_ref is not None:
-            from tracksim.experiments import plugins
+            from tracksim.scenario import plugins
 
             return plugins.construct(self.class_ref, self.overrides, gauge_m, self.search_path)
         import tracksim_controllers as controllers
@@ -129,12 +129,12 @@ class Scenario:
         return _terrain(self.spec.terrain, rng, roughness_rng) if self.spec.terrain is not None else None
 
     def build_soil_field(self, terrain: Any, rng: np.random.Generator) -> Any:
-        """The ``tracksim.physics.soil.SoilField`` of ``[terrain.soil_variation]`` over ``terrain`` (drawn from
-        ``rng``), or None if the soil is uniform."""
+        """The ``tracksim.physics.soil_variation.SoilField`` of ``[terrain.soil_variation]`` over ``terrain``
+        (drawn from ``rng``), or None if the soil is uniform."""
         variation = self.spec.terrain.soil_variation if self.spec.terrain is not None else None
         if variation is None or not (variation.friction_cv > 0.0 or variation.resistance_cv > 0.0):
             return None
-        from tracksim.physics.soil import SoilField, SoilVariation
+        from tracksim.physics.soil_variation import SoilField, SoilVariation
 
         return SoilField(SoilVariation(**variation.model_dump()), (terrain.half_size_x_m, terrain.half_size_y_m), rng)
 

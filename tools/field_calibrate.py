@@ -23,7 +23,7 @@ Protocol (every candidate inside the documented plausible ranges of its sources;
 ``--ekf-study`` instead runs only ``straight-2m`` under a few navigation variants (latency, heading drift, none) and
 prints what the simulated EKFs estimate (the question of issue 10 item 3).
 
-Run: ``.venv/bin/python bench/field_calibrate.py --replications 8 --out runs/field-calibration`` (about 50 CPU
+Run: ``.venv/bin/python tools/field_calibrate.py --replications 8 --out runs/field-calibration`` (about 50 CPU
 minutes; see the README); ``--replications 2 --max-time 5`` checks the machinery.
 """
 
@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from tracksim.experiments import field_check as fc
+from tracksim.studies import field_check as fc
 
 
 def _nav(sigma_m: float, correlation_s: float, bias_rad: float, drift_rad: float, outage_hz: float,

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+
 from tracksim_controllers.conventions import wrap_angle
 from tracksim_controllers.params import one_of, within
 from tracksim_controllers.pose_ekf import PoseMeasuredEkf, as_input_pair

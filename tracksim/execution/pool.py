@@ -35,7 +35,7 @@ __all__ = ["BACKENDS", "PRELOAD", "BackendError", "default_workers", "progress_b
 BACKENDS = ("local", "ray")
 #: Modules a forkserver imports once before it forks the workers (what every run task needs).
 PRELOAD = ("numpy", "mujoco", "dm_control.mjcf", "tracksim_controllers", "tracksim.core.sim",
-           "tracksim.physics.mujoco_plant", "tracksim.experiments.runner", "tracksim.experiments.sweep")
+           "tracksim.physics.mujoco_plant", "tracksim.execution.runner", "tracksim.execution.sweep")
 
 
 class BackendError(RuntimeError):

@@ -2,7 +2,7 @@
 
 Usage::
 
-    python bench/field_report.py results/field-check [--ablation results/field-check-ablation]
+    python tools/field_report.py results/field-check [--ablation results/field-check-ablation]
 
 Prints, per experiment with field values, the coverage table (field value, simulated median, 5–95 % band, inside)
 and, with ``--ablation DIR`` (directories ``DIR/without-SOURCE`` of ``tracksim field-check --without SOURCE``), each
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tracksim.experiments.field_check import EXPERIMENTS, METRICS
+from tracksim.studies.field_check import EXPERIMENTS, METRICS
 
 LABELS = {"y_e_mrms_m": "y_e mRMS [m]", "y_e_mstd_m": "y_e mSTD [m]", "theta_e_mrms_rad": "θ_e mRMS [rad]",
           "theta_e_mstd_rad": "θ_e mSTD [rad]"}

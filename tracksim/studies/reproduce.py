@@ -13,16 +13,14 @@ agreement with the paper (see the README). No gain is changed between reconstruc
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-import numpy as np
 import tracksim_controllers as controllers
-
+from tracksim.core.figure3 import FIGURE3_PATHS
 from tracksim.core.kinematic import TABLE2_CONDITIONS, KinematicPlant
 from tracksim.core.metrics import summarize
-from tracksim.core.paths import Arc, Course, PathError, Straight
+from tracksim.core.paths import Course, PathError
 from tracksim.core.seeding import run_rng, run_seeds
 from tracksim.core.sensors import NavSensor, NavSensorConfig
 from tracksim.core.sim import LoopConfig, run_closed_loop
@@ -39,45 +37,6 @@ PAPER_TABLE3_MSTD_M: dict[str, dict[str, float]] = {
 }
 CONTROLLERS = ("morin", "adrc", "hbz")
 CONDITIONS = tuple(TABLE2_CONDITIONS)
-
-
-def _s_course(radius_m: float) -> Course:
-    """Straights joined by half and quarter turns of one radius, alternating left and right (smooth arcs)."""
-    r = radius_m
-    return Course.from_segments([
-        Straight(10.0), Arc(r, math.pi), Straight(8.0), Arc(r, -math.pi), Straight(8.0),
-        Arc(r, math.pi / 2), Arc(r, -math.pi / 2), Straight(6.0), Arc(r, -math.pi / 2), Arc(r, math.pi / 2),
-        Straight(10.0),
-    ])
-
-
-def _sine_course(amplitude_m: float = 1.5, wavelength_m: float = 8.0, periods: int = 4) -> Course:
-    """y = A sin(2πx/λ): always turning, curvature varying continuously (R_min = λ²/(4π²A))."""
-    x = np.linspace(0.0, periods * wavelength_m, int(periods * wavelength_m / 0.5) + 1)
-    return Course.from_waypoints(np.column_stack([x, amplitude_m * np.sin(2 * np.pi * x / wavelength_m)]))
-
-
-#: Zig-zag: straight legs with 45–135° corners both ways.
-ZIGZAG_WAYPOINTS_M = np.array([
-    [0.0, 0.0], [12.0, 0.0], [18.0, 6.0], [12.0, 12.0], [4.0, 12.0], [0.0, 18.0], [6.0, 24.0], [18.0, 24.0],
-    [24.0, 18.0], [30.0, 24.0], [40.0, 24.0],
-])
-#: The chosen Figure-3 course: 10 m legs with right-angle and 120–130° corners, left and right, and a U-turn.
-FIG3_WAYPOINTS_M = np.array([
-    [0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [20.0, 10.0], [20.0, 0.0], [30.0, 0.0], [35.0, 8.0], [45.0, 8.0],
-    [40.0, 16.0], [30.0, 16.0], [25.0, 24.0], [40.0, 24.0],
-])
-
-FIGURE3_PATHS: dict[str, Callable[[], Course]] = {
-    "arcs-r3": lambda: _s_course(3.0),
-    "arcs-r2": lambda: _s_course(2.0),
-    "sine": _sine_course,
-    "zigzag": lambda: Course.from_waypoints(ZIGZAG_WAYPOINTS_M, smooth=False),
-    "zigzag-r0.3": lambda: Course.from_waypoints(ZIGZAG_WAYPOINTS_M, smooth=False, corner_radius_m=0.3),
-    "fig3": lambda: Course.from_waypoints(FIG3_WAYPOINTS_M, smooth=False),
-    "fig3-r0.3": lambda: Course.from_waypoints(FIG3_WAYPOINTS_M, smooth=False, corner_radius_m=0.3),
-    "fig3-r0.6": lambda: Course.from_waypoints(FIG3_WAYPOINTS_M, smooth=False, corner_radius_m=0.6),
-}
 
 
 @dataclass(frozen=True, slots=True)

@@ -23,10 +23,10 @@ file, line and change.
 
 Usage::
 
-    python bench/mutants.py --jobs 2             # every mutant of every target (~1200; 12 min on 2 idle cores)
-    python bench/mutants.py --jobs 2 --files controllers/hbz.py
-    python bench/mutants.py --list               # only enumerate the mutants
-    python bench/mutants.py --sample 50 --seed 1 # a random subset, for a quick look
+    python tools/mutants.py --jobs 2             # every mutant of every target (~1200; 12 min on 2 idle cores)
+    python tools/mutants.py --jobs 2 --files tracksim_controllers/hbz.py
+    python tools/mutants.py --list               # only enumerate the mutants
+    python tools/mutants.py --sample 50 --seed 1 # a random subset, for a quick look
 """
 
 from __future__ import annotations
@@ -54,16 +54,16 @@ EKF_TESTS = ["tests/test_ekf_q.py", "tests/test_ekfs.py"]
 LAW_TESTS = ["tests/test_hbz_terms.py", "tests/test_presets_paper.py", "tests/test_controllers.py"]
 PROPERTY_TESTS = ["tests/test_properties.py"]
 TARGETS: dict[str, list[str]] = {
-    "controllers/conventions.py": PROPERTY_TESTS + LAW_TESTS + EKF_TESTS,
-    "controllers/morin.py": LAW_TESTS,
-    "controllers/hbz.py": LAW_TESTS,
-    "controllers/adrc.py": LAW_TESTS,
-    "controllers/icr_ekf.py": EKF_TESTS + LAW_TESTS,
-    "controllers/disturbance_ekf.py": EKF_TESTS + LAW_TESTS,
-    "controllers/pose_ekf.py": EKF_TESTS + LAW_TESTS,
-    "controllers/presets.py": ["tests/test_presets_paper.py", "tests/test_controllers.py"],
-    "controllers/types.py": LAW_TESTS,
-    "controllers/__init__.py": ["tests/test_presets_paper.py", "tests/test_controllers.py"],
+    "tracksim_controllers/conventions.py": PROPERTY_TESTS + LAW_TESTS + EKF_TESTS,
+    "tracksim_controllers/morin.py": LAW_TESTS,
+    "tracksim_controllers/hbz.py": LAW_TESTS,
+    "tracksim_controllers/adrc.py": LAW_TESTS,
+    "tracksim_controllers/icr_ekf.py": EKF_TESTS + LAW_TESTS,
+    "tracksim_controllers/disturbance_ekf.py": EKF_TESTS + LAW_TESTS,
+    "tracksim_controllers/pose_ekf.py": EKF_TESTS + LAW_TESTS,
+    "tracksim_controllers/presets.py": ["tests/test_presets_paper.py", "tests/test_controllers.py"],
+    "tracksim_controllers/types.py": LAW_TESTS,
+    "tracksim_controllers/__init__.py": ["tests/test_presets_paper.py", "tests/test_controllers.py"],
     "tracksim/core/metrics.py": ["tests/test_metrics.py"],
 }
 #: Third-party modules imported before the children fork (never mutated).

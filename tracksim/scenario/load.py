@@ -18,8 +18,8 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from tracksim.experiments import schema
-from tracksim.experiments.build import ControllerSpec, Scenario
+from tracksim.scenario import schema
+from tracksim.scenario.build import ControllerSpec, Scenario
 
 __all__ = ["ScenarioError", "apply_overrides", "check_option", "format_value", "load_scenario", "load_scenario_data",
            "read_scenario_header", "validate_data", "with_controllers", "with_overrides"]
@@ -298,7 +298,7 @@ def load_scenario_data(data: dict[str, Any], file: str | FsPath) -> Scenario:
 def _controller_spec(file: str, name: str, tables: Any, gauge_m: float) -> ControllerSpec:
     """The :class:`.build.ControllerSpec` of table ``controllers.<name>``; a plug-in is imported, checked and built
     once here (:func:`.plugins.trial_construct`), so that its problems are found before anything runs."""
-    from tracksim.experiments import plugins
+    from tracksim.scenario import plugins
 
     builtins = type(tables).model_fields
     if name in builtins:
@@ -430,7 +430,7 @@ def with_controllers(scenario: Scenario, names: Sequence[str], source: str | FsP
     Raises:
         ScenarioError: a name that is none of these, or a ``module:Class`` whose class name is already a table's.
     """
-    from tracksim.experiments import plugins
+    from tracksim.scenario import plugins
 
     configured = list(scenario.controller_names)
     selected: list[str] = []

@@ -34,10 +34,10 @@ depths into the heightfield):
   compaction resistance +20 % over Bekker's). Rebound on unloading is immediate.
 
 Two implementations of the grid update: the numpy one here, the reference, and a compiled kernel
-(``_soil_kernel.c``: the same arithmetic in one loop over each footprint's bounding box instead of about a hundred
-numpy calls per update), which runs by default where it is built (``pip install`` builds it; the environment variable
-``TRACKSIM_SOIL_KERNEL=numpy`` or a grid's ``kernel`` argument choose the reference; :attr:`SoilGrid.kernel` says
-which runs). They agree to rounding (numpy's SIMD pow is not the C library's), which tests/test_deformable_soil.py
+(``_terramechanics_kernel.c``: the same arithmetic in one loop over each footprint's bounding box instead of about a
+hundred numpy calls per update), which runs by default where it is built (``pip install`` builds it; the environment
+variable ``TRACKSIM_SOIL_KERNEL=numpy`` or a grid's ``kernel`` argument choose the reference; :attr:`SoilGrid.kernel`
+says which runs). They agree to rounding (numpy's SIMD pow is not the C library's), which tests/test_deformable_soil.py
 checks on every update of multi-pass drives.
 
 Bulldozing (soil pushed ahead of a deep-sinking track) is not modelled: Bekker's bulldozing formula is for blades and
@@ -61,9 +61,9 @@ import numpy as np
 import numpy.typing as npt
 
 try:
-    from tracksim.physics import _soil_kernel
+    from tracksim.physics import _terramechanics_kernel
 except ImportError:          # not built (an install without a C compiler): the numpy reference runs
-    _soil_kernel = None
+    _terramechanics_kernel = None
 
 if TYPE_CHECKING:
     from tracksim.physics.terrain import Terrain
@@ -76,7 +76,8 @@ MAX_SLIP = 1.0
 KERNELS = ("compiled", "numpy")
 #: The one that runs unless a grid is told otherwise: ``TRACKSIM_SOIL_KERNEL`` if set, else the compiled kernel where it
 #: is built.
-DEFAULT_KERNEL = os.environ.get("TRACKSIM_SOIL_KERNEL") or ("compiled" if _soil_kernel is not None else "numpy")
+DEFAULT_KERNEL = os.environ.get("TRACKSIM_SOIL_KERNEL") or (
+    "compiled" if _terramechanics_kernel is not None else "numpy")
 #: Sets of footprints in contact whose candidate vertices a grid keeps (:meth:`SoilGrid._candidates`).
 _CANDIDATE_CACHE_SIZE = 64
 
@@ -215,7 +216,7 @@ class SoilGrid:
             raise ValueError("soil_index entries must be -1 or index a soil")
         if not (width_m > 0.0 and lag_s >= 0.0 and max_depth_m > 0.0 and min(cell_m) > 0.0):
             raise ValueError("width_m, cell_m and max_depth_m must be > 0 and lag_s >= 0")
-        if kernel not in KERNELS or (kernel == "compiled" and _soil_kernel is None):
+        if kernel not in KERNELS or (kernel == "compiled" and _terramechanics_kernel is None):
             why = "the compiled one is not built" if kernel == "compiled" else f"expected one of {KERNELS}"
             raise ValueError(f"soil kernel {kernel!r} (TRACKSIM_SOIL_KERNEL or kernel=): {why}")
         #: Which implementation of the update runs ("compiled" or "numpy").
@@ -346,7 +347,7 @@ class SoilGrid:
         consts = np.array([*self.origin_xy_m, *self.cell_m, self.width_m, self.lag_s, self.max_rate_mps,
                            self.max_depth_m])
         while True:
-            out = _soil_kernel.press(self.shape, consts, self._k, self._n, self._k0, self._au, self._soft,
+            out = _terramechanics_kernel.press(self.shape, consts, self._k, self._n, self._k0, self._au, self._soft,
                                      self.depth_m, self.z_u_m, self.p_u_pa, self._owner, self._updates, self._loaded,
                                      len(self._loaded), target, as_floats(center_xy_m, dtype=float),
                                      as_floats(heading_xy, dtype=float), as_floats(pressure_pa, dtype=float),
@@ -589,8 +590,8 @@ class DeformableTerrain:
         written."""
         g = self.grid
         if g.kernel == "compiled":
-            return _soil_kernel.write_surface(g.depth_m, g._soft, self._base, self._data, g.shape, box, self._low,
-                                              self._inv_elevation)
+            return _terramechanics_kernel.write_surface(g.depth_m, g._soft, self._base, self._data, g.shape, box,
+                                                        self._low, self._inv_elevation)
         nrow, ncol = g.shape
         r0, r1, c0, c1 = max(box[0] - 1, 0), min(box[1] + 1, nrow - 1), max(box[2] - 1, 0), min(box[3] + 1, ncol - 1)
         depth = g.depth_grid()

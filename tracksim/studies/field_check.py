@@ -20,18 +20,19 @@ replications each cell has a distribution; the check reports the field value, th
 band, and whether the field value lies in the band. The gains, presets and controllers are the scenarios'.
 
 Seeds: replication r of experiment e has the seed ``SeedSequence(root_seed, spawn_key=(e, r))`` (e = 0, 1, 2 in
-the order above); inside it everything follows the runner's scheme (``tracksim/experiments/runner.py``: run seeds
+the order above); inside it everything follows the runner's scheme (``tracksim/execution/runner.py``: run seeds
 ``run_seeds(seed, k)``, start pose from the run seed's child 1, fBm terrain from the seed's child 2**20) and each
 variability source has its own stream (``tracksim.core.seeding.source_rng``). :func:`replicate` is a pure function
 of (experiment, seed, variability): a replication is reproduced from its seed alone, in any process.
 
 The variability sources are scenario keys, each documented with its plausible range where it is modelled, each
 switched off by the overrides of :data:`SOURCES` (the ablation): ``[sensors]`` GNSS/INS errors
-(``tracksim/core/sensors.py``), ``[terrain.soil_variation]`` (``tracksim/physics/soil.py``), ``[terrain.roughness]``
-(ISO 8608, ``tracksim/physics/terrain/roughness.py``), ``[plant.drive_errors]`` (``tracksim/physics/drive.py``) and the
+(``tracksim/core/sensors.py``), ``[terrain.soil_variation]`` (``tracksim/physics/soil_variation.py``),
+``[terrain.roughness]`` (ISO 8608, ``tracksim/physics/terrain/roughness.py``),
+``[plant.drive_errors]`` (``tracksim/physics/drive.py``) and the
 ``[initial]`` start spread, which belongs to each experiment's description (straight-1m: 0.05 m and 0.02 rad,
 curved: 0.3 m and 0.1 rad because its runs "did not start in the same initial position", straight-2m: one run).
-The shipped scenarios carry the calibrated values (``bench/field_calibrate.py``); a check may override any key for
+The shipped scenarios carry the calibrated values (``tools/field_calibrate.py``); a check may override any key for
 every experiment alike (``--set``).
 """
 
@@ -92,7 +93,7 @@ SOURCES: dict[str, dict[str, Any]] = {
 VARIABILITY_KEYS = ("sensors", "terrain.roughness", "terrain.soil_variation", "plant.drive_errors", "initial")
 
 #: A variability: dotted overrides applied alike to every experiment's scenario ({} = the shipped scenarios' own,
-#: which carry the calibrated values: ``bench/field_calibrate.py``).
+#: which carry the calibrated values: ``tools/field_calibrate.py``).
 Variability = Mapping[str, Any]
 VARIABILITY_PRESETS: dict[str, dict[str, Any]] = {
     "scenario": {},
@@ -115,7 +116,7 @@ def replication_seed(root_seed: int, experiment: str, replication: int) -> int:
 
 def experiment_scenario(experiment: str, variability: Variability = {}) -> Any:  # noqa: B006 (read only)
     """The shipped scenario of ``experiment`` with ``variability``'s overrides (validated by the schema)."""
-    from tracksim.experiments.scenario import SCENARIOS_DIR, load_scenario, with_overrides
+    from tracksim.scenario import SCENARIOS_DIR, load_scenario, with_overrides
 
     scenario = load_scenario(SCENARIOS_DIR / EXPERIMENTS[experiment].scenario_file)
     return with_overrides(scenario, variability, source=f"field-check {experiment}") if variability else scenario
@@ -176,7 +177,7 @@ def replicate(experiment: str, seed: int, variability: Variability = {}, *,  # n
               metrics_from: str = "navigation") -> list[dict[str, Any]]:
     """One replication of ``experiment``: every controller k times in a world drawn from ``seed``.
 
-    The runs are exactly those of ``tracksim run SCENARIO --seed SEED`` (``tracksim.experiments.runner.run_task``)
+    The runs are exactly those of ``tracksim run SCENARIO --seed SEED`` (``tracksim.execution.runner.run_task``)
     on the experiment's scenario with ``variability``'s overrides: a replication is reproduced from its seed alone.
 
     Args:
@@ -191,7 +192,7 @@ def replicate(experiment: str, seed: int, variability: Variability = {}, *,  # n
         One row per controller: the ``replications.csv`` columns followed by the ``details.csv`` ones.
     """
     from tracksim.core.metrics import summarize
-    from tracksim.experiments.runner import RunTask, run_task, scenario_world
+    from tracksim.execution.runner import RunTask, run_task, scenario_world
 
     if metrics_from not in ("navigation", "truth"):
         raise ValueError(f"metrics_from: {metrics_from!r} must be 'navigation' or 'truth'")
@@ -282,7 +283,7 @@ def run_field_check(out_dir: str | FsPath, replications: int, first_replication:
                     metrics_from: str = "navigation", backend: str = "local", progress: Any = None,
                     plots: bool = True) -> dict[str, Any]:
     """Run replications ``first_replication`` … ``first_replication + replications − 1`` of each experiment on
-    ``jobs`` processes (default: all cores) of the sweep engine's pool (``tracksim.experiments.parallel``,
+    ``jobs`` processes (default: all cores) of the sweep engine's pool (``tracksim.execution.pool``,
     ``backend`` ``"local"`` or ``"ray"``) and write ``replications.csv``, ``details.csv``, ``field_check.json``
     and ``field_check.png`` to ``out_dir``.
 
@@ -292,7 +293,7 @@ def run_field_check(out_dir: str | FsPath, replications: int, first_replication:
     Returns:
         The JSON document (meta, variability, per-cell summary).
     """
-    from tracksim.experiments.parallel import default_workers, run_parallel
+    from tracksim.execution.pool import default_workers, run_parallel
     from tracksim.output.files import write_json, write_table_csv
 
     variability = dict(variability)

@@ -1,6 +1,6 @@
-/* Compiled kernel of tracksim.physics.deformable_soil: SoilGrid.press and DeformableTerrain's heightfield write.
+/* Compiled kernel of tracksim.physics.terramechanics: SoilGrid.press and DeformableTerrain's heightfield write.
  *
- * The same model, the same arithmetic in the same order as the numpy reference in deformable_soil.py (its module
+ * The same model, the same arithmetic in the same order as the numpy reference in terramechanics.py (its module
  * docstring has the equations: Bekker-Wong pressure-sinkage, Wong-Harrison-Garber unloading-reloading, Lyasko
  * slip-sinkage, the telescoping compaction resistance), one loop over the bounding box of each footprint (and of the
  * strip ahead of it) instead of about a hundred numpy calls per update. The results agree with numpy's to rounding,
@@ -71,7 +71,7 @@ static int get(PyObject *obj, Buf *out, int writable, Py_ssize_t itemsize, Py_ss
     if (PyObject_GetBuffer(obj, &out->b, (writable ? PyBUF_WRITABLE : 0) | PyBUF_C_CONTIGUOUS) < 0) return -1;
     out->held = 1;
     if (out->b.itemsize != itemsize || out->b.len < min_items * itemsize) {
-        PyErr_Format(PyExc_ValueError, "_soil_kernel: %s has item size %zd and %zd bytes, expected item size %zd and "
+        PyErr_Format(PyExc_ValueError, "_terramechanics_kernel: %s has item size %zd and %zd bytes, expected item size %zd and "
                      ">= %zd items", name, out->b.itemsize, out->b.len, itemsize, min_items);
         return -1;
     }
@@ -392,7 +392,7 @@ static PyMethodDef methods[] = {
     {NULL, NULL, 0, NULL},
 };
 
-static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_soil_kernel",
-                                    "Compiled kernel of tracksim.physics.deformable_soil.", -1, methods, NULL, NULL, NULL, NULL};
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_terramechanics_kernel",
+                                    "Compiled kernel of tracksim.physics.terramechanics.", -1, methods, NULL, NULL, NULL, NULL};
 
-PyMODINIT_FUNC PyInit__soil_kernel(void) { return PyModule_Create(&module); }
+PyMODINIT_FUNC PyInit__terramechanics_kernel(void) { return PyModule_Create(&module); }

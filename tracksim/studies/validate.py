@@ -3,7 +3,7 @@
 A registry (:data:`TESTS`) maps a test name to a :class:`ValidationTest`: which materials it runs on and a
 function that runs it on one material and returns :class:`TestResult` rows. A new test (e.g. a soil test of
 sinkage or compaction resistance) is one new entry. The experiments reuse
-:mod:`tracksim.experiments.characterize` (steady manoeuvres, drawbar runs, slopes, the Coulomb and
+:mod:`tracksim.studies.characterize` (steady manoeuvres, drawbar runs, slopes, the Coulomb and
 Janosi–Hanamoto predictions).
 
 Tests (SI units; angles of slopes in degrees, as quoted):
@@ -31,7 +31,7 @@ Tests (SI units; angles of slopes in degrees, as quoted):
 * ``timestep-convergence`` (dry sand): the pivot ICR and the drawbar slip at D/W = 0.2 at dt = 1 ms against
   dt = 2 ms; 1 % for the ICR, 5 % for the slip (a small number, 1.2 %, so 5 % is 0.06 percentage points).
 
-Soil tests, on deformable soil (``MujocoPlant(deformable=True)``, :mod:`tracksim.physics.deformable_soil`), a flat
+Soil tests, on deformable soil (``MujocoPlant(deformable=True)``, :mod:`tracksim.physics.terramechanics`), a flat
 24 m × 8 m field of the material at the plant's 0.1 m soil cells; ``pressure_pa`` is the mean track ground pressure
 from the measured pad loads, load / (2 × track width × contact length):
 
@@ -71,12 +71,12 @@ import mujoco
 import numpy as np
 from scipy.optimize import least_squares
 
-from tracksim.experiments import characterize as ch
-from tracksim.physics import deformable_soil as S
 from tracksim.physics import terrain as T
+from tracksim.physics import terramechanics as S
 from tracksim.physics.materials import MATERIALS
 from tracksim.physics.mujoco_plant import JANOSI_FLOOR_FRACTION, MujocoPlant
 from tracksim.physics.vehicle import GRAVITY_MPS2
+from tracksim.studies import characterize as ch
 
 #: Settling time of a drawbar run [s]: near the traction limit the shear state needs several seconds to settle
 #: (loose sand at D/W = 0.3: slip 43 % after 3 s, 13.2 % after 8 s against the steady prediction 13.3 %).
@@ -581,7 +581,7 @@ def write_report(rows: Sequence[TestResult], directory: Path | str) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     lines = ["# tracksim validate: physics validation of the MuJoCo plant", "",
              f"{sum(r.passed for r in rows)} of {len(rows)} tests pass. Theory, criteria and sources: "
-             "`tracksim/experiments/validate.py` (module docstring).", "",
+             "`tracksim/studies/validate.py` (module docstring).", "",
              "| test | material | inputs | measured | theory | tolerance | units | result |",
              "|---|---|---|---|---|---|---|---|"]
     for r in rows:

@@ -29,12 +29,12 @@ from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq, least_squares
-from tracksim_controllers.conventions import icr_from_twist
 
 from tracksim.core.plant import PlantDiverged
 from tracksim.physics.materials import Material, material
 from tracksim.physics.mujoco_plant import JANOSI_FLOOR_FRACTION, MujocoPlant
 from tracksim.physics.vehicle import GRAVITY_MPS2, RESISTANCE_SATURATION_MPS
+from tracksim_controllers.conventions import icr_from_twist
 
 #: Default manoeuvres (v_L, v_R) [m/s]: pivot, inner track stopped, gentle turn, straight.
 DEFAULT_MANOEUVRES: tuple[tuple[float, float], ...] = ((-1.0, 1.0), (0.0, 2.0), (1.0, 2.0), (1.5, 1.5))

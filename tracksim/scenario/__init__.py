@@ -1,5 +1,9 @@
-"""Scenario files: the entry points the rest of tracksim imports (a facade over :mod:`.schema`, :mod:`.load` and
-:mod:`.build`).
+"""The scenario system: what a scenario file may say, how it is read, and how it becomes the objects of a run.
+
+:mod:`.schema` declares every key once (type, range, unit, default, meaning); :mod:`.load` reads TOML files into it
+and turns every problem into one line; :mod:`.build` turns the validated data into course, terrain, plant,
+controllers and sensor; :mod:`.plugins` imports and checks controllers of your own; :mod:`.reference` generates
+the scenario reference from the schema. This package's names are the entry points the rest of tracksim imports.
 
 * :func:`load_scenario` reads and validates a TOML scenario file into a :class:`Scenario`;
   :func:`with_overrides` returns a validated copy with dotted keys changed (``{"terrain.amplitude_m": 0.1}``).
@@ -13,8 +17,8 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path as FsPath
 
-from tracksim.experiments.build import ControllerSpec, Scenario
-from tracksim.experiments.load import (
+from tracksim.scenario.build import ControllerSpec, Scenario
+from tracksim.scenario.load import (
     ScenarioError,
     apply_overrides,
     format_value,

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+
 from tracksim_controllers.conventions import MIN_ICR_SPREAD_M, PAPER_GAUGE_M, wrap_angle
 from tracksim_controllers.params import within
 from tracksim_controllers.pose_ekf import PoseMeasuredEkf, as_input_pair

@@ -28,11 +28,11 @@ from pydantic import BaseModel, Discriminator, Tag
 from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
-from tracksim.experiments.schema import ScenarioFile, Within
+from tracksim.scenario.schema import ScenarioFile, Within
 
 __all__ = ["BEGIN_MARKER", "END_MARKER", "scenario_reference", "update_readme", "with_reference"]
 
-BEGIN_MARKER = ("<!-- scenario-reference: begin (generated from tracksim/experiments/schema.py by "
+BEGIN_MARKER = ("<!-- scenario-reference: begin (generated from tracksim/scenario/schema.py by "
                 "`make readme-reference`; edit the schema, not this part) -->")
 END_MARKER = "<!-- scenario-reference: end -->"
 

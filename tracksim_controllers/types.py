@@ -13,6 +13,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
+
 from tracksim_controllers.conventions import PAPER_GAUGE_M, unicycle_to_tracks
 
 

@@ -20,6 +20,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.linalg
 from filterpy.kalman import ExtendedKalmanFilter
+
 from tracksim_controllers.conventions import wrap_angle
 
 DIM_Z = 3

@@ -27,7 +27,7 @@ A sweep file (TOML)::
 
 The cells are the product of the grid axes, the zipped axes and the sampled axis, numbered in that order
 (``c0000``, ``c0001``, …). Every cell's scenario is the base with ``[set]`` and the cell's values applied through
-:func:`tracksim.experiments.scenario.with_overrides`, and all cells are validated before anything runs: a bad key
+:func:`tracksim.scenario.with_overrides`, and all cells are validated before anything runs: a bad key
 or value is the loader's one-line error naming the sweep file (exit 2).
 
 Seeds (common random numbers): seed k of every cell and controller is run k of the base scenario's root seed
@@ -41,7 +41,7 @@ Output directory::
 
     sweep.toml, sweep.json   the sweep file, and its cells (checked on a restart: another sweep is refused)
     runs/<cell>/<controller>-seed<k>.json   one record per finished run (written atomically when it finishes)
-    results.parquet, results.csv            one row per (cell, controller, seed): tracksim.experiments.sweep_results
+    results.parquet, results.csv            one row per (cell, controller, seed): tracksim.execution.sweep_results
     summary.csv, comparison.csv, *.png      per-cell means with 95 % confidence intervals, paired tests, plots
 
 The runs are done seed-major (seed 0 of every cell first, then seed 1, …), so an unfinished sweep has as many
@@ -65,9 +65,9 @@ from typing import Any
 import numpy as np
 
 from tracksim.core import seeding
-from tracksim.experiments.load import read_toml
-from tracksim.experiments.runner import RunTask, git_hash, run_task, scenario_world
-from tracksim.experiments.scenario import (
+from tracksim.execution.runner import RunTask, git_hash, run_task, scenario_world
+from tracksim.execution.sweep_results import RUN_METRICS, metric_names
+from tracksim.scenario import (
     SCENARIOS_DIR,
     Scenario,
     ScenarioError,
@@ -75,7 +75,7 @@ from tracksim.experiments.scenario import (
     with_controllers,
     with_overrides,
 )
-from tracksim.experiments.sweep_results import RUN_METRICS, metric_names
+from tracksim.scenario.load import read_toml
 
 __all__ = ["Cell", "Sweep", "SweepTask", "load_sweep", "run_sweep", "run_sweep_task", "with_overrides",
            "RUN_METRICS", "MAX_CELLS"]
@@ -493,7 +493,7 @@ def run_sweep(sweep: Sweep, out: str | FsPath, *, workers: int = 1, backend: str
         sweep: A loaded sweep.
         out: Output directory; records already in it are kept and not run again.
         workers: Processes (local) or CPUs of the local Ray instance.
-        backend: ``"local"`` or ``"ray"`` (``tracksim.experiments.parallel``).
+        backend: ``"local"`` or ``"ray"`` (``tracksim.execution.pool``).
         address: An existing Ray cluster.
         progress: A progress bar on stderr when it is a terminal (runs done / total, ETA).
         on_record: Called with each newly written record.
@@ -503,7 +503,7 @@ def run_sweep(sweep: Sweep, out: str | FsPath, *, workers: int = 1, backend: str
         SweepOutputError: ``out`` holds another sweep.
         BackendError: the backend cannot be used.
     """
-    from tracksim.experiments.parallel import progress_bar, run_parallel
+    from tracksim.execution.pool import progress_bar, run_parallel
     from tracksim.output.files import write_json
 
     out_dir = FsPath(out)

@@ -27,7 +27,6 @@ import math
 import re
 from typing import Annotated, Any, ClassVar, Literal, Union
 
-import tracksim_controllers as controllers
 from pydantic import (
     AfterValidator,
     AllowInfNan,
@@ -41,11 +40,13 @@ from pydantic import (
     model_validator,
 )
 from pydantic_core import PydanticCustomError, core_schema
+
+import tracksim_controllers as controllers
+from tracksim.core.figure3 import DEFAULT_FIGURE3_PATH, FIGURE3_PATHS
+from tracksim.physics.materials import MATERIALS
+from tracksim.scenario.plugins import CLASS_REF
 from tracksim_controllers.conventions import MIN_ICR_SPREAD_M
 from tracksim_controllers.params import Interval, choices_of, interval_of
-
-from tracksim.experiments.plugins import CLASS_REF
-from tracksim.physics.materials import MATERIALS
 
 __all__ = ["ScenarioFile", "Within", "check_waypoints", "real", "integer", "rule_error"]
 
@@ -211,7 +212,7 @@ class MujocoPlant(Table):
     """Drive imperfections ([plant.drive_errors]); unset = an ideal drive. Drawn per run from the run seed."""
     deformable: Boolean = False
     """true: the soft materials (those with Bekker parameters: dry-sand, loose-sand, sandy-loam, snow) deform under
-    the pads (Bekker–Wong sinkage, ruts, compaction and slip-sinkage, ``tracksim.physics.deformable_soil``), with
+    the pads (Bekker–Wong sinkage, ruts, compaction and slip-sinkage, ``tracksim.physics.terramechanics``), with
     the vehicle's own track resistance instead of their f_r; firm materials stay rigid. false (default): rigid
     ground everywhere."""
     soil_cell_m: real("[0.01, 0.5] m") = 0.1
@@ -430,11 +431,11 @@ class Roughness(Table):
 
 
 class SoilVariation(Table):
-    """Spatially varying soil (``tracksim.physics.soil``): lognormal random fields that multiply each material's
-    friction μ and motion resistance f_r, with a squared-exponential correlation of length ℓ.
+    """Spatially varying soil (``tracksim.physics.soil_variation``): lognormal random fields that multiply each
+    material's friction μ and motion resistance f_r, with a squared-exponential correlation of length ℓ.
 
-    Plausible (sources in ``tracksim.physics.soil``): friction CV 0.03–0.10 (Phoon & Kulhawy 1999), resistance CV
-    0.1–0.3, ℓ 2–20 m. Drawn once per scenario from the root seed: every run drives over the same patches.
+    Plausible (sources in ``tracksim.physics.soil_variation``): friction CV 0.03–0.10 (Phoon & Kulhawy 1999),
+    resistance CV 0.1–0.3, ℓ 2–20 m. Drawn once per scenario from the root seed: every run drives over the same patches.
     """
 
     friction_cv: real("[0, 1]") = 0.0
@@ -661,25 +662,16 @@ class Segments(PathShape):
         return paths.Course.from_segments(pieces, start=self.start)
 
 
-def _figure3_variants() -> tuple[str, ...]:
-    from tracksim.experiments.reproduce import FIGURE3_PATHS
-
-    return tuple(FIGURE3_PATHS)
-
-
 class Figure3(PathShape):
-    """The paper's Fig. 3 course (Table 3), as reconstructed in ``tracksim.experiments.reproduce``."""
+    """The paper's Fig. 3 course (Table 3), as reconstructed in ``tracksim.core.figure3``."""
 
     shape: Literal["figure3"] = "figure3"
     """Path shape: the Fig. 3 course."""
-    variant: Literal[_figure3_variants()] | None = None  # type: ignore[valid-type]
+    variant: Literal[tuple(FIGURE3_PATHS)] | None = None  # type: ignore[valid-type]
     """Which reconstruction of the Fig. 3 course; unset = the one of the default Table 3 reconstruction."""
 
     def course(self, waypoints: Any = None) -> Any:
-        from tracksim.experiments import reproduce
-
-        variant = self.variant or reproduce.RECONSTRUCTIONS[reproduce.DEFAULT_RECONSTRUCTION].path
-        return reproduce.FIGURE3_PATHS[variant]()
+        return FIGURE3_PATHS[self.variant or DEFAULT_FIGURE3_PATH]()
 
 
 class Curved(PathShape):
@@ -918,7 +910,7 @@ def _class_ref(text: str) -> str:
 
 
 class PluginController(Table):
-    """A controller of your own, or an installed package's (``tracksim.experiments.plugins``): ``class`` names it,
+    """A controller of your own, or an installed package's (``tracksim.scenario.plugins``): ``class`` names it,
     every other key is a keyword argument of its constructor (checked against its signature when the file is
     loaded)."""
 
