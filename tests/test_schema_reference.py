@@ -106,7 +106,7 @@ def test_a_key_added_to_a_table_appears_without_changing_the_generator() -> None
 
         count: schema.integer("[1, 9]") = 3
         """How many."""
-        parts: tuple[schema._tagged(Gadget, Widget, selector="kind"), ...] = ()
+        parts: tuple[schema.tagged(Gadget, Widget, selector="kind"), ...] = ()
         """The parts."""
 
     rows = _rows(scenario_reference(Root))

@@ -29,72 +29,40 @@ from typing import Annotated, Any, ClassVar, Literal, Union
 
 from pydantic import (
     AfterValidator,
-    AllowInfNan,
-    BaseModel,
     ConfigDict,
     Discriminator,
     Field,
-    Strict,
     Tag,
     create_model,
     model_validator,
 )
-from pydantic_core import PydanticCustomError, core_schema
+from pydantic_core import PydanticCustomError
 
 import tracksim_controllers as controllers
+from tracksim.core.config import (
+    NO_VALUE,
+    Boolean,
+    Table,
+    Text,
+    Within,
+    integer,
+    per_axis,
+    real,
+    rule_error,
+    tagged,
+)
 from tracksim.core.figure3 import DEFAULT_FIGURE3_PATH, FIGURE3_PATHS
 from tracksim.physics.materials import MATERIALS
 from tracksim.scenario.plugins import CLASS_REF
 from tracksim_controllers.conventions import MIN_ICR_SPREAD_M
-from tracksim_controllers.params import Interval, choices_of, interval_of
+from tracksim_controllers.params import choices_of, interval_of
 
 __all__ = ["ScenarioFile", "Within", "check_waypoints", "real", "integer", "rule_error"]
 
 # ---------------------------------------------------------------------------------------------------------------
-# Field types: a range is one annotation on the field
+# Field types shared by several tables (the machinery, Table and real(), is tracksim.core.config)
 # ---------------------------------------------------------------------------------------------------------------
 
-
-class Within:
-    """Annotation: the value must lie in an interval such as ``"(0, 0.01] s"`` (also its error message and its
-    JSON Schema bounds)."""
-
-    def __init__(self, interval: str | Interval) -> None:
-        self.interval = interval if isinstance(interval, Interval) else Interval(interval)
-
-    def __get_pydantic_core_schema__(self, source: Any, handler: Any) -> core_schema.CoreSchema:
-        return core_schema.no_info_after_validator_function(self._check, handler(source))
-
-    def __get_pydantic_json_schema__(self, schema: Any, handler: Any) -> dict[str, Any]:
-        json_schema = handler(schema)
-        iv = self.interval
-        if isinstance(iv.low, float) and math.isfinite(iv.low):
-            json_schema["minimum" if iv.low_closed else "exclusiveMinimum"] = iv.low
-        if isinstance(iv.high, float) and math.isfinite(iv.high):
-            json_schema["maximum" if iv.high_closed else "exclusiveMaximum"] = iv.high
-        return json_schema
-
-    def _check(self, value: float) -> float:
-        if not self.interval.contains(value):
-            raise PydanticCustomError("out_of_range", "must be in {interval}", {"interval": self.interval.text})
-        return value
-
-
-def real(interval: str | Interval | None = None) -> Any:
-    """A number (an integer is accepted) in ``interval``; ±inf only if the interval includes it, never NaN."""
-    if interval is None:
-        return Annotated[float, Strict(), AllowInfNan(False)]
-    within = Within(interval)
-    return Annotated[float, Strict(), AllowInfNan(within.interval.allows_infinity()), within]
-
-
-def integer(interval: str) -> Any:
-    """An integer (not a bool, not a float) in ``interval``."""
-    return Annotated[int, Strict(), Within(interval)]
-
-
-Boolean = Annotated[bool, Strict()]
-Text = Annotated[str, Strict()]
 
 #: Coordinates beyond this [m] are rejected (UTM northings are < 1e7 m); larger ones overflow the path maths.
 MAX_COORDINATE_M = 1e7
@@ -109,44 +77,6 @@ Yaw = real("[-2π, 2π] rad")
 Pose = tuple[Coordinate, Coordinate, Yaw]
 XY = tuple[Coordinate, Coordinate]
 MaterialName = Literal[tuple(MATERIALS)]  # type: ignore[valid-type]
-
-
-#: ``rule_error(..., value=NO_VALUE)``: the error has no value to show (a missing table).
-NO_VALUE: Any = object()
-
-
-def rule_error(key: str, value: Any, message: str) -> PydanticCustomError:
-    """A rule across fields broken at ``key`` (relative to the table; "" = the table itself) by ``value``."""
-    ctx = {"key": key, "message": message}
-    if value is not NO_VALUE:
-        ctx["value"] = value
-    return PydanticCustomError("rule", "{message}", ctx)
-
-
-class Table(BaseModel):
-    """A TOML table: immutable, no unknown key (the error lists the valid ones), docstrings as descriptions."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
-    #: What an unknown key is called in the error ("unknown material" for [materials]).
-    unknown_key: ClassVar[str] = "unknown key"
-
-    @model_validator(mode="before")
-    @classmethod
-    def _known_keys(cls, data: Any) -> Any:
-        if isinstance(data, dict):
-            valid = [f.alias or name for name, f in cls.model_fields.items()]
-            for key, value in data.items():
-                if key not in valid:
-                    selector = next((n for n in ("kind", "shape") if n in cls.model_fields), None)
-                    where = f' (not used by {selector} = "{cls.model_fields[selector].default}")' if selector else ""
-                    raise rule_error(key, value, f"{cls.unknown_key}{where}; valid keys: {', '.join(valid)}")
-        return data
-
-
-def _tagged(*models: type[Table], selector: str) -> Any:
-    """A union of ``models`` told apart by their ``selector`` key (each model's Literal default)."""
-    return Annotated[Union[tuple(Annotated[m, Tag(m.model_fields[selector].default)] for m in models)],  # noqa: UP007
-                     Discriminator(selector)]
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -226,17 +156,11 @@ class MujocoPlant(Table):
     so the results do not depend on the number of workers. Ignored by ``tracksim sweep`` (each run fresh)."""
 
 
-Plant = _tagged(KinematicPlant, MujocoPlant, selector="kind")
+Plant = tagged(KinematicPlant, MujocoPlant, selector="kind")
 
 # ---------------------------------------------------------------------------------------------------------------
 # [terrain]: base surface, [[terrain.features]] (shape primitives), [[terrain.regions]] (material map)
 # ---------------------------------------------------------------------------------------------------------------
-
-def per_axis(item: Any) -> Any:
-    """One value for both axes, or an [x, y] pair."""
-    return Annotated[Union[Annotated[item, Tag("one")], Annotated[tuple[item, item], Tag("pair")]],  # noqa: UP007
-                     Discriminator(lambda value: "pair" if isinstance(value, list | tuple) else "one")]
-
 
 MAX_RESOLUTION = 4096
 Length = real("(0, 1e4] m")
@@ -345,7 +269,7 @@ class Pad(TerrainFeature):
     """Pad height [m]; unset = the terrain height at the centre."""
 
 
-Feature = _tagged(*TerrainFeature.__subclasses__(), selector="kind")
+Feature = tagged(*TerrainFeature.__subclasses__(), selector="kind")
 
 
 class RegionShape(Table):
@@ -412,7 +336,7 @@ class Disc(RegionShape):
     """Radius [m]."""
 
 
-Region = _tagged(*RegionShape.__subclasses__(), selector="shape")
+Region = tagged(*RegionShape.__subclasses__(), selector="shape")
 
 
 class Roughness(Table):
@@ -512,7 +436,7 @@ def _pair(value: Any) -> tuple[Any, Any]:
     return tuple(value) if isinstance(value, tuple) else (value, value)  # type: ignore[return-value]
 
 
-Terrain = _tagged(FlatTerrain, FractalTerrain, selector="kind")
+Terrain = tagged(FlatTerrain, FractalTerrain, selector="kind")
 
 # ---------------------------------------------------------------------------------------------------------------
 # [materials.<name>]: changes to tracksim.physics.materials.MATERIALS
@@ -735,7 +659,7 @@ class Waypoints(PathShape):
         return Course.from_waypoints(np.asarray(points, dtype=float), smooth=self.smooth, spacing_m=self.spacing_m)
 
 
-Path = _tagged(*PathShape.__subclasses__(), selector="shape")
+Path = tagged(*PathShape.__subclasses__(), selector="shape")
 
 # ---------------------------------------------------------------------------------------------------------------
 # [initial], [sensors], [control], [stop], [metrics]
