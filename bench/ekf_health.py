@@ -1,4 +1,4 @@
-"""Health of the two EKFs over long closed-loop runs: consistency, covariance and clamps (issue 13).
+"""Health of the two EKFs over long closed-loop runs: consistency, covariance and clamps.
 
 Each EKF runs inside its controller (the ICR EKF inside HBZ, the disturbance EKF inside ADRC), paper-sim tuning,
 on the ICR kinematic plant (``tracksim/core/kinematic.py``) under each Table 2 condition, with the navigation
@@ -6,7 +6,7 @@ noise of Table 8 (σ = 0.01 m, 1° at 50 Hz, the filters' own R), on three long 
 
 * ``straight``: one straight line (the ICRs and the α's are not excited);
 * ``curved``: 8 m half-circles alternating left and right (always turning);
-* ``mixed``: 30–120 m straights joined by 6–10 m quarter turns both ways (the Combined trouble case of issue 13).
+* ``mixed``: 30–120 m straights joined by 6–10 m quarter turns both ways (the Combined trouble case).
 
 Reported per run, over the samples after the first minute (the transient of the initial estimates):
 

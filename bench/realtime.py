@@ -1,4 +1,4 @@
-"""Real-time factors of the MuJoCo plant on a 256×256 heightfield of rough sand (issue 3, item 6).
+"""Real-time factors of the MuJoCo plant on a 256×256 heightfield of rough sand.
 
 * closed_loop_rtf: simulated / wall time of a full ``tracksim.core.sim.run_closed_loop`` (HBZ controller with its ICR
   EKF, paper-real tuning, at 50 Hz; the sand scenarios' 10 Hz navigation sensor; recording) along the

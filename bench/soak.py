@@ -1,4 +1,4 @@
-"""Ten-minute soak of the MuJoCo plant at 5 m/s over rough terrain (0.3 m amplitude) and a 15° ramp (issue 3).
+"""Ten-minute soak of the MuJoCo plant at 5 m/s over rough terrain (0.3 m amplitude) and a 15° ramp.
 
 The vehicle circles (radius 35 m) on a 256×256 heightfield over 100 m × 100 m of dry sand with 0.3 m fractal
 amplitude, crossing a 15° ramp up to a 5.4 m plateau and back down on every lap. Prints the largest chassis speed,

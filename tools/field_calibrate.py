@@ -1,4 +1,4 @@
-"""Calibration protocol of the field check (issue 10 item 3): choose the variability on the straight experiments only,
+"""Calibration protocol of the field check: choose the variability on the straight experiments only,
 then predict the curved one with nothing changed.
 
 Protocol (every candidate inside the documented plausible ranges of its sources; no per-experiment values):
@@ -21,7 +21,7 @@ Protocol (every candidate inside the documented plausible ranges of its sources;
    which ``tracksim field-check`` and ``tracksim run`` then use by default.
 
 ``--ekf-study`` instead runs only ``straight-2m`` under a few navigation variants (latency, heading drift, none) and
-prints what the simulated EKFs estimate (the question of issue 10 item 3).
+prints what the simulated EKFs estimate.
 
 Run: ``.venv/bin/python tools/field_calibrate.py --replications 8 --out runs/field-calibration`` (about 50 CPU
 minutes; see the README); ``--replications 2 --max-time 5`` checks the machinery.

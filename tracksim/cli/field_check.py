@@ -1,4 +1,4 @@
-"""``tracksim field-check``: the paper's field experiments replicated N times in varied worlds (issue 10)."""
+"""``tracksim field-check``: the paper's field experiments replicated N times in varied worlds."""
 
 from __future__ import annotations
 

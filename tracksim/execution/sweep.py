@@ -90,7 +90,7 @@ SAMPLE_KINDS = ("lhs", "random")
 MAX_RUNS_PER_SWEEP = 100_000
 MAX_CELLS = 10_000
 MAX_SEEDS = 1000
-#: A run has recovered from a transition once |y_e| stays within this [m] (issue 11).
+#: A run has recovered from a transition once |y_e| stays within this [m].
 RECOVERY_TOLERANCE_M = 0.1
 
 

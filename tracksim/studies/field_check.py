@@ -1,4 +1,4 @@
-"""Predictive check of the 3D simulator against the paper's field trials (issue 10; Tisland et al. 2022, §4.2).
+"""Predictive check of the 3D simulator against the paper's field trials (Tisland et al. 2022, §4.2).
 
 Each of the paper's three field experiments is *replicated* N times: one replication draws a new world from its
 seed (fBm terrain, ISO 8608 roughness, soil fields, navigation errors, drive errors, start poses) and repeats the
