@@ -17,7 +17,7 @@ import numpy as np
 import tracksim_controllers as controllers
 from tracksim.core.kinematic import TABLE2_CONDITIONS, KinematicPlant
 from tracksim.core.paths import Arc, Course
-from tracksim.core.sensors import NavSensor, NavSensorConfig
+from tracksim.core.sensors import NavSensor, Sensors
 from tracksim.core.sim import LoopConfig, run_closed_loop
 from tracksim_controllers.conventions import icr_body_twist, unicycle_to_tracks
 from tracksim_controllers.icr_ekf import IcrEkf, IcrEkfParams
@@ -64,9 +64,10 @@ def adrc_alpha3(feed: str) -> float:
             return command
 
         ctl.compute = compute
-    path = Course.from_segments([Arc(8.0, math.pi / 2), Arc(8.0, -math.pi / 2)] * 3)
+    path = Course.from_segments(
+        [Arc(radius_m=8.0, angle_rad=math.pi / 2), Arc(radius_m=8.0, angle_rad=-math.pi / 2)] * 3)
     result = run_closed_loop(KinematicPlant.for_condition("outward"), ctl, path,
-                             NavSensor(NavSensorConfig(noise=False), np.random.default_rng(0)), (0.0, 0.0, 0.0),
+                             NavSensor(Sensors(noise=False), np.random.default_rng(0)), (0.0, 0.0, 0.0),
                              LoopConfig(timeout_s=60.0))
     alpha_3 = result.trajectory.diagnostics()["alpha_3"]
     return float(np.mean(alpha_3[len(alpha_3) // 2:]))

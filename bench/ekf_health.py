@@ -38,7 +38,7 @@ import numpy as np
 import tracksim_controllers as controllers
 from tracksim.core.kinematic import TABLE2_CONDITIONS, KinematicPlant
 from tracksim.core.paths import Arc, Course, Straight
-from tracksim.core.sensors import NavSensor, NavSensorConfig
+from tracksim.core.sensors import NavSensor, Sensors
 from tracksim_controllers.conventions import wrap_angle
 
 DT_S = 0.02
@@ -48,9 +48,11 @@ EIG_EVERY = 50  # steps between eigenvalue samples (1 s)
 NIS_BAND = (0.2158, 9.348)  # χ²₃ 2.5 % and 97.5 %
 NEES_BAND = (1.2373, 14.449)  # χ²₆ 2.5 % and 97.5 %
 
-_CURVED_CYCLE = [Arc(8.0, math.pi), Arc(8.0, -math.pi)]
-_MIXED_CYCLE = [Straight(80.0), Arc(8.0, math.pi / 2), Straight(40.0), Arc(8.0, -math.pi / 2), Straight(120.0),
-                Arc(6.0, -math.pi / 2), Straight(30.0), Arc(10.0, math.pi / 2)]
+_CURVED_CYCLE = [Arc(radius_m=8.0, angle_rad=math.pi), Arc(radius_m=8.0, angle_rad=-math.pi)]
+_MIXED_CYCLE = [Straight(length_m=80.0), Arc(radius_m=8.0, angle_rad=math.pi / 2), Straight(length_m=40.0),
+                Arc(radius_m=8.0, angle_rad=-math.pi / 2), Straight(length_m=120.0),
+                Arc(radius_m=6.0, angle_rad=-math.pi / 2), Straight(length_m=30.0),
+                Arc(radius_m=10.0, angle_rad=math.pi / 2)]
 COURSES = ("straight", "curved", "mixed")
 EKFS = {"icr": "hbz", "disturbance": "adrc"}
 
@@ -58,7 +60,7 @@ EKFS = {"icr": "hbz", "disturbance": "adrc"}
 def build_course(name: str, length_m: float) -> Course:
     """A course of at least ``length_m`` [m] (0.1 m samples: chord error < 0.2 mm on the 6 m arcs)."""
     if name == "straight":
-        return Course.from_segments([Straight(length_m)], spacing_m=0.1)
+        return Course.from_segments([Straight(length_m=length_m)], spacing_m=0.1)
     cycle = _CURVED_CYCLE if name == "curved" else _MIXED_CYCLE
     cycle_length = sum(s.length_m if isinstance(s, Straight) else s.radius_m * abs(s.angle_rad) for s in cycle)
     return Course.from_segments(cycle * int(math.ceil(length_m / cycle_length)), spacing_m=0.1)
@@ -71,7 +73,7 @@ def run(ekf_name: str, course_name: str, condition: str, minutes: float, seed: i
     controller = controllers.make(EKFS[ekf_name], "paper-sim")
     ekf = controller.ekf
     plant = KinematicPlant.for_condition(condition)
-    sensor = NavSensor(NavSensorConfig(), np.random.default_rng(seed))
+    sensor = NavSensor(Sensors(), np.random.default_rng(seed))
     state = plant.reset(np.zeros(3))
     true_icr = np.array(TABLE2_CONDITIONS[condition])
     params = controller.params

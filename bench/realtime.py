@@ -55,7 +55,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 import tracksim_controllers as controllers  # noqa: E402  (imported here so that no repeat pays for imports)
-from tracksim.core.sensors import NavSensor, NavSensorConfig  # noqa: E402
+from tracksim.core.sensors import NavSensor, Sensors  # noqa: E402
 from tracksim.core.sim import LoopConfig, run_closed_loop  # noqa: E402
 from tracksim.physics import terrain as T  # noqa: E402
 from tracksim.physics import terramechanics  # noqa: E402
@@ -85,7 +85,7 @@ def closed_loop_run(terrain: T.Terrain, deformable: bool = False, vehicle: Vehic
     path = figure3_path()
     plant = MujocoPlant(terrain, deformable=deformable, vehicle=vehicle)
     controller = controllers.make("hbz", "paper-real")
-    sensor = NavSensor(NavSensorConfig(**SAND_NAV_SENSOR_KW), np.random.default_rng(0))
+    sensor = NavSensor(Sensors(**SAND_NAV_SENSOR_KW), np.random.default_rng(0))
     pose = np.array(path.pose_at(0.0))
     start, start_cpu = time.perf_counter(), time.process_time()
     result = run_closed_loop(plant, controller, path, sensor, pose, LoopConfig(timeout_s=150.0))

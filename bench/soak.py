@@ -28,8 +28,9 @@ SPEED_MPS = 5.0
 def soak_terrain(seed: int = 0) -> T.Terrain:
     ter = T.fractal(np.random.default_rng(seed), half_size_m=50.0, resolution=256, amplitude_m=0.3,
                     wavelength_m=8.0, material="dry-sand")
-    ter = T.with_slope(ter, math.radians(15.0), 10.0, 30.0)        # ramp across x = 10..30 m, plateau beyond
-    return T.with_flat_pad(ter, (0.0, -RADIUS_M), 4.0, 2.0)
+    # ramp across x = 10..30 m, plateau beyond
+    ter = T.Slope(angle_rad=math.radians(15.0), start_x_m=10.0, end_x_m=30.0).apply(ter)
+    return T.Pad(center_xy_m=(0.0, -RADIUS_M), radius_m=4.0, blend_m=2.0).apply(ter)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -33,7 +33,8 @@ FACE_X_M = 3.0
 def climb(material: str, speed_mps: float, height_m: float, vehicle: VehicleParams = THEMIS
           ) -> dict[str, float | bool | str]:
     """One approach to a ``height_m`` [m] step on ``material`` at ``speed_mps`` [m/s]."""
-    ter = T.with_step(T.flat(half_size_m=(15.0, 6.0), resolution=(601, 49), material=material), height_m, FACE_X_M)
+    ter = T.Step(height_m=height_m, x_m=FACE_X_M).apply(
+        T.flat(half_size_m=(15.0, 6.0), resolution=(601, 49), material=material))
     plant = MujocoPlant(ter, vehicle=vehicle)
     plant.reset((-1.0, 0.0, 0.0))
     m, d = plant.model, plant.data

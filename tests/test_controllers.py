@@ -279,7 +279,7 @@ def _closed_loop(name: str, path, initial_pose, condition: str = "ideal", overri
     kinematic = pytest.importorskip("tracksim.core.kinematic")
     sensors = pytest.importorskip("tracksim.core.sensors")
     plant = kinematic.KinematicPlant.for_condition(condition)
-    sensor = sensors.NavSensor(sensors.NavSensorConfig(noise=False), np.random.default_rng(0))
+    sensor = sensors.NavSensor(sensors.Sensors(noise=False), np.random.default_rng(0))
     return sim.run_closed_loop(plant, controllers.make(name, overrides=overrides), path, sensor, initial_pose,
                                sim.LoopConfig(timeout_s=60.0))
 
@@ -326,7 +326,8 @@ def test_adrc_beats_morin_in_outward() -> None:
 def test_adrc_estimates_outward_alpha3_in_closed_loop() -> None:
     """Fed the applied U′, the EKF finds α3 = 0.2 on Outward (fed the nominal U it would settle near √0.2)."""
     paths = pytest.importorskip("tracksim.core.paths")
-    s_course = paths.Course.from_segments([paths.Arc(8.0, math.pi / 2), paths.Arc(8.0, -math.pi / 2)] * 3)
+    s_course = paths.Course.from_segments(
+        [paths.Arc(radius_m=8.0, angle_rad=math.pi / 2), paths.Arc(radius_m=8.0, angle_rad=-math.pi / 2)] * 3)
     result = _closed_loop("adrc", s_course, (0.0, 0.0, 0.0), "outward")
     assert result.status == "finished", result.reason
     alpha_3 = result.trajectory.diagnostics()["alpha_3"]
@@ -459,7 +460,8 @@ def test_morin_default_window_keeps_the_reference_on_its_leg_of_a_hairpin() -> N
     from tracksim.core.paths import Arc, Course, Straight
     from tracksim_controllers.morin import closest_arc_length
 
-    hairpin = Course.from_segments([Straight(5.0), Arc(1.0, math.pi), Straight(5.0)])
+    hairpin = Course.from_segments(
+        [Straight(length_m=5.0), Arc(radius_m=1.0, angle_rad=math.pi), Straight(length_m=5.0)])
     window = MorinParams().projection_window_m
     assert closest_arc_length(hairpin, 4.0, 1.2, 4.0, window) == pytest.approx(4.0, abs=0.02)
     return_leg = closest_arc_length(hairpin, 4.0, 1.2, 4.0, 2.5 * window)

@@ -17,7 +17,7 @@ import tracksim_controllers as controllers
 from tracksim.core.kinematic import KinematicPlant
 from tracksim.core.metrics import summarize
 from tracksim.core.paths import Arc, Course
-from tracksim.core.sensors import NavSensor, NavSensorConfig
+from tracksim.core.sensors import NavSensor, Sensors
 from tracksim.core.sim import LoopConfig, run_closed_loop
 
 
@@ -33,7 +33,8 @@ def _lemniscate(a_m: float = 12.0, n: int = 48) -> Course:
 
 COURSES = {
     "circle": lambda: Course.circle(8.0),
-    "two-circles": lambda: Course.from_segments([Arc(6.0, 2.0 * math.pi), Arc(6.0, -2.0 * math.pi)]),
+    "two-circles": lambda: Course.from_segments([Arc(radius_m=6.0, angle_rad=2.0 * math.pi),
+                                                 Arc(radius_m=6.0, angle_rad=-2.0 * math.pi)]),
     "lemniscate": _lemniscate,
 }
 
@@ -50,7 +51,7 @@ def test_closed_and_self_crossing_courses_are_followed_to_the_end(course: str, n
     back_m, left_m = 0.3, 0.2
     start = (x0 - back_m * math.cos(yaw0) - left_m * math.sin(yaw0), y0 - back_m * math.sin(yaw0)
              + left_m * math.cos(yaw0), yaw0)
-    sensor = NavSensor(NavSensorConfig(noise=False), np.random.default_rng(0))
+    sensor = NavSensor(Sensors(noise=False), np.random.default_rng(0))
     controller = controllers.make(name, "paper-sim")
     result = run_closed_loop(KinematicPlant(), controller, path, sensor, start, LoopConfig(timeout_s=200.0),
                              controller_name=name)

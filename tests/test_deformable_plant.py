@@ -93,14 +93,14 @@ def test_spinning_tracks_dig_in_while_the_vehicle_stalls() -> None:
 
 def test_run_result_carries_the_ruts_for_the_recording() -> None:
     from tracksim.core.paths import Course
-    from tracksim.core.sensors import NavSensor, NavSensorConfig
+    from tracksim.core.sensors import NavSensor, Sensors
     from tracksim.core.sim import LoopConfig, run_closed_loop
     from tracksim_controllers import make
 
     terrain = T.flat(half_size_m=(10.0, 5.0), resolution=(51, 26), material="dry-sand")
     plant = MujocoPlant(terrain, deformable=True)
     course = Course.from_waypoints([(-4.0, 0.0), (2.0, 0.0)], smooth=False)
-    result = run_closed_loop(plant, make("hbz", "paper-real"), course, NavSensor(NavSensorConfig(),
+    result = run_closed_loop(plant, make("hbz", "paper-real"), course, NavSensor(Sensors(),
                                                                                  np.random.default_rng(0)),
                              np.array([-4.0, 0.0, 0.0]), LoopConfig(timeout_s=4.0))
     assert len(result.terrain_updates) >= 3

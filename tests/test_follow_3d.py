@@ -12,7 +12,7 @@ import pytest
 
 import tracksim_controllers as controllers
 from tracksim.core.metrics import summarize
-from tracksim.core.sensors import NavSensor, NavSensorConfig
+from tracksim.core.sensors import NavSensor, Sensors
 from tracksim.core.sim import LoopConfig, run_closed_loop
 from tracksim.physics import terrain
 from tracksim.physics.mujoco_plant import MujocoPlant
@@ -31,7 +31,7 @@ def concrete_plant():
 def test_paper_real_tuning_follows_the_figure3_course_on_concrete(concrete_plant, name):
     path, plant = concrete_plant
     result = run_closed_loop(
-        plant, controllers.make(name, "paper-real"), path, NavSensor(NavSensorConfig(), np.random.default_rng(7)),
+        plant, controllers.make(name, "paper-real"), path, NavSensor(Sensors(), np.random.default_rng(7)),
         path.pose_at(0.0), LoopConfig(timeout_s=150.0), controller_name=name)
     assert result.status == "finished", result.reason
     row = summarize([result], path)

@@ -108,8 +108,8 @@ def test_60_s_at_5_mps_over_rough_terrain_and_up_a_15_degree_slope():
     # 340 m strip, 1 m cells (coarse, cheap), 0.3 m amplitude, a 15° ramp up 5.4 m at x = 0..20 m.
     ter = T.fractal(np.random.default_rng(1), half_size_m=(170.0, 15.0), resolution=(341, 31), amplitude_m=0.3,
                     wavelength_m=8.0, material="dry-sand")
-    ter = T.with_flat_pad(ter, (-160.0, 0.0), 4.0, 2.0, height_m=0.0)
-    ter = T.with_slope(ter, math.radians(15.0), 0.0, 20.0)
+    ter = T.Pad(center_xy_m=(-160.0, 0.0), radius_m=4.0, blend_m=2.0, height_m=0.0).apply(ter)
+    ter = T.Slope(angle_rad=math.radians(15.0), start_x_m=0.0, end_x_m=20.0).apply(ter)
     plant = MujocoPlant(ter)
     state = plant.reset((-160.0, 0.0, 0.0))
     max_speed, max_tilt = 0.0, 0.0
@@ -131,12 +131,12 @@ def test_60_s_at_5_mps_over_rough_terrain_and_up_a_15_degree_slope():
 def test_works_in_the_closed_loop():
     import tracksim_controllers as controllers
     from tracksim.core.paths import Course
-    from tracksim.core.sensors import NavSensor, NavSensorConfig
+    from tracksim.core.sensors import NavSensor, Sensors
     from tracksim.core.sim import LoopConfig, run_closed_loop
 
     path = Course.straight(30.0)
     result = run_closed_loop(MujocoPlant(None), controllers.make("hbz", "paper-real"), path,
-                             NavSensor(NavSensorConfig(noise=False), np.random.default_rng(0)),
+                             NavSensor(Sensors(noise=False), np.random.default_rng(0)),
                              np.array([0.0, 0.5, 0.0]), LoopConfig(timeout_s=60.0))
     assert result.status == "finished", result.reason
     assert abs(result.trajectory["cross_track_error_m"][-1]) < 0.1
@@ -145,7 +145,7 @@ def test_works_in_the_closed_loop():
 @pytest.mark.slow
 def test_climbs_a_step_on_its_driven_rollers():
     # 0.25 m step (one 0.125 m cell wide): only the front roller, whose surface moves with the belt, can take it.
-    ter = T.with_step(T.flat(half_size_m=(15.0, 6.0), resolution=(121, 49)), 0.25, 3.0)
+    ter = T.Step(height_m=0.25, x_m=3.0).apply(T.flat(half_size_m=(15.0, 6.0), resolution=(121, 49)))
     plant = MujocoPlant(ter)
     plant.reset((-5.0, 0.0, 0.0))
     state = plant.step(2.0, 2.0, 8.0)
@@ -197,7 +197,8 @@ def test_a_step_well_above_the_idler_stops_the_vehicle_at_its_hull_and_a_low_ste
     for ground, height, speed, climbed in (("dry-sand", 0.15, 2.0, True), ("dry-sand", 0.7, 2.0, False),
                                            ("dry-sand", 0.55, 1.0, False), ("dry-sand", 0.55, 2.0, False),
                                            ("concrete", 0.55, 1.0, False)):
-        ter = T.with_step(T.flat(half_size_m=(15.0, 6.0), resolution=(601, 49), material=ground), height, 3.0)
+        ter = T.Step(height_m=height, x_m=3.0).apply(
+            T.flat(half_size_m=(15.0, 6.0), resolution=(601, 49), material=ground))
         plant = MujocoPlant(ter)
         plant.reset((-1.0, 0.0, 0.0))
         state = plant.step(speed, speed, 4.0 + 2.0 / speed)

@@ -23,7 +23,8 @@ def test_circle_length_curvature_and_pose():
 
 
 def test_segments_join_continuously():
-    p = Course.from_segments([Straight(4.0), Arc(2.0, math.pi / 2), Straight(3.0), Arc(1.5, -math.pi)])
+    p = Course.from_segments([Straight(length_m=4.0), Arc(radius_m=2.0, angle_rad=math.pi / 2), Straight(length_m=3.0),
+                              Arc(radius_m=1.5, angle_rad=-math.pi)])
     steps = np.linalg.norm(np.diff(p.points_xy, axis=0), axis=1)
     assert steps.max() < 1.5 * (p.s_m[1] - p.s_m[0])
     assert p.length_m == pytest.approx(4 + math.pi + 3 + 1.5 * math.pi, rel=1e-9)
@@ -58,7 +59,7 @@ def test_error_signs_follow_conventions():
 
 def test_forward_window_follows_a_path_that_comes_back():
     """A hairpin: the return leg passes closer than the leg being driven; the windowed search keeps order."""
-    p = Course.from_segments([Straight(20.0), Arc(0.75, math.pi), Straight(20.0)])
+    p = Course.from_segments([Straight(length_m=20.0), Arc(radius_m=0.75, angle_rad=math.pi), Straight(length_m=20.0)])
     x, y = 10.0, 0.8  # 0.8 m from leg 1 (y = 0), 0.7 m from leg 2 (y = 1.5)
     assert p.project(x, y, s_hint_m=9.0, window_m=5.0) == pytest.approx(10.0, abs=1e-6)
     assert p.project_global(x, y) > 20.0  # the global closest point is on the return leg

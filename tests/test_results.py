@@ -226,7 +226,8 @@ def test_cross_track_marks_the_metrics_window_and_material_boundaries(runs: list
     path = _Path()
     path.s_m = np.linspace(0.0, 20.0, 201)  # type: ignore[attr-defined]
     ground = tt.with_material_regions(tt.flat(half_size_m=(30.0, 10.0), resolution=(16, 8)),
-                                      [tt.HalfPlane("loose-sand", (12.0, 0.0))], material_resolution=(240, 1))
+                                      [tt.HalfPlane(material="loose-sand", point_xy_m=(12.0, 0.0))],
+                                      material_resolution=(240, 1))
     fig = plots.figure_cross_track(runs, 20.0, path, _Window(), ground)
     assert [ax.get_title(loc="left") for ax in fig.axes] == ["morin", "hbz", "adrc"]
     for ax in fig.axes:
@@ -243,7 +244,7 @@ def test_cross_track_marks_the_metrics_window_and_material_boundaries(runs: list
 def test_xy_has_a_height_colour_bar_a_material_legend_and_frames_the_course(runs: list[RunResult]) -> None:
     from tracksim.physics import terrain as tt
 
-    ground = tt.with_slope(tt.flat(half_size_m=(80.0, 40.0), resolution=(81, 41)), 0.1, start_x_m=5.0)
+    ground = tt.Slope(angle_rad=0.1, start_x_m=5.0).apply(tt.flat(half_size_m=(80.0, 40.0), resolution=(81, 41)))
     fig = plots.figure_xy(runs, _Path(), terrain=ground)
     ax, bar = fig.axes
     assert bar.get_ylabel() == "terrain height [m]"
@@ -270,7 +271,7 @@ def test_plots_tolerate_missing_columns_and_short_runs(tmp_path: Path) -> None:
 def test_plot_all_with_a_terrain_object(tmp_path: Path, runs: list[RunResult]) -> None:
     from tracksim.physics import terrain as tt
 
-    ground = tt.with_slope(tt.flat(half_size_m=(15.0, 8.0), resolution=(61, 33)), 0.1, start_x_m=5.0)
+    ground = tt.Slope(angle_rad=0.1, start_x_m=5.0).apply(tt.flat(half_size_m=(15.0, 8.0), resolution=(61, 33)))
     assert plots.plot_xy(runs, _Path(), tmp_path / "xy_terrain.png", terrain=ground) is not None
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import inspect
 import math
 import tomllib
 from typing import Any
@@ -15,9 +14,12 @@ import pytest
 from test_scenario import MUJOCO
 
 import tracksim_controllers as controllers
+from tracksim.core import path_shapes
+from tracksim.core.config import Within
 from tracksim.physics import terrain as T
-from tracksim.physics.materials import MATERIALS
+from tracksim.physics.materials import MATERIALS, Material, MaterialChanges
 from tracksim.scenario import ScenarioError, load_scenario_data, schema
+from tracksim_controllers.params import check_parameters, choices_of, interval_of
 
 TERRAIN_TOML = """
 [terrain]
@@ -58,15 +60,16 @@ def test_terrain_table_builds_the_same_terrain_as_the_builders() -> None:
     built = scenario.build_terrain(np.random.default_rng(9))
     manual = T.fractal(np.random.default_rng(9), half_size_m=(20.0, 10.0), resolution=(81, 41), amplitude_m=0.1,
                        wavelength_m=3.0)
-    manual = T.with_bump(T.with_slope(manual, 0.1, 2.0, 8.0), 0.3, (-5.0, 2.0), 1.5)
+    manual = T.Slope(angle_rad=0.1, start_x_m=2.0, end_x_m=8.0).apply(manual)
+    manual = T.Bump(height_m=0.3, center_xy_m=(-5.0, 2.0), radius_m=1.5).apply(manual)
     np.testing.assert_array_equal(built.heights_m, manual.heights_m)
     assert built.material_name_at(4.9, 0.0) == "dry-sand" and built.material_name_at(5.3, 0.0) == "loose-sand"
 
 
 def test_terrain_kind_defaults() -> None:
-    fractal = schema.FractalTerrain(amplitude_m=0.1, wavelength_m=4.0)
+    fractal = T.FractalTerrain(amplitude_m=0.1, wavelength_m=4.0)
     assert (fractal.resolution, fractal.material, fractal.roughness_beta) == (256, "dry-sand", 2.4)
-    assert schema.FlatTerrain().material == "concrete"
+    assert T.FlatTerrain().material == "concrete"
 
 
 @pytest.mark.parametrize(("table", "fragments"), [
@@ -136,10 +139,23 @@ def test_infinite_limits_are_accepted_where_declared() -> None:
     assert scenario.controllers[0].build(2.0).params.max_speed_mps == math.inf
 
 
-def test_registry_materials_satisfy_the_schema_ranges() -> None:
-    fields = schema.MaterialChanges.model_fields
+def test_registry_materials_satisfy_the_declared_ranges() -> None:
     for material in MATERIALS.values():
-        schema.MaterialChanges.model_validate({k: getattr(material, k) for k in fields})
+        check_parameters(material)
+        MaterialChanges.model_validate({k: getattr(material, k) for k in MaterialChanges.model_fields})
+
+
+def test_material_changes_are_generated_from_the_material_fields() -> None:
+    """The [materials.<name>] keys are the Material fields with a declared range, carrying that range."""
+    ranged = [f.name for f in dataclasses.fields(Material) if interval_of(Material, f.name) is not None]
+    assert list(MaterialChanges.model_fields) == ranged == ["friction", "motion_resistance", "janosi_k_m",
+                                                            "internal_friction_rad", "cohesion_pa"]
+    for name in ranged:
+        within = [m for m in MaterialChanges.model_fields[name].annotation.__args__[0].__metadata__
+                  if isinstance(m, Within)]
+        assert [w.interval for w in within] == [interval_of(Material, name)]
+    with pytest.raises(ScenarioError, match=r"materials\.dry-sand\.friction: 3\.5 — must be in \[0, 3\]"):
+        load_scenario_data({**copy.deepcopy(MUJOCO), "materials": {"dry-sand": {"friction": 3.5}}}, "t.toml")
 
 
 def test_presets_satisfy_the_declared_parameter_ranges() -> None:
@@ -151,15 +167,16 @@ def test_presets_satisfy_the_declared_parameter_ranges() -> None:
 
 
 def test_controller_tables_are_generated_from_the_parameter_dataclasses() -> None:
-    """A parameter's range is declared once, on its dataclass field; the schema's field carries it."""
+    """A parameter's range is declared once, on its dataclass field's type; the schema's field is that type."""
     morin = schema.Controllers.model_fields["morin"].annotation.__args__[0]
     for key, f in controllers.parameter_fields("morin"):
         assert key in morin.model_fields
-        interval = f.metadata.get("interval")
+        interval = interval_of(controllers.MorinParams, f.name)
         if interval is not None:
-            assert any(isinstance(m, schema.Within) and m.interval is interval
+            assert any(isinstance(m, Within) and m.interval is interval
                        for m in morin.model_fields[key].annotation.__args__[0].__metadata__)
-    assert dataclasses.fields(controllers.MorinParams)[1].metadata["interval"].text == "(0, inf) 1/m²"
+    assert interval_of(controllers.MorinParams, "k2").text == "(0, inf) 1/m²"
+    assert choices_of(controllers.MorinParams, "reference") == ("closest", "vehicle")
 
 
 def _variants(union: Any) -> list[type]:
@@ -169,39 +186,56 @@ def _variants(union: Any) -> list[type]:
     return [get_args(member)[0] for member in get_args(get_args(union)[0])]
 
 
-@pytest.mark.parametrize(("base", "union"), [(schema.PathShape, schema.Path), (schema.TerrainFeature, schema.Feature),
-                                             (schema.RegionShape, schema.Region)])
-def test_one_class_per_path_shape_feature_and_region_shape(base: type, union: Any) -> None:
-    """Every subclass is in its union (defining the class is all it takes), and builds its object itself."""
-    subclasses = [c for c in base.__subclasses__() if c.__module__ == schema.__name__]
-    assert _variants(union) == subclasses and len(subclasses) >= 3
+@pytest.mark.parametrize(("base", "union", "method"), [
+    (path_shapes.PathShape, path_shapes.Path, "course"), (T.TerrainFeature, T.Feature, "apply"),
+    (T.RegionShape, T.Region, "mask"), (T.TerrainKind, T.TerrainTable, "surface")])
+def test_one_class_per_path_shape_feature_region_shape_and_terrain_kind(base: type, union: Any, method: str) -> None:
+    """Every subclass is in its union (defining the class is all it takes), and builds its object itself; the
+    scenario file takes exactly that union."""
+    subclasses = base.__subclasses__()
+    assert _variants(union) == subclasses and len(subclasses) >= 2
     for cls in subclasses:
-        if base is schema.PathShape:
-            assert cls.course is not schema.PathShape.course, cls
-        elif base is schema.TerrainFeature:  # its keys are exactly its builder's keyword arguments
-            params = list(inspect.signature(getattr(T, cls.builder)).parameters)[1:]
-            assert sorted(params) == sorted(set(cls.model_fields) - {"kind"}), cls
-        else:  # its keys are exactly the region class's fields
-            fields = [f.name for f in dataclasses.fields(getattr(T, cls.region_class))]
-            assert sorted(fields) == sorted(set(cls.model_fields) - {"shape"}), cls
+        assert getattr(cls, method) is not getattr(base, method), cls
+    from typing import get_args
+
+    in_file = {path_shapes.PathShape: [get_args(m)[0] for m in get_args(schema.ScenarioFile.model_fields["path"]
+                                                                       .annotation)],
+               T.TerrainKind: _variants(schema.ScenarioFile.model_fields["terrain"].annotation.__args__[0]),
+               T.TerrainFeature: _variants(T.TerrainKind.model_fields["features"].annotation.__args__[0]),
+               T.RegionShape: _variants(T.TerrainKind.model_fields["regions"].annotation.__args__[0])}
+    assert in_file[base] == subclasses
+
+
+def test_each_feature_adds_its_closed_form_profile() -> None:
+    """Each feature's keys reach its profile: a key passed to the wrong place (height for depth) fails."""
+    base = T.flat(10.0, 201)  # 0.1 m cells
+    ramp = T.Slope(angle_rad=0.2, start_x_m=1.0, end_x_m=3.0).apply(base)
+    assert ramp.height_at(2.0, 0.0) == pytest.approx(math.tan(0.2)) and ramp.height_at(5.0, 0.0) == pytest.approx(
+        2.0 * math.tan(0.2)) and ramp.height_at(0.0, 0.0) == 0.0
+    dip = T.Trench(depth_m=0.25, x_m=-3.0, width_m=1.0).apply(base)
+    assert dip.height_at(-3.0, 0.0) == pytest.approx(-0.25) and dip.height_at(-2.4, 0.0) == 0.0
+    pad = T.Pad(center_xy_m=(0.0, 0.0), radius_m=2.0, blend_m=0.0, height_m=0.4).apply(ramp)
+    assert pad.height_at(1.5, 0.0) == pytest.approx(0.4) and pad.height_at(2.5, 0.0) == pytest.approx(
+        1.5 * math.tan(0.2))
 
 
 def test_each_path_shape_builds_its_course() -> None:
     """Lengths in closed form, so a key passed to the wrong argument (radius for turns, a dropped segment) fails."""
     pose = (1.0, 2.0, 0.5)
-    straight = schema.Straight(length_m=12.0, start=pose).course()
+    straight = path_shapes.StraightPath(length_m=12.0, start=pose).course()
     assert straight.length_m == pytest.approx(12.0) and straight.pose_at(0.0) == pytest.approx(pose)
-    assert schema.Circle(radius_m=3.0, turns=0.5, left=False).course().length_m == pytest.approx(3.0 * math.pi,
-                                                                                              rel=1e-3)
-    right_half = schema.Circle(radius_m=3.0, turns=0.5, left=False).course().pose_at(3.0 * math.pi * (1 - 1e-6))
+    half_circle = path_shapes.CirclePath(radius_m=3.0, turns=0.5, left=False).course()
+    assert half_circle.length_m == pytest.approx(3.0 * math.pi, rel=1e-3)
+    right_half = half_circle.pose_at(3.0 * math.pi * (1 - 1e-6))
     assert right_half[:2] == pytest.approx((0.0, -6.0), abs=1e-3)
-    segments = schema.Segments(segments=({"length_m": 10.0}, {"radius_m": 2.0, "angle_rad": math.pi / 2}))
+    segments = path_shapes.SegmentsPath(segments=({"length_m": 10.0}, {"radius_m": 2.0, "angle_rad": math.pi / 2}))
     assert segments.course().length_m == pytest.approx(10.0 + math.pi, rel=1e-3)
-    inline = schema.Waypoints(points=((0.0, 0.0), (3.0, 4.0), (3.0, 10.0)), smooth=False)
+    inline = path_shapes.WaypointsPath(points=((0.0, 0.0), (3.0, 4.0), (3.0, 10.0)), smooth=False)
     assert inline.course().length_m == pytest.approx(11.0, rel=1e-3)
-    from_file = schema.Waypoints(file="pts.csv", smooth=False)
+    from_file = path_shapes.WaypointsPath(file="pts.csv", smooth=False)
     assert from_file.course(((0.0, 0.0), (0.0, 7.0))).length_m == pytest.approx(7.0, rel=1e-3)
     from tracksim.studies import reproduce
 
-    assert schema.Figure3(variant="sine").course().length_m == pytest.approx(reproduce.FIGURE3_PATHS["sine"]().length_m)
-    assert schema.Curved().course().pose_at(0.0)[0] == pytest.approx(-40.0)
+    sine = path_shapes.Figure3Path(variant="sine").course()
+    assert sine.length_m == pytest.approx(reproduce.FIGURE3_PATHS["sine"]().length_m)
+    assert path_shapes.CurvedPath().course().pose_at(0.0)[0] == pytest.approx(-40.0)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tracksim.core.kinematic import KinematicPlant
-from tracksim.core.sensors import NavSensor, NavSensorConfig
+from tracksim.core.sensors import NavSensor, Sensors
 
 
 def _drive(config, seed=0, steps=2000, dt=0.01):
@@ -23,7 +23,7 @@ def _drive(config, seed=0, steps=2000, dt=0.01):
 
 
 def test_rate_holds_pose_between_samples():
-    rows = _drive(NavSensorConfig(rate_hz=10.0, noise=False), steps=1000, dt=0.01)
+    rows = _drive(Sensors(rate_hz=10.0, noise=False), steps=1000, dt=0.01)
     fresh = [obs.pose_is_new for _, obs in rows]
     assert sum(fresh) == 100  # 10 s at 10 Hz
     held = [obs.pose for _, obs in rows[1:10]]
@@ -31,7 +31,7 @@ def test_rate_holds_pose_between_samples():
 
 
 def test_noise_statistics_match_config():
-    cfg = NavSensorConfig(rate_hz=100.0, position_noise_m=0.05, yaw_noise_rad=math.radians(2.0))
+    cfg = Sensors(rate_hz=100.0, position_noise_m=0.05, yaw_noise_rad=math.radians(2.0))
     rows = _drive(cfg, steps=5000)
     err = np.array([obs.pose - st.pose for st, obs in rows])
     err[:, 2] = np.remainder(err[:, 2] + np.pi, 2 * np.pi) - np.pi
@@ -42,26 +42,26 @@ def test_noise_statistics_match_config():
 
 
 def test_latency_delivers_old_poses():
-    rows = _drive(NavSensorConfig(rate_hz=100.0, latency_s=0.2, noise=False), steps=500)
+    rows = _drive(Sensors(rate_hz=100.0, latency_s=0.2, noise=False), steps=500)
     for k in range(100, 500, 37):
         state_then = rows[k - 20][0]  # 0.2 s earlier at 100 Hz
         assert rows[k][1].pose == pytest.approx(state_then.pose, abs=1e-9)
 
 
 def test_dropouts_lose_the_configured_fraction():
-    rows = _drive(NavSensorConfig(rate_hz=100.0, dropout_probability=0.3), steps=5000)
+    rows = _drive(Sensors(rate_hz=100.0, dropout_probability=0.3), steps=5000)
     assert np.mean([obs.pose_is_new for _, obs in rows]) == pytest.approx(0.7, abs=0.03)
 
 
 def test_same_seed_same_measurements_and_different_seed_differs():
-    a = _drive(NavSensorConfig(), seed=3, steps=200)
-    b = _drive(NavSensorConfig(), seed=3, steps=200)
-    c = _drive(NavSensorConfig(), seed=4, steps=200)
+    a = _drive(Sensors(), seed=3, steps=200)
+    b = _drive(Sensors(), seed=3, steps=200)
+    c = _drive(Sensors(), seed=4, steps=200)
     assert all(np.array_equal(x[1].pose, y[1].pose) for x, y in zip(a, b, strict=True))
     assert not all(np.array_equal(x[1].pose, y[1].pose) for x, y in zip(a, c, strict=True))
 
 
 def test_track_speeds_reported_or_absent():
-    rows = _drive(NavSensorConfig(noise=False), steps=3)
+    rows = _drive(Sensors(noise=False), steps=3)
     assert rows[2][1].track_speeds_mps == (1.0, 1.2)
-    assert _drive(NavSensorConfig(track_speed_source="none"), steps=2)[1][1].track_speeds_mps is None
+    assert _drive(Sensors(track_speed_source="none"), steps=2)[1][1].track_speeds_mps is None

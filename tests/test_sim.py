@@ -10,7 +10,7 @@ import pytest
 from tracksim.core.kinematic import KinematicPlant
 from tracksim.core.paths import Course
 from tracksim.core.plant import PlantDiverged
-from tracksim.core.sensors import NavSensor, NavSensorConfig
+from tracksim.core.sensors import NavSensor, Sensors
 from tracksim.core.sim import LoopConfig, run_closed_loop
 from tracksim_controllers.types import Command, Observation
 
@@ -44,7 +44,7 @@ _SHORT = LoopConfig(timeout_s=30.0)
 
 
 def _loop(controller, plant=None, path=None, pose=(0.0, 1.0, 0.0), cfg=_SHORT, noise=False):
-    sensor = NavSensor(NavSensorConfig(noise=noise), np.random.default_rng(0))
+    sensor = NavSensor(Sensors(noise=noise), np.random.default_rng(0))
     return run_closed_loop(plant or KinematicPlant(), controller, path or Course.straight(20.0), sensor, pose, cfg)
 
 

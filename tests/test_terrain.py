@@ -43,7 +43,7 @@ def rough() -> T.Terrain:
     terrain = T.fractal(
         np.random.default_rng(11), half_size_m=(6.0, 4.0), resolution=(33, 21), amplitude_m=0.4, wavelength_m=1.5
     )
-    return T.with_slope(terrain, 0.15, start_x_m=-2.0, end_x_m=3.0, direction_rad=0.7)
+    return T.Slope(angle_rad=0.15, start_x_m=-2.0, end_x_m=3.0, direction_rad=0.7).apply(terrain)
 
 
 # --- MuJoCo layout ------------------------------------------------------------------------------------------------
@@ -102,7 +102,7 @@ def test_height_at_matches_dm_control_mjcf_hfield(rough: T.Terrain) -> None:
 
 def test_runtime_hfield_write_matches(rough: T.Terrain) -> None:
     """Writing data01 into m.hfield_data of an already compiled model (no normalisation by MuJoCo)."""
-    placeholder = T.with_step(T.flat((rough.half_size_x_m, rough.half_size_y_m), (33, 21)), -2.0, x_m=-100.0)
+    placeholder = T.Step(height_m=-2.0, x_m=-100.0).apply(T.flat((rough.half_size_x_m, rough.half_size_y_m), (33, 21)))
     model, data = _compile_hfield(placeholder)  # a level field at -2 m: the geom sits at z = -2 for good
     z_range = (-2.0, 1.5)
     data01, size4, z_offset = T.hfield_arrays(rough, z_range_m=z_range)
@@ -123,7 +123,8 @@ def test_hfield_z_range_must_contain_the_heights(rough: T.Terrain) -> None:
 
 
 def test_flat_field_at_nonzero_level_in_mujoco() -> None:
-    level = T.with_step(T.flat(3.0, 5), 0.5, x_m=-10.0)  # the step is behind the terrain: a level field at 0.5 m
+    # the step is behind the terrain: a level field at 0.5 m
+    level = T.Step(height_m=0.5, x_m=-10.0).apply(T.flat(3.0, 5))
     data01, size4, z_offset = T.hfield_arrays(level)
     assert size4[2] > 0 and np.all(data01 == 0) and z_offset == pytest.approx(0.5)
     model, data = _compile_hfield(level)
@@ -241,7 +242,8 @@ def test_fractal_beta_controls_roughness() -> None:
 @pytest.mark.parametrize("direction_rad", [0.0, math.pi / 2, math.radians(30.0), math.pi])
 def test_slope_angle_from_gradient(direction_rad: float) -> None:
     angle = math.radians(12.0)
-    terrain = T.with_slope(T.flat(20.0, 81), angle, start_x_m=-5.0, end_x_m=5.0, direction_rad=direction_rad)
+    terrain = T.Slope(angle_rad=angle, start_x_m=-5.0, end_x_m=5.0, direction_rad=direction_rad).apply(
+        T.flat(20.0, 81))
     ux, uy = math.cos(direction_rad), math.sin(direction_rad)
     dzdx, dzdy = terrain.gradient_at(0.3 * ux - 0.1 * uy, 0.3 * uy + 0.1 * ux)
     assert math.atan(math.hypot(dzdx, dzdy)) == pytest.approx(angle, abs=1e-9)
@@ -255,22 +257,22 @@ def test_slope_angle_from_gradient(direction_rad: float) -> None:
 
 def test_step_bump_trench_pad() -> None:
     base = T.flat(10.0, 201)  # 0.1 m cells
-    step = T.with_step(base, 0.2, x_m=1.05)
+    step = T.Step(height_m=0.2, x_m=1.05).apply(base)
     assert step.height_at(0.9, 0.0) == 0.0 and step.height_at(1.2, 3.0) == pytest.approx(0.2)
-    smooth = T.with_step(base, 0.2, x_m=1.0, transition_m=2.0)
+    smooth = T.Step(height_m=0.2, x_m=1.0, transition_m=2.0).apply(base)
     assert smooth.height_at(1.0, 0.0) == pytest.approx(0.1) and smooth.height_at(2.0, 0.0) == pytest.approx(0.2)
 
-    bump = T.with_bump(base, 0.3, (2.0, -1.0), radius_m=1.5)
+    bump = T.Bump(height_m=0.3, center_xy_m=(2.0, -1.0), radius_m=1.5).apply(base)
     assert bump.height_at(2.0, -1.0) == pytest.approx(0.3)
     assert bump.height_at(2.0 + 0.75 * math.cos(1.0), -1.0 + 0.75 * math.sin(1.0)) == pytest.approx(0.15, abs=3e-3)
     assert bump.height_at(2.0, 0.6) == 0.0 and bump.height_at(3.6, -1.0) == 0.0
 
-    trench = T.with_trench(base, 0.25, x_m=-3.0, width_m=1.0)
+    trench = T.Trench(depth_m=0.25, x_m=-3.0, width_m=1.0).apply(base)
     assert trench.height_at(-3.0, 4.0) == pytest.approx(-0.25)
     assert trench.height_at(-2.4, 0.0) == 0.0 and trench.height_at(-3.6, 0.0) == 0.0
 
     hilly = T.fractal(np.random.default_rng(0), half_size_m=10.0, resolution=101, amplitude_m=0.3, wavelength_m=3.0)
-    pad = T.with_flat_pad(hilly, (1.0, 1.0), radius_m=2.0, blend_m=1.0, height_m=0.05)
+    pad = T.Pad(center_xy_m=(1.0, 1.0), radius_m=2.0, blend_m=1.0, height_m=0.05).apply(hilly)
     angles = np.linspace(0, 2 * np.pi, 50)
     np.testing.assert_allclose(pad.height_at(1 + 1.7 * np.cos(angles), 1 + 1.7 * np.sin(angles)), 0.05, atol=1e-12)
     # level and untouched a cell diagonal (0.28 m) away from the pad's edges
@@ -299,9 +301,9 @@ def test_transition_boundary_within_half_a_material_cell() -> None:
 
 def test_regions_paint_in_order_and_lookup_is_vectorised() -> None:
     regions = [
-        T.HalfPlane("grass", point_xy_m=(0.0, 1.0), direction_rad=math.pi / 2),  # y >= 1
-        T.Rectangle("packed-dirt", min_xy_m=(-2.0, -2.0), max_xy_m=(2.0, 2.0)),
-        T.Disc("loose-sand", center_xy_m=(2.0, 2.0), radius_m=1.0),
+        T.HalfPlane(material="grass", point_xy_m=(0.0, 1.0), direction_rad=math.pi / 2),  # y >= 1
+        T.Rectangle(material="packed-dirt", min_xy_m=(-2.0, -2.0), max_xy_m=(2.0, 2.0)),
+        T.Disc(material="loose-sand", center_xy_m=(2.0, 2.0), radius_m=1.0),
     ]
     terrain = T.with_material_regions(T.flat(5.0, 11), regions, material_resolution=200)
     assert terrain.material_index.shape == (200, 200)

@@ -9,7 +9,7 @@ import pytest
 
 from tracksim.core.plant import PlantState
 from tracksim.core.seeding import SOURCE_SPAWN_KEYS, source_rng
-from tracksim.core.sensors import NavSensor, NavSensorConfig
+from tracksim.core.sensors import NavSensor, Sensors
 from tracksim.physics.drive import DriveErrors, DriveParams, TrackDrive
 from tracksim.physics.soil_variation import SoilField, SoilVariation, gaussian_field
 from tracksim.physics.terrain import ISO8608_GD_N0_M3, flat, iso8608_heights, with_iso8608_roughness
@@ -19,7 +19,7 @@ def _still(t: float) -> PlantState:
     return PlantState(time_s=t, pose=np.array([1.0, 2.0, 0.3]), twist=np.zeros(3), belt_speeds_mps=(0.0, 0.0))
 
 
-def _errors(config: NavSensorConfig, n: int, seed: int = 0) -> np.ndarray:
+def _errors(config: Sensors, n: int, seed: int = 0) -> np.ndarray:
     """Pose error (measured − true) of ``n`` consecutive fixes of a sensor watching a vehicle at rest."""
     sensor = NavSensor(config, np.random.default_rng(seed))
     dt = 1.0 / config.rate_hz
@@ -35,7 +35,7 @@ def _correlation_time(series: np.ndarray, dt: float) -> float:
 
 
 def test_gauss_markov_position_error_has_the_configured_sigma_and_correlation_time():
-    cfg = NavSensorConfig(rate_hz=10.0, position_noise_m=0.0, yaw_noise_rad=0.0, position_error_sigma_m=0.2,
+    cfg = Sensors(rate_hz=10.0, position_noise_m=0.0, yaw_noise_rad=0.0, position_error_sigma_m=0.2,
                           position_error_correlation_s=2.0)
     err = _errors(cfg, 20_000)  # 2000 s = 1000 τ
     for axis in (0, 1):
@@ -48,8 +48,8 @@ def test_gauss_markov_position_error_has_the_configured_sigma_and_correlation_ti
 
 
 def test_field_errors_leave_the_white_noise_realisation_unchanged():
-    plain = NavSensorConfig(rate_hz=10.0)
-    with_errors = NavSensorConfig(rate_hz=10.0, position_error_sigma_m=0.3, heading_drift_sigma_rad=0.05)
+    plain = Sensors(rate_hz=10.0)
+    with_errors = Sensors(rate_hz=10.0, position_error_sigma_m=0.3, heading_drift_sigma_rad=0.05)
     sensor = NavSensor(with_errors, np.random.default_rng(5))
     reference = NavSensor(plain, np.random.default_rng(5))
     for k in range(50):
@@ -61,7 +61,7 @@ def test_field_errors_leave_the_white_noise_realisation_unchanged():
 
 
 def test_heading_bias_is_constant_within_a_run_and_has_the_configured_spread():
-    cfg = NavSensorConfig(rate_hz=10.0, position_noise_m=0.0, yaw_noise_rad=0.0, heading_bias_sigma_rad=0.02)
+    cfg = Sensors(rate_hz=10.0, position_noise_m=0.0, yaw_noise_rad=0.0, heading_bias_sigma_rad=0.02)
     biases = []
     for seed in range(400):
         err = _errors(cfg, 20, seed)[:, 2]
@@ -71,7 +71,7 @@ def test_heading_bias_is_constant_within_a_run_and_has_the_configured_spread():
 
 
 def test_heading_drift_is_gauss_markov():
-    cfg = NavSensorConfig(rate_hz=10.0, position_noise_m=0.0, yaw_noise_rad=0.0, heading_drift_sigma_rad=0.01,
+    cfg = Sensors(rate_hz=10.0, position_noise_m=0.0, yaw_noise_rad=0.0, heading_drift_sigma_rad=0.01,
                           heading_drift_correlation_s=1.0)
     err = _errors(cfg, 20_000)[:, 2]
     assert err.std() == pytest.approx(0.01, rel=0.08)
@@ -80,7 +80,7 @@ def test_heading_drift_is_gauss_markov():
 
 def test_outages_have_the_configured_rate_and_mean_length():
     rate_hz, mean_s, fix_hz = 0.1, 1.0, 10.0
-    cfg = NavSensorConfig(rate_hz=fix_hz, outage_rate_hz=rate_hz, outage_mean_duration_s=mean_s)
+    cfg = Sensors(rate_hz=fix_hz, outage_rate_hz=rate_hz, outage_mean_duration_s=mean_s)
     sensor = NavSensor(cfg, np.random.default_rng(1))
     fresh = np.array([sensor.observe(_still(k / fix_hz)).pose_is_new for k in range(50_000)])  # 5000 s
     lost = ~fresh
@@ -90,7 +90,7 @@ def test_outages_have_the_configured_rate_and_mean_length():
     # lengths are whole fix periods: a continuous Exp(mean) rounded up to the 0.1 s grid
     assert lengths.mean() == pytest.approx(mean_s + 0.5 / fix_hz, rel=0.12)
     # dropouts without outages are independent: no fix lost here
-    assert NavSensor(NavSensorConfig(rate_hz=fix_hz), np.random.default_rng(1)).observe(_still(0.0)).pose_is_new
+    assert NavSensor(Sensors(rate_hz=fix_hz), np.random.default_rng(1)).observe(_still(0.0)).pose_is_new
 
 
 @pytest.mark.parametrize("key", ["position_error_correlation_s", "outage_mean_duration_s"])
@@ -243,9 +243,9 @@ def test_navigation_field_errors_are_scenario_keys():
 
     shipped = load_scenario(SCENARIOS_DIR / "sand-straight-1m.toml")
     nav = with_overrides(shipped, {"sensors.position_error_sigma_m": 0.05, "sensors.outage_rate_hz": 0.01}
-                         ).sensor_config()
+                         ).sensors
     assert (nav.position_error_sigma_m, nav.outage_rate_hz, nav.field_errors) == (0.05, 0.01, True)
-    assert not with_overrides(shipped, VARIABILITY_PRESETS["none"]).sensor_config().field_errors
+    assert not with_overrides(shipped, VARIABILITY_PRESETS["none"]).sensors.field_errors
     with pytest.raises(ScenarioError, match="position_error_correlation_s"):
         with_overrides(shipped, {"sensors.position_error_correlation_s": -1.0})
 

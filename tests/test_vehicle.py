@@ -66,7 +66,7 @@ def test_rests_stably_with_uniform_station_loads():
 def test_rests_on_a_slope_without_sliding():
     from tracksim.physics import terrain as T
 
-    ter = T.with_slope(T.flat(half_size_m=10.0, resolution=41), math.radians(10.0), -10.0)
+    ter = T.Slope(angle_rad=math.radians(10.0), start_x_m=-10.0).apply(T.flat(half_size_m=10.0, resolution=41))
     plant = MujocoPlant(ter, material="concrete")
     start = plant.reset((0.0, 0.0, 0.0))
     state = plant.step(0.0, 0.0, 2.0)

@@ -291,7 +291,7 @@ def test_quaternion_helpers_and_ground_height() -> None:
 def test_real_terrain_mesh_and_exact_surface(tmp_path: Path) -> None:
     from tracksim.physics import terrain as tt
 
-    ground = tt.with_slope(tt.flat(half_size_m=(15.0, 8.0), resolution=(61, 33)), 0.1, start_x_m=0.0)
+    ground = tt.Slope(angle_rad=0.1, start_x_m=0.0).apply(tt.flat(half_size_m=(15.0, 8.0), resolution=(61, 33)))
     with RerunLog("save", tmp_path) as log:
         log.log_scene(_Path(), terrain=ground)
     rrd = tmp_path / "recording.rrd"

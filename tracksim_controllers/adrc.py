@@ -25,14 +25,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+from typing import Annotated
 
 from tracksim_controllers.conventions import PAPER_GAUGE_M, tracks_to_unicycle
 from tracksim_controllers.disturbance_ekf import DisturbanceEkf, DisturbanceEkfParams
 from tracksim_controllers.morin import MorinController, MorinParams
-from tracksim_controllers.params import one_of, within
-from tracksim_controllers.types import Command, Observation, PathLike
-
-EKF_INPUTS = ("commanded", "measured")
+from tracksim_controllers.params import Within
+from tracksim_controllers.types import Command, EkfInput, Observation, PathLike
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -49,9 +48,9 @@ class AdrcParams(MorinParams):
         ekf: Disturbance EKF tuning (flat keys ``ekf_<field>``).
     """
 
-    alpha_min: float = within(0.1, "(0, 1)")
-    alpha_max: float = within(5.0, "(alpha_min, 1000]")
-    ekf_input: str = one_of("commanded", EKF_INPUTS)
+    alpha_min: Annotated[float, Within("(0, 1)")] = 0.1
+    alpha_max: Annotated[float, Within("(alpha_min, 1000]")] = 5.0
+    ekf_input: EkfInput = "commanded"
     ekf: DisturbanceEkfParams = field(default_factory=DisturbanceEkfParams)
 
     def morin_params(self) -> MorinParams:

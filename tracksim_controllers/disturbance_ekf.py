@@ -33,18 +33,18 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import Annotated, Literal
 
 import numpy as np
 import numpy.typing as npt
 
 from tracksim_controllers.conventions import wrap_angle
-from tracksim_controllers.params import one_of, within
+from tracksim_controllers.params import Within
 from tracksim_controllers.pose_ekf import PoseMeasuredEkf, as_input_pair
 
 DIM_X = 15
 ALPHA = slice(3, 6)
 BETA = slice(6, 9)
-INTEGRATORS = ("midpoint", "euler")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -72,24 +72,24 @@ class DisturbanceEkfParams:
         min_excitation_yaw_rate_radps: Below this running σ of ω (α3) [rad/s] α3 is held. 0 = never held.
     """
 
-    r_position_std_m: float = within(0.01, "(0, inf) m")
-    r_yaw_std_rad: float = within(math.pi / 180.0, "(0, inf) rad")
-    p0_position_std_m: float = within(0.01, "[0, inf) m")
-    p0_yaw_std_rad: float = within(math.pi / 180.0, "[0, inf) rad")
-    p0_alpha_xy_std: float = within(0.1, "[0, inf)")
-    p0_alpha_yaw_std: float = within(0.1, "[0, inf)")
-    p0_beta_std: float = within(0.1, "[0, inf)")
-    p0_rate_std: float = within(0.1, "[0, inf)")
-    q_position_std_m: float = within(0.1, "[0, inf) m/s")
-    q_yaw_std_rad: float = within(5.0 * math.pi / 180.0, "[0, inf) rad/s")
-    q_alpha_xy_std: float = within(0.1, "[0, inf) 1/s")
-    q_alpha_yaw_std: float = within(0.1, "[0, inf) 1/s")
-    q_beta_std: float = within(0.1, "[0, inf)")
-    q_rate_std: float = within(0.1, "[0, inf)")
-    integrator: str = one_of("midpoint", INTEGRATORS)
-    excitation_window_s: float = within(2.0, "(0, inf) s")
-    min_excitation_speed_mps: float = within(0.1, "[0, inf) m/s")
-    min_excitation_yaw_rate_radps: float = within(0.05, "[0, inf) rad/s")
+    r_position_std_m: Annotated[float, Within("(0, inf) m")] = 0.01
+    r_yaw_std_rad: Annotated[float, Within("(0, inf) rad")] = math.pi / 180.0
+    p0_position_std_m: Annotated[float, Within("[0, inf) m")] = 0.01
+    p0_yaw_std_rad: Annotated[float, Within("[0, inf) rad")] = math.pi / 180.0
+    p0_alpha_xy_std: Annotated[float, Within("[0, inf)")] = 0.1
+    p0_alpha_yaw_std: Annotated[float, Within("[0, inf)")] = 0.1
+    p0_beta_std: Annotated[float, Within("[0, inf)")] = 0.1
+    p0_rate_std: Annotated[float, Within("[0, inf)")] = 0.1
+    q_position_std_m: Annotated[float, Within("[0, inf) m/s")] = 0.1
+    q_yaw_std_rad: Annotated[float, Within("[0, inf) rad/s")] = 5.0 * math.pi / 180.0
+    q_alpha_xy_std: Annotated[float, Within("[0, inf) 1/s")] = 0.1
+    q_alpha_yaw_std: Annotated[float, Within("[0, inf) 1/s")] = 0.1
+    q_beta_std: Annotated[float, Within("[0, inf)")] = 0.1
+    q_rate_std: Annotated[float, Within("[0, inf)")] = 0.1
+    integrator: Literal["midpoint", "euler"] = "midpoint"
+    excitation_window_s: Annotated[float, Within("(0, inf) s")] = 2.0
+    min_excitation_speed_mps: Annotated[float, Within("[0, inf) m/s")] = 0.1
+    min_excitation_yaw_rate_radps: Annotated[float, Within("[0, inf) rad/s")] = 0.05
 
 
 def _heading_for_translation(theta: float, alpha_3: float, beta_3: float, omega: float, dt_s: float,

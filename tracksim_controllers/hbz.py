@@ -33,14 +33,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Annotated
 
 from tracksim_controllers.conventions import PAPER_GAUGE_M, path_frame_errors, unicycle_to_tracks, wrap_angle
 from tracksim_controllers.icr_ekf import IcrEkf, IcrEkfParams, guarded_spread
 from tracksim_controllers.morin import initial_projection, reference_diagnostics, reference_pose
-from tracksim_controllers.params import one_of, within
-from tracksim_controllers.types import Command, Observation, PathLike
-
-EKF_INPUTS = ("commanded", "measured")
+from tracksim_controllers.params import Within
+from tracksim_controllers.types import Command, EkfInput, Observation, PathLike
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -63,18 +62,18 @@ class HbzParams:
         ekf: ICR EKF tuning (flat keys ``ekf_<field>``).
     """
 
-    k1: float = within(1.0, "[0, inf) 1/s")
-    k2: float = within(100.0, "(0, inf) 1/s")
-    sigma: float = within(1.0, "(0, inf)")
-    theta_a_rad: float = within(math.pi / 4.0, "(0, π/2) rad")
-    max_track_speed_mps: float = within(5.0, "(0, inf) m/s")
-    epsilon: float = within(0.15, "(0, inf)")
-    alpha_left: float = within(1.0, "(0, inf)")
-    alpha_right: float = within(1.0, "(0, inf)")
-    max_heading_error_rad: float = within(math.radians(80.0), "(0, π/2) rad")
-    max_speed_mps: float = within(50.0, "(0, inf] m/s")
-    max_yaw_rate_radps: float = within(50.0, "(0, inf] rad/s")
-    ekf_input: str = one_of("commanded", EKF_INPUTS)
+    k1: Annotated[float, Within("[0, inf) 1/s")] = 1.0
+    k2: Annotated[float, Within("(0, inf) 1/s")] = 100.0
+    sigma: Annotated[float, Within("(0, inf)")] = 1.0
+    theta_a_rad: Annotated[float, Within("(0, π/2) rad")] = math.pi / 4.0
+    max_track_speed_mps: Annotated[float, Within("(0, inf) m/s")] = 5.0
+    epsilon: Annotated[float, Within("(0, inf)")] = 0.15
+    alpha_left: Annotated[float, Within("(0, inf)")] = 1.0
+    alpha_right: Annotated[float, Within("(0, inf)")] = 1.0
+    max_heading_error_rad: Annotated[float, Within("(0, π/2) rad")] = math.radians(80.0)
+    max_speed_mps: Annotated[float, Within("(0, inf] m/s")] = 50.0
+    max_yaw_rate_radps: Annotated[float, Within("(0, inf] rad/s")] = 50.0
+    ekf_input: EkfInput = "commanded"
     ekf: IcrEkfParams = field(default_factory=IcrEkfParams)
 
 

@@ -30,12 +30,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 import numpy.typing as npt
 
 from tracksim_controllers.conventions import MIN_ICR_SPREAD_M, PAPER_GAUGE_M, wrap_angle
-from tracksim_controllers.params import within
+from tracksim_controllers.params import Within
 from tracksim_controllers.pose_ekf import PoseMeasuredEkf, as_input_pair
 
 DIM_X = 6
@@ -60,18 +61,18 @@ class IcrEkfParams:
         min_excitation_mps: Below this |v_L − v_R| [m/s] the ICR random walk is not added (unobservable ICRs).
     """
 
-    r_position_std_m: float = within(0.01, "(0, inf) m")
-    r_yaw_std_rad: float = within(math.pi / 180.0, "(0, inf) rad")
-    p0_position_std_m: float = within(0.01, "[0, inf) m")
-    p0_yaw_std_rad: float = within(math.pi / 180.0, "[0, inf) rad")
-    p0_icr_std_m: float = within(0.01, "[0, inf) m")
-    q_position_std_m: float = within(0.1, "[0, inf) m/s")
-    q_yaw_std_rad: float = within(5.0 * math.pi / 180.0, "[0, inf) rad/s")
-    q_icr_std_m: float = within(0.1, "[0, inf) m/s")
-    initial_y_left_m: float | None = within(None, "[-50, 50] m")
-    initial_y_right_m: float | None = within(None, "[-50, 50] m")
-    initial_x_c_m: float = within(0.0, "[-20, 20] m")
-    min_excitation_mps: float = within(1e-3, "[0, inf) m/s")
+    r_position_std_m: Annotated[float, Within("(0, inf) m")] = 0.01
+    r_yaw_std_rad: Annotated[float, Within("(0, inf) rad")] = math.pi / 180.0
+    p0_position_std_m: Annotated[float, Within("[0, inf) m")] = 0.01
+    p0_yaw_std_rad: Annotated[float, Within("[0, inf) rad")] = math.pi / 180.0
+    p0_icr_std_m: Annotated[float, Within("[0, inf) m")] = 0.01
+    q_position_std_m: Annotated[float, Within("[0, inf) m/s")] = 0.1
+    q_yaw_std_rad: Annotated[float, Within("[0, inf) rad/s")] = 5.0 * math.pi / 180.0
+    q_icr_std_m: Annotated[float, Within("[0, inf) m/s")] = 0.1
+    initial_y_left_m: Annotated[float, Within("[-50, 50] m")] | None = None
+    initial_y_right_m: Annotated[float, Within("[-50, 50] m")] | None = None
+    initial_x_c_m: Annotated[float, Within("[-20, 20] m")] = 0.0
+    min_excitation_mps: Annotated[float, Within("[0, inf) m/s")] = 1e-3
 
 
 def guarded_spread(y_left_m: float, y_right_m: float) -> float:

@@ -30,12 +30,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Annotated, Literal
 
 from tracksim_controllers.conventions import PAPER_GAUGE_M, path_frame_errors
-from tracksim_controllers.params import one_of, within
+from tracksim_controllers.params import Within
 from tracksim_controllers.types import Command, Observation, PathLike, start_arc_length
-
-REFERENCES = ("closest", "vehicle")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -54,15 +53,15 @@ class MorinParams:
         projection_window_m: Forward search window of the closest-point projection [m].
     """
 
-    k1: float = within(1.0, "[0, inf) 1/m")
-    k2: float = within(5.0, "(0, inf) 1/m²")
-    k3: float = within(4.0, "(0, inf) 1/m")
-    reference_speed_mps: float = within(5.0, "(0, inf) m/s")
-    reference: str = one_of("closest", REFERENCES)
-    max_heading_error_rad: float = within(math.radians(80.0), "(0, π/2) rad")
-    max_speed_mps: float = within(50.0, "(0, inf] m/s")
-    max_yaw_rate_radps: float = within(50.0, "(0, inf] rad/s")
-    projection_window_m: float = within(3.0, "(0, inf) m")
+    k1: Annotated[float, Within("[0, inf) 1/m")] = 1.0
+    k2: Annotated[float, Within("(0, inf) 1/m²")] = 5.0
+    k3: Annotated[float, Within("(0, inf) 1/m")] = 4.0
+    reference_speed_mps: Annotated[float, Within("(0, inf) m/s")] = 5.0
+    reference: Literal["closest", "vehicle"] = "closest"
+    max_heading_error_rad: Annotated[float, Within("(0, π/2) rad")] = math.radians(80.0)
+    max_speed_mps: Annotated[float, Within("(0, inf] m/s")] = 50.0
+    max_yaw_rate_radps: Annotated[float, Within("(0, inf] rad/s")] = 50.0
+    projection_window_m: Annotated[float, Within("(0, inf) m")] = 3.0
 
 
 #: How close [m] to an end of the path a projection counts as that end (:func:`_extended`).

@@ -1,27 +1,35 @@
-"""Declared ranges and choices of parameters: written once, beside the default, read by every checker.
+"""Declared ranges and choices of parameters: written once, as the field's type, read by every checker.
 
-A parameter dataclass declares each field's valid set in its metadata (:func:`within`, :func:`one_of`). Two
-checkers read it: :func:`check_parameters` (the one check of this package, run by
-``tracksim_controllers.make_params``) and tracksim's scenario schema, which turns the same metadata into typed,
-range-constrained fields and JSON Schema. So a range is written only here.
+A range is one annotation, :class:`Within`, on the field's type: ``k2: Annotated[float, Within("(0, inf) 1/m²")]
+= 5.0``; a choice is a ``Literal["commanded", "measured"]``. The same declaration serves frozen dataclasses (the
+controllers' gains and estimator tuning, tracksim's soils and materials) and pydantic tables (tracksim's scenario
+schema, which is built on ``tracksim.core.config``): pydantic reads :class:`Within` as a strict number in the
+interval with its JSON Schema bounds, and :func:`check_parameters` reads the same annotations of a dataclass
+instance. So a range is written once, beside its default.
 
 An interval is written as in mathematics, optionally followed by a unit: ``"(0, inf)"``, ``"[0, 1)"``,
 ``"(0, 0.01] s"``, ``"[-2π, 2π] rad"``, ``"[0, 2^63)"``. A bound may name another field of the same dataclass
 (``"(alpha_min, 1000]"``); such a bound is checked once the whole parameter set is known.
+
+This module imports no third-party package at import time (pydantic only when a pydantic model uses
+:class:`Within`), so the controllers stay free of tracksim, MuJoCo and Rerun.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import numbers
 import re
-from collections.abc import Iterable, Mapping
+import types
+import typing
+from collections.abc import Mapping
 from typing import Any
 
 from tracksim_controllers.types import InvalidParameter
 
-__all__ = ["Interval", "check_parameters", "choices_of", "interval_of", "one_of", "within"]
+__all__ = ["Interval", "Within", "check_parameters", "choices_of", "declared_types", "interval_of"]
 
 _INTERVAL = re.compile(r"([\[(])\s*([^,]+?)\s*,\s*([^\]\)]+?)\s*([\])])\s*(.*)")
 _NAME = re.compile(r"[A-Za-z_]\w*")
@@ -84,38 +92,95 @@ class Interval:
         return bool(above and below)
 
 
-def within(default: Any, interval: str) -> Any:
-    """A dataclass field whose value must lie in ``interval`` (``None`` is not checked)."""
-    return dataclasses.field(default=default, metadata={"interval": Interval(interval)})
+class Within:
+    """Annotation: the value must lie in an interval such as ``"(0, 0.01] s"``.
+
+    On a pydantic field it makes the number strict (an integer is accepted for a float, a bool or a string is not;
+    ±inf only if the interval includes it, never NaN) and gives the interval as the error message and as JSON Schema
+    bounds; on a dataclass field :func:`check_parameters` checks it.
+    """
+
+    def __init__(self, interval: str | Interval) -> None:
+        self.interval = interval if isinstance(interval, Interval) else Interval(interval)
+
+    def __repr__(self) -> str:
+        return f"Within({self.interval.text!r})"
+
+    def __get_pydantic_core_schema__(self, source: Any, handler: Any) -> Any:
+        from pydantic_core import core_schema
+
+        schema = dict(handler(source))
+        if schema.get("type") in ("float", "int"):
+            schema["strict"] = True
+        if schema.get("type") == "float":
+            schema["allow_inf_nan"] = self.interval.allows_infinity()
+        return core_schema.no_info_after_validator_function(self._check, schema)  # type: ignore[arg-type]
+
+    def __get_pydantic_json_schema__(self, schema: Any, handler: Any) -> dict[str, Any]:
+        json_schema = handler(schema)
+        iv = self.interval
+        if isinstance(iv.low, float) and math.isfinite(iv.low):
+            json_schema["minimum" if iv.low_closed else "exclusiveMinimum"] = iv.low
+        if isinstance(iv.high, float) and math.isfinite(iv.high):
+            json_schema["maximum" if iv.high_closed else "exclusiveMaximum"] = iv.high
+        return json_schema
+
+    def _check(self, value: float) -> float:
+        if not self.interval.contains(value):
+            from pydantic_core import PydanticCustomError
+
+            raise PydanticCustomError("out_of_range", "must be in {interval}", {"interval": self.interval.text})
+        return value
 
 
-def one_of(default: str, choices: Iterable[str]) -> Any:
-    """A dataclass field whose value must be one of ``choices``."""
-    return dataclasses.field(default=default, metadata={"choices": tuple(choices)})
+def _parts(annotation: Any) -> tuple[Interval | None, tuple[Any, ...] | None]:
+    """The interval (a :class:`Within`) and the choices (a ``Literal``) declared by a field's type, through
+    ``Annotated`` and ``X | None``."""
+    interval, choices = None, None
+    while typing.get_origin(annotation) is typing.Annotated:
+        interval = next((m.interval for m in annotation.__metadata__ if isinstance(m, Within)), interval)
+        annotation = annotation.__origin__
+    if typing.get_origin(annotation) is typing.Literal:
+        choices = typing.get_args(annotation)
+    elif typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        for arg in typing.get_args(annotation):
+            if arg is not type(None):
+                inner_interval, inner_choices = _parts(arg)
+                interval, choices = inner_interval or interval, inner_choices or choices
+    return interval, choices
 
 
-def interval_of(f: dataclasses.Field) -> Interval | None:
-    """The declared interval of a dataclass field, or None."""
-    return f.metadata.get("interval")
+@functools.cache
+def declared_types(cls: type) -> Mapping[str, Any]:
+    """The type of each field of dataclass ``cls``, ``Annotated`` metadata kept (the declared ranges)."""
+    hints = typing.get_type_hints(cls, include_extras=True)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
 
 
-def choices_of(f: dataclasses.Field) -> tuple[str, ...] | None:
-    """The declared choices of a dataclass field, or None."""
-    return f.metadata.get("choices")
+def interval_of(cls: type, name: str) -> Interval | None:
+    """The declared interval of field ``name`` of dataclass ``cls``, or None."""
+    return _parts(declared_types(cls)[name])[0]
+
+
+def choices_of(cls: type, name: str) -> tuple[Any, ...] | None:
+    """The declared choices (a ``Literal``) of field ``name`` of dataclass ``cls``, or None."""
+    return _parts(declared_types(cls)[name])[1]
 
 
 def check_parameters(params: Any, prefix: str = "") -> None:
-    """Raise :class:`InvalidParameter` for the first field of ``params`` outside its declared range or choices.
+    """Raise :class:`InvalidParameter` for the first field of dataclass ``params`` outside its declared range or
+    choices (``None`` is not checked against a range).
 
-    Nested parameter dataclasses (the ``ekf`` field) are checked with their flat-key prefix (``ekf_``).
+    Nested dataclasses (the ``ekf`` field) are checked with their flat-key prefix (``ekf_``).
     """
+    cls = type(params)
     values = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
-    for f in dataclasses.fields(params):
-        value, key = values[f.name], prefix + f.name
+    for name, annotation in declared_types(cls).items():
+        value, key = values[name], prefix + name
         if dataclasses.is_dataclass(value):
-            check_parameters(value, prefix=f"{prefix}{f.name}_")
+            check_parameters(value, prefix=f"{prefix}{name}_")
             continue
-        interval, choices = interval_of(f), choices_of(f)
+        interval, choices = _parts(annotation)
         if interval is not None and value is not None:
             if not isinstance(value, numbers.Real) or isinstance(value, bool):
                 raise InvalidParameter(f"{key}={value!r} is not a number; valid range is {interval.text}", key=key,
@@ -123,11 +188,12 @@ def check_parameters(params: Any, prefix: str = "") -> None:
             finite = math.isfinite(value) or (math.isinf(value) and interval.allows_infinity())
             if not (finite and interval.contains(float(value), values)):
                 rule = f"must be in {interval.text}"
-                for name in (interval.low, interval.high):
-                    if isinstance(name, str):
-                        rule += f" ({prefix}{name} = {values[name]!r})"
+                for bound in (interval.low, interval.high):
+                    if isinstance(bound, str):
+                        rule += f" ({prefix}{bound} = {values[bound]!r})"
                 raise InvalidParameter(f"{key}={value!r} is out of range; valid range is {interval.text}", key=key,
                                        value=value, rule=rule)
         if choices is not None and value not in choices:
-            raise InvalidParameter(f"{key}={value!r} is not a valid choice; valid choices are {', '.join(choices)}",
-                                   key=key, value=value, rule=f"must be one of {', '.join(choices)}")
+            listed = ", ".join(map(str, choices))
+            raise InvalidParameter(f"{key}={value!r} is not a valid choice; valid choices are {listed}",
+                                   key=key, value=value, rule=f"must be one of {listed}")

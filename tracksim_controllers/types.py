@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
 
 from tracksim_controllers.conventions import PAPER_GAUGE_M, unicycle_to_tracks
+
+#: Which track speeds an EKF is fed: the commanded ones or the encoders' measured ones.
+EkfInput = Literal["commanded", "measured"]
 
 
 class InvalidParameter(ValueError):

@@ -3,65 +3,55 @@ declares its type and range in one annotation.
 
 A :class:`Table` is an immutable pydantic model that refuses unknown keys (the error lists the valid ones) and takes
 its field docstrings as descriptions (``tracksim schema``, the generated reference). A field's range is one
-annotation, ``real("(0, 0.01] s")``, an interval as in mathematics with a unit (the same
-:class:`tracksim_controllers.params.Interval` the controllers' parameters use), checked once when a file is loaded;
+annotation, :class:`~tracksim_controllers.params.Within` (``Annotated[float, Within("(0, 0.01] s")]``, written
+``real("(0, 0.01] s")`` for short), an interval as in mathematics with a unit: the same annotation the controllers'
+gains and tracksim's soils and materials carry on their frozen-dataclass fields, checked there by
+:func:`tracksim_controllers.params.check_parameters`. A table's ranges are checked once when a file is loaded;
 runtime classes that take a table do not check it again. :func:`rule_error` reports a rule across fields at the key
 that breaks it; :func:`tagged` makes a union of tables told apart by a ``kind``/``shape`` key.
 """
 
 from __future__ import annotations
 
-import math
+import inspect
+import re
 from typing import Annotated, Any, ClassVar, Union
 
 from pydantic import AllowInfNan, BaseModel, ConfigDict, Discriminator, Strict, Tag, model_validator
-from pydantic_core import PydanticCustomError, core_schema
+from pydantic_core import PydanticCustomError
 
-from tracksim_controllers.params import Interval
+from tracksim_controllers.params import Interval, Within
 
-__all__ = ["NO_VALUE", "Boolean", "Table", "Text", "Within", "integer", "per_axis", "real", "rule_error", "tagged"]
-
-
-class Within:
-    """Annotation: the value must lie in an interval such as ``"(0, 0.01] s"`` (also its error message and its
-    JSON Schema bounds)."""
-
-    def __init__(self, interval: str | Interval) -> None:
-        self.interval = interval if isinstance(interval, Interval) else Interval(interval)
-
-    def __get_pydantic_core_schema__(self, source: Any, handler: Any) -> core_schema.CoreSchema:
-        return core_schema.no_info_after_validator_function(self._check, handler(source))
-
-    def __get_pydantic_json_schema__(self, schema: Any, handler: Any) -> dict[str, Any]:
-        json_schema = handler(schema)
-        iv = self.interval
-        if isinstance(iv.low, float) and math.isfinite(iv.low):
-            json_schema["minimum" if iv.low_closed else "exclusiveMinimum"] = iv.low
-        if isinstance(iv.high, float) and math.isfinite(iv.high):
-            json_schema["maximum" if iv.high_closed else "exclusiveMaximum"] = iv.high
-        return json_schema
-
-    def _check(self, value: float) -> float:
-        if not self.interval.contains(value):
-            raise PydanticCustomError("out_of_range", "must be in {interval}", {"interval": self.interval.text})
-        return value
+__all__ = ["MAX_COORDINATE_M", "NO_VALUE", "XY", "Angle", "Boolean", "Coordinate", "Pose", "Table", "Text", "Within",
+           "attribute_docs", "integer", "per_axis", "real", "rule_error", "tagged"]
 
 
 def real(interval: str | Interval | None = None) -> Any:
-    """A number (an integer is accepted) in ``interval``; ±inf only if the interval includes it, never NaN."""
+    """``Annotated[float, Within(interval)]``: a number (an integer is accepted) in ``interval``; ±inf only if the
+    interval includes it, never NaN. Without an interval: any finite number."""
     if interval is None:
         return Annotated[float, Strict(), AllowInfNan(False)]
-    within = Within(interval)
-    return Annotated[float, Strict(), AllowInfNan(within.interval.allows_infinity()), within]
+    return Annotated[float, Within(interval)]
 
 
 def integer(interval: str) -> Any:
-    """An integer (not a bool, not a float) in ``interval``."""
-    return Annotated[int, Strict(), Within(interval)]
+    """``Annotated[int, Within(interval)]``: an integer (not a bool, not a float) in ``interval``."""
+    return Annotated[int, Within(interval)]
 
 
 Boolean = Annotated[bool, Strict()]
 Text = Annotated[str, Strict()]
+
+#: Coordinates beyond this [m] are rejected (UTM northings are < 1e7 m); larger ones overflow the path maths.
+MAX_COORDINATE_M = 1e7
+#: A world coordinate x or y [m].
+Coordinate = real("[-1e7, 1e7] m")
+#: A point (x, y) [m].
+XY = tuple[Coordinate, Coordinate]
+#: An angle in the plane, a yaw or a direction [rad]; beyond ±2π it is almost certainly degrees written as radians.
+Angle = real("[-2π, 2π] rad")
+#: A pose [x_m, y_m, yaw_rad].
+Pose = tuple[Coordinate, Coordinate, Angle]
 
 
 #: ``rule_error(..., value=NO_VALUE)``: the error has no value to show (a missing table).
@@ -106,3 +96,22 @@ def per_axis(item: Any) -> Any:
     """One value for both axes, or an [x, y] pair."""
     return Annotated[Union[Annotated[item, Tag("one")], Annotated[tuple[item, item], Tag("pair")]],  # noqa: UP007
                      Discriminator(lambda value: "pair" if isinstance(value, list | tuple) else "one")]
+
+
+def attribute_docs(cls: type) -> dict[str, str]:
+    """``name: text`` of the "Attributes:" section of a class docstring (continuation lines joined): the
+    descriptions of a table generated from a dataclass's fields."""
+    docs: dict[str, str] = {}
+    doc = inspect.getdoc(cls) or ""
+    if "Attributes:" not in doc:
+        return docs
+    name = None
+    for line in doc.split("Attributes:", 1)[1].splitlines():
+        match = re.match(r"\s{4}(\w+): (.*)", line)
+        if match:
+            name, docs[match.group(1)] = match.group(1), match.group(2)
+        elif name and line.startswith(" " * 8):
+            docs[name] += " " + line.strip()
+        elif line.strip():
+            break
+    return docs

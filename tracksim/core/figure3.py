@@ -20,9 +20,11 @@ def _s_course(radius_m: float) -> Course:
     """Straights joined by half and quarter turns of one radius, alternating left and right (smooth arcs)."""
     r = radius_m
     return Course.from_segments([
-        Straight(10.0), Arc(r, math.pi), Straight(8.0), Arc(r, -math.pi), Straight(8.0),
-        Arc(r, math.pi / 2), Arc(r, -math.pi / 2), Straight(6.0), Arc(r, -math.pi / 2), Arc(r, math.pi / 2),
-        Straight(10.0),
+        Straight(length_m=10.0), Arc(radius_m=r, angle_rad=math.pi), Straight(length_m=8.0),
+        Arc(radius_m=r, angle_rad=-math.pi), Straight(length_m=8.0),
+        Arc(radius_m=r, angle_rad=math.pi / 2), Arc(radius_m=r, angle_rad=-math.pi / 2), Straight(length_m=6.0),
+        Arc(radius_m=r, angle_rad=-math.pi / 2), Arc(radius_m=r, angle_rad=math.pi / 2),
+        Straight(length_m=10.0),
     ])
 
 

@@ -18,12 +18,13 @@ from __future__ import annotations
 import bisect
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from pydantic import model_validator
 from scipy.interpolate import CubicSpline
 
+from tracksim.core.config import Table, real, rule_error
 from tracksim_controllers.conventions import path_frame_errors, wrap_angle
 from tracksim_controllers.types import start_arc_length
 
@@ -35,19 +36,32 @@ class PathError(ValueError):
     """The path cannot be built from the given geometry."""
 
 
-@dataclass(frozen=True, slots=True)
-class Straight:
-    """A straight segment of ``length_m`` [m]."""
+class Straight(Table):
+    """A straight segment (a piece of a ``segments`` path, ``{length_m = …}``)."""
 
-    length_m: float
+    length_m: real("(0, inf) m")
+    """Length [m]."""
 
 
-@dataclass(frozen=True, slots=True)
-class Arc:
-    """A circular arc of ``radius_m`` [m] turning by ``angle_rad`` [rad] (> 0 left, < 0 right)."""
+class Arc(Table):
+    """A circular arc (a piece of a ``segments`` path, ``{radius_m = …, angle_rad = …}``); angle_rad > 0 turns
+    left."""
 
-    radius_m: float
-    angle_rad: float
+    radius_m: real("(0, inf) m")
+    """Radius [m]."""
+    angle_rad: real("(-inf, inf) rad")
+    """Turned angle [rad], non-zero; > 0 turns left."""
+
+    @model_validator(mode="after")
+    def _turns(self) -> Arc:
+        if self.angle_rad == 0.0:
+            raise rule_error("angle_rad", self.angle_rad, "must be non-zero")
+        return self
+
+    @property
+    def length_m(self) -> float:
+        """Arc length [m]."""
+        return self.radius_m * abs(self.angle_rad)
 
 
 class Course:
@@ -93,14 +107,7 @@ class Course:
             raise PathError("a path needs at least one segment")
         total = 0.0
         for seg in segments:
-            if isinstance(seg, Straight):
-                if seg.length_m <= 0:
-                    raise PathError(f"straight length must be > 0, got {seg.length_m}")
-                total += seg.length_m
-            else:
-                if seg.radius_m <= 0 or seg.angle_rad == 0:
-                    raise PathError(f"arc needs radius > 0 and angle != 0, got {seg}")
-                total += seg.radius_m * abs(seg.angle_rad)
+            total += seg.length_m
         n = max(2, int(math.ceil(total / spacing_m)) + 1)
         s = np.linspace(0.0, total, n)
         xy = np.empty((n, 2))
@@ -110,7 +117,7 @@ class Course:
         s0 = 0.0
         assigned = np.zeros(n, dtype=bool)
         for i, seg in enumerate(segments):
-            length = seg.length_m if isinstance(seg, Straight) else seg.radius_m * abs(seg.angle_rad)
+            length = seg.length_m
             last = i == len(segments) - 1
             mask = (s >= s0) & ((s <= s0 + length) if last else (s < s0 + length)) & ~assigned
             u = s[mask] - s0
@@ -217,15 +224,15 @@ class Course:
         for i, length in enumerate(lengths):
             cut = (tangents[i - 1] if i > 0 else 0.0) + (tangents[i] if i < len(turns) else 0.0)
             if length - cut > 1e-9:
-                segments.append(Straight(float(length - cut)))
+                segments.append(Straight(length_m=float(length - cut)))
             if i < len(turns) and abs(turns[i]) > 1e-9:
-                segments.append(Arc(tangents[i] / math.tan(abs(turns[i]) / 2), turns[i]))
+                segments.append(Arc(radius_m=tangents[i] / math.tan(abs(turns[i]) / 2), angle_rad=turns[i]))
         return cls.from_segments(segments, (float(pts[0, 0]), float(pts[0, 1]), float(headings[0])), spacing_m)
 
     @classmethod
     def straight(cls, length_m: float, start: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Course:
         """A straight of ``length_m`` [m] from ``start``."""
-        return cls.from_segments([Straight(length_m)], start)
+        return cls.from_segments([Straight(length_m=length_m)], start)
 
     @classmethod
     def circle(
@@ -234,7 +241,7 @@ class Course:
     ) -> Course:
         """A circle of ``radius_m`` [m] starting tangent to ``start``, ``turns`` times round."""
         angle = 2.0 * math.pi * turns * (1.0 if left else -1.0)
-        return cls.from_segments([Arc(radius_m, angle)], start)
+        return cls.from_segments([Arc(radius_m=radius_m, angle_rad=angle)], start)
 
     # ------------------------------------------------------------------ queries
     @property

@@ -35,55 +35,51 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
+from tracksim.core.config import Boolean, Table, real
 from tracksim.core.plant import PlantState
 from tracksim_controllers.conventions import wrap_angle
 from tracksim_controllers.types import Observation
 
 
-@dataclass(frozen=True, slots=True, kw_only=True)
-class NavSensorConfig:
-    """Navigation-sensor parameters (their ranges are declared and checked by the scenario schema's [sensors]).
+class Sensors(Table):
+    """The navigation sensor (``tracksim.core.sensors.NavSensor``): GNSS/INS-like pose samples, gyro, encoders."""
 
-    Attributes:
-        rate_hz: Pose sample rate [Hz]; a control loop faster than this holds the last pose.
-        position_noise_m: σ of the x and y noise [m].
-        yaw_noise_rad: σ of the heading noise [rad].
-        yaw_rate_noise_radps: σ of the gyro noise [rad/s].
-        latency_s: Delay from sampling to delivery [s].
-        dropout_probability: Probability that a pose sample is lost [-].
-        track_speed_source: ``"measured"`` (encoders report the actual belt speeds) or ``"none"``.
-        track_speed_noise_mps: σ of the encoder noise [m/s].
-        noise: False makes every measurement exact (the paper's deterministic simulation).
-        position_error_sigma_m: Stationary σ of the Gauss–Markov position error per axis [m] (0: off).
-        position_error_correlation_s: Its correlation time τ [s].
-        heading_bias_sigma_rad: σ of the constant per-run heading bias [rad] (0: off).
-        heading_drift_sigma_rad: Stationary σ of the Gauss–Markov heading drift [rad] (0: off).
-        heading_drift_correlation_s: Its correlation time [s].
-        outage_rate_hz: Expected number of outages per second [1/s] (0: off).
-        outage_mean_duration_s: Mean outage length [s].
-    """
-
-    rate_hz: float = 50.0
-    position_noise_m: float = 0.01
-    yaw_noise_rad: float = math.radians(1.0)
-    yaw_rate_noise_radps: float = 0.0
-    latency_s: float = 0.0
-    dropout_probability: float = 0.0
+    rate_hz: real("(0, 1e4] Hz") = 50.0
+    """Pose sample rate [Hz]; a faster control loop holds the last pose."""
+    position_noise_m: real("[0, 100] m") = 0.01
+    """σ of the x and y noise [m]."""
+    yaw_noise_rad: real("[0, π] rad") = math.radians(1.0)
+    """σ of the heading noise [rad]."""
+    yaw_rate_noise_radps: real("[0, 10] rad/s") = 0.0
+    """σ of the gyro noise [rad/s]."""
+    latency_s: real("[0, 10] s") = 0.0
+    """Delay from sampling to delivery [s]."""
+    dropout_probability: real("[0, 1)") = 0.0
+    """Probability that a pose sample is lost [-]."""
     track_speed_source: Literal["measured", "none"] = "measured"
-    track_speed_noise_mps: float = 0.0
-    noise: bool = True
-    position_error_sigma_m: float = 0.0
-    position_error_correlation_s: float = 60.0
-    heading_bias_sigma_rad: float = 0.0
-    heading_drift_sigma_rad: float = 0.0
-    heading_drift_correlation_s: float = 120.0
-    outage_rate_hz: float = 0.0
-    outage_mean_duration_s: float = 1.0
+    """"measured" (encoders report the actual belt speeds) or "none"."""
+    track_speed_noise_mps: real("[0, 10] m/s") = 0.0
+    """σ of the encoder noise [m/s]."""
+    noise: Boolean = True
+    """false makes every measurement exact (the paper's deterministic simulation)."""
+    position_error_sigma_m: real("[0, 100] m") = 0.0
+    """Stationary σ of the Gauss–Markov position error per axis [m] (0: off)."""
+    position_error_correlation_s: real("(0, 1e5] s") = 60.0
+    """Correlation time τ of the position error [s]."""
+    heading_bias_sigma_rad: real("[0, π] rad") = 0.0
+    """σ of the constant per-run heading bias [rad] (0: off)."""
+    heading_drift_sigma_rad: real("[0, π] rad") = 0.0
+    """Stationary σ of the Gauss–Markov heading drift [rad] (0: off)."""
+    heading_drift_correlation_s: real("(0, 1e5] s") = 120.0
+    """Correlation time of the heading drift [s]."""
+    outage_rate_hz: real("[0, 100] Hz") = 0.0
+    """Expected number of GNSS outages per second [1/s] (0: off)."""
+    outage_mean_duration_s: real("(0, 1e4] s") = 1.0
+    """Mean outage length [s]."""
 
     @property
     def field_errors(self) -> bool:
@@ -100,7 +96,7 @@ class NavSensor:
         rng: Random generator of this run.
     """
 
-    def __init__(self, config: NavSensorConfig, rng: np.random.Generator) -> None:
+    def __init__(self, config: Sensors, rng: np.random.Generator) -> None:
         self.config = config
         self._rng = rng
         self._errors = _FieldErrors(config, rng.spawn(1)[0]) if config.field_errors else None
@@ -169,7 +165,7 @@ class NavSensor:
 class _FieldErrors:
     """The GNSS/INS field errors of the module docstring, advanced once per fix instant."""
 
-    def __init__(self, config: NavSensorConfig, rng: np.random.Generator) -> None:
+    def __init__(self, config: Sensors, rng: np.random.Generator) -> None:
         self._cfg = config
         self._rng = rng
         self.error = np.zeros(3)

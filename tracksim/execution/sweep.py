@@ -362,7 +362,7 @@ def region_boundaries_along(path: Any, terrain_spec: Any) -> np.ndarray:
     xy, s = path.points_xy, path.s_m
     found: list[float] = []
     for region in regions:
-        inside = region.region().mask(xy[:, 0], xy[:, 1]).astype(np.int8)
+        inside = region.mask(xy[:, 0], xy[:, 1]).astype(np.int8)
         changes = np.flatnonzero(np.diff(inside) != 0)
         found.extend(0.5 * (s[changes] + s[changes + 1]))
     return np.sort(np.asarray(found, dtype=float))

@@ -23,7 +23,8 @@ the speed law (the limit changes nothing).
 
 State: belt speeds (v_L, v_R) [m/s]. Input: commanded (v_L, v_R) [m/s]. Parameters: :class:`DriveParams`.
 
-Drive imperfections (:class:`DriveErrors`, off by default; field variability, not a property of the vehicle):
+Drive imperfections (:class:`DriveErrors`, a scenario's ``[plant.drive_errors]`` table, taken by
+:class:`TrackDrive` as it is; off by default; field variability, not a property of the vehicle):
 
 * **Belt-speed tracking error**: per track, the speed the drive settles at is (1 + g_i) times the command, g_i a
   first-order Gauss–Markov process (stationary σ ``gain_error_sigma``, correlation time ``gain_error_correlation_s``,
@@ -43,13 +44,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
+
+from tracksim.core.config import Table, real
+from tracksim_controllers.params import Within, check_parameters
 
 
 @dataclass(frozen=True)
 class DriveParams:
-    """Limits and lag of one track drive (both sides alike).
+    """Limits and lag of one track drive (both sides alike); part of the vehicle's parameters.
 
     Attributes:
         max_speed_mps: Belt speed limit [m/s].
@@ -59,34 +64,30 @@ class DriveParams:
         belt_mass_kg: Inertia of one belt and its drivetrain reflected to the belt, m_b [kg].
     """
 
-    max_speed_mps: float = 5.56
-    max_accel_mps2: float = 2.0
-    time_constant_s: float = 0.15
-    max_force_n: float = math.inf
-    belt_mass_kg: float = 150.0
+    max_speed_mps: Annotated[float, Within("(0, inf) m/s")] = 5.56
+    max_accel_mps2: Annotated[float, Within("(0, inf) m/s²")] = 2.0
+    time_constant_s: Annotated[float, Within("(0, inf) s")] = 0.15
+    max_force_n: Annotated[float, Within("(0, inf] N")] = math.inf
+    belt_mass_kg: Annotated[float, Within("(0, inf) kg")] = 150.0
 
     def __post_init__(self) -> None:
-        for name in ("max_speed_mps", "max_accel_mps2", "time_constant_s", "belt_mass_kg"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"DriveParams.{name} must be a finite number > 0, got {value!r}")
-        if not self.max_force_n > 0.0:
-            raise ValueError(f"DriveParams.max_force_n must be > 0 (inf: no limit), got {self.max_force_n!r}")
+        # built in code and from vehicle parameter files, not from a scenario table: check the declared ranges
+        check_parameters(self)
 
 
-@dataclass(frozen=True)
-class DriveErrors:
-    """Drive imperfections (module docstring); the defaults are off.
+class DriveErrors(Table):
+    """Drive imperfections of each track (``tracksim.physics.drive``): the belt speed is not exactly the commanded one.
 
-    Attributes:
-        gain_error_sigma: Stationary σ of the multiplicative belt-speed error g_i of each track [-].
-        gain_error_correlation_s: Correlation time of g_i [s].
-        dead_band_mps: Commands below this magnitude give zero belt speed [m/s].
+    Plausible for a hydraulic or electric track drive under speed control (reasoning in the module's docstring):
+    gain error σ 0.005–0.03 with a correlation time of seconds to a minute, dead band 0.02–0.1 m/s.
     """
 
-    gain_error_sigma: float = 0.0
-    gain_error_correlation_s: float = 20.0
-    dead_band_mps: float = 0.0
+    gain_error_sigma: real("[0, 0.5]") = 0.0
+    """Stationary σ of each track's multiplicative belt-speed error g_i (a Gauss–Markov process) [-]; 0 = off."""
+    gain_error_correlation_s: real("(0, 1e5] s") = 20.0
+    """Correlation time of g_i [s]."""
+    dead_band_mps: real("[0, 1] m/s") = 0.0
+    """Belt-speed commands below this magnitude give zero belt speed [m/s]; 0 = off."""
 
     @property
     def active(self) -> bool:

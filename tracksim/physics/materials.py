@@ -16,21 +16,32 @@ How the MuJoCo plant uses a material under a contact station (``tracksim/mujoco_
 
 Numbers and sources are in :data:`MATERIALS` (``source``) and ``models/themis/README.md``. The motion resistance
 values are calibrated (README step 13), within the literature ranges where those exist.
+
+**Adding a material is one entry in** :data:`MATERIALS`: the scenario schema's material names
+(:data:`MaterialName`) and its ``[materials.<name>]`` tables (:data:`Materials`) are generated from the registry, and
+the keys of such a table, with their ranges, from the :class:`Material` fields (:data:`MaterialChanges`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass
+from typing import Annotated, Any, Literal
 
+from pydantic import Field, create_model
+
+from tracksim.core.config import Table, attribute_docs
 from tracksim.physics.terramechanics import BekkerSoil
+from tracksim_controllers.params import Within, declared_types, interval_of
 
 
 @dataclass(frozen=True)
 class Material:
     """Mechanical properties of one terrain material (SI units); the valid range of each property is declared once,
-    in the scenario schema (``tracksim.scenario.schema.MaterialChanges``), and the registry is tested against it.
+    on its field, and is both the range of a scenario's change (:data:`MaterialChanges`) and what the registry is
+    tested against.
 
     Attributes:
         name: Registry name, e.g. ``"dry-sand"``.
@@ -45,11 +56,11 @@ class Material:
     """
 
     name: str
-    friction: float
-    motion_resistance: float
-    janosi_k_m: float
-    internal_friction_rad: float
-    cohesion_pa: float
+    friction: Annotated[float, Within("[0, 3]")]
+    motion_resistance: Annotated[float, Within("[0, 1]")]
+    janosi_k_m: Annotated[float, Within("[1e-5, 1] m")]
+    internal_friction_rad: Annotated[float, Within("[0, π/2] rad")]
+    cohesion_pa: Annotated[float, Within("[0, 1e6] Pa")]
     rgb: tuple[float, float, float] = (0.6, 0.6, 0.6)
     source: str = ""
     bekker: BekkerSoil | None = None
@@ -61,7 +72,7 @@ class Material:
 
     def replace(self, **changes: object) -> Material:
         """A copy with some fields changed, e.g. ``m.replace(friction=0.4)`` (a scenario's changes are checked by
-        the schema's ``[materials.<name>]``, ``tracksim.scenario.schema.MaterialChanges``)."""
+        its ``[materials.<name>]`` table, :data:`MaterialChanges`)."""
         return dataclasses.replace(self, **changes)
 
 
@@ -148,3 +159,29 @@ def material(name: str) -> Material:
         return MATERIALS[name]
     except KeyError:
         raise ValueError(f"unknown material {name!r}; valid names: {', '.join(MATERIALS)}") from None
+
+
+#: A material's name, as a scenario file writes it.
+MaterialName = Literal[tuple(MATERIALS)]  # type: ignore[valid-type]
+
+
+def _changes_table() -> type[Table]:
+    """The ``[materials.<name>]`` table: every :class:`Material` field with a declared range, optional."""
+    docs = attribute_docs(Material)
+    fields: dict[str, Any] = {
+        name: (annotation | None, Field(None, description=docs[name]))
+        for name, annotation in declared_types(Material).items() if interval_of(Material, name) is not None}
+    return create_model("MaterialChanges", __base__=Table, __module__=__name__, __doc__=(
+        "Properties of one material that the scenario changes (unset keys keep the registry's value)."), **fields)
+
+
+#: The keys of one ``[materials.<name>]`` table, generated from the :class:`Material` fields.
+MaterialChanges = _changes_table()
+
+#: The ``[materials]`` table: one optional :data:`MaterialChanges` per registry material, keyed by its name.
+Materials = create_model(
+    "Materials", __base__=Table, __module__=__name__,
+    __doc__="Changes to the materials of tracksim.physics.materials, by name.",
+    **{re.sub(r"\W", "_", name): (MaterialChanges | None, Field(None, alias=name, description=m.source or name))
+       for name, m in MATERIALS.items()})
+Materials.unknown_key = "unknown material"

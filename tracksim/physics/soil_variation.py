@@ -33,29 +33,39 @@ Randomness only from the generator handed in (one per terrain, from the scenario
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from pydantic import model_validator
+
+from tracksim.core.config import Table, real, rule_error
 
 FloatArray = npt.NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class SoilVariation:
-    """Random-field parameters of the soil (module docstring); CV 0 turns a parameter's variation off.
+class SoilVariation(Table):
+    """Spatially varying soil (``tracksim.physics.soil_variation``): lognormal random fields that multiply each
+    material's friction μ and motion resistance f_r, with a squared-exponential correlation of length ℓ.
 
-    Attributes:
-        friction_cv: Coefficient of variation of the friction factor [-].
-        resistance_cv: Coefficient of variation of the motion-resistance factor [-].
-        correlation_length_m: Correlation length ℓ of the fields [m] (ρ(ℓ) = 1/e).
-        cell_m: Grid spacing of the fields [m] (a few per ℓ resolve it).
+    Plausible (sources in ``tracksim.physics.soil_variation``): friction CV 0.03–0.10 (Phoon & Kulhawy 1999),
+    resistance CV 0.1–0.3, ℓ 2–20 m. Drawn once per scenario from the root seed: every run drives over the same patches.
     """
 
-    friction_cv: float = 0.0
-    resistance_cv: float = 0.0
-    correlation_length_m: float = 5.0
-    cell_m: float = 0.5
+    friction_cv: real("[0, 1]") = 0.0
+    """Coefficient of variation of the friction factor [-]; 0 = uniform."""
+    resistance_cv: real("[0, 1]") = 0.0
+    """Coefficient of variation of the motion-resistance factor [-]; 0 = uniform."""
+    correlation_length_m: real("[0.1, 1000] m") = 5.0
+    """Correlation length ℓ [m]: the fields' correlation is 1/e at distance ℓ."""
+    cell_m: real("[0.01, 500] m") = 0.5
+    """Grid spacing of the fields [m]; at most ℓ/2, so that ℓ is resolved."""
+
+    @model_validator(mode="after")
+    def _cell_resolves_the_correlation(self) -> SoilVariation:
+        if self.cell_m > 0.5 * self.correlation_length_m:
+            raise rule_error("cell_m", self.cell_m, f"must be ≤ correlation_length_m / 2 = "
+                                                    f"{0.5 * self.correlation_length_m:g} m")
+        return self
 
     @property
     def active(self) -> bool:

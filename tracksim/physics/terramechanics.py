@@ -55,10 +55,12 @@ import dataclasses
 import math
 import os
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Annotated
 
 import numpy as np
 import numpy.typing as npt
+
+from tracksim_controllers.params import Within, check_parameters
 
 try:
     from tracksim.physics import _terramechanics_kernel
@@ -66,7 +68,7 @@ except ImportError:          # not built (an install without a C compiler): the 
     _terramechanics_kernel = None
 
 if TYPE_CHECKING:
-    from tracksim.physics.terrain import Terrain
+    from tracksim.physics.terrain.grid import Terrain
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -94,18 +96,15 @@ class BekkerSoil:
         unload_au: Growth of the unloading–reloading stiffness with sinkage A_u [Pa/m²].
     """
 
-    n: float
-    k_c: float
-    k_phi: float
-    unload_k0: float = 0.0
-    unload_au: float = 5.03e8
+    n: Annotated[float, Within("[0.05, 3]")]
+    k_c: Annotated[float, Within("[-1e9, 1e9] Pa/m^(n−1)")]
+    k_phi: Annotated[float, Within("[0, 1e10] Pa/m^n")]
+    unload_k0: Annotated[float, Within("[0, 1e12] Pa/m")] = 0.0
+    unload_au: Annotated[float, Within("[0, 1e14] Pa/m²")] = 5.03e8
 
     def __post_init__(self) -> None:
-        checks = {"n": (self.n, 0.05, 3.0), "k_c": (self.k_c, -1e9, 1e9), "k_phi": (self.k_phi, 0.0, 1e10),
-                  "unload_k0": (self.unload_k0, 0.0, 1e12), "unload_au": (self.unload_au, 0.0, 1e14)}
-        for name, (value, lo, hi) in checks.items():
-            if not (math.isfinite(value) and lo <= value <= hi):
-                raise ValueError(f"BekkerSoil: {name}={value!r} outside [{lo}, {hi}]")
+        # constructed in code (the material registry, tests), not from a validated file: check the declared ranges
+        check_parameters(self)
         if self.unload_k0 == 0.0 and self.unload_au == 0.0:
             raise ValueError("BekkerSoil: unload_k0 and unload_au cannot both be 0 (no unloading stiffness)")
 
@@ -271,16 +270,6 @@ class SoilGrid:
     def depth_grid(self) -> FloatArray:
         """Current depth as an (nrow, ncol) array [m] (a view)."""
         return self.depth_m.reshape(self.shape)
-
-    def soft_at(self, x: npt.ArrayLike, y: npt.ArrayLike) -> npt.NDArray[np.bool_]:
-        """Whether the nearest vertex of each point is soft."""
-        return self._soft[self._nearest(np.asarray(x, dtype=float), np.asarray(y, dtype=float))]
-
-    def _nearest(self, x: FloatArray, y: FloatArray) -> npt.NDArray[np.intp]:
-        nrow, ncol = self.shape
-        col = np.clip(np.rint((x - self.origin_xy_m[0]) / self.cell_m[0]), 0, ncol - 1).astype(np.intp)
-        row = np.clip(np.rint((y - self.origin_xy_m[1]) / self.cell_m[1]), 0, nrow - 1).astype(np.intp)
-        return row * ncol + col
 
     def _offsets(self, half_length_m: float, half_width_m: float) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
         """(drow, dcol) of every vertex that can lie in a footprint or the strip just ahead of or behind it."""

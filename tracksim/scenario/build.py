@@ -1,8 +1,9 @@
 """Validated scenario data (:mod:`.schema`) → the objects of a run: course, terrain, plant, controllers, sensor.
 
-Nothing here validates: every value was checked once by the schema. A path shape, terrain feature or region shape
-builds its own object (its schema class's ``course()``, ``apply(terrain)`` or ``region()``), so adding one touches
-only :mod:`.schema`; terrain and plant kinds are built here.
+Nothing here validates: every value was checked once by the schema. The tables are the runtime's configuration
+objects: a path shape builds its course (``course()``), a terrain kind its terrain (``build()``, with its features'
+``apply`` and its regions' ``mask``), and the sensor, the drive errors and the soil variation are handed to
+``NavSensor``, ``TrackDrive`` and ``SoilField`` as they are; plant kinds are built here.
 """
 
 from __future__ import annotations
@@ -50,29 +51,6 @@ class ControllerSpec:
         import tracksim_controllers as controllers
 
         return controllers.make(self.name, self.preset, dict(self.overrides), gauge_m)
-
-
-def _terrain(spec: Any, rng: np.random.Generator, roughness_rng: np.random.Generator | None) -> Any:
-    from tracksim.physics import terrain as T
-
-    if spec.kind == "fractal":
-        ground = T.fractal(rng, half_size_m=spec.half_size_m, resolution=spec.resolution,
-                           amplitude_m=spec.amplitude_m, wavelength_m=spec.wavelength_m,
-                           roughness_beta=spec.roughness_beta, material=spec.material)
-    else:
-        ground = T.flat(spec.half_size_m, spec.resolution, spec.material)
-    if spec.roughness is not None:
-        if roughness_rng is None:
-            raise ValueError("terrain.roughness is set: build_terrain needs a roughness_rng")
-        ground = T.with_iso8608_roughness(ground, roughness_rng, spec.roughness.iso8608_class,
-                                          longest_wavelength_m=spec.roughness.longest_wavelength_m)
-    for feature in spec.features:
-        ground = feature.apply(ground)
-    # with regions and no material_resolution, painting the 1×1 map below takes the height grid's resolution
-    ground = T.uniform(ground, spec.material, spec.material_resolution)
-    if spec.regions:
-        ground = T.with_material_regions(ground, [region.region() for region in spec.regions])
-    return ground
 
 
 @dataclass(frozen=True)
@@ -126,17 +104,17 @@ class Scenario:
         """The terrain of a MuJoCo plant (``tracksim.physics.terrain.Terrain``), else None: fractal heights from
         ``rng``; ``[terrain.roughness]`` (if set) from ``roughness_rng``, added to the base surface before the
         features (which stay as designed)."""
-        return _terrain(self.spec.terrain, rng, roughness_rng) if self.spec.terrain is not None else None
+        return self.spec.terrain.build(rng, roughness_rng) if self.spec.terrain is not None else None
 
     def build_soil_field(self, terrain: Any, rng: np.random.Generator) -> Any:
         """The ``tracksim.physics.soil_variation.SoilField`` of ``[terrain.soil_variation]`` over ``terrain``
         (drawn from ``rng``), or None if the soil is uniform."""
         variation = self.spec.terrain.soil_variation if self.spec.terrain is not None else None
-        if variation is None or not (variation.friction_cv > 0.0 or variation.resistance_cv > 0.0):
+        if variation is None or not variation.active:
             return None
-        from tracksim.physics.soil_variation import SoilField, SoilVariation
+        from tracksim.physics.soil_variation import SoilField
 
-        return SoilField(SoilVariation(**variation.model_dump()), (terrain.half_size_x_m, terrain.half_size_y_m), rng)
+        return SoilField(variation, (terrain.half_size_x_m, terrain.half_size_y_m), rng)
 
     def build_plant(self, terrain: Any = None, soil: Any = None, rng: np.random.Generator | None = None) -> Any:
         """A fresh plant (``tracksim.core.plant.Plant``): for MuJoCo on the built ``terrain``, with the soil field
@@ -150,28 +128,19 @@ class Scenario:
 
             return KinematicPlant(y_left_m=plant.y_left_m, y_right_m=plant.y_right_m, x_c_m=plant.x_c_m,
                                   gauge_m=plant.gauge_m)
-        from tracksim.physics.drive import DriveErrors
         from tracksim.physics.mujoco_plant import MujocoPlant
-
-        drive_errors = DriveErrors(**plant.drive_errors.model_dump()) if plant.drive_errors is not None else None
 
         return MujocoPlant(terrain, vehicle=self.vehicle_params, timestep_s=plant.timestep_s,
                            layer_period_s=plant.layer_period_s, friction_override=plant.friction_override,
                            motion_resistance_override=plant.motion_resistance_override, materials=self.materials,
-                           soil=soil, drive_errors=drive_errors, rng=rng, deformable=plant.deformable,
+                           soil=soil, drive_errors=plant.drive_errors, rng=rng, deformable=plant.deformable,
                            soil_cell_m=plant.soil_cell_m, keep_ruts=plant.deformable and plant.ruts == "shared")
-
-    def sensor_config(self) -> Any:
-        """The ``tracksim.core.sensors.NavSensorConfig`` of ``[sensors]``."""
-        from tracksim.core.sensors import NavSensorConfig
-
-        return NavSensorConfig(**self.spec.sensors.model_dump())
 
     def build_sensor(self, rng: np.random.Generator) -> Any:
         """A fresh ``tracksim.core.sensors.NavSensor`` drawing its noise from ``rng``."""
         from tracksim.core.sensors import NavSensor
 
-        return NavSensor(self.sensor_config(), rng)
+        return NavSensor(self.spec.sensors, rng)
 
     def initial_pose(self, course: Any, rng: np.random.Generator | None = None) -> np.ndarray:
         """Start pose (x [m], y [m], yaw [rad]) on ``course``, perturbed with ``rng`` if jitter is set."""

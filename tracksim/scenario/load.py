@@ -18,6 +18,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from tracksim.core.path_shapes import WaypointsPath, check_waypoints
 from tracksim.scenario import schema
 from tracksim.scenario.build import ControllerSpec, Scenario
 
@@ -245,7 +246,7 @@ def _read_waypoint_csv(file: str, name: str, base_dir: FsPath) -> tuple[tuple[fl
                 points.append((x, y))
     except (OSError, UnicodeDecodeError) as exc:
         raise fail(f"cannot read {csv_path}: {exc}") from None
-    problem = schema.check_waypoints(points) if points else "a path needs at least two distinct points (got 0)"
+    problem = check_waypoints(points) if points else "a path needs at least two distinct points (got 0)"
     if problem:
         raise fail(problem)
     return tuple(points)
@@ -284,7 +285,7 @@ def load_scenario_data(data: dict[str, Any], file: str | FsPath) -> Scenario:
     spec = validate_data(data, file)
     base_dir = FsPath(file).parent
     waypoints = None
-    if isinstance(spec.path, schema.Waypoints):
+    if isinstance(spec.path, WaypointsPath):
         waypoints = spec.path.points if spec.path.points is not None else _read_waypoint_csv(file, spec.path.file,
                                                                                              base_dir)
     mujoco = spec.plant.kind == "mujoco"

@@ -22,7 +22,7 @@ from tracksim.core.kinematic import TABLE2_CONDITIONS, KinematicPlant
 from tracksim.core.metrics import summarize
 from tracksim.core.paths import Course, PathError
 from tracksim.core.seeding import run_rng, run_seeds
-from tracksim.core.sensors import NavSensor, NavSensorConfig
+from tracksim.core.sensors import NavSensor, Sensors
 from tracksim.core.sim import LoopConfig, run_closed_loop
 from tracksim.core.trajectory import RunResult
 
@@ -147,7 +147,7 @@ def run_cell(
     start = path.pose_at(0.0)
     for i, run_seed in enumerate(run_seeds(seed, runs)):
         ctrl = controllers.make(controller, "paper-sim", overrides)
-        sensor = NavSensor(NavSensorConfig(rate_hz=reconstruction.control_rate_hz, noise=noise),
+        sensor = NavSensor(Sensors(rate_hz=reconstruction.control_rate_hz, noise=noise),
                            run_rng(run_seed))
         results.append(run_closed_loop(
             KinematicPlant.for_condition(condition), ctrl, path, sensor, start, loop,

@@ -30,9 +30,13 @@ Everything is immutable: builders and primitives return new terrains, randomness
 Modules (everything public is re-exported here, so ``from tracksim.physics.terrain import ...`` names it):
 
 * :mod:`.grid`: :class:`Terrain` (the grid, its surface and material lookups) and the level base :func:`flat`.
-* :mod:`.roughness`: random heights, :func:`fractal` (fBm) and ISO 8608 roughness.
-* :mod:`.features`: shape features added to the heights (ramp, step, bump, ditch, level pad).
-* :mod:`.regions`: material regions (half-plane, rectangle, disc) painted onto the material map.
+* :mod:`.kinds`: the scenario's terrain kinds (flat, fractal), each building its base surface, and how a
+  ``[terrain]`` table becomes a terrain. A new terrain kind is one class there.
+* :mod:`.roughness`: random heights, :func:`fractal` (fBm) and ISO 8608 roughness (``[terrain.roughness]``).
+* :mod:`.features`: shape features added to the heights (ramp, step, bump, ditch, level pad), each a table with
+  ``apply(terrain)``. A new feature is one class there.
+* :mod:`.regions`: material regions (half-plane, rectangle, disc) painted onto the material map, each a table with
+  ``mask(x, y)``. A new region shape is one class there.
 * :mod:`.export`: MuJoCo hfield arrays and the Rerun triangle mesh.
 * :mod:`.presets`: the ready-made terrains of the shipped scenarios.
 """
@@ -45,14 +49,24 @@ from tracksim.physics.terrain.export import (
     material_rgb,
     terrain_mesh,
 )
-from tracksim.physics.terrain.features import with_bump, with_flat_pad, with_slope, with_step, with_trench
+from tracksim.physics.terrain.features import Bump, Feature, Pad, Slope, Step, TerrainFeature, Trench
 from tracksim.physics.terrain.grid import Terrain, flat
+from tracksim.physics.terrain.kinds import FlatTerrain, FractalTerrain, TerrainKind, TerrainTable
 from tracksim.physics.terrain.presets import rough_course, transition
-from tracksim.physics.terrain.regions import Disc, HalfPlane, Rectangle, Region, uniform, with_material_regions
+from tracksim.physics.terrain.regions import (
+    Disc,
+    HalfPlane,
+    Rectangle,
+    Region,
+    RegionShape,
+    uniform,
+    with_material_regions,
+)
 from tracksim.physics.terrain.roughness import (
     ISO8608_GD_N0_M3,
     ISO8608_N0_CPM,
     ISO8608_WAVINESS,
+    Roughness,
     fractal,
     iso8608_heights,
     with_iso8608_roughness,
@@ -61,11 +75,24 @@ from tracksim.physics.terrain.roughness import (
 __all__ = [
     "MATERIAL_COLORS_RGB",
     "material_rgb",
+    "Bump",
     "Disc",
+    "Feature",
+    "FlatTerrain",
+    "FractalTerrain",
     "HalfPlane",
+    "Pad",
     "Rectangle",
     "Region",
+    "RegionShape",
+    "Roughness",
+    "Slope",
+    "Step",
     "Terrain",
+    "TerrainFeature",
+    "TerrainKind",
+    "TerrainTable",
+    "Trench",
     "flat",
     "fractal",
     "hfield_arrays",
@@ -73,8 +100,6 @@ __all__ = [
     "terrain_mesh",
     "transition",
     "uniform",
-    "with_bump",
-    "with_flat_pad",
     "with_iso8608_roughness",
     "iso8608_heights",
     "ISO8608_GD_N0_M3",
@@ -83,7 +108,4 @@ __all__ = [
     "MIN_ELEVATION_M",
     "DEFAULT_BASE_THICKNESS_M",
     "with_material_regions",
-    "with_slope",
-    "with_step",
-    "with_trench",
 ]

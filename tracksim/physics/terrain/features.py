@@ -2,133 +2,159 @@
 
 Each feature is a closed-form height profile along a direction or around a centre, sampled at the grid vertices;
 the smooth ones use a C1 raised cosine so that the contact surface has no kink at their edges.
+
+Each feature is one table, a scenario's ``[[terrain.features]]`` entry, holding its keys and :meth:`apply`, which
+returns the terrain with the feature added: ``Slope(angle_rad=0.1, start_x_m=2.0).apply(terrain)``. **Adding a
+terrain feature is adding one** :class:`TerrainFeature` **subclass here**: the scenario schema's union
+(:data:`Feature`) collects every subclass, in the order they are defined.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
+from pydantic import model_validator
 
-from tracksim.physics.terrain.grid import Terrain, _along, _raised_cosine, _vertex_xy
+from tracksim.core.config import XY, Angle, Coordinate, Table, real, rule_error, tagged
+from tracksim.physics.terrain.grid import Height, Length, Terrain, _along, _raised_cosine, _vertex_xy
 
 
-def with_slope(
-    terrain: Terrain,
-    angle_rad: float,
-    start_x_m: float,
-    end_x_m: float | None = None,
-    direction_rad: float = 0.0,
-) -> Terrain:
-    """Add a ramp rising at ``angle_rad`` along ``direction_rad``.
+class TerrainFeature(Table):
+    """A ``[[terrain.features]]`` kind: a subclass declares its ``kind`` literal, its keys and :meth:`apply`."""
 
-    With s = x·cos(direction_rad) + y·sin(direction_rad) [m], the added height is 0 for s <= start_x_m,
+    def apply(self, terrain: Terrain) -> Terrain:
+        """``terrain`` with this feature added (a new terrain; the material map is kept)."""
+        raise NotImplementedError(f"terrain feature {self.kind!r} adds nothing")  # type: ignore[attr-defined]
+
+
+class Slope(TerrainFeature):
+    """A ramp rising at angle_rad along direction_rad from start_x_m (to a plateau at end_x_m).
+
+    With s = x·cos(direction_rad) + y·sin(direction_rad) [m], the added height is 0 for s ≤ start_x_m,
     tan(angle_rad)·(s − start_x_m) on the ramp and constant (a plateau) after s = end_x_m.
-
-    Args:
-        terrain: Terrain to add to.
-        angle_rad: Ramp angle [rad] in (−π/2, π/2); negative descends.
-        start_x_m: Start of the ramp along the direction [m].
-        end_x_m: End of the ramp along the direction [m] (> start_x_m), or None for a ramp to the edge.
-        direction_rad: Uphill direction [rad] from the world x axis (0: rising towards +x).
     """
-    s = _along(*_vertex_xy(terrain), direction_rad)
-    run = np.clip(s - start_x_m, 0.0, None if end_x_m is None else end_x_m - start_x_m)
-    return terrain.with_heights(terrain.heights_m + math.tan(angle_rad) * run)
+
+    kind: Literal["slope"] = "slope"
+    """Feature kind: a ramp."""
+    angle_rad: real("(-π/2, π/2) rad")
+    """Ramp angle [rad]; negative descends."""
+    start_x_m: Coordinate
+    """Start of the ramp along the direction [m]."""
+    end_x_m: Coordinate | None = None
+    """End of the ramp along the direction [m] (> start_x_m); unset = a ramp to the edge."""
+    direction_rad: Angle = 0.0
+    """Uphill direction from the world x axis [rad]."""
+
+    @model_validator(mode="after")
+    def _ends_after_start(self) -> Slope:
+        if self.end_x_m is not None and not self.end_x_m > self.start_x_m:
+            raise rule_error("end_x_m", self.end_x_m, f"must be > start_x_m = {self.start_x_m}")
+        return self
+
+    def apply(self, terrain: Terrain) -> Terrain:
+        s = _along(*_vertex_xy(terrain), self.direction_rad)
+        run = np.clip(s - self.start_x_m, 0.0, None if self.end_x_m is None else self.end_x_m - self.start_x_m)
+        return terrain.with_heights(terrain.heights_m + math.tan(self.angle_rad) * run)
 
 
-def with_step(
-    terrain: Terrain,
-    height_m: float,
-    x_m: float,
-    direction_rad: float = 0.0,
-    transition_m: float = 0.0,
-) -> Terrain:
-    """Add a step of ``height_m`` where s = x·cos(direction_rad) + y·sin(direction_rad) >= x_m.
+class Step(TerrainFeature):
+    """A step of height_m where the coordinate along direction_rad reaches x_m.
 
-    A heightfield cannot hold a vertical face: with ``transition_m`` = 0 the step rises across the one grid cell
-    containing x_m (slope height/cell), otherwise as a raised-cosine over [x_m − transition_m/2, x_m +
+    A heightfield cannot hold a vertical face: with transition_m = 0 the step rises across the one grid cell
+    containing x_m (slope height/cell), otherwise as a raised cosine over [x_m − transition_m/2, x_m +
     transition_m/2].
-
-    Args:
-        terrain: Terrain to add to.
-        height_m: Step height [m]; negative steps down.
-        x_m: Step position along the direction [m].
-        direction_rad: Direction [rad] from the world x axis in which the step is climbed.
-        transition_m: Width of a smooth transition [m] (>= 0).
     """
-    s = _along(*_vertex_xy(terrain), direction_rad)
-    if transition_m == 0.0:
-        profile = (s >= x_m).astype(np.float64)
-    else:
-        profile = 1.0 - _raised_cosine((s - (x_m - 0.5 * transition_m)) / transition_m)
-    return terrain.with_heights(terrain.heights_m + height_m * profile)
+
+    kind: Literal["step"] = "step"
+    """Feature kind: a step."""
+    height_m: Height
+    """Step height [m]; negative steps down."""
+    x_m: Coordinate
+    """Step position along the direction [m]."""
+    direction_rad: Angle = 0.0
+    """Direction in which the step is climbed, from the world x axis [rad]."""
+    transition_m: real("[0, 1e3] m") = 0.0
+    """Width of a raised-cosine transition [m]; 0 = across one grid cell."""
+
+    def apply(self, terrain: Terrain) -> Terrain:
+        s = _along(*_vertex_xy(terrain), self.direction_rad)
+        if self.transition_m == 0.0:
+            profile = (s >= self.x_m).astype(np.float64)
+        else:
+            profile = 1.0 - _raised_cosine((s - (self.x_m - 0.5 * self.transition_m)) / self.transition_m)
+        return terrain.with_heights(terrain.heights_m + self.height_m * profile)
 
 
-def with_bump(
-    terrain: Terrain,
-    height_m: float,
-    center_xy_m: tuple[float, float],
-    radius_m: float,
-) -> Terrain:
-    """Add a smooth round bump: height_m·(1 + cos(π r/radius_m))/2 for r < radius_m (C1, zero slope at the rim).
+class Bump(TerrainFeature):
+    """A smooth round bump (raised cosine, zero slope at the rim): height_m·(1 + cos(π r/radius_m))/2 for
+    r < radius_m."""
 
-    Args:
-        terrain: Terrain to add to.
-        height_m: Bump height [m]; negative makes a dip.
-        center_xy_m: Bump centre (x, y) [m].
-        radius_m: Footprint radius [m] (> 0).
+    kind: Literal["bump"] = "bump"
+    """Feature kind: a bump."""
+    height_m: Height
+    """Bump height [m]; negative makes a dip."""
+    center_xy_m: XY
+    """Bump centre (x, y) [m]."""
+    radius_m: Length
+    """Footprint radius [m]."""
+
+    def apply(self, terrain: Terrain) -> Terrain:
+        cx, cy = self.center_xy_m
+        x, y = _vertex_xy(terrain)
+        return terrain.with_heights(
+            terrain.heights_m + self.height_m * _raised_cosine(np.hypot(x - cx, y - cy) / self.radius_m))
+
+
+class Trench(TerrainFeature):
+    """A straight ditch with a raised-cosine cross-section, crossed when driving along direction_rad: the added
+    height is −depth_m·(1 + cos(2π (s − x_m)/width_m))/2 for |s − x_m| < width_m/2."""
+
+    kind: Literal["trench"] = "trench"
+    """Feature kind: a ditch."""
+    depth_m: real("[0, 100] m")
+    """Depth at the centre line [m]."""
+    x_m: Coordinate
+    """Centre line position along the direction [m]."""
+    width_m: Length
+    """Full width at the top [m]."""
+    direction_rad: Angle = 0.0
+    """Crossing direction from the world x axis [rad]."""
+
+    def apply(self, terrain: Terrain) -> Terrain:
+        s = _along(*_vertex_xy(terrain), self.direction_rad)
+        return terrain.with_heights(
+            terrain.heights_m - self.depth_m * _raised_cosine(np.abs(s - self.x_m) / (0.5 * self.width_m)))
+
+
+class Pad(TerrainFeature):
+    """A level disc (e.g. the start area), blending back to the terrain over a ring of width blend_m.
+
+    Heights inside radius_m become height_m; between radius_m and radius_m + blend_m they move from height_m to the
+    original heights along a raised cosine. Unlike the other features this replaces heights.
     """
-    cx, cy = center_xy_m
-    x, y = _vertex_xy(terrain)
-    return terrain.with_heights(terrain.heights_m + height_m * _raised_cosine(np.hypot(x - cx, y - cy) / radius_m))
+
+    kind: Literal["pad"] = "pad"
+    """Feature kind: a level pad."""
+    center_xy_m: XY
+    """Pad centre (x, y) [m]."""
+    radius_m: Length
+    """Radius of the level disc [m]."""
+    blend_m: real("[0, 1e3] m") = 1.0
+    """Width of the ring over which the pad blends into the terrain [m]."""
+    height_m: Height | None = None
+    """Pad height [m]; unset = the terrain height at the centre."""
+
+    def apply(self, terrain: Terrain) -> Terrain:
+        cx, cy = self.center_xy_m
+        level = float(terrain.height_at(cx, cy)) if self.height_m is None else self.height_m
+        x, y = _vertex_xy(terrain)
+        r = np.hypot(x - cx, y - cy)
+        weight = ((r <= self.radius_m).astype(np.float64) if self.blend_m == 0.0
+                  else _raised_cosine((r - self.radius_m) / self.blend_m))
+        return terrain.with_heights(weight * level + (1.0 - weight) * terrain.heights_m)
 
 
-def with_trench(
-    terrain: Terrain,
-    depth_m: float,
-    x_m: float,
-    width_m: float,
-    direction_rad: float = 0.0,
-) -> Terrain:
-    """Cut a straight ditch with a raised-cosine cross-section, perpendicular to ``direction_rad``.
-
-    The added height is −depth_m·(1 + cos(2π (s − x_m)/width_m))/2 for |s − x_m| < width_m/2, with
-    s = x·cos(direction_rad) + y·sin(direction_rad): a vehicle driving along ``direction_rad`` crosses it.
-
-    Args:
-        terrain: Terrain to add to.
-        depth_m: Depth at the centre line [m] (>= 0).
-        x_m: Centre line position along the direction [m].
-        width_m: Full width at the top [m] (> 0).
-        direction_rad: Crossing direction [rad] from the world x axis.
-    """
-    s = _along(*_vertex_xy(terrain), direction_rad)
-    return terrain.with_heights(terrain.heights_m - depth_m * _raised_cosine(np.abs(s - x_m) / (0.5 * width_m)))
-
-
-def with_flat_pad(
-    terrain: Terrain,
-    center_xy_m: tuple[float, float],
-    radius_m: float,
-    blend_m: float = 1.0,
-    height_m: float | None = None,
-) -> Terrain:
-    """Level a disc (e.g. a start area), blending back to the terrain over a ring of width ``blend_m``.
-
-    Heights inside ``radius_m`` become ``height_m``; between radius_m and radius_m + blend_m they move from
-    ``height_m`` to the original heights along a raised cosine. Unlike the other primitives this replaces heights.
-
-    Args:
-        terrain: Terrain to edit.
-        center_xy_m: Pad centre (x, y) [m].
-        radius_m: Radius of the level part [m] (> 0).
-        blend_m: Width of the blend ring [m] (>= 0).
-        height_m: Pad height [m]; None uses the terrain height at the centre.
-    """
-    cx, cy = center_xy_m
-    level = float(terrain.height_at(cx, cy)) if height_m is None else height_m
-    x, y = _vertex_xy(terrain)
-    r = np.hypot(x - cx, y - cy)
-    weight = (r <= radius_m).astype(np.float64) if blend_m == 0.0 else _raised_cosine((r - radius_m) / blend_m)
-    return terrain.with_heights(weight * level + (1.0 - weight) * terrain.heights_m)
+#: A ``[[terrain.features]]`` entry: one of the features above, chosen by its ``kind`` key.
+Feature = tagged(*TerrainFeature.__subclasses__(), selector="kind")

@@ -17,10 +17,17 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from tracksim.core.config import real
+
 FloatArray = npt.NDArray[np.float64]
 ArrayLike = npt.ArrayLike
 
 _MATERIAL_DTYPE = np.int16
+
+#: A terrain length: an extent, a radius, a width [m].
+Length = real("(0, 1e4] m")
+#: A terrain height or height change [m].
+Height = real("[-100, 100] m")
 
 # ---------------------------------------------------------------------------------------------------------------
 # Per-axis arguments (values are validated once, by the scenario schema; these only convert)

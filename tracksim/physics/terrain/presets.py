@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from tracksim.physics.terrain.features import with_flat_pad
+from tracksim.physics.terrain.features import Pad
 from tracksim.physics.terrain.grid import Terrain, _pair, flat
 from tracksim.physics.terrain.regions import HalfPlane, uniform, with_material_regions
 from tracksim.physics.terrain.roughness import fractal
@@ -37,7 +37,7 @@ def transition(
     """
     half_x, _ = _pair(half_size_m)
     ground = uniform(flat(half_size_m, resolution, before), before, (_cells_for(2 * half_x, material_cell_m), 1))
-    return with_material_regions(ground, [HalfPlane(after, point_xy_m=(x0_m, 0.0))])
+    return with_material_regions(ground, [HalfPlane(material=after, point_xy_m=(x0_m, 0.0))])
 
 
 def rough_course(
@@ -68,5 +68,5 @@ def rough_course(
     ground = fractal(rng, half_size_m=half_size_m, resolution=resolution, amplitude_m=amplitude_m,
                      wavelength_m=wavelength_m, roughness_beta=roughness_beta, material=material)
     if start_pad_radius_m > 0:
-        ground = with_flat_pad(ground, center_xy_m=start_xy_m, radius_m=start_pad_radius_m, blend_m=2.0)
+        ground = Pad(center_xy_m=start_xy_m, radius_m=start_pad_radius_m, blend_m=2.0).apply(ground)
     return uniform(ground, material)

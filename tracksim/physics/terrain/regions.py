@@ -3,74 +3,98 @@
 Regions are rasterised at the centres of the cell-centred material grid, in order (later regions win), so a region
 boundary is resolved to half a material cell; the paper's §6 open question, transitions between terrain types, is
 built from them (:func:`tracksim.physics.terrain.transition`).
+
+Each shape is one table, a scenario's ``[[terrain.regions]]`` entry, holding its keys and its ``mask(x, y)``.
+**Adding a region shape is adding one** :class:`RegionShape` **subclass here**: the scenario schema's union
+(:data:`Region`) collects every subclass, in the order they are defined.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Iterable
-from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
+from pydantic import model_validator
 
-from tracksim.physics.terrain.grid import _MATERIAL_DTYPE, FloatArray, Terrain, _along, _counts
+from tracksim.core.config import XY, Angle, Table, rule_error, tagged
+from tracksim.physics.materials import MaterialName
+from tracksim.physics.terrain.grid import _MATERIAL_DTYPE, FloatArray, Length, Terrain, _along, _counts
 
 
-@dataclass(frozen=True)
-class HalfPlane:
-    """Material where (p − point_xy_m)·(cos direction_rad, sin direction_rad) >= 0 (boundary included).
+class RegionShape(Table):
+    """A ``[[terrain.regions]]`` shape: a subclass declares its ``shape`` literal, its keys (``material`` and the
+    geometry) and :meth:`mask`."""
 
-    Attributes:
-        material: Material name.
-        point_xy_m: A point (x, y) [m] on the boundary line.
-        direction_rad: Direction [rad] from the world x axis pointing into the region.
-    """
+    material: MaterialName
+    """Material painted in the region."""
 
-    material: str
-    point_xy_m: tuple[float, float] = (0.0, 0.0)
-    direction_rad: float = 0.0
+    def mask(self, x: FloatArray, y: FloatArray) -> npt.NDArray[np.bool_]:
+        """Whether points (x, y) [m] are inside (boundary included)."""
+        raise NotImplementedError(f"region shape {self.shape!r} has no mask")  # type: ignore[attr-defined]
+
+
+class HalfPlane(RegionShape):
+    """Material on the side of a line: (p − point_xy_m)·(cos direction_rad, sin direction_rad) ≥ 0."""
+
+    shape: Literal["half_plane"] = "half_plane"
+    """Region shape: a half plane."""
+    point_xy_m: XY
+    """A point (x, y) on the boundary line [m]."""
+    direction_rad: Angle = 0.0
+    """Direction pointing into the region, from the world x axis [rad] (0: the side towards +x)."""
 
     @classmethod
     def x_at_least(cls, x_m: float, material: str) -> HalfPlane:
         """The region x >= x_m [m]."""
-        return cls(material, (x_m, 0.0), 0.0)
+        return cls(material=material, point_xy_m=(x_m, 0.0))
 
     def mask(self, x: FloatArray, y: FloatArray) -> npt.NDArray[np.bool_]:
-        """Whether points (x, y) [m] are inside."""
         px, py = self.point_xy_m
         return _along(x - px, y - py, self.direction_rad) >= 0.0
 
 
-@dataclass(frozen=True)
-class Rectangle:
-    """Material in the axis-aligned rectangle min_xy_m <= (x, y) <= max_xy_m [m] (boundary included)."""
+class Rectangle(RegionShape):
+    """Material in the axis-aligned rectangle min_xy_m ≤ (x, y) ≤ max_xy_m."""
 
-    material: str
-    min_xy_m: tuple[float, float]
-    max_xy_m: tuple[float, float]
+    shape: Literal["rectangle"] = "rectangle"
+    """Region shape: an axis-aligned rectangle."""
+    min_xy_m: XY
+    """Lower corner (x, y) [m]."""
+    max_xy_m: XY
+    """Upper corner (x, y) [m], > min_xy_m on both axes."""
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Rectangle:
+        if not (self.max_xy_m[0] > self.min_xy_m[0] and self.max_xy_m[1] > self.min_xy_m[1]):
+            raise rule_error("max_xy_m", list(self.max_xy_m),
+                             f"must be > min_xy_m = {list(self.min_xy_m)} on both axes")
+        return self
 
     def mask(self, x: FloatArray, y: FloatArray) -> npt.NDArray[np.bool_]:
-        """Whether points (x, y) [m] are inside."""
         (x0, y0), (x1, y1) = self.min_xy_m, self.max_xy_m
         return (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
 
 
-@dataclass(frozen=True)
-class Disc:
-    """Material within ``radius_m`` [m] of ``center_xy_m`` [m] (boundary included)."""
+class Disc(RegionShape):
+    """Material within radius_m of center_xy_m."""
 
-    material: str
-    center_xy_m: tuple[float, float]
-    radius_m: float
+    shape: Literal["disc"] = "disc"
+    """Region shape: a disc."""
+    center_xy_m: XY
+    """Centre (x, y) [m]."""
+    radius_m: Length
+    """Radius [m]."""
 
     def mask(self, x: FloatArray, y: FloatArray) -> npt.NDArray[np.bool_]:
-        """Whether points (x, y) [m] are inside."""
         cx, cy = self.center_xy_m
         return np.hypot(x - cx, y - cy) <= self.radius_m
 
 
-Region = HalfPlane | Rectangle | Disc
+#: A ``[[terrain.regions]]`` entry: one of the shapes above, chosen by its ``shape`` key.
+Region = tagged(*RegionShape.__subclasses__(), selector="shape")
 
 
 def _resample_materials(
@@ -106,23 +130,21 @@ def uniform(terrain: Terrain, material: str, material_resolution: int | tuple[in
 
 def with_material_regions(
     terrain: Terrain,
-    regions: Iterable[Region],
+    regions: Iterable[RegionShape],
     material_resolution: int | tuple[int, int] | None = None,
 ) -> Terrain:
     """Paint regions onto the material map, in order (later regions win where they overlap).
 
     Args:
         terrain: Terrain to paint on (heights kept).
-        regions: :class:`HalfPlane`, :class:`Rectangle` or :class:`Disc` objects.
+        regions: :class:`RegionShape` tables (:class:`HalfPlane`, :class:`Rectangle`, :class:`Disc`, …).
         material_resolution: Material cells per axis, an int or (n_x, n_y); None keeps the current grid, or takes
             the height grid's (ncol, nrow) if the current one is 1×1. A region boundary is placed to within half a
             material cell (cells are painted by their centres).
     """
     index, xx, yy = _resample_materials(terrain, material_resolution)
     names = list(terrain.material_names)
-    for i, region in enumerate(regions):
-        if not isinstance(region, Region):
-            raise ValueError(f"regions[{i}]: {region!r} is not a HalfPlane, Rectangle or Disc")
+    for region in regions:
         if region.material not in names:
             names.append(region.material)
         index = np.where(region.mask(xx, yy), names.index(region.material), index)

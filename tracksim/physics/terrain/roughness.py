@@ -3,15 +3,18 @@
 
 :func:`fractal` is fractional Brownian motion with a dominant wavelength (the paper's "uneven terrain consisting of
 mostly sand", Tisland et al. 2022, §3.2, Fig. 4); :func:`iso8608_heights` adds vehicle-scale roughness with the
-displacement spectrum of ISO 8608:2016 (road-roughness classes A–H).
+displacement spectrum of ISO 8608:2016 (road-roughness classes A–H); :class:`Roughness` is a scenario's
+``[terrain.roughness]`` table, which adds it.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
 
+from tracksim.core.config import Table, real
 from tracksim.physics.terrain.grid import _MATERIAL_DTYPE, FloatArray, Terrain, _counts, _pair
 
 
@@ -143,3 +146,23 @@ def with_iso8608_roughness(
     added = iso8608_heights(rng, terrain.shape, (dx, dy), ISO8608_GD_N0_M3[roughness_class],
                             longest_wavelength_m=longest_wavelength_m)
     return terrain.with_heights(terrain.heights_m + added)
+
+
+class Roughness(Table):
+    """Vehicle-scale roughness of ISO 8608 class A–H added to the base surface
+    (``tracksim.physics.terrain.with_iso8608_roughness``), before the features: a levelled start pad stays level.
+
+    ISO 8608 classifies road profiles by G_d(n0), the displacement PSD at n0 = 0.1 cycles/m (class A 16·10⁻⁶ m³,
+    ×4 per class). Off-road ground sits in its upper classes: D–E for a levelled sand test area, F–G for driven-over,
+    uneven sand, H for rough tracks (reasoning; ISO 8608 itself covers roads).
+    """
+
+    iso8608_class: Literal["A", "B", "C", "D", "E", "F", "G", "H"]
+    """ISO 8608 roughness class."""
+    longest_wavelength_m: real("(0, 1e3] m") = 5.0
+    """Longest wavelength kept [m]: longer ones are the course's shape (the fBm base), not vehicle-scale roughness."""
+
+    def apply(self, terrain: Terrain, rng: np.random.Generator) -> Terrain:
+        """``terrain`` with this roughness added, drawn from ``rng``."""
+        return with_iso8608_roughness(terrain, rng, self.iso8608_class,
+                                      longest_wavelength_m=self.longest_wavelength_m)
