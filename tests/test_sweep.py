@@ -111,6 +111,7 @@ ranges = { "sensors.position_noise_m" = [0.0, 0.05], "initial.offset_m" = [-1.0,
     ('"plant.y_left_mm" = [1.0]', "sweep.toml: plant.y_left_mm: 1.0 — unknown key"),
     ('"plant.y_left_m" = [-500.0]', "sweep.toml: plant.y_left_m: -500.0 — must be in [-100, 100] m"),
     ('"plant.y_left_m" = 1.0', "sweep.toml: axes.plant.y_left_m: 1.0 — must be a non-empty array"),
+    ('"plant.y_left_m" = []', "sweep.toml: axes.plant.y_left_m: [] — must be a non-empty array of values"),
     ('"controllers.adrc.k2" = [1.0]', "controller 'adrc' is not configured in the base scenario"),
 ])
 def test_bad_input_is_one_line_naming_the_sweep_file_exit_2_before_anything_runs(
@@ -121,6 +122,70 @@ def test_bad_input_is_one_line_naming_the_sweep_file_exit_2_before_anything_runs
     message = capsys.readouterr().err.strip()
     assert expected in message and "\n" not in message and message.startswith(str(file))
     assert not out.exists()
+
+
+_AXIS = '[axes]\n"plant.y_left_m" = [1.0]\n'
+_RANGES = 'ranges = { "initial.offset_m" = [0.0, 1.0] }\n'
+
+
+@pytest.mark.parametrize(("text", "expected"), [
+    ('seeds = 2\nbasis = 1\n', "basis: 1 — unknown key; valid keys: base, controllers, seeds, vary_terrain, "
+                                "max_time_s, set, axes, zip, sample, report"),
+    ("seeds = 0\n", "seeds: 0 — must be in [1, 1000]"),
+    ("seeds = 1001\n", "seeds: 1001 — must be in [1, 1000]"),
+    ("seeds = true\n", "seeds: true — not an integer"),
+    ("seeds = 1.5\n", "seeds: 1.5 — not an integer"),
+    ("vary_terrain = 1\n", "vary_terrain: 1 — must be true or false"),
+    ("max_time_s = -1.0\n", "max_time_s: -1.0 — must be in (0, inf) s"),
+    ("max_time_s = inf\n", "max_time_s: inf — must be finite"),
+    ('max_time_s = "60"\n', 'max_time_s: "60" — not a number'),
+    ("controllers = []\n", "controllers: [] — must have at least 1 item(s), not 0"),
+    ('controllers = ["morin", "morin"]\n', 'controllers: ["morin", "morin"] — names a controller twice'),
+    ('controllers = "morin"\n', 'controllers: "morin" — must be an array'),
+    ('controllers = ["pp"]\n', 'controllers: "pp" — not configured in this scenario'),
+    ("set = 3\n", "set: 3 — must be a table"),
+    ("axes = [1]\n", "axes: [1] — must be a table"),
+    ('[zip]\n"plant.y_left_m" = [1.0, 1.2]\n"plant.y_right_m" = [-1.0]\n',
+     "zip: {plant.y_left_m = 2, plant.y_right_m = 1} — zipped arrays must have equal lengths"),
+    ('[zip.icr]\n"plant.y_left_m" = 1.0\n', "zip.icr.plant.y_left_m: 1.0 — must be a non-empty array of values"),
+    ('[sample]\nkind = "sobol"\nn = 2\n' + _RANGES, 'sample.kind: "sobol" — must be one of lhs, random'),
+    ("[sample]\n" + _RANGES, "sample.n: required key is missing"),
+    ("[sample]\nn = 0\n" + _RANGES, "sample.n: 0 — must be in [1, 10000]"),
+    ("[sample]\nn = 3\nseed = -1\n" + _RANGES, "sample.seed: -1 — must be in [0, 2^63)"),
+    ("[sample]\nn = 3\nextra = 1\n" + _RANGES, "sample.extra: 1 — unknown key; valid keys: kind, n, seed, ranges"),
+    ('[sample]\nn = 3\nranges = { "initial.offset_m" = [1.0, 0.0] }\n',
+     "sample.ranges.initial.offset_m: [1.0, 0.0] — must be [low, high] with low < high"),
+    ('[sample]\nn = 3\nranges = { "initial.offset_m" = [0.0, 1.0, 2.0] }\n',
+     "sample.ranges.initial.offset_m: [0.0, 1.0, 2.0] — must be [low, high] with low < high"),
+    ("[sample]\nn = 3\nranges = {}\n", "sample.ranges: {} — must have at least 1 item(s), not 0"),
+    (_AXIS + '[report]\nmetric = "speed"\n', 'report.metric: "speed" — must be one of cross_track_mrms_m, '),
+    (_AXIS + '[report]\naxes = ["seed"]\n', 'report.axes: ["seed"] — must be one or two of the sweep\'s axes: '
+                                             "plant.y_left_m"),
+    (_AXIS + '[report]\naxes = ["a", "b", "c"]\n', 'report.axes: ["a", "b", "c"] — must have at most 2 item(s)'),
+    (_AXIS + '[report]\nbaseline = "adrc"\n', 'report.baseline: "adrc" — must be one of morin, hbz'),
+    (_AXIS + '[report]\ncolour = "red"\n', 'report.colour: "red" — unknown key; valid keys: metric, axes, baseline'),
+])
+def test_every_bad_key_of_a_sweep_file_is_one_line_with_key_and_value(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, expected: str) -> None:
+    file = _files(tmp_path, f'base = "base.toml"\n{text}')
+    out = tmp_path / "out"
+    assert cli_main(["sweep", str(file), "--out", str(out)]) == 2
+    message = capsys.readouterr().err.strip()
+    assert message.startswith(f"{file}: {expected}") and "\n" not in message, message
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(("text", "expected"), [
+    ("seeds = 1\n", "base: required key is missing"),
+    ('base = ""\n', 'base: "" — must not be empty'),
+    ("base = 3\n", "base: 3 — must be a string"),
+    ('base = "nope.toml"\n', 'base: "nope.toml" — no such scenario file'),
+])
+def test_a_missing_or_bad_base_is_one_line(tmp_path: Path, text: str, expected: str) -> None:
+    file = _files(tmp_path, text)
+    with pytest.raises(ScenarioError) as error:
+        load_sweep(file)
+    assert str(error.value).startswith(f"{file}: {expected}")
 
 
 def test_with_overrides_reports_the_source_and_leaves_the_scenario_alone(tmp_path: Path) -> None:

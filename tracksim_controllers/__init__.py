@@ -39,8 +39,8 @@ class Builtin:
 
     Attributes:
         controller: The class, constructed as ``controller(params, gauge_m=...)``.
-        params: Its frozen parameter dataclass; the fields' defaults are the ``paper-sim`` preset and declare the
-            ranges (:mod:`.params`).
+        params: Its frozen parameter dataclass; the fields' defaults are the ``paper-sim`` preset, their types
+            declare the ranges (:mod:`.params`).
         presets: For each other preset (``paper-real``), the flat values it changes from the defaults.
     """
 
@@ -73,8 +73,9 @@ def parameter_names(name: str) -> list[str]:
 
 
 def parameter_fields(name: str) -> list[tuple[str, dataclasses.Field]]:
-    """(flat key, dataclass field) of each parameter of controller ``name``; the field's metadata declares its range
-    or choices (:mod:`.params`), the parameter dataclass's docstring its meaning.
+    """(flat key, dataclass field) of each parameter of controller ``name``; the field's type declares its range or
+    choices (``Annotated[float, Within(...)]``, ``Literal[...]``, :mod:`.params`), the parameter dataclass's docstring
+    its meaning.
 
     Raises:
         InvalidParameter: for an unknown controller name.

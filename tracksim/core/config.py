@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import inspect
 import re
+import typing
 from typing import Annotated, Any, ClassVar, Union
 
 from pydantic import AllowInfNan, BaseModel, ConfigDict, Discriminator, Strict, Tag, model_validator
@@ -80,7 +81,9 @@ class Table(BaseModel):
             valid = [f.alias or name for name, f in cls.model_fields.items()]
             for key, value in data.items():
                 if key not in valid:
-                    selector = next((n for n in ("kind", "shape") if n in cls.model_fields), None)
+                    # the key that selects this table in a union: a kind/shape with one literal value
+                    selector = next((n for n in ("kind", "shape") if n in cls.model_fields
+                                     and len(typing.get_args(cls.model_fields[n].annotation)) == 1), None)
                     where = f' (not used by {selector} = "{cls.model_fields[selector].default}")' if selector else ""
                     raise rule_error(key, value, f"{cls.unknown_key}{where}; valid keys: {', '.join(valid)}")
         return data

@@ -60,11 +60,14 @@ import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path as FsPath
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
+from pydantic import BeforeValidator, Field, ValidationError, model_validator
+from pydantic_core import PydanticCustomError
 
 from tracksim.core import seeding
+from tracksim.core.config import Boolean, Table, Text, integer, real, rule_error
 from tracksim.execution.runner import RunTask, git_hash, run_task, scenario_world
 from tracksim.execution.sweep_results import RUN_METRICS, metric_names
 from tracksim.scenario import (
@@ -75,16 +78,12 @@ from tracksim.scenario import (
     with_controllers,
     with_overrides,
 )
-from tracksim.scenario.load import read_toml
+from tracksim.scenario.load import read_toml, validation_error
 
-__all__ = ["Cell", "Sweep", "SweepTask", "load_sweep", "run_sweep", "run_sweep_task", "with_overrides",
+__all__ = ["Cell", "Sweep", "SweepFile", "SweepTask", "load_sweep", "run_sweep", "run_sweep_task", "with_overrides",
            "RUN_METRICS", "MAX_CELLS"]
 
-_SWEEP_KEYS = ("base", "controllers", "seeds", "vary_terrain", "max_time_s", "set", "axes", "zip", "sample",
-               "report")
 _MISSING_VALUE: Any = ScenarioError("", "").value  # the loader's "no value to show"
-_SAMPLE_KEYS = ("kind", "n", "seed", "ranges")
-_REPORT_KEYS = ("metric", "axes", "baseline")
 SAMPLE_KINDS = ("lhs", "random")
 #: Most cells × controllers × seeds in one sweep (one record file each).
 MAX_RUNS_PER_SWEEP = 100_000
@@ -92,13 +91,6 @@ MAX_CELLS = 10_000
 MAX_SEEDS = 1000
 #: A run has recovered from a transition once |y_e| stays within this [m].
 RECOVERY_TOLERANCE_M = 0.1
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# Overrides by dotted key
-# ---------------------------------------------------------------------------------------------------------------
-
-# The one implementation lives with the loader; sweeps use it (and re-export it for their callers).
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -120,13 +112,105 @@ class Cell:
         return f"c{self.index:04d}"
 
 
-@dataclass(frozen=True)
-class Report:
-    """What the sweep's plots show: ``metric`` over two ``axes``, other controllers against ``baseline``."""
+def _value_list(value: Any) -> Any:
+    if not isinstance(value, list) or not value:
+        raise rule_error("", value, "must be a non-empty array of values")
+    return value
 
-    metric: str = "cross_track_mrms_m"
-    axes: tuple[str, ...] = ()
-    baseline: str | None = None
+
+def _bounds(value: Any) -> Any:
+    ok = (isinstance(value, list | tuple) and len(value) == 2
+          and all(isinstance(b, int | float) and not isinstance(b, bool) and math.isfinite(b) for b in value)
+          and value[0] < value[1])
+    if not ok:
+        raise rule_error("", value, "must be [low, high] with low < high")
+    return value
+
+
+#: The values of one axis: a non-empty array (each value is checked by the scenario schema, cell by cell).
+ValueList = Annotated[list[Any], BeforeValidator(_value_list)]
+#: A sampled range [low, high] of one key.
+Bounds = Annotated[tuple[float, float], BeforeValidator(_bounds)]
+#: A dotted scenario key ("terrain.amplitude_m", "controllers.*.k2").
+DottedKey = Annotated[str, Field(min_length=1)]
+
+
+class Sample(Table):
+    """The ``[sample]`` axis: n points over the ranges of some keys, a Latin hypercube (McKay 1979) or uniform."""
+
+    kind: Literal[SAMPLE_KINDS] = "lhs"  # type: ignore[valid-type]
+    """"lhs": one point in each of n equal strata per key, strata paired at random; "random": uniform points."""
+    n: integer(f"[1, {MAX_CELLS}]")
+    """Number of points [-]."""
+    seed: integer("[0, 2^63)") = 0
+    """Seed of the points (numpy default_rng)."""
+    ranges: Annotated[dict[DottedKey, Bounds], Field(min_length=1)]
+    """{"dotted.key" = [low, high], …}."""
+
+
+class Report(Table):
+    """The ``[report]`` table: what the sweep's plots show, ``metric`` over one or two ``axes``, the other
+    controllers against ``baseline``."""
+
+    metric: Literal[metric_names()] = "cross_track_mrms_m"  # type: ignore[valid-type]
+    """Metric of the plots and the paired comparison."""
+    axes: Annotated[tuple[Text, ...], Field(max_length=2)] | None = None
+    """One or two of the sweep's axes; unset = its first two."""
+    baseline: Text | None = None
+    """The controller the others are compared with; unset = the first."""
+
+
+class SweepFile(Table):
+    """A sweep file (TOML), as the module docstring shows it."""
+
+    base: Annotated[Text, Field(min_length=1)]
+    """The base scenario: a file relative to the sweep file, or the name of a shipped scenario."""
+    controllers: Annotated[tuple[Text, ...], Field(min_length=1)] | None = None
+    """The controllers to run (a table of the base, a "module:Class" or an installed plug-in); unset = the base's."""
+    seeds: integer(f"[1, {MAX_SEEDS}]") = 1
+    """Runs per cell and controller."""
+    vary_terrain: Boolean = False
+    """true: seed k also draws a new terrain (root seed run_seed(base seed, k))."""
+    max_time_s: real("(0, inf) s") | None = None
+    """Cap on each run's simulated time [s]; unset = the scenario's stop.timeout_s."""
+    fixed: dict[DottedKey, Any] = Field(default_factory=dict, alias="set")
+    """Fixed overrides of the base scenario, {"dotted.key" = value, …}."""
+    axes: dict[DottedKey, ValueList] = Field(default_factory=dict)
+    """The full grid over these keys, {"dotted.key" = [values], …}."""
+    zipped: dict[DottedKey, Any] = Field(default_factory=dict, alias="zip")
+    """One more axis whose arrays vary together (equal lengths), or several as named tables [zip.<name>]."""
+    sample: Sample | None = None
+    """One more axis of sampled points."""
+    report: Report = Field(default_factory=Report)
+    """What the plots show."""
+
+    @model_validator(mode="after")
+    def _zip_groups(self) -> SweepFile:
+        for group, table in self.zip_groups().items():
+            where = f"zip.{group}" if group else "zip"
+            for key, values in table.items():
+                _check_rule(f"{where}.{key}", values, _value_list)
+            lengths = {len(v) for v in table.values()}
+            if len(lengths) > 1:
+                raise rule_error(where, {k: len(v) for k, v in table.items()}, "zipped arrays must have equal lengths")
+        if self.controllers is not None and len(set(self.controllers)) != len(self.controllers):
+            raise rule_error("controllers", list(self.controllers), "names a controller twice")
+        return self
+
+    def zip_groups(self) -> dict[str, dict[str, Any]]:
+        """The zipped axes by group name ("" for a plain [zip] table of arrays)."""
+        zipped = self.zipped
+        if zipped and all(isinstance(v, dict) for v in zipped.values()):
+            return {group: table for group, table in zipped.items() if table}
+        return {"": zipped} if zipped else {}
+
+
+def _check_rule(key: str, value: Any, check: Callable[[Any], Any]) -> None:
+    """``check(value)``, its rule error reported at ``key`` (relative to the sweep file)."""
+    try:
+        check(value)
+    except PydanticCustomError as error:
+        raise rule_error(key, value, error.context["message"]) from None  # type: ignore[index]
 
 
 @dataclass(frozen=True)
@@ -161,19 +245,11 @@ class Sweep:
                 "cells": [{"cell": c.name, "values": c.values, "overrides": c.overrides} for c in self.cells]}
 
 
-def _resolve_base(file: str, value: Any) -> FsPath:
-    if not isinstance(value, str) or not value:
-        raise ScenarioError(file, "base", value, "must be a scenario file name")
+def _resolve_base(file: str, value: str) -> FsPath:
     for candidate in (FsPath(file).parent / value, SCENARIOS_DIR / value, SCENARIOS_DIR / f"{value}.toml"):
         if candidate.is_file():
             return candidate
     raise ScenarioError(file, "base", value, "no such scenario file (relative to the sweep file) or shipped scenario")
-
-
-def _value_list(file: str, key: str, values: Any) -> list[Any]:
-    if not isinstance(values, list) or not values:
-        raise ScenarioError(file, key, values, "must be a non-empty array of values")
-    return values
 
 
 def _expand(key: str, base: Scenario) -> list[str]:
@@ -183,48 +259,29 @@ def _expand(key: str, base: Scenario) -> list[str]:
     return [key]
 
 
-def _check_table(file: str, name: str, table: Any, known: Sequence[str]) -> None:
-    if not isinstance(table, dict):
-        raise ScenarioError(file, name, table, "must be a table")
-    for key in table:
-        if key not in known:
-            raise ScenarioError(file, f"{name}.{key}", table[key], f"unknown key; known: {', '.join(known)}")
-
-
-def _sample_axis(file: str, table: Any) -> tuple[list[str], list[tuple[Any, ...]]]:
+def _sample_axis(sample: Sample) -> tuple[list[str], list[tuple[Any, ...]]]:
     """Keys and points of the ``[sample]`` axis (a Latin hypercube or uniform random points over ranges)."""
-    _check_table(file, "sample", table, _SAMPLE_KEYS)
-    kind = table.get("kind", "lhs")
-    if kind not in SAMPLE_KINDS:
-        raise ScenarioError(file, "sample.kind", kind, f"must be one of {', '.join(SAMPLE_KINDS)}")
-    n = table.get("n")
-    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_CELLS:
-        raise ScenarioError(file, "sample.n", n if n is not None else "(missing)",
-                            f"must be an integer in [1, {MAX_CELLS}]")
-    seed = table.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ScenarioError(file, "sample.seed", seed, "must be an integer ≥ 0")
-    ranges = table.get("ranges")
-    if not isinstance(ranges, dict) or not ranges:
-        raise ScenarioError(file, "sample.ranges", ranges if ranges is not None else "(missing)",
-                            'must be a table {"dotted.key" = [low, high], ...}')
-    lows, highs = [], []
-    for key, bounds in ranges.items():
-        ok = (isinstance(bounds, list) and len(bounds) == 2
-              and all(isinstance(b, int | float) and not isinstance(b, bool) and math.isfinite(b) for b in bounds)
-              and bounds[0] < bounds[1])
-        if not ok:
-            raise ScenarioError(file, f"sample.ranges.{key}", bounds, "must be [low, high] with low < high")
-        lows.append(float(bounds[0]))
-        highs.append(float(bounds[1]))
-    rng = np.random.default_rng(seed)
+    n, lows, highs = sample.n, [b[0] for b in sample.ranges.values()], [b[1] for b in sample.ranges.values()]
+    rng = np.random.default_rng(sample.seed)
     d = len(lows)
-    if kind == "lhs":  # one point in each of n equal strata per dimension, strata paired at random (McKay 1979)
+    if sample.kind == "lhs":  # one point in each of n equal strata per dimension, strata paired at random (McKay 1979)
         unit = (np.stack([rng.permutation(n) for _ in range(d)], axis=1) + rng.random((n, d))) / n
     else:
         unit = rng.random((n, d))
     points = np.asarray(lows) + unit * (np.asarray(highs) - np.asarray(lows))
-    return list(ranges), [tuple(float(v) for v in row) for row in points]
+    return list(sample.ranges), [tuple(float(v) for v in row) for row in points]
+
+
+def validate_sweep_data(data: Any, file: str) -> SweepFile:
+    """``data`` (a parsed sweep file) validated against :class:`SweepFile`.
+
+    Raises:
+        ScenarioError: the first problem, one line naming ``file``, the key and the value.
+    """
+    try:
+        return SweepFile.model_validate(data)
+    except ValidationError as error:
+        raise validation_error(file, data, error) from None
 
 
 def load_sweep(path: str | FsPath) -> Sweep:
@@ -238,62 +295,23 @@ def load_sweep(path: str | FsPath) -> Sweep:
     if not FsPath(file).exists() and shipped.is_file():  # a shipped sweep by name: "roughness"
         file = str(shipped)
     data = read_toml(file, "sweep")
-    for key in data:
-        if key not in _SWEEP_KEYS:
-            raise ScenarioError(file, key, data[key], f"unknown key; known: {', '.join(_SWEEP_KEYS)}")
-    if "base" not in data:
-        raise ScenarioError(file, "base", message="required key is missing (the base scenario file)")
-    base_file = _resolve_base(file, data["base"])
+    spec = validate_sweep_data(data, file)
+    base_file = _resolve_base(file, spec.base)
     try:
         base = load_scenario(base_file)
     except ScenarioError as exc:
         raise ScenarioError(file, f"base ({exc.file})", exc.value, f"{exc.key}: {exc.message}" if exc.key
                             else exc.message) from None
-
-    seeds = data.get("seeds", 1)
-    if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= MAX_SEEDS:
-        raise ScenarioError(file, "seeds", seeds, f"must be an integer in [1, {MAX_SEEDS}]")
-    vary_terrain = data.get("vary_terrain", False)
-    if not isinstance(vary_terrain, bool):
-        raise ScenarioError(file, "vary_terrain", vary_terrain, "must be true or false")
-    max_time_s = data.get("max_time_s")
-    if max_time_s is not None and (isinstance(max_time_s, bool) or not isinstance(max_time_s, int | float)
-                                   or not 0 < max_time_s < math.inf):
-        raise ScenarioError(file, "max_time_s", max_time_s, "must be a finite number > 0 [s]")
-    controllers = data.get("controllers", list(base.controller_names))
-    if not isinstance(controllers, list) or not controllers or not all(isinstance(c, str) for c in controllers):
-        raise ScenarioError(file, "controllers", controllers, "must be a non-empty array of controller names")
-    if len(set(controllers)) != len(controllers):
-        raise ScenarioError(file, "controllers", controllers, "names a controller twice")
     # a "module:Class" or an installed plug-in that the base scenario lacks is added to it, as by `run --controllers`
-    base, controllers = with_controllers(base, controllers, source=file)
+    base, controllers = with_controllers(base, list(spec.controllers or base.controller_names), source=file)
 
-    fixed = data.get("set", {})
-    if not isinstance(fixed, dict):
-        raise ScenarioError(file, "set", fixed, 'must be a table {"dotted.key" = value, ...}')
+    fixed = spec.fixed
     # Each axis: the keys it sets (one, or several zipped) and its points (a tuple of values per point).
-    axes: list[tuple[list[str], list[tuple[Any, ...]]]] = []
-    grid = data.get("axes", {})
-    if not isinstance(grid, dict):
-        raise ScenarioError(file, "axes", grid, 'must be a table {"dotted.key" = [values], ...}')
-    for key, values in grid.items():
-        axes.append(([key], [(v,) for v in _value_list(file, f"axes.{key}", values)]))
-    zipped = data.get("zip", {})
-    if not isinstance(zipped, dict):
-        raise ScenarioError(file, "zip", zipped, 'must be a table {"dotted.key" = [values], ...}')
-    groups = zipped if zipped and all(isinstance(v, dict) for v in zipped.values()) else {"": zipped}
-    for group, table in groups.items():
-        if not table:
-            continue
-        where = f"zip.{group}" if group else "zip"
-        lists = {key: _value_list(file, f"{where}.{key}", values) for key, values in table.items()}
-        lengths = {len(v) for v in lists.values()}
-        if len(lengths) > 1:
-            raise ScenarioError(file, where, {k: len(v) for k, v in lists.items()},
-                                "zipped arrays must have equal lengths")
-        axes.append((list(lists), list(zip(*lists.values(), strict=True))))
-    if "sample" in data:
-        axes.append(_sample_axis(file, data["sample"]))
+    axes: list[tuple[list[str], list[tuple[Any, ...]]]] = [([key], [(v,) for v in values])
+                                                           for key, values in spec.axes.items()]
+    axes += [(list(table), list(zip(*table.values(), strict=True))) for table in spec.zip_groups().values()]
+    if spec.sample is not None:
+        axes.append(_sample_axis(spec.sample))
     axis_keys = [key for keys, _ in axes for key in keys]
     for section, keys in (("set", list(fixed)), ("axes", axis_keys)):
         for key in keys:
@@ -308,7 +326,7 @@ def load_sweep(path: str | FsPath) -> Sweep:
     if len(set(axis_keys)) != len(axis_keys):
         raise ScenarioError(file, "axes", axis_keys, "a key is varied twice")
     n_cells = math.prod(len(points) for _, points in axes)
-    if n_cells > MAX_CELLS or n_cells * seeds * len(controllers) > MAX_RUNS_PER_SWEEP:
+    if n_cells > MAX_CELLS or n_cells * spec.seeds * len(controllers) > MAX_RUNS_PER_SWEEP:
         raise ScenarioError(file, "axes", n_cells, f"too many cells × seeds × controllers "
                                                    f"(at most {MAX_CELLS} cells, {MAX_RUNS_PER_SWEEP} runs)")
 
@@ -319,25 +337,23 @@ def load_sweep(path: str | FsPath) -> Sweep:
         overrides = {expanded: value for key, value in {**fixed, **values}.items()
                      for expanded in _expand(key, base)}
         cells.append(Cell(index, values, overrides, with_overrides(base, overrides, source=file)))
-    report = _load_report(file, data.get("report", {}), axis_keys, controllers)
-    return Sweep(file=FsPath(file), base=base, controllers=tuple(controllers), seeds=seeds, vary_terrain=vary_terrain,
-                 max_time_s=None if max_time_s is None else float(max_time_s), axes=tuple(axis_keys),
+    report = _resolve_report(file, spec.report, axis_keys, controllers)
+    return Sweep(file=FsPath(file), base=base, controllers=tuple(controllers), seeds=spec.seeds,
+                 vary_terrain=spec.vary_terrain, max_time_s=spec.max_time_s, axes=tuple(axis_keys),
                  cells=tuple(cells), report=report, groups=tuple(tuple(keys) for keys, _ in axes))
 
 
-def _load_report(file: str, table: Any, axis_keys: Sequence[str], controllers: Sequence[str]) -> Report:
-    _check_table(file, "report", table, _REPORT_KEYS)
-    metric = table.get("metric", "cross_track_mrms_m")
-    if metric not in metric_names():
-        raise ScenarioError(file, "report.metric", metric, f"must be one of {', '.join(metric_names())}")
-    axes = table.get("axes", list(axis_keys[:2]))
-    if not isinstance(axes, list) or len(axes) > 2 or any(a not in axis_keys for a in axes):
-        raise ScenarioError(file, "report.axes", axes, f"must be one or two of the sweep's axes: "
-                                                       f"{', '.join(axis_keys) or '(none)'}")
-    baseline = table.get("baseline", controllers[0])
+def _resolve_report(file: str, report: Report, axis_keys: Sequence[str], controllers: Sequence[str]) -> Report:
+    """``[report]`` with its defaults taken from the sweep (its first two axes, its first controller), checked
+    against them."""
+    axes = report.axes if report.axes is not None else tuple(axis_keys[:2])
+    if any(a not in axis_keys for a in axes):
+        raise ScenarioError(file, "report.axes", list(axes), f"must be one or two of the sweep's axes: "
+                                                             f"{', '.join(axis_keys) or '(none)'}")
+    baseline = report.baseline if report.baseline is not None else controllers[0]
     if baseline not in controllers:
         raise ScenarioError(file, "report.baseline", baseline, f"must be one of {', '.join(controllers)}")
-    return Report(metric=metric, axes=tuple(axes), baseline=baseline)
+    return report.model_copy(update={"axes": axes, "baseline": baseline})
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -964,11 +964,6 @@ class RerunLog:
         rec.send_columns(entity, indexes=[rr_module.TimeColumn(TIMELINE, duration=_duration_index(times_s))],
                          columns=rr_module.TextLog.columns(text=list(texts), level=rr_levels))
 
-    def log_runs(self, results: Sequence[RunResult]) -> None:
-        """:meth:`log_run` for each result."""
-        for result in results:
-            self.log_run(result)
-
 
 def _up_to_cursor() -> Any:
     import rerun.blueprint as rrb

@@ -6,7 +6,7 @@ outputs over the period (``tracksim/physics/mujoco_plant.py`` calls it):
 1. **Belts** (:meth:`TerrainLayer.set_belt_speeds`): pad ``surfacevel`` x = −V (the belt bottom runs backwards),
    roller angular surfacevel z = −V/r (their local z is −y_body), written through one precomputed flat index.
 2. **Per-pad soil quantities** (:meth:`TerrainLayer._pad_soil`, the one place that computes them, all vectorised
-   across pads into :class:`PadSoil`): the material under each pad (times the local factors of a spatially
+   across pads into :class:`PadContactState`): the material under each pad (times the local factors of a spatially
    varying soil, ``tracksim/physics/soil_variation.py``, if one is given), its normal load N_i (one touch sensor per
    station), the contact point's velocity in the chassis frame from the chassis twist, the belt–ground slip
    velocity u_i, the Janosi–Hanamoto shear state j_i and the motion resistance, kept in named parts:
@@ -60,8 +60,9 @@ FloatArray = npt.NDArray[np.float64]
 
 
 @dataclass
-class PadSoil:
-    """Per-pad soil quantities of the last layer update (arrays over pads: left rear to front, then right).
+class PadContactState:
+    """Per-pad contact state of the last layer update: soil quantities, slip, shear, friction and resistance
+    (arrays over pads: left rear to front, then right).
 
     Attributes:
         material_index: Index of the material under each pad's contact point.
@@ -94,7 +95,7 @@ class PadSoil:
     compaction_n: FloatArray
 
     @classmethod
-    def zeros(cls, n: int) -> PadSoil:
+    def zeros(cls, n: int) -> PadContactState:
         return cls(material_index=np.zeros(n, dtype=np.intp), resistance_coefficient=np.zeros(n), load_n=np.zeros(n),
                    ground_speed_mps=np.zeros(n),
                    slip_mps=(np.zeros(n), np.zeros(n)), slip_speed_mps=np.zeros(n), shear_m=np.zeros(n),
@@ -255,14 +256,14 @@ class TerrainLayer:
         self._uniform_resistance = np.full(n, self._fr[0])
         self._uniform_resistance.setflags(write=False)
         self._drawbar_on = False
-        self.soil = PadSoil.zeros(n)
+        self.soil = PadContactState.zeros(n)
 
     # ------------------------------------------------------------------ public
     def reset(self) -> None:
         """Zero the shear state and the held outputs; rollers and hull get the friction of the material under
         them."""
         self._set_other_friction()
-        self.soil = PadSoil.zeros(self.n_pads)
+        self.soil = PadContactState.zeros(self.n_pads)
         self._slip_eff[:] = 0.0
         self._soil_phase, self._soil_dt_s = 0, 0.0
         self._xfrc[:] = 0.0
@@ -375,7 +376,7 @@ class TerrainLayer:
         return self._resist_force[self._resist].copy()
 
     # ------------------------------------------------------------------ the per-pad soil quantities
-    def _pad_soil(self, dt_s: float) -> PadSoil:
+    def _pad_soil(self, dt_s: float) -> PadContactState:
         """Every per-pad soil quantity, vectorised across pads (module docstring, item 2)."""
         soil, n = self.soil, self.n_pads
         state = self._state

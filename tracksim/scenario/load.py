@@ -23,7 +23,8 @@ from tracksim.scenario import schema
 from tracksim.scenario.build import ControllerSpec, Scenario
 
 __all__ = ["ScenarioError", "apply_overrides", "check_option", "format_value", "load_scenario", "load_scenario_data",
-           "read_scenario_header", "validate_data", "with_controllers", "with_overrides"]
+           "read_scenario_header", "read_toml", "validate_data", "validation_error", "with_controllers",
+           "with_overrides"]
 
 _MISSING: Any = object()
 VEHICLES = ("themis",)
@@ -99,6 +100,7 @@ _MESSAGES = {
     "model_attributes_type": lambda ctx: "must be a table",
     "dict_type": lambda ctx: "must be a table",
     "string_pattern_mismatch": lambda ctx: f"must match {ctx['pattern']}",
+    "string_too_short": lambda ctx: "must not be empty",
 }
 
 
@@ -124,8 +126,9 @@ def _dotted(parts: list[Any]) -> str:
     return text
 
 
-def _from_validation(file: str | FsPath, data: Any, error: ValidationError, prefix: str = "") -> ScenarioError:
-    """The first error of ``error`` as a :class:`ScenarioError` (``prefix``: the dotted key ``data`` sits at)."""
+def validation_error(file: str | FsPath, data: Any, error: ValidationError, prefix: str = "") -> ScenarioError:
+    """The first error of ``error`` (``data`` of ``file`` validated against any table, a scenario's or a sweep's) as
+    a :class:`ScenarioError` (``prefix``: the dotted key ``data`` sits at)."""
     first = error.errors(include_url=False)[0]
     kind, ctx = first["type"], first.get("ctx") or {}
     parts, node = _error_key(data, tuple(first["loc"]))
@@ -163,7 +166,7 @@ def validate_data(data: Any, file: str | FsPath) -> schema.ScenarioFile:
     try:
         return schema.ScenarioFile.model_validate(data)
     except ValidationError as error:
-        raise _from_validation(file, data, error) from None
+        raise validation_error(file, data, error) from None
 
 
 def check_option(model: type, key: str, value: Any) -> str | None:
@@ -175,7 +178,7 @@ def check_option(model: type, key: str, value: Any) -> str | None:
     try:
         adapter.validate_python(value)
     except ValidationError as error:
-        return _from_validation("", value, error).message
+        return validation_error("", value, error).message
     return None
 
 

@@ -43,7 +43,6 @@ Modules (everything public is re-exported here, so ``from tracksim.physics.terra
 
 from tracksim.physics.terrain.export import (
     DEFAULT_BASE_THICKNESS_M,
-    MATERIAL_COLORS_RGB,
     MIN_ELEVATION_M,
     hfield_arrays,
     material_rgb,
@@ -73,7 +72,6 @@ from tracksim.physics.terrain.roughness import (
 )
 
 __all__ = [
-    "MATERIAL_COLORS_RGB",
     "material_rgb",
     "Bump",
     "Disc",

@@ -7,26 +7,14 @@ triangle split; the mesh uses the same split, so what Rerun draws is what the ve
 
 from __future__ import annotations
 
-import functools
-import importlib
 import zlib
 from collections.abc import Mapping, Sequence
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
+from tracksim.physics.materials import MATERIALS
 from tracksim.physics.terrain.grid import FloatArray, Terrain
-
-MATERIAL_COLORS_RGB: dict[str, tuple[int, int, int]] = {
-    "concrete": (150, 150, 148),
-    "packed-dirt": (128, 98, 66),
-    "grass": (84, 132, 58),
-    "dry-sand": (214, 188, 132),
-    "loose-sand": (236, 214, 162),
-}
-"""Fallback display colour per material name (sRGB 0–255) for :func:`terrain_mesh` when neither its ``colors``
-argument nor ``tracksim.physics.materials`` gives one."""
 
 MIN_ELEVATION_M = 1e-6
 """hfield elevation_z [m] used for a perfectly flat field (MuJoCo needs elevation_z > 0)."""
@@ -35,18 +23,6 @@ DEFAULT_BASE_THICKNESS_M = 1.0
 """hfield base_z [m]: thickness of the solid box under the lowest terrain point."""
 
 _FLAT_RANGE_M = 1e-9  # height ranges below this are treated as perfectly flat
-
-
-@functools.cache
-def _material_registry() -> Mapping[str, Any]:
-    """``tracksim.physics.materials.MATERIALS`` (name → Material) if that module defines it, else {}."""
-    try:
-        materials = importlib.import_module("tracksim.physics.materials")
-    except ImportError:
-        return {}
-    registry = getattr(materials, "MATERIALS", None)
-    return registry if isinstance(registry, Mapping) else {}
-
 
 
 def hfield_arrays(
@@ -112,11 +88,8 @@ def _material_rgb(name: str, colors: Mapping[str, Sequence[float]] | None) -> np
     if colors is not None and name in colors:
         rgb = np.asarray(colors[name], dtype=np.float64)
         return rgb * 255.0 if rgb.max() <= 1.0 else rgb  # accept 0–1 floats (MuJoCo style) or 0–255
-    rgb01 = getattr(_material_registry().get(name), "rgb", None)
-    if rgb01 is not None:
-        return np.asarray(rgb01, dtype=np.float64) * 255.0
-    if name in MATERIAL_COLORS_RGB:
-        return np.asarray(MATERIAL_COLORS_RGB[name], dtype=np.float64)
+    if name in MATERIALS:
+        return np.asarray(MATERIALS[name].rgb, dtype=np.float64) * 255.0
     hue = zlib.crc32(name.encode()) & 0xFFFFFF  # stable colour for names without one
     return np.array([(hue >> 16) & 255, (hue >> 8) & 255, hue & 255], dtype=np.float64)
 
@@ -141,7 +114,7 @@ def terrain_mesh(
     Triangles follow MuJoCo's split of each cell (diagonal (row, col)–(row + 1, col + 1)) and wind counter-clockwise
     seen from above (normals up). With ``stride`` > 1 every stride-th vertex is kept, plus the last row and column so
     the mesh covers the whole rectangle. Vertex colours are the material colour (from ``colors``, else
-    ``materials.MATERIALS[name].rgb`` in [0, 1], else :data:`MATERIAL_COLORS_RGB`) scaled by 0.85 at the
+    ``materials.MATERIALS[name].rgb`` in [0, 1], else a stable colour from the name) scaled by 0.85 at the
     lowest to 1.15 at the highest point.
 
     Args:
