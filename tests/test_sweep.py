@@ -116,12 +116,18 @@ ranges = { "sensors.position_noise_m" = [0.0, 0.05], "initial.offset_m" = [-1.0,
 ])
 def test_bad_input_is_one_line_naming_the_sweep_file_exit_2_before_anything_runs(
         tmp_path: Path, capsys: pytest.CaptureFixture[str], axes: str, expected: str) -> None:
-    file = _files(tmp_path, f'base = "base.toml"\nseeds = 2\n[axes]\n{axes}\n')
+    file, message = _sweep_error(tmp_path, capsys, f'base = "base.toml"\nseeds = 2\n[axes]\n{axes}\n')
+    assert expected in message and message.startswith(str(file))
+
+
+def _sweep_error(tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str) -> tuple[Path, str]:
+    """The sweep file of ``text`` and the one line ``tracksim sweep`` prints for it (exit 2, nothing written)."""
+    file = _files(tmp_path, text)
     out = tmp_path / "out"
     assert cli_main(["sweep", str(file), "--out", str(out)]) == 2
     message = capsys.readouterr().err.strip()
-    assert expected in message and "\n" not in message and message.startswith(str(file))
-    assert not out.exists()
+    assert "\n" not in message and not out.exists(), message
+    return file, message
 
 
 _AXIS = '[axes]\n"plant.y_left_m" = [1.0]\n'
@@ -167,12 +173,8 @@ _RANGES = 'ranges = { "initial.offset_m" = [0.0, 1.0] }\n'
 ])
 def test_every_bad_key_of_a_sweep_file_is_one_line_with_key_and_value(
         tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, expected: str) -> None:
-    file = _files(tmp_path, f'base = "base.toml"\n{text}')
-    out = tmp_path / "out"
-    assert cli_main(["sweep", str(file), "--out", str(out)]) == 2
-    message = capsys.readouterr().err.strip()
-    assert message.startswith(f"{file}: {expected}") and "\n" not in message, message
-    assert not out.exists()
+    file, message = _sweep_error(tmp_path, capsys, f'base = "base.toml"\n{text}')
+    assert message.startswith(f"{file}: {expected}"), message
 
 
 @pytest.mark.parametrize(("text", "expected"), [
