@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from tracksim.cli.common import EXIT_OK, UsageError, check_json_target, schema_option, write_json_file
+from tracksim.cli.common import EXIT_OK, UsageError, check_json_target, schema_option, vehicle_option, write_json_file
 
 HELP = "ICRs and slip of the MuJoCo vehicle on one material"
 
@@ -14,6 +14,7 @@ def add_arguments(char: argparse.ArgumentParser) -> None:
 
     char.add_argument("--material", required=True, metavar="NAME",
                       help=f"terrain material: {', '.join(MATERIALS)}")
+    char.add_argument("--vehicle", metavar="FILE", help="a vehicle parameter file (default: THEMIS)")
     char.add_argument("--json", metavar="FILE", help="also write the report as JSON")
     char.add_argument("--friction", type=schema_option(float, "MujocoPlant", "friction_override"), metavar="MU",
                       help="override the friction coefficient")
@@ -31,10 +32,12 @@ def main(args: argparse.Namespace) -> int:
     if args.material not in MATERIALS:
         raise UsageError(f"tracksim characterize: --material: {args.material!r} is unknown; choose one of "
                          f"{', '.join(MATERIALS)}")
+    vehicle = vehicle_option(args.vehicle)
     try:
         report = characterize_module.characterize(args.material, friction=args.friction,
                                                   motion_resistance=args.motion_resistance,
-                                                  timestep_s=args.timestep)
+                                                  timestep_s=args.timestep,
+                                                  **({"vehicle": vehicle} if vehicle is not None else {}))
     except ValueError as exc:
         raise UsageError(f"tracksim characterize: {exc}") from None
     print(characterize_module.format_report(report))

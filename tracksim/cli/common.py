@@ -125,3 +125,13 @@ def parse_overrides(pairs: Sequence[str], prog: str) -> dict[str, object]:
             value = text
         overrides[key.strip()] = value
     return overrides
+
+
+def vehicle_option(path: str | None) -> Any:
+    """The ``VehicleParams`` of a ``--vehicle FILE`` option (None without one); a bad file is the one-line
+    ``ScenarioError`` of the vehicle schema (exit 2)."""
+    if path is None:
+        return None
+    from tracksim.scenario.load import load_vehicle_file
+
+    return load_vehicle_file(path)

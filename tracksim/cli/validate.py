@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import argparse
 
-from tracksim.cli.common import EXIT_FAILED, EXIT_OK, UsageError, check_json_target, write_json_file
+from tracksim.cli.common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    UsageError,
+    check_json_target,
+    vehicle_option,
+    write_json_file,
+)
 
 HELP = "physics validation suite of the 3D plant against theory and literature"
 
@@ -13,6 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--material", action="append", metavar="NAME",
                         help="run on this material only (repeatable; default: every material)")
     parser.add_argument("--test", action="append", metavar="NAME", help="run this test only (repeatable)")
+    parser.add_argument("--vehicle", metavar="FILE", help="a vehicle parameter file to test (default: THEMIS)")
     parser.add_argument("--json", metavar="FILE", help="write the results as JSON")
     parser.add_argument("--report", metavar="DIR", help="write a Markdown report with figures into DIR")
 
@@ -29,7 +37,8 @@ def main(args: argparse.Namespace) -> int:
     for name in args.test or ():
         if name not in validate.TESTS:
             raise UsageError(f"{prog}: --test: {name!r} is unknown; choose one of {', '.join(validate.TESTS)}")
-    rows = validate.run_suite(args.material, args.test)
+    vehicle = vehicle_option(args.vehicle)
+    rows = validate.run_suite(args.material, args.test, vehicle=vehicle)
     for row in rows:
         print(validate.format_line(row))
     passed = all(r.passed for r in rows)

@@ -155,7 +155,12 @@ class WaypointsPath(PathShape):
     shape: Literal["waypoints"] = "waypoints"
     """Path shape: through waypoints (exactly one of file or points)."""
     file: Text | None = None
-    """CSV of the waypoints, relative to the scenario file: an optional header row, then columns x_m, y_m."""
+    """The waypoints' file, relative to the scenario file: GeoJSON (.geojson/.json, one LineString, WGS84 lon/lat),
+    GPX (.gpx, a route or track) or CSV (.csv: columns lat_deg, lon_deg in WGS84 degrees, or x_m, y_m in metres;
+    without a header, two numeric columns x_m, y_m). Geographic points are converted into the site frame ([site])."""
+    crs: Text | None = None
+    """CRS of the file's coordinates when they are not WGS84 lon/lat nor site metres (e.g. "EPSG:32632" for UTM
+    32N x_m, y_m columns or GeoJSON coordinates); unset = EPSG:4326 for GeoJSON/GPX and lat/lon CSV columns."""
     points: tuple[tuple[real(), real()], ...] | None = None
     """Inline waypoints [[x_m, y_m], …]."""
     smooth: Boolean = True

@@ -39,7 +39,13 @@ import numpy as np
 from tracksim.core import seeding
 from tracksim.core.seeding import run_seeds
 from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
-from tracksim.output.files import write_json, write_run_csv, write_runs_index, write_summary
+from tracksim.output.files import (
+    write_json,
+    write_run_csv,
+    write_runs_index,
+    write_summary,
+    write_trajectories_geojson,
+)
 from tracksim.scenario import Scenario, ScenarioError, schema
 from tracksim.scenario.load import check_option
 
@@ -254,6 +260,7 @@ def run_scenario(
 
     if scenario.file.is_file():
         shutil.copyfile(scenario.file, out / "scenario.toml")
+    vehicle_record = _copy_vehicle_file(scenario, out)
     meta: dict[str, Any] = {
         "scenario": scenario.name, "scenario_file": str(scenario.file), "description": scenario.description,
         "seed": root_seed, "run_seeds": seeds, "runs": n_runs, "controllers": [s.name for s in specs],
@@ -262,6 +269,8 @@ def run_scenario(
         **{table: getattr(scenario.spec, table).model_dump(by_alias=True)
            for table in ("plant", "terrain", "path", "initial", "sensors") if getattr(scenario.spec, table)},
         "loop": loop, "metrics": scenario.metrics,
+        **({"site": scenario.site.to_json()} if scenario.site is not None else {}),
+        **({"vehicle": vehicle_record} if vehicle_record is not None else {}),
         "overrides": {s.name: {"preset": s.preset, **s.overrides} if s.class_ref is None else
                       {"class": s.class_ref, **s.overrides} for s in specs},
     }
@@ -286,7 +295,7 @@ def run_scenario(
             # An open Rerun recording (native threads, sockets) must not be inherited by forked workers.
             for _, chain_results in run_parallel(run_chain, chains, workers=workers, fork_ok=rerun_mode == "off"):
                 for result in chain_results:
-                    write_run_csv(out, result)
+                    write_run_csv(out, result, site=_site_frame(scenario))
                     arrived[position[result.controller, result.run_index]] = result
                     bar.set_description(f"{result.controller} run {result.run_index + 1}/{n_runs}")
                     bar.update(1)
@@ -313,6 +322,23 @@ def run_scenario(
 
         _best_effort("plots", plot_all, out, results, path, terrain=terrain, window=scenario.metrics)
     return results
+
+
+def _site_frame(scenario: Scenario) -> Any:
+    """The ``tracksim.core.geo.SiteFrame`` of a geo-referenced scenario, else None."""
+    return scenario.site.frame if scenario.site is not None else None
+
+
+def _copy_vehicle_file(scenario: Scenario, out: FsPath) -> dict[str, Any] | None:
+    """Copy a MuJoCo plant's vehicle parameter file to ``out/vehicle.toml``; its record for ``meta.json``."""
+    params = scenario.vehicle_params
+    if params is None or getattr(params, "source_file", None) is None:
+        return None
+    from tracksim.physics.terrain.dem import file_sha256
+
+    source = FsPath(params.source_file)
+    shutil.copyfile(source, out / "vehicle.toml")
+    return {"name": params.name, "file": str(source), "sha256": file_sha256(source), "copy": "vehicle.toml"}
 
 
 def _best_effort(what: str, function: Callable[..., Any], *args: Any, **kwargs: Any) -> None:
@@ -455,6 +481,8 @@ def _finish(out: FsPath, meta: dict[str, Any], results: list[RunResult], path: A
                 row["status"] = f"{row['status']}, interrupted"
     write_summary(out, rows)
     write_runs_index(out, results)
+    if _site_frame(scenario) is not None:
+        write_trajectories_geojson(out, results, _site_frame(scenario), path.points_xy)
     meta.update(status=status, wall_time_s=round(time.perf_counter() - wall_start, 3),
                 results=[{"controller": r.controller, "run_index": r.run_index, "seed": r.seed, "status": r.status,
                           "reason": r.reason, "time_to_finish_s": r.time_to_finish_s, "samples": len(r.trajectory)}

@@ -10,6 +10,7 @@ Layout::
     DIR/runs/<controller>_run<k>.csv    all trajectory columns, one header row, units in the names
     DIR/runs/index.csv                  one row per run: controller, run index, seed, status, reason, ...
     DIR/summary.csv                     one row per controller (SUMMARY_COLUMNS first, extra keys after)
+    DIR/trajectories.geojson            a geo-referenced site's driven paths and route, WGS84 lon/lat (RFC 7946)
 """
 
 from __future__ import annotations
@@ -100,13 +101,33 @@ def _ordered_columns(names: Sequence[str]) -> list[str]:
     return standard + [c for c in names if c not in STANDARD_COLUMNS]
 
 
-def write_run_csv(directory: FsPath | str, result: RunResult, *, significant_digits: int = 10) -> FsPath:
+#: Columns of a geo-referenced site's run CSV (after the others): WGS84 latitude/longitude of the true and the
+#: measured position, and the true CoM height above the DEM's vertical datum (the sensor measures no height).
+GEO_COLUMNS: tuple[str, ...] = ("lat_deg", "lon_deg", "height_m", "meas_lat_deg", "meas_lon_deg")
+#: Digits of the geographic columns: 1e-9° is 0.1 mm of latitude.
+_GEO_DIGITS = 12
+
+
+def geo_columns(result: RunResult, site: Any) -> dict[str, np.ndarray]:
+    """:data:`GEO_COLUMNS` of a run on the site ``site`` (a ``tracksim.core.geo.SiteFrame``)."""
+    traj = result.trajectory
+    if len(traj) == 0:
+        return {c: np.zeros(0) for c in GEO_COLUMNS}
+    lat, lon = site.lat_lon(traj["x_m"], traj["y_m"])
+    meas_lat, meas_lon = site.lat_lon(traj["meas_x_m"], traj["meas_y_m"])
+    return {"lat_deg": lat, "lon_deg": lon, "height_m": np.asarray(traj["z_m"]) + site.height_offset_m,
+            "meas_lat_deg": meas_lat, "meas_lon_deg": meas_lon}
+
+
+def write_run_csv(directory: FsPath | str, result: RunResult, *, significant_digits: int = 10,
+                  site: Any = None) -> FsPath:
     """Write all trajectory columns of one run to ``DIR/runs/<controller>_run<k>.csv``.
 
     Args:
         directory: Session output directory.
         result: The run; an empty trajectory gives a file with the header row only.
         significant_digits: Digits per value (17 round-trips float64 exactly; 10 keeps files small).
+        site: The ``tracksim.core.geo.SiteFrame`` of a geo-referenced site: adds :data:`GEO_COLUMNS`.
 
     Returns:
         The written file.
@@ -117,9 +138,17 @@ def write_run_csv(directory: FsPath | str, result: RunResult, *, significant_dig
     names = _ordered_columns(traj.names)
     buf = io.StringIO()
     buf.write(",".join(names) + "\n")
+    geo = geo_columns(result, site) if site is not None else {}
+    if geo:
+        buf.seek(0)
+        buf.truncate()
+        buf.write(",".join(names + list(geo)) + "\n")
     if names and len(traj) > 0:
         table = np.column_stack([np.asarray(traj[c], dtype=np.float64) for c in names])
-        np.savetxt(buf, table, fmt=f"%.{significant_digits}g", delimiter=",")
+        fmt = [f"%.{significant_digits}g"] * len(names) + [f"%.{_GEO_DIGITS}g"] * len(geo)
+        if geo:
+            table = np.column_stack([table, *geo.values()])
+        np.savetxt(buf, table, fmt=fmt, delimiter=",")
     return write_text_atomic(FsPath(directory) / "runs" / run_csv_name(result), buf.getvalue())
 
 
@@ -290,3 +319,29 @@ def _parquet_value(value: Any) -> Any:
     if isinstance(value, list | tuple | Mapping):  # an axis whose values are arrays or tables: as in the CSV
         return _cell(value)
     return value
+
+
+def write_trajectories_geojson(directory: FsPath | str, results: Sequence[RunResult], site: Any,
+                               route_xy_m: np.ndarray | None = None) -> FsPath:
+    """Write ``DIR/trajectories.geojson``: one LineString Feature per run (the true path; properties controller,
+    run_index, seed, status) and the route, in WGS84 [lon, lat] (RFC 7946; no heights: GeoJSON's would be above
+    the ellipsoid, the DEM's are above its own datum). ``site`` is the ``tracksim.core.geo.SiteFrame``."""
+    features = []
+    if route_xy_m is not None and len(route_xy_m) >= 2:
+        lon, lat = site.from_local(route_xy_m[:, 0], route_xy_m[:, 1])
+        features.append({"type": "Feature", "properties": {"role": "route"},
+                         "geometry": {"type": "LineString", "coordinates": _lon_lat_pairs(lon, lat)}})
+    for r in results:
+        if len(r.trajectory) < 2:
+            continue
+        lon, lat = site.from_local(r.trajectory["x_m"], r.trajectory["y_m"])
+        features.append({"type": "Feature",
+                         "properties": {"role": "driven", "controller": r.controller, "run_index": r.run_index,
+                                        "seed": r.seed, "status": r.status},
+                         "geometry": {"type": "LineString", "coordinates": _lon_lat_pairs(lon, lat)}})
+    collection = {"type": "FeatureCollection", "features": features}
+    return write_text_atomic(FsPath(directory) / "trajectories.geojson", json.dumps(collection) + "\n")
+
+
+def _lon_lat_pairs(lon: np.ndarray, lat: np.ndarray) -> list[list[float]]:
+    return [[round(float(a), 9), round(float(b), 9)] for a, b in zip(lon, lat, strict=True)]

@@ -17,16 +17,16 @@ the ground geom is ``ground`` (a plane, or a heightfield ``terrain``).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from dm_control import mjcf
 
 from tracksim.physics.drive import DriveParams
+from tracksim.physics.vehicle_file import VehicleFile
 
 if TYPE_CHECKING:
     from tracksim.physics.terrain import Terrain
@@ -79,6 +79,7 @@ class VehicleParams:
         track_resistance: The track's internal/rolling resistance over load [-], used on deformable soil, where
             the soil's own resistance comes from the terrain state (on rigid ground the material's calibrated f_r
             carries the whole motion resistance).
+        source_file: The parameter file it was read from (copied into a run's directory), or None.
     """
 
     name: str
@@ -105,6 +106,7 @@ class VehicleParams:
     solref: tuple[float, float] = (0.02, 1.0)
     solimp: tuple[float, float, float] = (0.0, 0.95, 0.001)
     track_resistance: float = 0.03
+    source_file: str | None = None
 
     @property
     def hull_z_extent_m(self) -> tuple[float, float]:
@@ -166,29 +168,40 @@ class VehicleParams:
         return 2.0 * self.damping_ratio * math.sqrt(self.station_stiffness_npm * self.sprung_mass_kg / self.n_pads)
 
 
-def load_params(path: str | Path = DEFAULT_PARAMS_FILE) -> VehicleParams:
-    """Read a vehicle parameter set from TOML (layout of ``models/themis/params.toml``)."""
-    with open(path, "rb") as f:
-        raw: dict[str, Any] = tomllib.load(f)
-    body, track, susp, drive, contact = (raw[k] for k in ("body", "track", "suspension", "drive", "contact"))
+def params_from_file(spec: VehicleFile, name: str, source_file: str | Path | None = None) -> VehicleParams:
+    """The runtime parameters of a validated vehicle file (``name`` if the file sets none; ``source_file``
+    recorded for the run directory)."""
+    body, track, susp, drive, contact = spec.body, spec.track, spec.suspension, spec.drive, spec.contact
     return VehicleParams(
-        name=str(raw.get("name", Path(path).stem)),
-        gauge_m=body["gauge_m"], total_mass_kg=body["total_mass_kg"], com_height_m=body["com_height_m"],
-        com_x_m=body["com_x_m"], hull_length_m=body["hull_length_m"], hull_width_m=body["hull_width_m"],
-        hull_height_m=body["hull_height_m"], inertia_kgm2=tuple(body["inertia_kgm2"]),
-        contact_length_m=track["contact_length_m"], track_width_m=track["track_width_m"],
-        stations_per_track=int(track["stations_per_track"]), pad_radius_m=track["pad_radius_m"],
-        pad_mass_kg=track["pad_mass_kg"], roller_radius_m=track["roller_radius_m"],
-        roller_clearance_m=track["roller_clearance_m"], roller_x_m=track["roller_x_m"],
-        static_deflection_m=susp["static_deflection_m"], damping_ratio=susp["damping_ratio"],
-        travel_m=susp["travel_m"],
-        drive=DriveParams(max_speed_mps=drive["max_track_speed_mps"], max_accel_mps2=drive["max_track_accel_mps2"],
-                          time_constant_s=drive["time_constant_s"],
-                          max_force_n=float(drive.get("max_track_force_n", math.inf)),
-                          belt_mass_kg=float(drive.get("belt_mass_kg", DriveParams.belt_mass_kg))),
-        solref=(contact["solref_timeconst_s"], contact["solref_dampratio"]), solimp=tuple(contact["solimp"]),
-        track_resistance=float(track.get("track_resistance", 0.03)),
-    )
+        name=spec.name or name, gauge_m=body.gauge_m, total_mass_kg=body.total_mass_kg,
+        com_height_m=body.com_height_m, com_x_m=body.com_x_m, hull_length_m=body.hull_length_m,
+        hull_width_m=body.hull_width_m, hull_height_m=body.hull_height_m, inertia_kgm2=spec.inertia_kgm2,
+        contact_length_m=track.contact_length_m, track_width_m=track.track_width_m,
+        stations_per_track=track.stations_per_track, pad_radius_m=track.pad_radius_m,
+        pad_mass_kg=track.pad_mass_kg, roller_radius_m=track.roller_radius_m,
+        roller_clearance_m=track.roller_clearance_m, roller_x_m=track.roller_x_m,
+        static_deflection_m=susp.static_deflection_m, damping_ratio=susp.damping_ratio, travel_m=susp.travel_m,
+        drive=DriveParams(max_speed_mps=drive.max_track_speed_mps, max_accel_mps2=drive.max_track_accel_mps2,
+                          time_constant_s=drive.time_constant_s,
+                          max_force_n=math.inf if drive.max_track_force_n is None else drive.max_track_force_n,
+                          belt_mass_kg=(DriveParams.belt_mass_kg if drive.belt_mass_kg is None
+                                        else drive.belt_mass_kg)),
+        solref=(contact.solref_timeconst_s, contact.solref_dampratio), solimp=tuple(contact.solimp),
+        track_resistance=track.track_resistance, source_file=None if source_file is None else str(source_file))
+
+
+def load_params(path: str | Path = DEFAULT_PARAMS_FILE) -> VehicleParams:
+    """Read a vehicle parameter file (:class:`tracksim.physics.vehicle_file.VehicleFile`: strict keys, ranges,
+    derived inertia).
+
+    Raises:
+        OSError, tomllib.TOMLDecodeError, pydantic.ValidationError: an unreadable, invalid or out-of-range file.
+    """
+    import tomllib
+
+    with open(path, "rb") as f:
+        raw = tomllib.load(f)
+    return params_from_file(VehicleFile.model_validate(raw), Path(path).stem, path)
 
 
 #: The THEMIS-like parameter set of ``models/themis/params.toml``.

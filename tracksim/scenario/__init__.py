@@ -3,7 +3,9 @@
 :mod:`.schema` declares every key once (type, range, unit, default, meaning); :mod:`.load` reads TOML files into it
 and turns every problem into one line; :mod:`.build` turns the validated data into course, terrain, plant,
 controllers and sensor; :mod:`.plugins` imports and checks controllers of your own; :mod:`.reference` generates
-the scenario reference from the schema. This package's names are the entry points the rest of tracksim imports.
+the scenario reference from the schema; :mod:`.routes` reads route files (GeoJSON, GPX, CSV) and :mod:`.site`
+resolves a site (origin, route in the site frame, DEM window, material map) when the file loads. This package's
+names are the entry points the rest of tracksim imports.
 
 * :func:`load_scenario` reads and validates a TOML scenario file into a :class:`Scenario`;
   :func:`with_overrides` returns a validated copy with dotted keys changed (``{"terrain.amplitude_m": 0.1}``).

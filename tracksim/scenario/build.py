@@ -66,6 +66,8 @@ class Scenario:
         waypoints: The points of a ``waypoints`` path (read from its CSV or inline), else None.
         vehicle_params: The MuJoCo vehicle's ``tracksim.physics.vehicle.VehicleParams``, None for kinematic.
         materials: Material registry with the scenario's ``[materials]`` changes (MuJoCo), else None.
+        site: The site (``tracksim.scenario.site.SiteInfo``: origin, DEM and material map records) of a
+            geo-referenced scenario or a DEM terrain, else None.
     """
 
     file: FsPath
@@ -75,9 +77,10 @@ class Scenario:
     waypoints: tuple[tuple[float, float], ...] | None = None
     vehicle_params: Any = None
     materials: Mapping[str, Any] | None = None
+    site: Any = None
 
     def __getattr__(self, name: str) -> Any:
-        if name in schema.ScenarioFile.model_fields and name not in ("controllers", "metrics"):
+        if name in schema.ScenarioFile.model_fields and name not in ("controllers", "metrics", "site"):
             return getattr(self.spec, name)
         raise AttributeError(name)
 
@@ -104,7 +107,12 @@ class Scenario:
         """The terrain of a MuJoCo plant (``tracksim.physics.terrain.Terrain``), else None: fractal heights from
         ``rng``; ``[terrain.roughness]`` (if set) from ``roughness_rng``, added to the base surface before the
         features (which stay as designed)."""
-        return self.spec.terrain.build(rng, roughness_rng) if self.spec.terrain is not None else None
+        terrain = self.spec.terrain
+        if terrain is None:
+            return None
+        if terrain.kind == "dem":  # its surface is the site's DEM window, resolved when the file was loaded
+            return terrain.build_on_site(self.site, rng, roughness_rng)
+        return terrain.build(rng, roughness_rng)
 
     def build_soil_field(self, terrain: Any, rng: np.random.Generator) -> Any:
         """The ``tracksim.physics.soil_variation.SoilField`` of ``[terrain.soil_variation]`` over ``terrain``

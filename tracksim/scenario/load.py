@@ -264,11 +264,60 @@ def _load_vehicle(file: str, name: str, base_dir: FsPath) -> Any:
     if not params_file.is_file():
         raise ScenarioError(file, "plant.vehicle", name, f"must be {', '.join(VEHICLES)} or a vehicle parameter "
                                                          f"file (not found: {params_file})")
+    return load_vehicle_file(params_file)
+
+
+def load_vehicle_file(path: str | FsPath) -> Any:
+    """The ``tracksim.physics.vehicle.VehicleParams`` of a vehicle parameter file
+    (``tracksim.physics.vehicle_file``).
+
+    Raises:
+        ScenarioError: one line naming the vehicle file, the key and the value (unknown key, missing key, wrong
+            type, out of range, a broken rule between keys, unreadable or invalid TOML).
+    """
+    from tracksim.physics.vehicle_file import VehicleFile
+
+    data = read_toml(str(path), "vehicle")
     try:
-        return vehicle_module.load_params(params_file)
-    except (OSError, tomllib.TOMLDecodeError, KeyError, ValueError, TypeError) as exc:
-        raise ScenarioError(file, "plant.vehicle", name, f"invalid vehicle parameter file {params_file}: "
-                                                         f"{type(exc).__name__}: {exc}") from None
+        spec = VehicleFile.model_validate(data)
+    except ValidationError as error:
+        raise validation_error(path, data, error) from None
+    from tracksim.physics.vehicle import params_from_file
+
+    try:
+        return params_from_file(spec, FsPath(path).stem, path)
+    except ValueError as exc:  # a rule of the runtime class the file's schema does not state
+        raise ScenarioError(path, "", message=str(exc)) from None
+
+
+def _check_reachable_speeds(file: str, specs: Sequence[ControllerSpec], vehicle: Any) -> None:
+    """A built-in controller whose reference speed (or HBZ's belt speed V_m) exceeds the drive's top belt speed is
+    refused: the vehicle could never drive it."""
+    import dataclasses
+
+    import tracksim_controllers as controllers
+
+    limit = float(vehicle.drive.max_speed_mps)
+    source = vehicle.source_file or vehicle.name
+    for spec in specs:
+        if spec.class_ref is not None:
+            continue
+        params = controllers.make_params(spec.name, spec.preset, dict(spec.overrides))
+        for key in ("reference_speed_mps", "max_track_speed_mps"):
+            value = next((getattr(p, key) for p in _dataclasses_in(params, dataclasses) if hasattr(p, key)), None)
+            if value is not None and value > limit:
+                raise ScenarioError(file, f"controllers.{spec.name}.{key}", value,
+                                    f"above the vehicle's top belt speed drive.max_track_speed_mps = {limit:g} m/s "
+                                    f"({source})")
+
+
+def _dataclasses_in(obj: Any, dataclasses: Any) -> list[Any]:
+    found = [obj]
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            found.extend(_dataclasses_in(value, dataclasses))
+    return found
 
 
 def _materials(spec: schema.ScenarioFile) -> dict[str, Any]:
@@ -287,16 +336,92 @@ def load_scenario_data(data: dict[str, Any], file: str | FsPath) -> Scenario:
     file = str(file)
     spec = validate_data(data, file)
     base_dir = FsPath(file).parent
-    waypoints = None
-    if isinstance(spec.path, WaypointsPath):
-        waypoints = spec.path.points if spec.path.points is not None else _read_waypoint_csv(file, spec.path.file,
-                                                                                             base_dir)
+    waypoints, site = _waypoints_and_site(file, spec, base_dir)
     mujoco = spec.plant.kind == "mujoco"
     vehicle_params = _load_vehicle(file, spec.plant.vehicle, base_dir) if mujoco else None
     gauge_m = float(vehicle_params.gauge_m) if vehicle_params is not None else spec.plant.gauge_m
     controller_specs = tuple(_controller_spec(file, name, spec.controllers, gauge_m) for name in data["controllers"])
-    return Scenario(file=FsPath(file), spec=spec, data=copy.deepcopy(data), controllers=controller_specs,
-                    waypoints=waypoints, vehicle_params=vehicle_params, materials=_materials(spec) if mujoco else None)
+    if vehicle_params is not None:
+        _check_reachable_speeds(file, controller_specs, vehicle_params)
+    scenario = Scenario(file=FsPath(file), spec=spec, data=copy.deepcopy(data), controllers=controller_specs,
+                        waypoints=waypoints, vehicle_params=vehicle_params,
+                        materials=_materials(spec) if mujoco else None, site=site)
+    if mujoco:
+        _check_start_on_terrain(file, scenario)
+    return scenario
+
+
+def _waypoints_and_site(file: str, spec: schema.ScenarioFile, base_dir: FsPath) -> tuple[Any, Any]:
+    """The waypoints of a waypoints path in the site frame (None for other shapes) and the site
+    (:func:`.site.resolve_site`; None for a site without georeference and without a DEM)."""
+    from tracksim.core.geo import GeoInputError
+    from tracksim.scenario import routes
+    from tracksim.scenario.site import resolve_site
+
+    route = None
+    if isinstance(spec.path, WaypointsPath) and spec.path.file is not None:
+        name = spec.path.file
+        route_file = FsPath(name) if FsPath(name).is_absolute() else base_dir / name
+        if route_file.suffix.lower() == ".csv" and spec.path.crs is None and _plain_csv(route_file):
+            route = routes.Route(_read_waypoint_csv(file, name, base_dir), None)
+        else:
+            try:
+                route = routes.read_route(route_file, spec.path.crs)
+            except GeoInputError as error:
+                raise ScenarioError(file, f"path.{error.key}", _MISSING if error.value is None else error.value,
+                                    error.message) from None
+    needs_site = route is not None or spec.site is not None or (spec.terrain is not None and spec.terrain.kind == "dem")
+    if not needs_site:
+        return (spec.path.points if isinstance(spec.path, WaypointsPath) else None), None
+    try:
+        site, waypoints = resolve_site(spec, base_dir, route)
+    except GeoInputError as error:
+        raise ScenarioError(file, error.key, _MISSING if error.value is None else error.value, error.message) from None
+    except ValueError as error:  # pyproj: an unknown CRS
+        raise ScenarioError(file, "path.crs" if spec.path.shape == "waypoints" else "site", None, str(error)) from None
+    if waypoints is None and isinstance(spec.path, WaypointsPath):
+        waypoints = spec.path.points
+    return waypoints, site
+
+
+def _plain_csv(path: FsPath) -> bool:
+    """Whether a waypoint CSV is the plain x_m, y_m layout (no header, or a header naming x_m and y_m only)."""
+    try:
+        with path.open(newline="", encoding="utf-8") as handle:
+            for row in csv.reader(handle):
+                cells = [c.strip().lower() for c in row]
+                if not any(cells) or cells[0].startswith("#"):
+                    continue
+                try:
+                    float(cells[0])
+                    float(cells[1])
+                    return True
+                except (ValueError, IndexError):
+                    return cells[:2] == ["x_m", "y_m"]
+    except (OSError, UnicodeDecodeError):
+        return True  # the plain reader reports the problem
+    return True
+
+
+def _check_start_on_terrain(file: str, scenario: Scenario) -> None:
+    """A start pose off the terrain is a load-time error (the plant would refuse it when the run starts)."""
+    terrain = scenario.spec.terrain
+    if scenario.spec.initial.pose is not None:
+        x, y = scenario.spec.initial.pose[:2]
+        key, value = "initial.pose", list(scenario.spec.initial.pose)
+    else:
+        x, y, _ = scenario.build_course().pose_at(0.0)
+        key, value = "path", None
+    if scenario.site is not None and scenario.site.grid is not None:
+        half_x, half_y = scenario.site.grid[:2]
+    elif terrain.kind != "dem":
+        half_x, half_y = (terrain.half_size_m if isinstance(terrain.half_size_m, tuple)
+                          else (terrain.half_size_m, terrain.half_size_m))
+    else:
+        return
+    if abs(x) > half_x or abs(y) > half_y:
+        raise ScenarioError(file, key, _MISSING if value is None else value,
+                            f"the start ({x:.2f}, {y:.2f}) m is off the terrain (±{half_x:g} × ±{half_y:g} m)")
 
 
 def _controller_spec(file: str, name: str, tables: Any, gauge_m: float) -> ControllerSpec:

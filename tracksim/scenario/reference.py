@@ -30,7 +30,8 @@ from pydantic_core import PydanticUndefined
 
 from tracksim.scenario.schema import ScenarioFile, Within
 
-__all__ = ["BEGIN_MARKER", "END_MARKER", "scenario_reference", "update_readme", "with_reference"]
+__all__ = ["BEGIN_MARKER", "END_MARKER", "scenario_reference", "update_readme", "vehicle_reference",
+           "with_reference"]
 
 BEGIN_MARKER = ("<!-- scenario-reference: begin (generated from tracksim/scenario/schema.py by "
                 "`make readme-reference`; edit the schema, not this part) -->")
@@ -362,8 +363,18 @@ def _render(section: _Section) -> str:
 
 def scenario_reference(root: type[BaseModel] = ScenarioFile) -> str:
     """The Markdown reference of every key of a scenario file (or of another ``root`` table), one section per table
-    (see the module docstring)."""
-    return "\n\n".join(_render(s) for s in _sections(_Child(root, ""), set())) + "\n"
+    (see the module docstring); the scenario file's is followed by the vehicle parameter file's."""
+    text = "\n\n".join(_render(s) for s in _sections(_Child(root, ""), set())) + "\n"
+    return text + "\n" + vehicle_reference() if root is ScenarioFile else text
+
+
+def vehicle_reference() -> str:
+    """The Markdown reference of the vehicle parameter file (``tracksim.physics.vehicle_file``), under a heading."""
+    from tracksim.physics.vehicle_file import VehicleFile
+
+    return ("#### The vehicle parameter file\n\n`[plant] vehicle = \"FILE\"` (layout of `models/themis/params.toml`; "
+            "also `tracksim validate --vehicle FILE`, `tracksim characterize --vehicle FILE`):\n\n"
+            + scenario_reference(VehicleFile).replace("#### ", "#### vehicle file: "))  # type: ignore[arg-type]
 
 
 # ---------------------------------------------------------------------------------------------------------------

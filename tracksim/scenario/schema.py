@@ -60,6 +60,7 @@ from tracksim.core.config import (
     rule_error,
     tagged,
 )
+from tracksim.core.geo import Site
 from tracksim.core.path_shapes import Path
 from tracksim.core.sensors import Sensors
 from tracksim.physics.drive import DriveErrors
@@ -320,6 +321,8 @@ class ScenarioFile(Table):
     """Root seed (numpy SeedSequence); run i and the terrain get their own children."""
     plant: Plant
     """The vehicle model, chosen by kind."""
+    site: Site | None = None
+    """Geographic origin of the site frame ([site]); unset = the route's first point, else the DEM's centre."""
     terrain: TerrainTable | None = None
     """Ground of a mujoco plant (required there, not allowed for kinematic): base, features, regions."""
     materials: Materials | None = None

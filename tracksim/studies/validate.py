@@ -133,8 +133,12 @@ def _within(measured: float, theory: float, tolerance: float) -> bool:
     return bool(abs(measured - theory) <= tolerance)
 
 
+#: The vehicle the suite runs on while :func:`run_suite` runs (``vehicle=``); empty = THEMIS, the plant's default.
+_SUITE_VEHICLE: dict[str, Any] = {}
+
+
 def _plant(material: str, **kwargs: Any) -> MujocoPlant:
-    return MujocoPlant(None, material=material, **kwargs)
+    return MujocoPlant(None, material=material, **_SUITE_VEHICLE, **kwargs)
 
 
 def _mu_fr(plant: MujocoPlant) -> tuple[float, float]:
@@ -345,7 +349,7 @@ SOIL_AVERAGE_FROM_S = 4.5
 
 def _soil_plant(material: str, **kwargs: Any) -> MujocoPlant:
     terrain = T.flat(half_size_m=SOIL_FIELD_HALF_M, resolution=(25, 9), material=material)
-    return MujocoPlant(terrain, deformable=True, **kwargs)
+    return MujocoPlant(terrain, deformable=True, **_SUITE_VEHICLE, **kwargs)
 
 
 def _bekker_inputs(plant: MujocoPlant, material: str, loads_n: np.ndarray) -> dict[str, float]:
@@ -535,9 +539,21 @@ TESTS: dict[str, ValidationTest] = {
 
 
 def run_suite(materials: Sequence[str] | None = None, tests: Iterable[str] | None = None,
-              progress: Callable[[str], None] | None = None) -> list[TestResult]:
+              progress: Callable[[str], None] | None = None, vehicle: Any = None) -> list[TestResult]:
     """Run the suite: every test of ``tests`` (default all) on every material of ``materials`` (default all) that
-    it applies to. A test that applies only to materials outside the selection is skipped."""
+    it applies to. A test that applies only to materials outside the selection is skipped. ``vehicle``: the
+    ``VehicleParams`` to test (default THEMIS); the theory values come from its own pads, loads and mass."""
+    _SUITE_VEHICLE.clear()
+    if vehicle is not None:
+        _SUITE_VEHICLE["vehicle"] = vehicle
+    try:
+        return _run_suite(materials, tests, progress)
+    finally:
+        _SUITE_VEHICLE.clear()
+
+
+def _run_suite(materials: Sequence[str] | None, tests: Iterable[str] | None,
+               progress: Callable[[str], None] | None) -> list[TestResult]:
     chosen = list(MATERIALS) if not materials else list(materials)
     rows: list[TestResult] = []
     for name in (list(TESTS) if tests is None else list(tests)):

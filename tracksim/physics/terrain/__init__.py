@@ -39,6 +39,8 @@ Modules (everything public is re-exported here, so ``from tracksim.physics.terra
   ``mask(x, y)``. A new region shape is one class there.
 * :mod:`.export`: MuJoCo hfield arrays and the Rerun triangle mesh.
 * :mod:`.presets`: the ready-made terrains of the shipped scenarios.
+* :mod:`.dem`: DEM and material-map rasters (GeoTIFF, plain grids) sampled onto a site's grid (imported on its
+  own: it is not re-exported here).
 """
 
 from tracksim.physics.terrain.export import (

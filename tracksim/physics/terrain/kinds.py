@@ -12,7 +12,7 @@ turns a table into a :class:`~tracksim.physics.terrain.grid.Terrain` the same wa
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import model_validator
@@ -20,12 +20,13 @@ from pydantic import model_validator
 from tracksim.core.config import Table, integer, per_axis, real, rule_error, tagged
 from tracksim.physics.materials import MaterialName
 from tracksim.physics.soil_variation import SoilVariation
+from tracksim.physics.terrain.dem import DemKeys
 from tracksim.physics.terrain.features import Feature
 from tracksim.physics.terrain.grid import Length, Terrain, _counts, _pair, flat
 from tracksim.physics.terrain.regions import Region, uniform, with_material_regions
 from tracksim.physics.terrain.roughness import Roughness, fractal
 
-__all__ = ["FlatTerrain", "FractalTerrain", "TerrainKind", "TerrainTable"]
+__all__ = ["DemTerrain", "FlatTerrain", "FractalTerrain", "TerrainKind", "TerrainTable"]
 
 #: Most height vertices per axis.
 MAX_RESOLUTION = 4096
@@ -53,10 +54,12 @@ class TerrainKind(Table):
         """The base surface of this kind (heights and the base material), drawn from ``rng`` if it is random."""
         raise NotImplementedError(f"terrain kind {self.kind!r} builds no surface")  # type: ignore[attr-defined]
 
-    def build(self, rng: np.random.Generator, roughness_rng: np.random.Generator | None = None) -> Terrain:
-        """The terrain of this table: :meth:`surface` from ``rng``, ``[terrain.roughness]`` (if set) from
-        ``roughness_rng``, then the features (which stay as designed) and the material map with its regions."""
-        ground = self.surface(rng)
+    def build(self, rng: np.random.Generator, roughness_rng: np.random.Generator | None = None,
+              surface: Terrain | None = None) -> Terrain:
+        """The terrain of this table: :meth:`surface` from ``rng`` (or ``surface`` if given), ``[terrain.roughness]``
+        (if set) from ``roughness_rng``, then the features (which stay as designed) and the material map with its
+        regions."""
+        ground = self.surface(rng) if surface is None else surface
         if self.roughness is not None:
             if roughness_rng is None:
                 raise ValueError("terrain.roughness is set: building the terrain needs a roughness_rng")
@@ -113,6 +116,36 @@ class FractalTerrain(TerrainKind):
     def surface(self, rng: np.random.Generator) -> Terrain:
         return fractal(rng, half_size_m=self.half_size_m, resolution=self.resolution, amplitude_m=self.amplitude_m,
                        wavelength_m=self.wavelength_m, roughness_beta=self.roughness_beta, material=self.material)
+
+
+class DemTerrain(TerrainKind, DemKeys):
+    """Heights from a digital elevation model (``tracksim.physics.terrain.dem``) in the site frame ([site]),
+    relative to the DEM's height at the site origin; the extent is the route's bounding box ± margin_m, or bounds."""
+
+    kind: Literal["dem"] = "dem"
+    """Terrain kind: a DEM file (GeoTIFF or plain grid)."""
+    half_size_m: None = None
+    """Not used by a DEM terrain: its extent is the route's bounding box ± margin_m (or bounds)."""
+    material: MaterialName = "dry-sand"
+    """Base material everywhere before the regions and the material map."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_half_size(cls, data: object) -> object:
+        if isinstance(data, dict) and "half_size_m" in data:
+            raise rule_error("half_size_m", data["half_size_m"], 'not used by kind = "dem": the extent is the '
+                                                                 "route's bounding box ± margin_m, or bounds")
+        return data
+
+    def surface(self, rng: np.random.Generator) -> Terrain:
+        raise TypeError("a DEM terrain's surface is its site's DEM window: build it with build_on_site(site, …) "
+                        "(Scenario.build_terrain does)")
+
+    def build_on_site(self, site: Any, rng: np.random.Generator,
+                      roughness_rng: np.random.Generator | None = None) -> Terrain:
+        """The terrain on the DEM window of ``site`` (a ``tracksim.scenario.site.SiteInfo``), with the shared keys
+        applied as for every kind, then the material map painted over it."""
+        return site.with_material_map(self.build(rng, roughness_rng, surface=site.dem_terrain(self.material)))
 
 
 #: The ``[terrain]`` table: one of the kinds above, chosen by its ``kind`` key.
