@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import dataclasses
 import math
 import re
 import tomllib
@@ -293,8 +294,6 @@ def load_vehicle_file(path: str | FsPath) -> Any:
 def _check_reachable_speeds(file: str, specs: Sequence[ControllerSpec], vehicle: Any) -> None:
     """A built-in controller whose reference speed (or HBZ's belt speed V_m) exceeds the drive's top belt speed is
     refused: the vehicle could never drive it."""
-    import dataclasses
-
     import tracksim_controllers as controllers
 
     limit = float(vehicle.drive.max_speed_mps)
@@ -304,19 +303,20 @@ def _check_reachable_speeds(file: str, specs: Sequence[ControllerSpec], vehicle:
             continue
         params = controllers.make_params(spec.name, spec.preset, dict(spec.overrides))
         for key in ("reference_speed_mps", "max_track_speed_mps"):
-            value = next((getattr(p, key) for p in _dataclasses_in(params, dataclasses) if hasattr(p, key)), None)
+            value = next((getattr(p, key) for p in _dataclasses_in(params) if hasattr(p, key)), None)
             if value is not None and value > limit:
                 raise ScenarioError(file, f"controllers.{spec.name}.{key}", value,
                                     f"above the vehicle's top belt speed drive.max_track_speed_mps = {limit:g} m/s "
                                     f"({source})")
 
 
-def _dataclasses_in(obj: Any, dataclasses: Any) -> list[Any]:
+def _dataclasses_in(obj: Any) -> list[Any]:
+    """``obj`` (a parameter dataclass) and the parameter dataclasses nested in it (an EKF's tuning)."""
     found = [obj]
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
         if dataclasses.is_dataclass(value):
-            found.extend(_dataclasses_in(value, dataclasses))
+            found.extend(_dataclasses_in(value))
     return found
 
 
