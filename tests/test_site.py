@@ -310,8 +310,8 @@ def test_a_dem_of_a_20_degree_plane_climbs_and_parks_as_the_analytic_slope(tmp_p
     scenario = load_scenario(write(tmp_path, dem_scenario(tmp_path, margin_m=8.0, cell_m=0.25,
                                                            material="concrete")))
     dem = scenario.build_terrain(np.random.default_rng(0))
-    analytic = T.with_slope(T.flat((dem.half_size_x_m, dem.half_size_y_m), dem.shape[::-1], "concrete"),
-                            math.radians(20.0), -dem.half_size_x_m)
+    analytic = T.Slope(angle_rad=math.radians(20.0), start_x_m=-dem.half_size_x_m).apply(
+        T.flat((dem.half_size_x_m, dem.half_size_y_m), dem.shape[::-1], "concrete"))
     analytic = analytic.with_heights(analytic.heights_m - analytic.height_at(np.zeros(1), np.zeros(1))[0])
     np.testing.assert_allclose(dem.heights_m, analytic.heights_m, atol=1e-4)
     results = {}
