@@ -39,6 +39,7 @@ import tracksim_controllers as controllers
 from tracksim.core.kinematic import TABLE2_CONDITIONS, KinematicPlant
 from tracksim.core.paths import Arc, Course, Straight
 from tracksim.core.sensors import NavSensor, Sensors
+from tracksim.output.provenance import provenance
 from tracksim_controllers.conventions import wrap_angle
 
 DT_S = 0.02
@@ -176,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{time.monotonic() - start:.0f} s wall")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump(rows, f, indent=1)
+            json.dump({"rows": rows, "provenance": provenance()}, f, indent=1)
     return 0
 
 

@@ -57,6 +57,7 @@ import numpy as np  # noqa: E402
 import tracksim_controllers as controllers  # noqa: E402  (imported here so that no repeat pays for imports)
 from tracksim.core.sensors import NavSensor, Sensors  # noqa: E402
 from tracksim.core.sim import LoopConfig, run_closed_loop  # noqa: E402
+from tracksim.output.provenance import provenance
 from tracksim.physics import terrain as T  # noqa: E402
 from tracksim.physics import terramechanics  # noqa: E402
 from tracksim.physics.mujoco_plant import MujocoPlant  # noqa: E402
@@ -293,7 +294,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{result['physics_over_rigid']:.2f})")
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump(result, fh, indent=2)
+            json.dump(result | {"provenance": provenance()}, fh, indent=2)
     return 0
 
 

@@ -26,6 +26,7 @@ import time
 from pathlib import Path as FsPath
 
 from tracksim.output.files import write_json
+from tracksim.output.provenance import provenance
 from tracksim.output.recording import RerunLog
 from tracksim.studies.reproduce import (
     CONDITIONS,
@@ -138,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"ratio on/off: {report['ratio']:.3f}  (acceptance <= 1.2: {'ok' if report['ratio'] <= 1.2 else 'FAIL'}); "
           f"median of paired ratios {report['ratio_paired_median']:.3f}")
     if args.json is not None:
-        write_json(args.json, report)
+        write_json(args.json, report | {"provenance": provenance()})
     return 0 if report["ratio"] <= 1.2 else 1
 
 

@@ -24,6 +24,7 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 
 import numpy as np  # noqa: E402
 
+from tracksim.output.provenance import provenance
 from tracksim.physics import terramechanics  # noqa: E402
 from tracksim.studies import validate  # noqa: E402
 
@@ -43,7 +44,7 @@ def rows_with_pressure_scaled(epsilon: float, run_s: float = 8.0, average_s: flo
 
     terramechanics.DeformableTerrain.press = scaled  # type: ignore[method-assign]
     try:
-        slip = validate.slip_sinkage("loose-sand", run_s=run_s, average_s=average_s)[0]
+        slip = validate.slip_sinkage("loose-sand", run_s=run_s, average_s=average_s, start_offsets_m=(0.0,))[0]
         snow = validate.multipass_resistance("snow")[0]
     finally:
         terramechanics.DeformableTerrain.press = press  # type: ignore[method-assign]
@@ -73,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
           f"(criterion < 1)")
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump(summary, fh, indent=2)
+            json.dump(summary | {"provenance": provenance()}, fh, indent=2)
     return 0
 
 

@@ -23,6 +23,7 @@ import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
+from tracksim.output.provenance import provenance
 from tracksim.physics import terrain as T  # noqa: E402
 from tracksim.physics.mujoco_plant import MujocoPlant  # noqa: E402
 from tracksim.physics.vehicle import THEMIS, VehicleParams  # noqa: E402
@@ -99,7 +100,8 @@ def main() -> None:
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"idler_top_m": idler_top, "face_x_m": FACE_X_M,
-                       "max_track_force_n": vehicle.drive.max_force_n, "runs": rows}, fh, indent=2)
+                       "max_track_force_n": vehicle.drive.max_force_n, "runs": rows, "provenance": provenance()},
+                      fh, indent=2)
 
 
 if __name__ == "__main__":

@@ -45,6 +45,7 @@ import mujoco  # noqa: E402
 from tracksim.execution.runner import build_plant, clear_caches, initial_pose, scenario_world  # noqa: E402
 from tracksim.execution.sweep import load_sweep, run_sweep  # noqa: E402
 from tracksim.execution.sweep_results import results_columns, results_rows  # noqa: E402
+from tracksim.output.provenance import provenance
 from tracksim.scenario.load import load_scenario  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -117,7 +118,7 @@ def main() -> None:
           f"tables identical: {identical}; load average before {load_before[0]:.1f}, after "
           f"{result['loadavg_after'][0]:.1f} on {os.cpu_count()} CPUs")
     if args.json:
-        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+        Path(args.json).write_text(json.dumps(result | {"provenance": provenance()}, indent=2) + "\n")
 
 
 _barrier = None  # the ceiling's start line, inherited by the forked processes

@@ -64,3 +64,24 @@ def test_closed_and_self_crossing_courses_are_followed_to_the_end(course: str, n
     assert result.time_to_finish_s >= path.length_m / speed * 0.99
     row = summarize([result], path)
     assert row["cross_track_mrms_m"] < 0.1, row
+
+
+def test_the_curved_course_corners_spline_arcs_and_polyline() -> None:
+    """corners = "spline" is the shipped course; "arcs" joins the same straight legs by tangent arcs of the given
+    radius (|curvature| 1/R on them, 0 on the legs); "polyline" has straight legs only (zero curvature, the
+    heading jumps at the corners). All pass through the same start and end waypoints."""
+    from tracksim.core.paths import PathError, curved_course
+
+    spline, arcs, polyline = curved_course(), curved_course("arcs", 1.5), curved_course("polyline")
+    assert np.array_equal(spline.curvatures_per_m, curved_course("spline", 4.0).curvatures_per_m)
+    kappa = np.abs(arcs.curvatures_per_m)
+    assert kappa.max() == pytest.approx(1.0 / 1.5, rel=1e-6)
+    assert np.all((kappa < 1e-9) | (np.abs(kappa - 1.0 / 1.5) < 1e-6))
+    assert np.abs(polyline.curvatures_per_m).max() < 1e-9
+    for course in (spline, arcs, polyline):
+        np.testing.assert_allclose(course.pose_at(0.0)[:2], (-40.0, 0.0), atol=1e-9)
+        np.testing.assert_allclose(course.pose_at(course.length_m)[:2], (-18.0, 8.0), atol=1e-6)
+    # the arcs cut the corners: the course is shorter than the polyline through the waypoints
+    assert arcs.length_m < polyline.length_m
+    with pytest.raises(PathError, match="corners"):
+        curved_course("bezier")

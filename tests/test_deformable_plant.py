@@ -111,13 +111,19 @@ def test_run_result_carries_the_ruts_for_the_recording() -> None:
 
 
 def test_at_half_slip_loose_sand_sinks_as_lyasko_predicts_and_deep_ruts_carry_no_roller() -> None:
-    """50 % slip on loose sand (the validate test, shortened): sinkage ≈ K_s(0.5) z₀ = 2 z₀; the vehicle rests in
-    the deep rut on its pads alone (the idler and sprocket, as wide as the belt, do not wedge into its walls)."""
+    """50 % slip on loose sand (the validate test, shortened): each station sinks ≈ K_s(0.5) z₀(its pressure) = 2 z₀
+    (the median over three realisations, start x ± 1 µm, of the median over the stations of measured / Lyasko within
+    0.2 of 1: a statistic one run's rounding cannot flip); the vehicle rests in the deep rut on its pads alone (the
+    idler and sprocket, as wide as the belt, do not wedge into its walls)."""
     from tracksim.studies.validate import slip_sinkage
 
-    (row,) = slip_sinkage("loose-sand", run_s=6.0)
+    (row,) = slip_sinkage("loose-sand", run_s=6.0, start_offsets_m=(0.0, 1e-6, -1e-6))
+    assert len(row.inputs["realization_ratios"]) == 3 and row.measured == np.median(row.inputs["realization_ratios"])
     assert row.inputs["slip"] == pytest.approx(0.5, abs=0.05) and row.inputs["slip_factor"] > 1.8
-    assert row.measured == pytest.approx(row.theory, rel=0.2) and row.measured > 1.8 * float(
+    assert row.theory == 1.0 and row.measured == pytest.approx(1.0, abs=0.2) and row.passed
+    assert row.inputs["stations"] == 2 * MujocoPlant(T.flat(half_size_m=(6.0, 4.0), resolution=(13, 9),
+                                                           material="loose-sand")).params.stations_per_track
+    assert row.inputs["mean_sinkage_m"] > 1.8 * float(
         S.static_sinkage_m(row.inputs["pressure_pa"], MATERIALS["loose-sand"].bekker, row.inputs["width_m"]))
     snow = MujocoPlant(T.flat(half_size_m=(6.0, 4.0), resolution=(13, 9), material="snow"), deformable=True)
     soil = snow.terrain_layer.soil

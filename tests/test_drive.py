@@ -3,6 +3,7 @@ statistics, and reproducibility from the generator. The lag and rate limit are t
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -147,3 +148,40 @@ def test_drive_params_reject_a_non_positive_force_limit_or_belt_mass() -> None:
     with pytest.raises(ValueError, match="belt_mass_kg"):
         DriveParams(belt_mass_kg=-1.0)
     assert DriveParams(max_force_n=math.inf).max_force_n == math.inf
+
+
+def test_a_kinematic_plant_through_the_drive_errors_moves_as_the_erroneous_commands_say() -> None:
+    """WithDriveErrors (the kinematic plant's drive errors): the plant receives exactly (1 + g_i)·u_i, or 0 inside
+    the dead band, with the gain errors of the same Gauss–Markov process as TrackDrive's (same generator draws)."""
+    from tracksim.core.kinematic import KinematicPlant, integrate_constant_twist
+    from tracksim.physics.drive import WithDriveErrors
+    from tracksim_controllers.conventions import icr_body_twist
+
+    errors = DriveErrors(gain_error_sigma=0.02, gain_error_correlation_s=5.0, dead_band_mps=0.05)
+    plant = WithDriveErrors(KinematicPlant(1.3, -1.3, 0.1), errors, np.random.default_rng(5))
+    mirror = TrackDrive(DriveParams(), errors, np.random.default_rng(5))   # the same process, read for its g
+    pose = np.array([1.0, 2.0, 0.3])
+    plant.reset(pose)
+    mirror.reset()
+    for commands in ((1.0, 0.8), (0.04, 1.2), (-0.5, 0.5)):
+        state = plant.step(*commands, 0.02)
+        mirror.update(*commands, 0.02)
+        g = mirror.gain_error
+        applied = [0.0 if abs(u) < 0.05 else u * (1.0 + g[i]) for i, u in enumerate(commands)]
+        assert state.belt_speeds_mps == pytest.approx(tuple(applied), abs=1e-15)
+        pose = integrate_constant_twist(pose, *icr_body_twist(*applied, 1.3, -1.3, 0.1), 0.02)
+        np.testing.assert_allclose(state.pose, pose, atol=1e-12)
+    assert plant.gauge_m == 2.0
+
+
+def test_plant_drive_time_constant_s_replaces_the_vehicles_drive_lag_and_nothing_else() -> None:
+    from tracksim.physics import terrain as T
+    from tracksim.scenario import SCENARIOS_DIR, load_scenario, with_overrides
+
+    scenario = load_scenario(SCENARIOS_DIR / "sand-straight-2m.toml")
+    ground = T.flat(half_size_m=(6.0, 4.0), resolution=(13, 9), material="dry-sand")
+    shipped = scenario.build_plant(ground, rng=np.random.default_rng(0)).params
+    slow = with_overrides(scenario, {"plant.drive_time_constant_s": 0.4}).build_plant(
+        ground, rng=np.random.default_rng(0)).params
+    assert shipped.drive.time_constant_s == 0.15 and slow.drive.time_constant_s == 0.4
+    assert slow == dataclasses.replace(shipped, drive=dataclasses.replace(shipped.drive, time_constant_s=0.4))

@@ -1,4 +1,5 @@
-"""The field check (issue 10): replications reproducible from their seed, the band/coverage logic, the CLI."""
+"""The field check: replications reproducible from their seed, the band/coverage logic and the scores, the
+kinematic baseline, the CLI."""
 
 from __future__ import annotations
 
@@ -133,3 +134,117 @@ def test_cli_bad_set_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys):
     assert code == 2 and len(err.splitlines()) == 1
     assert "terrain.roughness.iso8608_class" in err and '"Z"' in err
     assert not out.exists()
+
+
+def test_cells_carry_pit_crps_and_sharpness_of_the_scores_module_and_the_scaled_crps_averages_them():
+    from tracksim.core.scores import crps, pit
+
+    rng = np.random.default_rng(0)
+    values = rng.normal(0.3, 0.05, 40)
+    summary = fc.cell_summary(_rows(values))["straight-1m"]
+    cell = summary["cells"]["morin"]["y_e_mrms_m"]
+    assert cell["pit"] == pit(values, 0.303) and cell["crps"] == crps(values, 0.303)
+    assert cell["sharpness"] == pytest.approx(cell["p95"] - cell["p5"])
+    # one controller: each metric's mean CRPS is its cell's; the scaled CRPS divides by the metric's mean Table 4
+    # value over the three controllers
+    assert summary["mean_crps"]["y_e_mrms_m"] == cell["crps"] and summary["mean_crps"]["theta_e_mstd_rad"] is None
+    scales = [np.mean([fc.TABLE4[c][i] for c in fc.TABLE4]) for i in range(3)]
+    scaled = [crps(values, fc.TABLE4["morin"][i]) / scales[i] for i in range(3)]
+    assert summary["scaled_crps"] == pytest.approx(np.mean(scaled), rel=1e-12)
+    # a point mass at the field value scores 0; moved by d it scores |d| (the CRPS of a point mass)
+    exact = [{**r, "y_e_mrms_m": 0.303, "y_e_mstd_m": 0.149, "theta_e_mrms_rad": 0.047} for r in _rows(values)]
+    assert fc.cell_summary(exact)["straight-1m"]["scaled_crps"] == pytest.approx(0.0, abs=1e-12)
+    moved = [{**r, "y_e_mrms_m": 0.403} for r in exact]
+    assert fc.cell_summary(moved)["straight-1m"]["mean_crps"]["y_e_mrms_m"] == pytest.approx(0.1, abs=1e-12)
+
+
+def test_field_values_come_from_the_table_handed_in():
+    rows = _rows(np.linspace(0.1, 0.2, 30), experiment="bag-1")
+    tables = {"bag-1": {"table": "my log", "values": {"morin": (0.15, 0.15, 0.15, 0.15)}}}
+    entry = fc.cell_summary(rows, tables)["bag-1"]
+    assert entry["table"] == "my log" and entry["cells"]["morin"]["y_e_mrms_m"]["pit"] == pytest.approx(0.5, abs=0.04)
+    assert entry["inside"] == 3
+
+
+def test_the_band_warning_starts_below_the_replications_a_band_needs():
+    from tracksim.core.scores import MIN_REPLICATIONS_FOR_BAND
+
+    assert fc.band_warning(MIN_REPLICATIONS_FOR_BAND) is None and fc.band_warning(30) is None
+    warning = fc.band_warning(2)
+    assert str(MIN_REPLICATIONS_FOR_BAND) in warning and "33%" in warning      # (2 − 1)/(2 + 1)
+
+
+def test_the_calibration_objective_is_the_scaled_crps_of_table_4_and_prefers_sharp_and_right():
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("field_calibrate",
+                                                  Path(__file__).parents[1] / "tools" / "field_calibrate.py")
+    calibrate = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(calibrate)
+
+    def rows(spread):
+        rng = np.random.default_rng(1)
+        return [{"experiment": "straight-1m", "replication": i, "seed": i, "controller": c,
+                 **{m: v * (1.0 + spread * rng.standard_normal())
+                    for m, v in zip(fc.METRICS, fc.TABLE4[c], strict=True)}}
+                for i in range(30) for c in fc.TABLE4]
+
+    sharp, vague = (calibrate.score(fc.cell_summary(rows(s))) for s in (0.05, 0.5))
+    assert sharp < vague
+    # a wide band covers every cell, a sharp one fewer: the count of cells inside would have chosen the vague one
+    assert fc.cell_summary(rows(0.5))["straight-1m"]["inside"] >= fc.cell_summary(rows(0.05))["straight-1m"]["inside"]
+    assert sharp == fc.cell_summary(rows(0.05))["straight-1m"]["scaled_crps"]
+
+
+def test_the_kinematic_variant_has_the_field_icrs_and_every_non_terrain_source_of_the_3d_check():
+    mujoco = fc.experiment_scenario("curved")
+    kinematic = fc.experiment_scenario("curved", plant="kinematic")
+    plant = kinematic.spec.plant
+    assert (plant.kind, plant.y_left_m, plant.y_right_m, plant.x_c_m) == ("kinematic", *fc.FIELD_ICRS_M)
+    assert plant.gauge_m == mujoco.track_gauge_m and kinematic.spec.terrain is None
+    assert plant.drive_errors == mujoco.spec.plant.drive_errors
+    for table in ("sensors", "initial", "path", "stop", "metrics", "control"):
+        assert getattr(kinematic.spec, table) == getattr(mujoco.spec, table), table
+    # the ablation of a terrain source is void there; the others act
+    off = fc.experiment_scenario("curved", fc.without(fc.without({}, "roughness"), "drive"), plant="kinematic")
+    assert off.spec.plant.drive_errors is None and off.spec.terrain is None
+    with pytest.raises(ValueError, match="plant"):
+        fc.experiment_scenario("curved", plant="wheeled")
+
+
+def test_a_kinematic_replication_writes_its_plant_and_moves_with_the_drive_errors():
+    a = fc.replicate("straight-2m", 3, max_time_s=4.0, plant="kinematic")
+    assert {r["plant"] for r in a} == {"kinematic"} and [r["controller"] for r in a] == ["morin", "adrc", "hbz"]
+    b = fc.replicate("straight-2m", 3, {"plant.drive_errors.gain_error_sigma": 0.03}, max_time_s=4.0,
+                     plant="kinematic")
+    assert [r["y_e_mrms_m"] for r in a] != [r["y_e_mrms_m"] for r in b]
+    again = fc.replicate("straight-2m", 3, max_time_s=4.0, plant="kinematic")
+    assert [{k: v for k, v in r.items() if k != "cpu_s"} for r in again] == \
+        [{k: v for k, v in r.items() if k != "cpu_s"} for r in a]
+
+
+def test_cli_kinematic_check_records_plant_versions_and_the_band_warning(tmp_path, capsys):
+    import json
+
+    out = tmp_path / "fc"
+    code = main(["field-check", "--plant", "kinematic", "--replications", "2", "--experiments", "straight-1m",
+                 "--max-time", "3", "--jobs", "1", "--out", str(out)])
+    assert code == 1                                     # runs cut at 3 s do not finish
+    with (out / "replications.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert tuple(rows[0]) == fc.CSV_COLUMNS and {r["plant"] for r in rows} == {"kinematic"}
+    document = json.loads((out / "field_check.json").read_text())
+    assert document["meta"]["plant"] == "kinematic" and document["warnings"] == [fc.band_warning(2)]
+    assert {"python", "numpy", "mujoco", "dm-control"} <= set(document["meta"]["versions"])
+    assert document["meta"]["platform"] and "git" in document["meta"]
+    assert document["variability"]["effective"]["straight-1m"]["plant"]["y_left_m"] == 1.3
+    with (out / "scores.csv").open() as handle:
+        scores = list(csv.DictReader(handle))
+    assert tuple(scores[0]) == fc.SCORE_COLUMNS and len(scores) == 12
+    cell = document["summary"]["straight-1m"]["cells"]["hbz"]["theta_e_mrms_rad"]
+    row = next(r for r in scores if (r["controller"], r["metric"]) == ("hbz", "theta_e_mrms_rad"))
+    assert row["plant"] == "kinematic" and float(row["crps"]) == cell["crps"] and float(row["pit"]) == cell["pit"]
+    captured = capsys.readouterr()
+    assert "PIT" in captured.out and "CRPS" in captured.out and "scaled CRPS" in captured.out
+    assert "warning" in captured.err and "below 19" in captured.err

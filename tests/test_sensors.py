@@ -65,3 +65,34 @@ def test_track_speeds_reported_or_absent():
     rows = _drive(Sensors(noise=False), steps=3)
     assert rows[2][1].track_speeds_mps == (1.0, 1.2)
     assert _drive(Sensors(track_speed_source="none"), steps=2)[1][1].track_speeds_mps is None
+
+
+
+def test_the_gyro_scale_factor_error_adds_k_times_the_turned_angle_and_decays_with_the_gnss_aiding() -> None:
+    """heading_scale_error_sigma: per run one k; per fix e ← φ e + k Δψ (φ = exp(−Δt/τ)); with a long τ the heading
+    error is k times the angle turned since the start, so a turn and the turn back leave no error."""
+    from tracksim.core.plant import PlantState
+    from tracksim.core.sensors import NavSensor, Sensors
+
+    def errors(correlation_s: float, yaws: list[float]) -> list[float]:
+        config = Sensors(rate_hz=10.0, position_noise_m=0.0, yaw_noise_rad=0.0, heading_scale_error_sigma=0.01,
+                                 heading_drift_correlation_s=correlation_s)
+        sensor = NavSensor(config, np.random.default_rng(4))
+        out = []
+        for i, yaw in enumerate(yaws):
+            state = PlantState(time_s=0.1 * i, pose=np.array([0.0, 0.0, yaw]), twist=np.zeros(3),
+                               belt_speeds_mps=(0.0, 0.0))
+            out.append(float(sensor.observe(state).pose[2]) - yaw)
+        return out
+
+    yaws = [0.0, 0.2, 0.5, 1.0, 1.5, 1.0, 0.0]
+    slow = errors(1e9, yaws)
+    k = slow[4] / 1.5
+    assert 0.0 < abs(k) < 0.05
+    np.testing.assert_allclose(slow, [k * y for y in yaws], atol=1e-9)
+    fast = errors(0.5, yaws)                       # φ = exp(−0.2): the aiding pulls the error back
+    phi, e, expected = math.exp(-0.1 / 0.5), 0.0, [0.0]
+    for before, after in zip(yaws, yaws[1:], strict=False):
+        e = phi * e + k * (after - before)
+        expected.append(e)
+    np.testing.assert_allclose(fast, expected, atol=1e-12)

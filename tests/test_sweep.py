@@ -16,7 +16,7 @@ import pytest
 
 from tracksim.cli import main as cli_main
 from tracksim.execution import sweep as sweep_module
-from tracksim.execution.sweep import load_sweep, run_sweep, transition_response, with_overrides
+from tracksim.execution.sweep import load_sweep, run_sweep, sweep_tasks, transition_response, with_overrides
 from tracksim.execution.sweep_results import mean_ci, paired_test, results_rows, summary_rows
 from tracksim.scenario import ScenarioError
 
@@ -376,3 +376,54 @@ def test_transition_boundary_is_where_the_course_enters_the_region() -> None:
         assert abs(x) < 0.05  # the half plane x >= 0 of transitions-base.toml
         assert boundary == pytest.approx(15.0 if cell.values["description"] == "straight" else 6.0 + 8.0 * math.asin(
             0.75), abs=0.05)
+
+
+def test_a_sweep_with_metrics_from_navigation_scores_the_errors_of_the_measured_pose(tmp_path: Path) -> None:
+    """metrics_from = "navigation": each record's metrics are those of the run recomputed from its measured pose
+    (tracksim.core.metrics.as_navigated), as the vehicle's log has them; the truth sweep's differ by the sensor's
+    position error."""
+    from tracksim.core.metrics import as_navigated, summarize
+    from tracksim.execution.runner import run_task, scenario_world
+
+    text = SWEEP.replace('base = "base.toml"', 'base = "base.toml"\nmetrics_from = "navigation"').replace(
+        '[set]', '[set]\n"sensors.position_error_sigma_m" = 0.2\n"sensors.position_error_correlation_s" = 20.0')
+    navigation = load_sweep(_files(tmp_path, text))
+    assert navigation.metrics_from == "navigation" and navigation.describe()["metrics_from"] == "navigation"
+    (tmp_path / "t").mkdir()
+    truth = load_sweep(_files(tmp_path / "t", text.replace('metrics_from = "navigation"\n', "")))
+    nav_records = run_sweep(navigation, tmp_path / "nav", progress=False)
+    truth_records = run_sweep(truth, tmp_path / "truth", progress=False)
+    task = next(t for t in sweep_tasks(navigation) if (t.cell, t.run.controller, t.seed) == ("c0000", "morin", 1))
+    result = run_task(task.run)
+    path = scenario_world(task.run.scenario, task.run.root_seed).course
+    expected = summarize([as_navigated(result, path)], path, task.run.scenario.metrics)["cross_track_mrms_m"]
+    record = next(r for r in nav_records if (r["cell"], r["controller"], r["seed"]) == ("c0000", "morin", 1))
+    assert record["cross_track_mrms_m"] == expected
+    other = next(r for r in truth_records if (r["cell"], r["controller"], r["seed"]) == ("c0000", "morin", 1))
+    assert other["cross_track_mrms_m"] != expected
+    with pytest.raises(ScenarioError, match="metrics_from"):
+        load_sweep(_files(tmp_path, SWEEP.replace('base = "base.toml"', 'base = "base.toml"\nmetrics_from = "log"')))
+
+
+def test_the_curve_heading_study_changes_one_source_per_cell_against_the_shipped_scenario() -> None:
+    """Each cell of scenarios/sweeps/curve-heading.toml differs from the shipped sand-curved scenario in one source
+    alone (its built course, the soil's turning resistance, the drive lag or the navigation errors), and the cell
+    "spline" is the shipped scenario in effect; the study is scored on the navigation solution."""
+    from tracksim.scenario import SCENARIOS_DIR, load_scenario
+
+    def effect(scenario) -> dict:
+        plant = scenario.spec.plant
+        lag = plant.drive_time_constant_s or scenario.vehicle_params.drive.time_constant_s
+        return {"course": scenario.build_course().points_xy.tobytes(), "soil": scenario.materials["dry-sand"],
+                "drive": (plant.model_copy(update={"drive_time_constant_s": None}), lag),
+                "sensors": scenario.spec.sensors}
+
+    sweep = load_sweep(SCENARIOS_DIR / "sweeps" / "curve-heading.toml")
+    shipped = effect(load_scenario(SCENARIOS_DIR / "sand-curved.toml"))
+    assert sweep.metrics_from == "navigation" and len(sweep.cells) == 12
+    expected = {"spline": set(), "janosi": {"soil"}, "drive": {"drive"}, "gyro": {"sensors"}, "latency": {"sensors"},
+                "arcs": {"course"}, "polyline": {"course"}}
+    for cell in sweep.cells:
+        mine = effect(cell.scenario)
+        changed = {key for key in mine if mine[key] != shipped[key]}
+        assert changed == expected[cell.values["description"].split("-")[0]], (cell.values["description"], changed)

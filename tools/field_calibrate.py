@@ -7,8 +7,12 @@ Protocol (every candidate inside the documented plausible ranges of its sources;
    (navigation errors; ground = soil fields + ISO 8608 roughness; drive errors) at the middle of its documented
    plausible range and, one group at a time, at its low and high end. Coordinate search: start from mid
    everywhere; for each group in turn keep the level that scores best; one pass (``--passes`` for more).
-2. Score of a candidate, from ``straight-1m`` (Table 4) only: the number of Table 4 cells inside the simulated
-   5–95 % band, ties broken by the mean |log(field / median)| over the 12 cells (smaller is better). The
+2. Score of a candidate, from ``straight-1m`` (Table 4) only: a proper score, the mean over the 12 Table 4 cells
+   of the cell's CRPS (``tracksim.core.scores.crps``: the field value against the simulated replications) divided
+   by its metric's scale (the mean Table 4 value of that metric, so that the two metrics in m and the two in rad
+   count alike): the field check's ``scaled_crps`` (``tracksim.studies.field_check.cell_summary``); smaller is
+   better. Unlike the count of cells inside a band, it does not reward spread: a wider band lowers the CRPS only
+   where it moves probability towards the field value. The
    ``straight-2m`` experiment (Fig. 6–8) has no table to score; its EKF estimates (HBZ's ICRs, ADRC's α̂3) are in
    the field check's ``details.csv`` and ``--ekf-study`` (the variability sources are not meant to move them:
    they follow the soil's f_r, fixed in ``tracksim/physics/materials.py``).
@@ -83,12 +87,11 @@ def candidate(levels: dict[str, str]) -> dict[str, Any]:
     return changes
 
 
-def score(summary: dict[str, Any], experiment: str = "straight-1m") -> tuple[int, float]:
-    """(cells inside the band, mean |log(field/median)|) of one experiment's summary."""
-    entry = summary[experiment]
-    logs = [abs(math.log(cell["field"] / cell["median"])) for cells in entry["cells"].values()
-            for cell in cells.values() if cell["field"] and cell["median"]]
-    return int(entry.get("inside", 0)), float(np.mean(logs)) if logs else math.inf
+def score(summary: dict[str, Any], experiment: str = "straight-1m") -> float:
+    """The calibration's objective: the scaled CRPS of one experiment's cells (module docstring; smaller is
+    better; inf without scored cells)."""
+    value = summary[experiment].get("scaled_crps")
+    return math.inf if value is None else float(value)
 
 
 def _check(out: Path, name: str, variability: dict[str, Any], experiments: list[str], args: argparse.Namespace) \
@@ -121,7 +124,7 @@ def calibrate(args: argparse.Namespace) -> dict[str, Any]:
     levels = dict.fromkeys(LEVELS, "mid")
     tried: dict[str, Any] = {}
 
-    def evaluate(levels: dict[str, str]) -> tuple[int, float]:
+    def evaluate(levels: dict[str, str]) -> float:
         name = "-".join(f"{g}_{lv}" for g, lv in levels.items())
         if name not in tried:
             done = out / name / "field_check.json"
@@ -130,11 +133,12 @@ def calibrate(args: argparse.Namespace) -> dict[str, Any]:
                     or document["meta"]["status"] != "done" \
                     or document["variability"]["overrides"] != candidate(levels):
                 document = _check(out, name, candidate(levels), ["straight-1m"], args)
-            tried[name] = {"levels": dict(levels), "score": score(document["summary"])}
-            print(f"  {name}: Table 4 inside {tried[name]['score'][0]}/12, mean |log ratio| "
-                  f"{tried[name]['score'][1]:.3f}", file=sys.stderr)
-        inside, spread = tried[name]["score"]
-        return inside, spread
+            entry = document["summary"]["straight-1m"]
+            tried[name] = {"levels": dict(levels), "scaled_crps": score(document["summary"]),
+                           "inside": entry.get("inside"), "mean_crps": entry.get("mean_crps")}
+            print(f"  {name}: Table 4 scaled CRPS {tried[name]['scaled_crps']:.4f}, inside "
+                  f"{tried[name]['inside']}/12", file=sys.stderr)
+        return float(tried[name]["scaled_crps"])
 
     best = evaluate(levels)
     for _ in range(args.passes):
@@ -142,20 +146,24 @@ def calibrate(args: argparse.Namespace) -> dict[str, Any]:
             for level in ("low", "high"):
                 trial = levels | {group: level}
                 result = evaluate(trial)
-                if (result[0], -result[1]) > (best[0], -best[1]):
+                if result < best:
                     best, levels = result, trial
     chosen = candidate(levels)
-    print(f"chosen: {levels} (Table 4 inside {best[0]}/12)", file=sys.stderr)
+    print(f"chosen: {levels} (Table 4 scaled CRPS {best:.4f})", file=sys.stderr)
     prediction = _check(out, "prediction", chosen, ["curved"], args)["summary"] if args.prediction else {}
     ablation = {}
     if args.ablation:
         for source in fc.SOURCES:
             ablation[source] = _check(out, f"without-{source}", fc.without(chosen, source), list(fc.EXPERIMENTS),
                                       args)["summary"]
-    report = {"replications": args.replications, "seed": args.seed, "chosen_levels": levels,
+    report = {"objective": "scaled CRPS of Table 4 (straight-1m)", "replications": args.replications,
+              "seed": args.seed, "chosen_levels": levels,
               "chosen": chosen, "candidates": tried, "prediction": prediction,
               "ablation": ablation}
-    (out / "calibration.json").write_text(json.dumps(report, indent=2, default=str))
+    from tracksim.output.files import write_json
+    from tracksim.output.provenance import provenance
+
+    write_json(out / "calibration.json", report | provenance(), fallback=str)
     print(json.dumps(chosen, indent=2))
     if prediction:
         print(fc.format_summary(prediction))

@@ -24,7 +24,7 @@ _index = option_type(int, lambda value: None if 0 <= value <= 1_000_000 else "in
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from tracksim.studies.field_check import EXPERIMENTS, SOURCES, VARIABILITY_PRESETS
+    from tracksim.studies.field_check import EXPERIMENTS, PLANTS, SOURCES, VARIABILITY_PRESETS
 
     parser.add_argument("--replications", type=_count, default=30, metavar="N",
                         help="replications of each experiment (default 30)")
@@ -33,6 +33,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
     parser.add_argument("--experiments", nargs="+", choices=list(EXPERIMENTS), default=list(EXPERIMENTS),
                         metavar="NAME", help=f"subset of {', '.join(EXPERIMENTS)} (default: all)")
+    parser.add_argument("--plant", choices=list(PLANTS), default="mujoco",
+                        help="the 3D MuJoCo vehicle (default) or the ICR kinematic plant with the field-estimated "
+                             "ICRs (y_L, y_R) = (1.3, -1.3) m and the same navigation errors, start spread and "
+                             "drive errors: the baseline")
     parser.add_argument("--variability", choices=list(VARIABILITY_PRESETS), default="scenario",
                         help="the shipped scenarios' own (calibrated) variability (default), or none")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
@@ -62,21 +66,33 @@ def main(args: argparse.Namespace) -> int:
                    | parse_overrides(args.overrides, "tracksim field-check"))
     for source in args.without:
         variability = field_check.without(variability, source)
+    for name in args.experiments:      # a bad --set is reported before anything else is said
+        field_check.experiment_scenario(name, variability, args.plant)
+    warning = field_check.band_warning(args.replications)
+    if warning:
+        err(f"tracksim field-check: warning: {warning}")
+    versions = field_check.reference_version_differences(args.plant)
+    if versions:
+        err(f"tracksim field-check: note: versions differ from those of {versions[0]} ({', '.join(versions[1:])}): "
+            "the values will not match it bit for bit")
     try:
         document = field_check.run_field_check(out, args.replications, args.first_replication,
                                                experiments=args.experiments, variability=variability,
                                                root_seed=args.seed, jobs=args.jobs, max_time_s=args.max_time,
                                                metrics_from=args.metrics_from, backend=args.backend,
-                                               progress=progress_callback())
+                                               progress=progress_callback(), plant=args.plant)
     except BackendError as exc:
         raise UsageError(f"tracksim field-check: --backend {args.backend}: {exc}") from None
     print()
-    print(field_check.format_summary(document["summary"]))
+    print(field_check.format_summary(document["summary"], args.plant))
+    if warning:
+        err(f"tracksim field-check: warning: {warning}")
     cpu = ", ".join(f"{name} {seconds:g} s" for name, seconds in document["meta"]["cpu_s_per_replication"].items()
                     if math.isfinite(seconds))
     print(f"CPU time per replication: {cpu}; wall {document['meta']['wall_time_s']:g} s on "
           f"{document['meta']['jobs']} process(es)")
-    print(f"results: {out / 'replications.csv'}, {out / 'field_check.json'}, {out / 'field_check.png'}")
+    print(f"results: {out / 'replications.csv'}, {out / 'field_check.json'}, {out / 'scores.csv'}, "
+          f"{out / 'field_check.png'}")
     unfinished = document["meta"]["runs"] - document["meta"]["runs_finished"]
     if unfinished:
         err(f"tracksim field-check: {unfinished} of {document['meta']['runs']} run(s) did not finish; their status "

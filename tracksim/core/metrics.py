@@ -14,6 +14,7 @@ along the path and mSTD is 0.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -127,3 +128,20 @@ def summarize(
     row["mean_time_to_finish_s"] = float(np.mean(finish)) if finish else nan
     row["status"] = ", ".join(sorted({r.status for r in results}))
     return row
+
+
+def as_navigated(result: RunResult, path: PathLike) -> RunResult:
+    """``result`` with its path errors (``s_m``, ``cross_track_error_m``, ``heading_error_rad``) recomputed from the
+    measured pose columns, i.e. as the vehicle's navigation log shows them."""
+    trajectory = result.trajectory
+    if len(trajectory) == 0:
+        return result
+    s_hint = float(trajectory["s_m"][0])
+    errors = np.empty((len(trajectory), 3))
+    for i, (x, y, yaw) in enumerate(zip(trajectory["meas_x_m"], trajectory["meas_y_m"], trajectory["meas_yaw_rad"],
+                                        strict=True)):
+        s_hint, _, y_e, theta_e = path.errors(float(x), float(y), float(yaw), s_hint)
+        errors[i] = s_hint, y_e, theta_e
+    columns = dict(trajectory.columns) | {"s_m": errors[:, 0], "cross_track_error_m": errors[:, 1],
+                                          "heading_error_rad": errors[:, 2]}
+    return dataclasses.replace(result, trajectory=type(trajectory)(columns))

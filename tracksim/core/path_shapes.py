@@ -130,9 +130,14 @@ class CurvedPath(PathShape):
 
     shape: Literal["curved"] = "curved"
     """Path shape: the Fig. 9-like course."""
+    corners: Literal["spline", "arcs", "polyline"] = "spline"
+    """How the legs between its waypoints join: a cubic spline through them, tangent arcs of corner_radius_m, or
+    sharp corners."""
+    corner_radius_m: real("[0.1, 10] m") = 2.0
+    """Radius of the corner arcs [m] (corners = "arcs" only)."""
 
     def course(self, waypoints: Any = None) -> Course:
-        return curved_course()
+        return curved_course(self.corners, self.corner_radius_m)
 
 
 def check_waypoints(points: Any) -> str | None:

@@ -343,13 +343,25 @@ class Course:
 
 
 # ---------------------------------------------------------------------- built-in courses
-def curved_course() -> Course:
+#: How the curved course joins its waypoints: a cubic spline through them, straight legs joined by tangent arcs,
+#: or straight legs meeting at corners.
+CURVED_CORNERS = ("spline", "arcs", "polyline")
+
+
+def curved_course(corners: str = "spline", corner_radius_m: float = 2.0) -> Course:
     """A curved field course like the paper's Fig. 9: a long approach ending near x = 0, sharp corners, ~80 m.
 
     Starts at x = −40 m heading +x, so the paper's metric window x ≥ −20 m skips the first 20 m of approach.
+    ``corners`` (:data:`CURVED_CORNERS`): ``"spline"`` (default) a cubic spline through the waypoints; ``"arcs"``
+    the straight legs between them joined by tangent arcs of ``corner_radius_m`` [m] (the corners turn by
+    27–48°, so a 4 m arc starts 1.7 m before the waypoint); ``"polyline"`` the straight legs with sharp corners.
     """
+    if corners not in CURVED_CORNERS:
+        raise PathError(f"corners: {corners!r} must be one of {', '.join(CURVED_CORNERS)}")
     waypoints = np.array([
         [-40.0, 0.0], [-20.0, 0.0], [-8.0, 0.0], [-2.0, 3.0], [0.0, 9.0], [-3.0, 15.0], [-10.0, 17.0],
         [-16.0, 14.0], [-18.0, 8.0],
     ])
-    return Course.from_waypoints(waypoints, smooth=True)
+    if corners == "spline":
+        return Course.from_waypoints(waypoints, smooth=True)
+    return Course.from_waypoints(waypoints, smooth=False, corner_radius_m=corner_radius_m if corners == "arcs" else 0.0)

@@ -27,6 +27,12 @@ generator, ``Generator.spawn``, so the white-noise realisation does not change w
   rate ``outage_rate_hz`` [1/s] and last an exponential time of mean ``outage_mean_duration_s``; during one no
   sample is delivered (the controllers hold the last pose, the EKFs predict). Plausible range in open sand:
   one outage every few minutes, 0.5–5 s long (reasoning: open sky, short masks) [estimate].
+* **Heading error in turns** (gyro scale-factor error): the INS integrates the gyro, whose scale factor is off by
+  a per-run k ~ N(0, ``heading_scale_error_sigma``²), so each turn adds k times the turned angle to the heading
+  error; the GNSS aiding pulls it back, a first-order decay with ``heading_drift_correlation_s``:
+  e ← φ e + k Δψ per fix (φ = exp(−Δt/τ), Δψ the true heading change since the last fix). Plausible range:
+  k 0.001–0.01 (0.1–1 %; MEMS IMU datasheets: industrial grade 0.1–0.5 %, consumer up to 1–2 %) [estimate], so
+  a 90° corner adds at most about 0.016 rad.
 * **Latency** is ``latency_s`` above (0.02–0.1 s for a GNSS/INS over ROS, reasoning: 10–20 Hz solution plus
   transport).
 """
@@ -80,12 +86,16 @@ class Sensors(Table):
     """Expected number of GNSS outages per second [1/s] (0: off)."""
     outage_mean_duration_s: real("(0, 1e4] s") = 1.0
     """Mean outage length [s]."""
+    heading_scale_error_sigma: real("[0, 0.1]") = 0.0
+    """σ of the per-run gyro scale-factor error k of the INS heading [-] (0: off): each turn adds k times the
+    turned angle to the heading error, which the GNSS aiding pulls back with heading_drift_correlation_s."""
 
     @property
     def field_errors(self) -> bool:
         """Whether any of the GNSS/INS field errors (module docstring) is on."""
         return self.noise and (self.position_error_sigma_m > 0 or self.heading_bias_sigma_rad > 0
-                               or self.heading_drift_sigma_rad > 0 or self.outage_rate_hz > 0)
+                               or self.heading_drift_sigma_rad > 0 or self.outage_rate_hz > 0
+                               or self.heading_scale_error_sigma > 0)
 
 
 class NavSensor:
@@ -137,7 +147,7 @@ class NavSensor:
         while t + 1e-9 >= self._next_sample_s:
             lost = cfg.dropout_probability > 0 and self._rng.random() < cfg.dropout_probability
             if self._errors is not None:
-                lost = self._errors.advance(1.0 / cfg.rate_hz) or lost
+                lost = self._errors.advance(1.0 / cfg.rate_hz, float(state.pose[2])) or lost
             if not lost:
                 self._pending.append((self._next_sample_s + cfg.latency_s, self._sample_pose(state)))
             self._next_sample_s += 1.0 / cfg.rate_hz
@@ -177,15 +187,26 @@ class _FieldErrors:
         self._drift = float(rng.normal(0.0, cfg.heading_drift_sigma_rad)) if cfg.heading_drift_sigma_rad > 0 else 0.0
         self._outage_left_s = 0.0
         self._started = False
+        # drawn last, and only when on, so that the other errors' realisations do not depend on it
+        self._scale = float(rng.normal(0.0, cfg.heading_scale_error_sigma)) if cfg.heading_scale_error_sigma > 0 \
+            else 0.0
+        self._turn_error = 0.0
+        self._last_yaw: float | None = None
         self._update_error()
 
     def _update_error(self) -> None:
-        self.error = np.array([self._position[0], self._position[1], self._bias + self._drift])
+        self.error = np.array([self._position[0], self._position[1], self._bias + self._drift + self._turn_error])
 
-    def advance(self, dt_s: float) -> bool:
-        """Move the errors to the next fix instant ``dt_s`` later (the first call keeps the initial draw);
-        return whether that fix is lost to an outage."""
+    def advance(self, dt_s: float, yaw_rad: float = 0.0) -> bool:
+        """Move the errors to the next fix instant ``dt_s`` later, where the true heading is ``yaw_rad`` [rad] (the
+        first call keeps the initial draw); return whether that fix is lost to an outage."""
         cfg, rng = self._cfg, self._rng
+        if self._scale != 0.0:
+            if self._last_yaw is not None:
+                self._turn_error = (math.exp(-dt_s / cfg.heading_drift_correlation_s) * self._turn_error
+                                    + self._scale * wrap_angle(yaw_rad - self._last_yaw))
+            self._last_yaw = yaw_rad
+            self._update_error()
         if self._started:
             if cfg.position_error_sigma_m > 0:
                 self._position = _gauss_markov_step(self._position, cfg.position_error_sigma_m,

@@ -25,9 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import pickle
-import platform
 import shutil
-import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -40,6 +38,7 @@ from tracksim.core import seeding
 from tracksim.core.seeding import run_seeds
 from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
 from tracksim.output.files import write_json, write_run_csv, write_runs_index, write_summary
+from tracksim.output.provenance import provenance
 from tracksim.scenario import Scenario, ScenarioError, schema
 from tracksim.scenario.load import check_option
 
@@ -96,31 +95,40 @@ def _empty_trajectory() -> Trajectory:
     return Trajectory({name: np.zeros(0) for name in STANDARD_COLUMNS})
 
 
-def git_hash() -> str | None:
-    """The checkout's commit, ``-dirty`` with uncommitted changes to tracked files; None outside git."""
-    repo = FsPath(__file__).resolve().parents[2]
+def write_effective_scenario(scenario: Scenario, target: FsPath) -> None:
+    """Write the scenario as it ran to ``target``: a copy of its file when nothing was overridden (comments kept),
+    else its TOML data with every override (``--set``, a sweep cell) applied. Relative file names in it (waypoint
+    CSV, vehicle file) are those of the original file's directory; ``meta.json`` names and hashes them."""
+    import tomllib
+
+    from tracksim.output.files import toml_text, write_text_atomic
+
     try:
-        out = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True,
-                             timeout=5, check=False)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    if out.returncode != 0:
-        return None
-    dirty = subprocess.run(["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
-                           capture_output=True, text=True, timeout=5, check=False)
-    return out.stdout.strip() + ("-dirty" if dirty.returncode == 0 and dirty.stdout.strip() else "")
+        unchanged = tomllib.loads(scenario.file.read_text(encoding="utf-8")) == dict(scenario.data)
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        unchanged = False
+    if unchanged:
+        shutil.copyfile(scenario.file, target)
+        return
+    write_text_atomic(target, toml_text(scenario.data, header=(
+        f"The effective scenario of this run: {scenario.file} with the overrides applied.\n"
+        f"Relative file names resolve against {scenario.file.parent}; meta.json holds their sha256.")))
 
 
-def _versions() -> dict[str, str]:
-    from importlib import metadata
+def data_file_hashes(scenario: Scenario) -> dict[str, dict[str, str | None]]:
+    """Each data file the scenario names (``tracksim.scenario.load.data_files``): its path and sha256."""
+    import hashlib
 
-    versions = {"python": platform.python_version()}
-    for package in ("tracksim", "numpy", "scipy", "mujoco", "dm-control", "filterpy", "rerun-sdk", "matplotlib"):
+    from tracksim.scenario.load import data_files
+
+    out: dict[str, dict[str, str | None]] = {}
+    for key, file in data_files(scenario).items():
         try:
-            versions[package] = metadata.version(package)
-        except metadata.PackageNotFoundError:
-            continue
-    return versions
+            digest: str | None = hashlib.sha256(file.read_bytes()).hexdigest()
+        except OSError:
+            digest = None
+        out[key] = {"path": str(file), "sha256": digest}
+    return out
 
 
 def _progress_bar(total: int, enabled: bool) -> Any:
@@ -252,16 +260,15 @@ def run_scenario(
     path, terrain, _ = scenario_world(scenario, root_seed)
     seeds = run_seeds(root_seed, n_runs)
 
-    if scenario.file.is_file():
-        shutil.copyfile(scenario.file, out / "scenario.toml")
+    write_effective_scenario(scenario, out / "scenario.toml")
     meta: dict[str, Any] = {
         "scenario": scenario.name, "scenario_file": str(scenario.file), "description": scenario.description,
         "seed": root_seed, "run_seeds": seeds, "runs": n_runs, "controllers": [s.name for s in specs],
-        "max_time_s": max_time_s, "rerun": rerun_mode, "git": git_hash(), "versions": _versions(),
+        "max_time_s": max_time_s, "rerun": rerun_mode, **provenance(),
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "command": sys.argv, "status": "running",
         **{table: getattr(scenario.spec, table).model_dump(by_alias=True)
            for table in ("plant", "terrain", "path", "initial", "sensors") if getattr(scenario.spec, table)},
-        "loop": loop, "metrics": scenario.metrics,
+        "data_files": data_file_hashes(scenario), "loop": loop, "metrics": scenario.metrics,
         "overrides": {s.name: {"preset": s.preset, **s.overrides} if s.class_ref is None else
                       {"class": s.class_ref, **s.overrides} for s in specs},
     }

@@ -7,6 +7,7 @@ A sweep file (TOML)::
     seeds = 5                                # runs per cell and controller
     vary_terrain = false                     # true: seed k also draws a new terrain (see below)
     max_time_s = 60.0                        # optional cap on each run's simulated time [s]
+    metrics_from = "truth"                   # or "navigation": the errors of the measured pose, as a log has them
     [set]                                    # fixed overrides of the base scenario
     "stop.timeout_s" = 60.0
     [axes]                                   # full grid over these (a list of values each)
@@ -68,8 +69,9 @@ from pydantic_core import PydanticCustomError
 
 from tracksim.core import seeding
 from tracksim.core.config import Boolean, Table, Text, integer, real, rule_error
-from tracksim.execution.runner import RunTask, git_hash, run_task, scenario_world
+from tracksim.execution.runner import RunTask, run_task, scenario_world
 from tracksim.execution.sweep_results import RUN_METRICS, metric_names
+from tracksim.output.provenance import git_hash, provenance
 from tracksim.scenario import (
     SCENARIOS_DIR,
     Scenario,
@@ -173,6 +175,8 @@ class SweepFile(Table):
     """true: seed k also draws a new terrain (root seed run_seed(base seed, k))."""
     max_time_s: real("(0, inf) s") | None = None
     """Cap on each run's simulated time [s]; unset = the scenario's stop.timeout_s."""
+    metrics_from: Literal["truth", "navigation"] = "truth"
+    """Errors of the true pose, or of the measured one ("navigation", as the vehicle's log has them)."""
     fixed: dict[DottedKey, Any] = Field(default_factory=dict, alias="set")
     """Fixed overrides of the base scenario, {"dotted.key" = value, …}."""
     axes: dict[DottedKey, ValueList] = Field(default_factory=dict)
@@ -227,6 +231,7 @@ class Sweep:
     cells: tuple[Cell, ...]
     report: Report = field(default_factory=Report)
     groups: tuple[tuple[str, ...], ...] = ()
+    metrics_from: str = "truth"
 
     def root_seed(self, seed: int) -> int:
         """Root seed of seed index ``seed`` (the base's, or one per seed with ``vary_terrain``)."""
@@ -240,7 +245,9 @@ class Sweep:
         """What identifies the sweep's runs (written to ``sweep.json``, compared on a restart)."""
         base = os.path.relpath(self.base.file.resolve(), self.file.resolve().parent)  # however the files were named
         return {"base": base, "controllers": list(self.controllers), "seeds": self.seeds,
-                "vary_terrain": self.vary_terrain, "max_time_s": self.max_time_s, "axes": list(self.axes),
+                "vary_terrain": self.vary_terrain, "max_time_s": self.max_time_s,
+                **({"metrics_from": self.metrics_from} if self.metrics_from != "truth" else {}),
+                "axes": list(self.axes),
                 "groups": [list(g) for g in self.groups],
                 "cells": [{"cell": c.name, "values": c.values, "overrides": c.overrides} for c in self.cells]}
 
@@ -339,7 +346,8 @@ def load_sweep(path: str | FsPath) -> Sweep:
         cells.append(Cell(index, values, overrides, with_overrides(base, overrides, source=file)))
     report = _resolve_report(file, spec.report, axis_keys, controllers)
     return Sweep(file=FsPath(file), base=base, controllers=tuple(controllers), seeds=spec.seeds,
-                 vary_terrain=spec.vary_terrain, max_time_s=spec.max_time_s, axes=tuple(axis_keys),
+                 vary_terrain=spec.vary_terrain, max_time_s=spec.max_time_s, metrics_from=spec.metrics_from,
+                 axes=tuple(axis_keys),
                  cells=tuple(cells), report=report, groups=tuple(tuple(keys) for keys, _ in axes))
 
 
@@ -368,6 +376,7 @@ class SweepTask:
     cell: str
     seed: int
     run: RunTask
+    metrics_from: str = "truth"
 
 
 def region_boundaries_along(path: Any, terrain_spec: Any) -> np.ndarray:
@@ -409,10 +418,12 @@ def transition_response(time_s: np.ndarray, s_m: np.ndarray, cross_track_m: np.n
 
 def run_sweep_task(task: SweepTask) -> dict[str, Any]:
     """Run one (cell, controller, seed) and reduce it to its record (status, reason, metrics)."""
-    from tracksim.core.metrics import summarize
+    from tracksim.core.metrics import as_navigated, summarize
 
     result = run_task(task.run)
     scenario = task.run.scenario
+    if task.metrics_from == "navigation" and len(result.trajectory):
+        result = as_navigated(result, scenario_world(scenario, task.run.root_seed).course)
     record: dict[str, Any] = {"cell": task.cell, "controller": result.controller, "seed": task.seed,
                               "run_seed": result.seed, "status": result.status, "reason": result.reason}
     metrics = dict.fromkeys(RUN_METRICS, math.nan)
@@ -461,7 +472,7 @@ def read_record(path: FsPath) -> dict[str, Any] | None:
 def sweep_tasks(sweep: Sweep) -> list[SweepTask]:
     """Every (cell, controller, seed), cell-major, then seed, then controller (the table's order)."""
     return [SweepTask(cell.name, seed, RunTask(cell.scenario, controller, sweep.run_index(seed),
-                                               sweep.root_seed(seed), sweep.max_time_s))
+                                               sweep.root_seed(seed), sweep.max_time_s), sweep.metrics_from)
             for cell in sweep.cells for seed in range(sweep.seeds) for controller in sweep.controllers]
 
 
@@ -532,14 +543,14 @@ def run_sweep(sweep: Sweep, out: str | FsPath, *, workers: int = 1, backend: str
     # Run seed-major (seed 0 of every cell and controller, then seed 1, ...): a sweep stopped early has the same
     # number of seeds in every cell, so its table and plots (--report-only) cover the whole design.
     missing.sort(key=lambda i: (tasks[i].seed, i))
-    commit = git_hash()
+    produced_by = provenance()
     bar = progress_bar(total=len(tasks), initial=len(tasks) - len(missing), unit="run", file=sys.stderr,
                        dynamic_ncols=True, disable=not (progress and sys.stderr.isatty()), smoothing=0.1)
     try:
         for i, record in run_parallel(run_sweep_task, [tasks[i] for i in missing], workers=workers,
                                       backend=backend, address=address):
             task = tasks[missing[i]]
-            record["git"] = commit
+            record |= produced_by
             write_json(record_path(out_dir, task.cell, task.run.controller, task.seed), record)
             records[missing[i]] = read_record(record_path(out_dir, task.cell, task.run.controller, task.seed))
             if on_record is not None:

@@ -290,3 +290,46 @@ def _parquet_value(value: Any) -> Any:
     if isinstance(value, list | tuple | Mapping):  # an axis whose values are arrays or tables: as in the CSV
         return _cell(value)
     return value
+
+
+_BARE_KEY = __import__("re").compile(r"^[A-Za-z0-9_-]+$")
+
+
+def _toml_key(key: str) -> str:
+    return key if _BARE_KEY.match(key) else json.dumps(key, ensure_ascii=False)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf") if math.isinf(value) else repr(value)
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)  # a JSON string is a TOML basic string
+    if isinstance(value, Mapping):
+        return "{ " + ", ".join(f"{_toml_key(str(k))} = {_toml_value(v)}" for k, v in value.items()) + " }" \
+            if value else "{}"
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"no TOML form for {type(value).__name__} {value!r}")
+
+
+def toml_text(data: Mapping[str, Any], header: str = "") -> str:
+    """TOML-level ``data`` (tables, arrays, strings, numbers, booleans, as ``tomllib`` reads them) as TOML text:
+    ``tomllib.loads(toml_text(d)) == d``. Tables become ``[section]`` headers, arrays of tables inline tables;
+    ``header`` lines are written first as comments."""
+    out = [f"# {line}".rstrip() for line in header.splitlines()]
+
+    def table(prefix: str, node: Mapping[str, Any]) -> None:
+        scalars = [(k, v) for k, v in node.items() if not isinstance(v, Mapping)]
+        tables = [(k, v) for k, v in node.items() if isinstance(v, Mapping)]
+        if prefix and (scalars or not tables):
+            out.append(f"\n[{prefix}]")
+        out.extend(f"{_toml_key(str(k))} = {_toml_value(v)}" for k, v in scalars)
+        for k, v in tables:
+            table(f"{prefix}.{_toml_key(str(k))}" if prefix else _toml_key(str(k)), v)
+
+    table("", data)
+    return "\n".join(out).lstrip("\n") + "\n"

@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 
@@ -95,6 +95,46 @@ class DriveErrors(Table):
         return self.gain_error_sigma > 0.0 or self.dead_band_mps > 0.0
 
 
+class DriveImperfections:
+    """The drive imperfections of both tracks (:class:`DriveErrors`, module docstring): the Gauss–Markov gain errors,
+    stepped exactly over any interval, and the dead band, applied to a command. Shared by :class:`TrackDrive` and
+    :class:`WithDriveErrors`.
+
+    Args:
+        errors: The imperfections.
+        rng: Generator of the gain errors (required if ``errors.gain_error_sigma`` > 0).
+    """
+
+    def __init__(self, errors: DriveErrors, rng: np.random.Generator | None) -> None:
+        if errors.gain_error_sigma > 0.0 and rng is None:
+            raise ValueError("rng: None is invalid with gain_error_sigma > 0 (must be a numpy.random.Generator)")
+        self.errors = errors
+        self._rng = rng
+        self._gain_error = np.zeros(2)
+
+    @property
+    def gain_error(self) -> tuple[float, float]:
+        """Current multiplicative belt-speed errors (g_L, g_R) [-]."""
+        return float(self._gain_error[0]), float(self._gain_error[1])
+
+    def reset(self) -> None:
+        """Draw new gain errors from their stationary distribution."""
+        if self.errors.gain_error_sigma > 0.0:
+            self._gain_error = self._rng.standard_normal(2) * self.errors.gain_error_sigma  # type: ignore[union-attr]
+
+    def advance(self, dt_s: float) -> None:
+        """Step the gain errors by ``dt_s`` [s] (exact discretisation of the Gauss–Markov process)."""
+        errors = self.errors
+        if errors.gain_error_sigma > 0.0 and dt_s > 0.0:
+            phi = math.exp(-dt_s / errors.gain_error_correlation_s)
+            self._gain_error = (phi * self._gain_error + errors.gain_error_sigma * math.sqrt(1.0 - phi * phi)
+                                * self._rng.standard_normal(2))  # type: ignore[union-attr]
+
+    def apply(self, side: int, cmd_mps: float) -> float:
+        """The speed the drive of track ``side`` (0 left, 1 right) settles at under the command ``cmd_mps`` [m/s]."""
+        return 0.0 if abs(cmd_mps) < self.errors.dead_band_mps else cmd_mps * (1.0 + self._gain_error[side])
+
+
 def lag_rate_limited_step(v: float, target: float, dt: float, time_constant_s: float, max_accel: float) -> float:
     """Exact belt speed after ``dt`` [s] under a held ``target`` [m/s] (rate-limited first-order lag)."""
     error = target - v
@@ -121,12 +161,9 @@ class TrackDrive:
     def __init__(self, params: DriveParams | None = None, errors: DriveErrors | None = None,
                  rng: np.random.Generator | None = None) -> None:
         self.params = params if params is not None else DriveParams()
-        self.errors = errors if errors is not None and errors.active else None
-        if self.errors is not None and self.errors.gain_error_sigma > 0.0 and rng is None:
-            raise ValueError("rng: None is invalid with gain_error_sigma > 0 (must be a numpy.random.Generator)")
-        self._rng = rng
+        self._imperfections = DriveImperfections(errors, rng) if errors is not None and errors.active else None
+        self.errors = self._imperfections.errors if self._imperfections is not None else None
         self._speeds = [0.0, 0.0]        # a list: two floats read and written every layer period
-        self._gain_error = np.zeros(2)
         #: Whether the last update saturated the motor on either track (the drive-force limit acted).
         self.force_limited = False
 
@@ -135,13 +172,13 @@ class TrackDrive:
         limit = self.params.max_speed_mps
         self._speeds = [min(max(float(v), -limit), limit) for v in (v_left_mps, v_right_mps)]
         self.force_limited = False
-        if self.errors is not None and self.errors.gain_error_sigma > 0.0:
-            self._gain_error = self._rng.standard_normal(2) * self.errors.gain_error_sigma  # type: ignore[union-attr]
+        if self._imperfections is not None:
+            self._imperfections.reset()
 
     @property
     def gain_error(self) -> tuple[float, float]:
         """Current multiplicative belt-speed errors (g_L, g_R) [-]."""
-        return float(self._gain_error[0]), float(self._gain_error[1])
+        return self._imperfections.gain_error if self._imperfections is not None else (0.0, 0.0)
 
     @property
     def speeds_mps(self) -> tuple[float, float]:
@@ -159,18 +196,16 @@ class TrackDrive:
         p = self.params
         if not (dt_s >= 0.0):
             raise ValueError(f"dt_s must be >= 0, got {dt_s!r}")
-        errors = self.errors
+        imperfections = self._imperfections
         limited = False
-        if errors is not None and errors.gain_error_sigma > 0.0 and dt_s > 0.0:
-            phi = math.exp(-dt_s / errors.gain_error_correlation_s)
-            self._gain_error = (phi * self._gain_error + errors.gain_error_sigma * math.sqrt(1.0 - phi * phi)
-                                * self._rng.standard_normal(2))  # type: ignore[union-attr]
+        if imperfections is not None:
+            imperfections.advance(dt_s)
         speeds = self._speeds
         for i, cmd in enumerate((cmd_left_mps, cmd_right_mps)):
             if not math.isfinite(cmd):
                 raise ValueError(f"track speed command must be finite, got {cmd!r}")
-            if errors is not None:
-                cmd = 0.0 if abs(cmd) < errors.dead_band_mps else cmd * (1.0 + self._gain_error[i])
+            if imperfections is not None:
+                cmd = imperfections.apply(i, cmd)
             target = min(max(cmd, -p.max_speed_mps), p.max_speed_mps)
             before = speeds[i]
             after = lag_rate_limited_step(before, target, dt_s, p.time_constant_s, p.max_accel_mps2)
@@ -184,3 +219,38 @@ class TrackDrive:
             speeds[i] = after
         self.force_limited = limited
         return speeds[0], speeds[1]
+
+
+class WithDriveErrors:
+    """A plant driven through the drive imperfections (implements :class:`tracksim.core.plant.Plant`): each
+    belt-speed command goes through the dead band and the gain error (:class:`DriveImperfections`) before it reaches
+    ``plant``, whose belt speeds (the "measured track speeds" of the EKFs) are then the erroneous ones. Gives the
+    kinematic plant, whose belts are the commands, the same drive-error model as the MuJoCo vehicle's drive.
+
+    Args:
+        plant: The plant driven.
+        errors: The imperfections.
+        rng: Generator of the gain errors (required if ``errors.gain_error_sigma`` > 0).
+    """
+
+    def __init__(self, plant: Any, errors: DriveErrors, rng: np.random.Generator | None) -> None:
+        self.plant = plant
+        self.imperfections = DriveImperfections(errors, rng)
+
+    @property
+    def gauge_m(self) -> float:
+        return float(self.plant.gauge_m)
+
+    def reset(self, pose: Any) -> Any:
+        self.imperfections.reset()
+        return self.plant.reset(pose)
+
+    def step(self, v_left_mps: float, v_right_mps: float, duration_s: float) -> Any:
+        self.imperfections.advance(duration_s)
+        if not (math.isfinite(v_left_mps) and math.isfinite(v_right_mps)):
+            return self.plant.step(v_left_mps, v_right_mps, duration_s)   # the plant reports the divergence
+        return self.plant.step(self.imperfections.apply(0, v_left_mps), self.imperfections.apply(1, v_right_mps),
+                               duration_s)
+
+    def state(self) -> Any:
+        return self.plant.state()

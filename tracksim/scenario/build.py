@@ -118,19 +118,28 @@ class Scenario:
 
     def build_plant(self, terrain: Any = None, soil: Any = None, rng: np.random.Generator | None = None) -> Any:
         """A fresh plant (``tracksim.core.plant.Plant``): for MuJoCo on the built ``terrain``, with the soil field
-        ``soil`` (:meth:`build_soil_field`) and the drive errors of ``[plant.drive_errors]`` drawn from ``rng``
-        (required if they have a gain error). With ``ruts = "shared"`` the plant keeps its deformed soil over ``reset``
-        (and the runner hands it on to the next run's plant, ``MujocoPlant.carry_ruts``).
+        ``soil`` (:meth:`build_soil_field`); either kind with the drive errors of ``[plant.drive_errors]`` drawn from
+        ``rng`` (required if they have a gain error). With ``ruts = "shared"`` the plant keeps its deformed soil over
+        ``reset`` (and the runner hands it on to the next run's plant, ``MujocoPlant.carry_ruts``).
         """
         plant = self.spec.plant
         if plant.kind == "kinematic":
             from tracksim.core.kinematic import KinematicPlant
+            from tracksim.physics.drive import WithDriveErrors
 
-            return KinematicPlant(y_left_m=plant.y_left_m, y_right_m=plant.y_right_m, x_c_m=plant.x_c_m,
-                                  gauge_m=plant.gauge_m)
+            kinematic = KinematicPlant(y_left_m=plant.y_left_m, y_right_m=plant.y_right_m, x_c_m=plant.x_c_m,
+                                       gauge_m=plant.gauge_m)
+            errors = plant.drive_errors
+            return WithDriveErrors(kinematic, errors, rng) if errors is not None and errors.active else kinematic
         from tracksim.physics.mujoco_plant import MujocoPlant
 
-        return MujocoPlant(terrain, vehicle=self.vehicle_params, timestep_s=plant.timestep_s,
+        vehicle = self.vehicle_params
+        if plant.drive_time_constant_s is not None:
+            import dataclasses
+
+            vehicle = dataclasses.replace(vehicle, drive=dataclasses.replace(
+                vehicle.drive, time_constant_s=plant.drive_time_constant_s))
+        return MujocoPlant(terrain, vehicle=vehicle, timestep_s=plant.timestep_s,
                            layer_period_s=plant.layer_period_s, friction_override=plant.friction_override,
                            motion_resistance_override=plant.motion_resistance_override, materials=self.materials,
                            soil=soil, drive_errors=plant.drive_errors, rng=rng, deformable=plant.deformable,

@@ -271,6 +271,26 @@ def _load_vehicle(file: str, name: str, base_dir: FsPath) -> Any:
                                                          f"{type(exc).__name__}: {exc}") from None
 
 
+def data_files(scenario: Scenario) -> dict[str, FsPath]:
+    """The files a scenario's results depend on besides itself, by the dotted key that names them: the waypoint
+    CSV (``path.file``) and the vehicle parameter file (``plant.vehicle``; for a built-in vehicle its shipped file),
+    resolved as the loader resolves them."""
+    base_dir = scenario.file.parent
+    files: dict[str, FsPath] = {}
+    path_file = getattr(scenario.spec.path, "file", None)
+    if path_file is not None:
+        files["path.file"] = FsPath(path_file) if FsPath(path_file).is_absolute() else base_dir / path_file
+    vehicle = getattr(scenario.spec.plant, "vehicle", None)
+    if vehicle is not None:
+        if vehicle in VEHICLES:
+            from tracksim.physics.vehicle import DEFAULT_PARAMS_FILE
+
+            files["plant.vehicle"] = FsPath(DEFAULT_PARAMS_FILE)
+        else:
+            files["plant.vehicle"] = FsPath(vehicle) if FsPath(vehicle).is_absolute() else base_dir / vehicle
+    return files
+
+
 def _materials(spec: schema.ScenarioFile) -> dict[str, Any]:
     """``tracksim.physics.materials.MATERIALS`` with the scenario's ``[materials.<name>]`` changes."""
     from tracksim.physics.materials import MATERIALS

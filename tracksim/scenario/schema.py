@@ -89,6 +89,9 @@ class KinematicPlant(Table):
     """Longitudinal ICR position, body x [m]."""
     gauge_m: real("(0, 10] m") = 2.0
     """Track gauge the controllers split (v, ω) with [m]."""
+    drive_errors: DriveErrors | None = None
+    """Drive imperfections ([plant.drive_errors], the MuJoCo drive's model applied to the commands); unset = belt
+    speeds exactly the commands. Drawn per run from the run seed."""
 
     @model_validator(mode="after")
     def _icrs_ordered(self) -> "KinematicPlant":
@@ -117,6 +120,10 @@ class MujocoPlant(Table):
     """Replaces the material motion resistance coefficient f_r everywhere [-]; unset = the materials'."""
     drive_errors: DriveErrors | None = None
     """Drive imperfections ([plant.drive_errors]); unset = an ideal drive. Drawn per run from the run seed."""
+    drive_time_constant_s: real("[0.01, 2] s") | None = None
+    """Replaces the vehicle's drive lag τ (its [drive] time_constant_s, 0.15 s for the Themis) [s]; unset = the
+    vehicle's. Plausible for an electric track drive under speed control 0.05–0.4 s (motor and speed loop; a
+    hydraulic drive is slower) [estimate]."""
     deformable: Boolean = False
     """true: the soft materials (those with Bekker parameters: dry-sand, loose-sand, sandy-loam, snow) deform under
     the pads (Bekker–Wong sinkage, ruts, compaction and slip-sinkage, ``tracksim.physics.terramechanics``), with

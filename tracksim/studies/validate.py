@@ -47,9 +47,15 @@ from the measured pad loads, load / (2 × track width × contact length):
   over the first pass's; below 1. The model's closed form for a second pass at the same pressure (re-compressing
   the elastic rebound, p_u²/(2 k_u) over ∫₀^z₀ p dz; Wong's repetitive loading) is reported; the simulated ratio is
   larger on the sands, where the second pass still deepens the rut where the loads vary along the track.
-* ``slip-sinkage`` (loose sand): mean pad sinkage [m] at 50 % slip (belts at 1 m/s, a drawbar pull that holds the
-  vehicle at 0.5 m/s, averaged over the last 2 s of 8 s) against Lyasko's K_s(i) z₀ at the measured slip and
-  pressure (K_s = (1 + i)/(1 − 0.5 i)); 20 %.
+* ``slip-sinkage`` (loose sand): pad sinkage at 50 % slip (belts at 1 m/s, a drawbar pull that holds the vehicle
+  at 0.5 m/s, averaged over the last 2 s of 8 s) against Lyasko's K_s(i) z₀ (K_s = (1 + i)/(1 − 0.5 i)) at the
+  measured slip, **per station at its own pressure** (its mean load over its footprint, track width × station
+  pitch), so that the pitch of the loaded vehicle (front and rear stations carry different loads) is not read as
+  an error; per run the median over the stations of measured / Lyasko. A vehicle digging in is chaotic (a 1e-15
+  change of the pressures moves one run's figure by up to 0.09), so the criterion is on the **median over five
+  realisations** whose start differs by micrometres (:data:`SLIP_SINKAGE_START_OFFSETS_M`): within 0.2 of 1. The
+  previous protocol's figure (one run's mean sinkage against Lyasko at the mean pressure) is reported beside it
+  in the inputs (``mean_sinkage_m``, ``mean_pressure_lyasko_m``).
 * ``deformable-pivot-icr`` (dry sand): mean |y_ICR| of a (−1, 1) m/s pivot turn on deformable soil (the soil's
   compaction resistance plus the vehicle's track resistance instead of the calibrated f_r) against the paper's field
   estimate 1.3 m; ± 0.15 m.
@@ -426,13 +432,20 @@ def multipass_resistance(material: str) -> list[TestResult]:
                        "the repetitive-loading closed form p_u²/(2 k_u) / ∫₀^z₀ p dz, reported)")]
 
 
-def slip_sinkage(material: str, target_slip: float = 0.5, belt_mps: float = 1.0, run_s: float = 8.0,
-                 average_s: float = 2.0) -> list[TestResult]:
+#: Start-x perturbations [m] of the slip-sinkage realisations: micrometres, far below anything physical, enough to
+#: change the rounding of every contact and soil update (a vehicle digging in at 50 % slip is chaotic: such a
+#: change moves one run's sinkage ratio by up to 0.1, ``bench/soil_sensitivity.py``).
+SLIP_SINKAGE_START_OFFSETS_M = (0.0, 1e-6, -1e-6, 2e-6, -2e-6)
+
+
+def _slip_sinkage_run(material: str, start_x_m: float, target_slip: float, belt_mps: float, run_s: float,
+                      average_s: float) -> dict[str, Any]:
+    """One 50 %-slip run: slip, the stations' sinkage / Lyasko at their own pressure, and the mean figures."""
     plant = _soil_plant(material)
-    state = plant.reset(np.array([SOIL_START_X_M, 0.0, 0.0]))
+    state = plant.reset(np.array([start_x_m, 0.0, 0.0]))
     soil = plant.terrain_layer.soil
     period, target_v = 0.02, (1.0 - target_slip) * belt_mps
-    pull, sinkage, speeds, loads = 0.0, [], [], []
+    pull, sinkage, station_sinkages, speeds, loads = 0.0, [], [], [], []
     gain = 2.0e4        # [N per m/s per s]: the pull integrates the speed error, holding v at (1 − i) V
     for k in range(round(run_s / period)):
         pull = max(0.0, pull + gain * (state.twist[0] - target_v) * period)
@@ -440,19 +453,45 @@ def slip_sinkage(material: str, target_slip: float = 0.5, belt_mps: float = 1.0,
         state = plant.step(belt_mps, belt_mps, period)
         if (k + 1) * period > run_s - average_s:
             sinkage.append(float(soil.sinkage_m.mean()))
+            station_sinkages.append(soil.sinkage_m.copy())
             speeds.append(state.twist[0])
             loads.append(soil.load_n.copy())
     plant.drawbar_force_n = 0.0
     slip = 1.0 - float(np.mean(speeds)) / belt_mps
-    inputs = _bekker_inputs(plant, material, np.mean(loads, axis=0))
+    station_loads = np.mean(loads, axis=0)
+    inputs = _bekker_inputs(plant, material, station_loads)
     bekker = MATERIALS[material].bekker
-    theory = float(S.static_sinkage_m(inputs["pressure_pa"], bekker, inputs["width_m"], slip=slip))
-    measured = float(np.mean(sinkage))
-    tol = 0.2 * theory
-    return [TestResult("slip-sinkage", material, {**inputs, "slip": slip, "model": "Lyasko K_s = (1 + i)/(1 − 0.5 i)",
-                                                  "slip_factor": float(S.slip_sinkage_factor(slip))},
-                       measured, theory, tol, "m", _within(measured, theory, tol),
-                       "mean pad sinkage at the measured slip within 20 % of Lyasko's K_s(i) z₀")]
+    station_pressure = station_loads / (plant.params.track_width_m * plant.params.station_pitch_m)
+    ratios = np.mean(station_sinkages, axis=0) / S.static_sinkage_m(station_pressure, bekker, inputs["width_m"],
+                                                                     slip=slip)
+    return {"inputs": inputs, "slip": slip, "ratios": ratios, "mean_sinkage_m": float(np.mean(sinkage)),
+            "mean_pressure_lyasko_m": float(S.static_sinkage_m(inputs["pressure_pa"], bekker, inputs["width_m"],
+                                                               slip=slip))}
+
+
+def slip_sinkage(material: str, target_slip: float = 0.5, belt_mps: float = 1.0, run_s: float = 8.0,
+                 average_s: float = 2.0, start_offsets_m: Sequence[float] = SLIP_SINKAGE_START_OFFSETS_M
+                 ) -> list[TestResult]:
+    """Sinkage at 50 % slip against Lyasko (module docstring): per realisation (start x shifted by each of
+    ``start_offsets_m``) the median over the stations of sinkage / Lyasko at the station's own pressure; the
+    criterion on the median over the realisations. The first realisation's mean-pressure figure is reported."""
+    runs = [_slip_sinkage_run(material, SOIL_START_X_M + dx, target_slip, belt_mps, run_s, average_s)
+            for dx in start_offsets_m]
+    per_run = [float(np.median(run["ratios"])) for run in runs]
+    measured = float(np.median(per_run))
+    first = runs[0]
+    return [TestResult("slip-sinkage", material,
+                       {**first["inputs"], "slip": first["slip"], "model": "Lyasko K_s = (1 + i)/(1 − 0.5 i)",
+                        "slip_factor": float(S.slip_sinkage_factor(first["slip"])),
+                        "stations": int(len(first["ratios"])), "realization_ratios": per_run,
+                        "station_ratio_min": float(first["ratios"].min()),
+                        "station_ratio_max": float(first["ratios"].max()),
+                        "mean_sinkage_m": first["mean_sinkage_m"],
+                        "mean_pressure_lyasko_m": first["mean_pressure_lyasko_m"]},
+                       measured, 1.0, 0.2, "-", _within(measured, 1.0, 0.2),
+                       f"median over {len(runs)} realisations (start x ± µm) of the median over the stations of "
+                       "the pad sinkage / Lyasko's K_s(i) z₀ at the station's own pressure within 0.2 of 1 (the "
+                       "mean sinkage against Lyasko at the mean pressure, the previous figure, in the inputs)")]
 
 
 #: The paper's field estimate of the pivot-turn track ICR on dry sand, |y_ICR| [m], and the band it must stay in.
@@ -569,7 +608,9 @@ def _fmt(value: Any) -> str:
 
 
 def to_json(rows: Sequence[TestResult]) -> dict[str, Any]:
-    return {"tests": [row.to_json() for row in rows], "passed": all(r.passed for r in rows)}
+    from tracksim.output.provenance import provenance
+
+    return {"tests": [row.to_json() for row in rows], "passed": all(r.passed for r in rows), "provenance": provenance()}
 
 
 def write_report(rows: Sequence[TestResult], directory: Path | str) -> Path:
