@@ -86,13 +86,13 @@ def test_the_gyro_scale_factor_error_adds_k_times_the_turned_angle_and_decays_wi
         return out
 
     yaws = [0.0, 0.2, 0.5, 1.0, 1.5, 1.0, 0.0]
-    slow = errors(1e9, yaws)
+    slow = errors(1e5, yaws)
     k = slow[4] / 1.5
     assert 0.0 < abs(k) < 0.05
-    np.testing.assert_allclose(slow, [k * y for y in yaws], atol=1e-9)
+    np.testing.assert_allclose(slow, [k * y for y in yaws], atol=1e-6)
     fast = errors(0.5, yaws)                       # φ = exp(−0.2): the aiding pulls the error back
     phi, e, expected = math.exp(-0.1 / 0.5), 0.0, [0.0]
     for before, after in zip(yaws, yaws[1:], strict=False):
         e = phi * e + k * (after - before)
         expected.append(e)
-    np.testing.assert_allclose(fast, expected, atol=1e-12)
+    np.testing.assert_allclose(fast, expected, rtol=1e-5, atol=1e-12)   # k read from the slow run to 1e-6

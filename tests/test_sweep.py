@@ -136,7 +136,7 @@ _RANGES = 'ranges = { "initial.offset_m" = [0.0, 1.0] }\n'
 
 @pytest.mark.parametrize(("text", "expected"), [
     ('seeds = 2\nbasis = 1\n', "basis: 1 — unknown key; valid keys: base, controllers, seeds, vary_terrain, "
-                                "max_time_s, set, axes, zip, sample, report"),
+                                "max_time_s, metrics_from, set, axes, zip, sample, report"),
     ("seeds = 0\n", "seeds: 0 — must be in [1, 1000]"),
     ("seeds = 1001\n", "seeds: 1001 — must be in [1, 1000]"),
     ("seeds = true\n", "seeds: true — not an integer"),
