@@ -27,7 +27,8 @@ LAYERS = ("tracksim_controllers", "tracksim.core", "tracksim.physics", "tracksim
           "tracksim.execution", "tracksim.studies", "tracksim.envs", "tracksim.cli")
 # Modules of the tracksim package that belong to no layer: they import nothing of tracksim (the package root and the
 # data packages of the shipped scenarios and vehicle models).
-UNLAYERED = ("tracksim", "tracksim.__main__", "tracksim.scenarios", "tracksim.models")
+UNLAYERED = ("tracksim", "tracksim.__main__", "tracksim.scenarios", "tracksim.scenarios.sweeps", "tracksim.models",
+             "tracksim.models.themis")
 FORBIDDEN_IN_CONTROLLERS = ("mujoco", "dm_control", "rerun", "tracksim")
 
 

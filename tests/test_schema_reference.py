@@ -1,4 +1,5 @@
-"""The README's scenario reference is the schema's: generated from it, complete, and in the README as generated."""
+"""The scenario reference page (docs/reference/scenario.md) is the schema's: generated from it, complete, and on the
+page as generated."""
 
 from __future__ import annotations
 
@@ -13,8 +14,9 @@ from tracksim.cli.schema import scenario_json_schema
 from tracksim.scenario import schema
 from tracksim.scenario.reference import BEGIN_MARKER, END_MARKER, scenario_reference, with_reference
 
-README = Path(__file__).resolve().parents[1] / "README.md"
-REGENERATE = "run `make readme-reference` (or `tracksim schema --markdown --readme README.md`) and commit README.md"
+REFERENCE_PAGE = Path(__file__).resolve().parents[1] / "docs" / "reference" / "scenario.md"
+REGENERATE = ("run `make docs-reference` (or `tracksim schema --markdown --readme docs/reference/scenario.md`) and "
+              "commit docs/reference/scenario.md")
 
 
 @pytest.fixture(scope="module")
@@ -36,11 +38,10 @@ def _rows(reference: str) -> dict[str, dict[str, list[str]]]:
     return sections
 
 
-def test_readme_holds_the_reference_generated_from_the_schema(reference) -> None:
-    text = README.read_text(encoding="utf-8")
-    assert BEGIN_MARKER in text and END_MARKER in text, f"README.md lost its scenario-reference markers; {REGENERATE}"
-    assert with_reference(text, reference) == text, f"README.md's scenario reference differs from the schema: " \
-                                                    f"{REGENERATE}"
+def test_the_reference_page_holds_the_reference_generated_from_the_schema(reference) -> None:
+    text = REFERENCE_PAGE.read_text(encoding="utf-8")
+    assert BEGIN_MARKER in text and END_MARKER in text, f"the page lost its scenario-reference markers; {REGENERATE}"
+    assert with_reference(text, reference) == text, f"the page's reference differs from the schema: {REGENERATE}"
 
 
 def test_every_key_of_the_json_schema_is_documented(reference) -> None:

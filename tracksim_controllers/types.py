@@ -83,7 +83,7 @@ class PathLike(Protocol):
         ...
 
     def project(self, x_m: float, y_m: float, s_hint_m: float, window_m: float) -> float:
-        """Arc length of the closest path point searched in [s_hint − window/4, s_hint + window] [m]."""
+        """Arc length [m] of the closest path point, searched in [s_hint − window/4, s_hint + window]."""
         ...
 
 

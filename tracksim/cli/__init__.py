@@ -25,6 +25,7 @@ COMMANDS = {
     "field-check": "field_check",
     "sweep": "sweep",
     "schema": "schema",
+    "render": "render",
 }
 
 

@@ -1,6 +1,6 @@
 """``tracksim schema``: the JSON Schema of scenario files, from the one declarative schema; with ``--markdown`` the
 scenario reference in Markdown (:mod:`tracksim.scenario.reference`), which ``--readme FILE`` writes into
-the README's generated section.
+a page's generated section (docs/reference/scenario.md).
 
 Editors that understand JSON Schema for TOML (taplo / Even Better TOML: ``#:schema ./tracksim-scenario.json`` as the
 first line of a scenario, or a ``[[rule]]`` in ``.taplo.toml``) then complete and check scenario files.
@@ -21,7 +21,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--markdown", action="store_true",
                         help="the scenario reference in Markdown instead of the JSON Schema")
     parser.add_argument("--readme", metavar="FILE",
-                        help="with --markdown: rewrite the generated scenario reference of FILE (README.md)")
+                        help="with --markdown: rewrite the generated scenario reference of FILE "
+                             "(docs/reference/scenario.md)")
 
 
 def scenario_json_schema() -> dict[str, object]:

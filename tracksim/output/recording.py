@@ -30,8 +30,9 @@ run has its own subtree ``/runs/<controller>/run<k>`` (``<run>`` below):
 
 Everything per run goes out with ``send_columns`` (a few ms for a 300 s run at 50 Hz), never row by row. The
 blueprint written when the log closes (:func:`runs_blueprint`) has one 3D tab per run (the scene and that run
-only) and one per run index with every controller (the same seed: controllers compared on the same noise), and
-time-series views that overlay every run (the legend toggles them). Series styles (``SeriesLines`` names and
+only, the eye following its vehicle from behind the course's start) and one per run index with every controller
+(the same seed: controllers compared on the same noise; the eye on the whole course), and time-series views that
+overlay every run on the runs' time range, without legends over the curves. Series styles (``SeriesLines`` names and
 colours, one colour per controller) are static.
 
 Transforms are always resolved "latest at" the time cursor, also in a view with a visible time range, which is
@@ -445,6 +446,9 @@ class RerunLog:
         # (controller, run index) of every logged run, and the runs with a deformed terrain, for the blueprint.
         self._runs: list[tuple[str, int]] = []
         self._deformed: set[tuple[str, int]] = set()
+        # Where the 3D views look (the course, from log_scene) and the longest run [s] (the plots' time range).
+        self._view: CourseView | None = None
+        self._end_time_s = 0.0
         # The last logged deformed-terrain vertices of each run (its tiles are logged again only where they change).
         self._terrain_last: dict[tuple[str, int], np.ndarray] = {}
         self._rr: Any = None
@@ -533,7 +537,8 @@ class RerunLog:
             return
         try:
             if self._runs:
-                self._rec.send_blueprint(runs_blueprint(self._runs, self._deformed), make_active=True,
+                self._rec.send_blueprint(runs_blueprint(self._runs, self._deformed, view=self._view,
+                                                        end_time_s=self._end_time_s or None), make_active=True,
                                          make_default=True)
             self._rec.flush(timeout_sec=10.0)
         except Exception as exc:  # noqa: BLE001 - still finalise the file
@@ -593,6 +598,7 @@ class RerunLog:
             )
         xy = np.asarray(path.points_xy, dtype=np.float64)
         if len(xy) >= 2:
+            self._view = CourseView.of(self._lift(xy))
             rec.log(
                 "/world/path",
                 rr_module.LineStrips3D([self._lift(xy)], radii=0.04, colors=[_PATH_COLOR], labels=["path"]),
@@ -628,6 +634,8 @@ class RerunLog:
         color = controller_color(result.controller)
         n = len(traj)
         t = np.asarray(traj["time_s"], dtype=np.float64) if "time_s" in traj else np.zeros(n)
+        if n:
+            self._end_time_s = max(self._end_time_s, float(t[-1]))
         # One time column for every entity whose rows are all finite (the usual case): converted once.
         index = [rr_module.TimeColumn(TIMELINE, duration=_duration_index(t))]
         if n and all(c in traj for c in ("x_m", "y_m")):
@@ -965,6 +973,57 @@ class RerunLog:
                          columns=rr_module.TextLog.columns(text=list(texts), level=rr_levels))
 
 
+@dataclass(frozen=True)
+class CourseView:
+    """Where the 3D views of the blueprint look: the course's start (the eye behind it, looking along the first
+    tangent) and its bounding box [m].
+
+    Attributes:
+        start_m: First path point (x, y, z) [m].
+        heading_rad: Direction of the path's first metre [rad].
+        low_m, high_m: Corners (x, y, z) of the path's bounding box [m].
+    """
+
+    start_m: tuple[float, float, float]
+    heading_rad: float
+    low_m: tuple[float, float, float]
+    high_m: tuple[float, float, float]
+
+    @classmethod
+    def of(cls, points_m: npt.ArrayLike) -> CourseView:
+        """The view of a path given as (N, 3) points on the ground [m]."""
+        p = np.asarray(points_m, dtype=np.float64)
+        far = np.flatnonzero(np.hypot(*(p[:, :2] - p[0, :2]).T) >= 1.0)
+        ahead = p[far[0]] if far.size else p[-1]
+        heading = float(np.arctan2(ahead[1] - p[0, 1], ahead[0] - p[0, 0]))
+        return cls(tuple(map(float, p[0])), heading, tuple(map(float, p.min(axis=0))),  # type: ignore[arg-type]
+                   tuple(map(float, p.max(axis=0))))  # type: ignore[arg-type]
+
+    def chase_eye(self, distance_m: float = 12.0, height_m: float = 6.0) -> tuple[list[float], list[float]]:
+        """(eye position, look target) [m]: behind the start along the first tangent, looking at the start."""
+        x, y, z = self.start_m
+        back = (x - distance_m * np.cos(self.heading_rad), y - distance_m * np.sin(self.heading_rad))
+        return [float(back[0]), float(back[1]), z + height_m], [x, y, z]
+
+    def overview_eye(self) -> tuple[list[float], list[float]]:
+        """(eye position, look target) [m]: the whole course from the south (−y), 50° above the horizon, far enough
+        that its longer side fits a 3D view's field of view."""
+        low, high = np.array(self.low_m), np.array(self.high_m)
+        centre = 0.5 * (low + high)
+        span = max(float(np.max(high[:2] - low[:2])), 10.0)
+        distance = 1.4 * span
+        eye = centre + distance * np.array([0.0, -np.cos(np.radians(50.0)), np.sin(np.radians(50.0))])
+        return [float(v) for v in eye], [float(v) for v in centre]
+
+
+def _eye(rrb: Any, position_target: tuple[list[float], list[float]] | None, tracking: str | None = None) -> Any:
+    if position_target is None and tracking is None:
+        return None
+    position, target = position_target if position_target is not None else (None, None)
+    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=position, look_target=target, eye_up=[0, 0, 1],
+                             tracking_entity=tracking)
+
+
 def _up_to_cursor() -> Any:
     import rerun.blueprint as rrb
 
@@ -1001,32 +1060,50 @@ def run_view_contents(runs: Sequence[tuple[str, int]], deformed: set[tuple[str, 
     return contents
 
 
-def runs_blueprint(runs: Sequence[tuple[str, int]], deformed: set[tuple[str, int]] | frozenset = frozenset()) -> Any:
+def runs_blueprint(runs: Sequence[tuple[str, int]], deformed: set[tuple[str, int]] | frozenset = frozenset(),
+                   *, view: CourseView | None = None, end_time_s: float | None = None, active_tab: int = 0) -> Any:
     """The layout of a finished session: 3D tabs, one per run and one per run index with every controller (the
     same seed), beside time-series views overlaying every run, over the event log.
+
+    What it frames: a run's tab keeps its eye on that run's vehicle (``EyeControls3D.tracking_entity``), starting
+    behind the course's start; a tab of every controller looks at the whole course; the plots open on the runs'
+    time range, 0 … ``end_time_s``, without legends over the curves (each series is named on hover and coloured
+    by its controller, as in 3D).
 
     Args:
         runs: (controller, run index) of each logged run, in order.
         deformed: The runs with a deformed terrain of their own.
+        view: Where the course is (:class:`CourseView`), else the viewer's default eye.
+        end_time_s: End of the longest run [s], else the viewer's default time range.
+        active_tab: The 3D tab shown first (runs first, then the run indices with every controller).
     """
     import rerun.blueprint as rrb
 
+    chase = view.chase_eye() if view is not None else None
+    overview = view.overview_eye() if view is not None else None
     views = [rrb.Spatial3DView(origin="/", name=f"{c} run{k}", time_ranges=_up_to_cursor(),
-                               contents=run_view_contents([(c, k)], deformed)) for c, k in runs]
+                               contents=run_view_contents([(c, k)], deformed),
+                               eye_controls=_eye(rrb, chase, f"{run_root(c, k)}/vehicle")) for c, k in runs]
     indices = sorted({k for _, k in runs})
     controllers = list(dict.fromkeys(c for c, _ in runs))
     if len(controllers) > 1:
         views += [rrb.Spatial3DView(origin="/", name=f"run{k}: all controllers", time_ranges=_up_to_cursor(),
-                                    contents=run_view_contents([(c, j) for c, j in runs if j == k], deformed))
+                                    contents=run_view_contents([(c, j) for c, j in runs if j == k], deformed),
+                                    eye_controls=_eye(rrb, overview))
                   for k in indices]
+    axis_x = None
+    if end_time_s is not None and end_time_s > 0:
+        axis_x = rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=0.0),
+                                                       end=rrb.TimeRangeBoundary.absolute(seconds=end_time_s)))
 
     def series(group: str, title: str) -> Any:
         return rrb.TimeSeriesView(origin=RUNS_ROOT, name=title,
-                                  contents=[f"+ {run_root(c, k)}/plots/{group}" for c, k in runs])
+                                  contents=[f"+ {run_root(c, k)}/plots/{group}" for c, k in runs],
+                                  axis_x=axis_x, plot_legend=rrb.PlotLegend(visible=False))
 
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Tabs(*views, active_tab=0),
+            rrb.Tabs(*views, active_tab=min(max(active_tab, 0), len(views) - 1)),
             rrb.Vertical(
                 series("cross_track", "cross-track error y_e [m]"),
                 series("heading_error", "heading error θ_e [rad]"),

@@ -10,7 +10,7 @@
  * exactly, vertices on a footprint's edge included.
  *
  * Arrays are passed as contiguous buffers (float64, int64, bool/uint8, float32), unchecked beyond their lengths:
- * the Python side (deformable_soil.SoilGrid / DeformableTerrain) owns and sizes them.
+ * the Python side (terramechanics.SoilGrid / DeformableTerrain) owns and sizes them.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -22,12 +22,12 @@
 static inline double dmax(double a, double b) { return a > b ? a : b; }
 static inline double dmin(double a, double b) { return a < b ? a : b; }
 
-/* k_u = max(k0 + A_u z_u, p_u / max(z_u, 1e-12), 1) [Pa/m] (deformable_soil._unload_k). */
+/* k_u = max(k0 + A_u z_u, p_u / max(z_u, 1e-12), 1) [Pa/m] (terramechanics._unload_k). */
 static inline double unload_k(double z_u, double p_u, double k0, double au) {
     return dmax(dmax(k0 + au * z_u, p_u / dmax(z_u, 1e-12)), 1.0);
 }
 
-/* max(z_u - p_u / k_u, 0) [m] (deformable_soil._rebound). */
+/* max(z_u - p_u / k_u, 0) [m] (terramechanics._rebound). */
 static inline double rebound(double z_u, double p_u, double k_u) { return dmax(z_u - p_u / k_u, 0.0); }
 
 /* pow(x, y) remembering its last arguments: the vertices of one footprint often repeat them (the same soil under
@@ -45,7 +45,7 @@ static inline double pow_memo(PowMemo *memo, double x, double y) {
     return memo->r;
 }
 
-/* Work per area from depth d0 down to d1 [J/m^2] (deformable_soil._work_per_area). The powers of a zero-length or
+/* Work per area from depth d0 down to d1 [J/m^2] (terramechanics._work_per_area). The powers of a zero-length or
  * zero-depth end of the virgin segment are skipped (they are exactly 0 or cancel exactly). */
 static inline double work_per_area(double d0, double d1, double z_u, double p_u, double k_u, double k, double n,
                                    double ks, PowMemo *memo) {
@@ -386,9 +386,9 @@ done:
 }
 
 static PyMethodDef methods[] = {
-    {"press", press, METH_VARARGS, "SoilGrid.press on contiguous buffers (see deformable_soil.SoilGrid)."},
+    {"press", press, METH_VARARGS, "SoilGrid.press on contiguous buffers (see terramechanics.SoilGrid)."},
     {"write_surface", write_surface, METH_VARARGS,
-     "DeformableTerrain's heightfield write of a box (see deformable_soil.DeformableTerrain._write)."},
+     "DeformableTerrain's heightfield write of a box (see terramechanics.DeformableTerrain._write)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -1,4 +1,4 @@
-"""The scenario-file reference in Markdown, generated from the schema (:mod:`.schema`), and its place in the README.
+"""The scenario-file reference in Markdown, generated from the schema (:mod:`.schema`), and its place in the docs.
 
 Every table of a scenario file becomes one section with one row per key: type, range or choices, unit, default and
 the field's docstring. The walk reads only the pydantic models (field annotations, their :class:`.schema.Within`
@@ -8,9 +8,9 @@ schema appears here without a change to this module. Sections follow the file: a
 (``[[terrain.features]]``); sibling keys of one and the same table type (the materials) give one
 ``[table.<name>]`` section listing the names.
 
-``tracksim schema --markdown`` prints the reference; ``--readme README.md`` (``make readme-reference``) rewrites the
-part of the README between :data:`BEGIN_MARKER` and :data:`END_MARKER`, and ``tests/test_schema_reference.py`` fails
-when the README and the schema disagree.
+``tracksim schema --markdown`` prints the reference; ``--readme docs/reference/scenario.md`` (``make
+readme-reference``) rewrites the part of that page between :data:`BEGIN_MARKER` and :data:`END_MARKER`, and
+``tests/test_schema_reference.py`` fails when the page and the schema disagree.
 """
 
 from __future__ import annotations

@@ -59,7 +59,7 @@ def hfield_arrays(
 
     Returns:
         (data01, size4, geom_z_offset_m): data01 (nrow·ncol,) float32 heights normalised to [0, 1], row-major (row 0
-        at −y, or at +y with ``xml_row_order``); size4 = [half_size_x_m, half_size_y_m, elevation_z, base_z] [m] with
+        at −y, or at +y with ``xml_row_order``); size4 [m] = [half_size_x_m, half_size_y_m, elevation_z, base_z] with
         elevation_z = max − min (or :data:`MIN_ELEVATION_M` for a perfectly flat field, whose data01 is then all
         zero); geom_z_offset_m = min height [m].
     """

@@ -1,0 +1,1 @@
+"""Data package: the THEMIS-like vehicle model (parameters, their derivation, the generated MJCF)."""

@@ -1,0 +1,1 @@
+"""Data package: the shipped sweep files (read with importlib.resources)."""
