@@ -100,11 +100,19 @@ LINK = re.compile(r"\]\(([^)#\s]+)(?:#[^)]*)?\)")
 PLACEHOLDER = re.compile(r"[<*]|[A-Z]{3,}")
 
 
+def _nav_pages() -> list[Path]:
+    """The pages of the site's navigation (mkdocs.yml), in order."""
+    nav = re.findall(r"^\s+- (?:[^:\n]+: )?([\w/.-]+\.md)\s*$", (REPO / "mkdocs.yml").read_text(encoding="utf-8"),
+                     flags=re.M)
+    return [DOCS / p for p in nav]
+
+
 def test_every_path_written_in_the_docs_exists() -> None:
     """Repository paths in the text (from the repository root) and link targets (from the page's folder; MkDocs
-    --strict checks the site's own links again, this covers the README's too)."""
+    --strict checks the site's own links again, this covers the README's too), on the README and every page of
+    the site's navigation (a page joins the check when it joins the nav)."""
     missing = []
-    for page in [README, *DOC_PAGES]:
+    for page in [README, *_nav_pages()]:
         text = page.read_text(encoding="utf-8")
         for target in LINK.findall(text):
             # results-files/ is where the site serves results/ (docs/hooks.py)
@@ -112,7 +120,9 @@ def test_every_path_written_in_the_docs_exists() -> None:
                         else page.parent / target)
             if "://" not in target and not resolved.exists():
                 missing.append(f"{page.relative_to(REPO)}: link {target}")
-        for written in sorted(set(PATH.findall(LINK.sub("]", text))) - NOT_PATHS):
+        # Python blocks are code a reader writes (a new module named in its first comment), not files of the tree
+        prose = LINK.sub("]", re.sub(r"```python\n.*?```", "", text, flags=re.S))
+        for written in sorted(set(PATH.findall(prose)) - NOT_PATHS):
             for path in _expand(written.rstrip(".")):
                 if PLACEHOLDER.search(path):  # a pattern: the folder before it must exist
                     path = PLACEHOLDER.split(path)[0].rsplit("/", 1)[0]
@@ -177,11 +187,10 @@ def test_the_cli_reference_page_is_generated_from_the_parsers() -> None:
         assert f"## `tracksim {name}`" in reference.PAGE.read_text(encoding="utf-8")
 
 
-def test_every_page_of_the_nav_exists_and_every_nav_page_is_a_file() -> None:
-    nav = re.findall(r"^\s+- (?:[^:\n]+: )?([\w/.-]+\.md)\s*$", (REPO / "mkdocs.yml").read_text(encoding="utf-8"),
-                     flags=re.M)
+def test_every_page_of_the_nav_is_a_file() -> None:
+    nav = _nav_pages()
     assert len(nav) >= 20
-    assert [p for p in nav if not (DOCS / p).is_file()] == []
+    assert [p for p in nav if not p.is_file()] == []
 
 
 def test_your_controller_tutorial_shows_the_example_files_and_the_tested_commands() -> None:
