@@ -30,7 +30,10 @@ HISTORY = [r"\bissue [0-9]", r"\bissues? #?[0-9]+\b", r"this round", r"last roun
 #: Shell blocks that the tests do not run have a line starting with this, then the reason (the first line, or the
 #: last where the commands should come first).
 NOT_RUN = "# not run by the tests"
-SHELL_PAGES = [README, DOCS / "getting-started.md", *sorted((DOCS / "tutorials").glob("*.md"))]
+#: The README, getting started and the tutorials of the site's navigation (a tutorial joins when it joins the nav).
+SHELL_PAGES = [README, DOCS / "getting-started.md",
+               *[DOCS / p for p in re.findall(r"^\s+- (?:[^:\n]+: )?(tutorials/[\w.-]+\.md)\s*$",
+                                              (REPO / "mkdocs.yml").read_text(encoding="utf-8"), flags=re.M)]]
 
 
 def _text_files() -> list[Path]:
