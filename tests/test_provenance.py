@@ -77,20 +77,28 @@ def test_a_run_directory_keeps_the_effective_scenario_and_the_hashes_of_its_data
     assert (plain / "scenario.toml").read_text(encoding="utf-8") == scenario_file.read_text(encoding="utf-8")
 
 
-def test_the_lock_pins_every_requirement_with_hashes_and_make_installs_it():
-    lock = (REPO / "requirements.lock").read_text(encoding="utf-8")
+@pytest.mark.parametrize(("lock_file", "required"), [
+    ("requirements.lock", {"mujoco", "dm-control", "numpy", "scipy", "scoringrules", "pydantic", "rasterio"}),
+    ("requirements-dev.lock", {"mujoco", "dm-control", "numpy", "pytest", "mypy", "ray", "mkdocs", "rosbags"}),
+])
+def test_the_locks_pin_every_requirement_with_hashes_and_make_installs_them(lock_file, required):
+    """make run installs requirements.lock (what tracksim needs), make test requirements-dev.lock (and every extra),
+    both with hashes; the runtime lock's versions are the dev lock's."""
+    lock = (REPO / lock_file).read_text(encoding="utf-8")
     pins = [line.split(" ")[0] for line in lock.splitlines() if "==" in line and not line.startswith((" ", "#"))]
-    assert {"mujoco", "dm-control", "numpy", "scipy", "scoringrules", "pytest"} <= {p.split("==")[0] for p in pins}
+    assert required <= {p.split("==")[0] for p in pins}
     blocks = lock.split("\n")
     for i, line in enumerate(blocks):
         if "==" in line and not line.startswith((" ", "#")):
             assert blocks[i + 1].strip().startswith("--hash=sha256:"), line
     makefile = (REPO / "Makefile").read_text(encoding="utf-8")
-    assert "--require-hashes -r $(LOCK)" in makefile and "--no-deps" in makefile
+    assert "--require-hashes -r $(LOCK)" in makefile and "--require-hashes -r $(DEV_LOCK)" in makefile
+    assert "--no-deps" in makefile
+    assert set(pins) <= {f"{k}=={v}" for k, v in _lock_pins("requirements-dev.lock").items()}
 
 
-def _lock_pins() -> dict[str, str]:
-    lock = (REPO / "requirements.lock").read_text(encoding="utf-8")
+def _lock_pins(lock_file: str = "requirements.lock") -> dict[str, str]:
+    lock = (REPO / lock_file).read_text(encoding="utf-8")
     return dict(line.split(" ")[0].split("==") for line in lock.splitlines()
                 if "==" in line and not line.startswith((" ", "#")))
 
