@@ -1,6 +1,7 @@
 # make run   : create .venv if missing, install tracksim into it, run the main job headless:
 #              the paper's Table 3 reproduced, then the 3D demo (curved sand course, three controllers)
 # make test  : same set-up (with the optional ray extra, so that the Ray backend is tested), then the test suite
+# make lint  : ruff, then the type check (mypy over tracksim/ and tracksim_controllers/, [tool.mypy] in pyproject.toml)
 # make readme-reference : rewrite README.md's scenario reference from the schema (tests/test_schema_reference.py)
 PYTHON ?= python3
 VENV   := .venv
@@ -26,6 +27,7 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/mypy
 
 readme-reference: $(STAMP)
 	$(BIN)/tracksim schema --markdown --readme README.md

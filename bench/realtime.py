@@ -19,7 +19,7 @@
   ``bare_solver_iterations``): how much dearer the closed loop's own physics is than the bare model's.
 * bare_mujoco_rtf_by_solver: bare_mujoco_rtf with each of MuJoCo's CG and Newton solvers, for the solver choice.
 
-With ``--deformable`` the sand deforms (``MujocoPlant(deformable=True)``: the 256² terrain resampled to 0.1 m soil
+With ``--deformable`` the sand deforms (``MujocoPlantConfig(deformable=True)``: the 256² terrain resampled to 0.1 m soil
 cells, 1001² vertices): the JSON says ``"terrain_deformable": true`` and adds, from the physics replay, the share of
 its CPU time spent in the soil update (``deformation_share``) and the replay's RTF on the same terrain kept rigid
 (``rigid_physics_rtf``, same commands, same run), so the cost of deformation is a ratio within one run;
@@ -59,7 +59,7 @@ from tracksim.core.sensors import NavSensor, Sensors  # noqa: E402
 from tracksim.core.sim import LoopConfig, run_closed_loop  # noqa: E402
 from tracksim.physics import terrain as T  # noqa: E402
 from tracksim.physics import terramechanics  # noqa: E402
-from tracksim.physics.mujoco_plant import MujocoPlant  # noqa: E402
+from tracksim.physics.mujoco_plant import MujocoPlant, MujocoPlantConfig  # noqa: E402
 from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS, VehicleParams  # noqa: E402
 from tracksim.studies.reproduce import figure3_path  # noqa: E402
 
@@ -83,7 +83,7 @@ def closed_loop_run(terrain: T.Terrain, deformable: bool = False, vehicle: Vehic
     """One closed-loop run; returns (CPU RTF, wall RTF, simulated time [s], status, start pose, commands (n, 2),
     physics steps under the drive-force limit, distance from start to end [m])."""
     path = figure3_path()
-    plant = MujocoPlant(terrain, deformable=deformable, vehicle=vehicle)
+    plant = MujocoPlant(terrain, MujocoPlantConfig(deformable=deformable), vehicle=vehicle)
     controller = controllers.make("hbz", "paper-real")
     sensor = NavSensor(Sensors(**SAND_NAV_SENSOR_KW), np.random.default_rng(0))
     pose = np.array(path.pose_at(0.0))
@@ -143,7 +143,7 @@ def physics_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, dt_s
     """Replay the closed loop's belt-speed commands open loop: the same physics without controller, EKF, sensor.
 
     Returns (CPU RTF, wall RTF, share of the CPU time in the deformable soil's update, 0 on rigid ground)."""
-    plant = MujocoPlant(terrain, deformable=deformable)
+    plant = MujocoPlant(terrain, MujocoPlantConfig(deformable=deformable))
     plant.reset(pose)
     soil_cpu = [0.0]
     if plant.deformation is not None:
@@ -168,7 +168,7 @@ def bare_mujoco_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, 
     it (the figure reported before) the pads keep the friction the settle left, the Janosi floor 0.1 μ_eff of an
     unsheared belt: the vehicle slides on almost frictionless pads and does not move, which is not the cost of
     the physics the closed loop steps."""
-    plant = MujocoPlant(terrain, deformable=deformable)
+    plant = MujocoPlant(terrain, MujocoPlantConfig(deformable=deformable))
     if solver is not None:
         plant.model.opt.solver = getattr(mujoco.mjtSolver, f"mjSOL_{solver.upper()}")
     plant.reset(pose)

@@ -58,13 +58,14 @@ def one_repeat(mode: str, controller: str, condition: str, out_dir: FsPath) -> d
 def one_scenario_repeat(mode: str, scenario_file: FsPath, controller: str, max_time_s: float | None,
                         out_dir: FsPath) -> dict[str, float]:
     """Time one run of a scenario through the CLI's runner (CSV, meta and summary writing included)."""
-    from tracksim.execution.runner import run_scenario
+    from tracksim.execution.runner import RunSpec, run_scenario
+    from tracksim.output.sinks import standard_sinks
     from tracksim.scenario import load_scenario
 
     scenario = load_scenario(scenario_file)
     t0 = time.perf_counter()
-    results = run_scenario(scenario, out_dir, rerun_mode=mode, controllers=[controller], runs=1, progress=False,
-                           max_time_s=max_time_s, plots=False)
+    results = run_scenario(RunSpec(scenario, out_dir, outputs=standard_sinks(mode, plots=False),
+                                   controllers=(controller,), runs=1, max_time_s=max_time_s, progress=False))
     t1 = time.perf_counter()
     rrd = out_dir / "recording.rrd"
     traj = results[0].trajectory

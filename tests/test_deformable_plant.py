@@ -9,7 +9,11 @@ import pytest
 from tracksim.physics import terrain as T
 from tracksim.physics import terramechanics as S
 from tracksim.physics.materials import MATERIALS
-from tracksim.physics.mujoco_plant import MujocoPlant
+from tracksim.physics.mujoco_plant import MujocoPlant, MujocoPlantConfig, MujocoPlantOptions
+
+#: Soft materials deform under the pads.
+SOFT = MujocoPlantConfig(deformable=True)
+
 
 pytestmark = pytest.mark.slow
 
@@ -27,8 +31,8 @@ def _closed_forms(plant: MujocoPlant, material: str, loads_n: np.ndarray) -> tup
 
 @pytest.mark.parametrize("material", ["dry-sand", "sandy-loam"])
 def test_static_sinkage_and_compaction_resistance_meet_bekker(material: str) -> None:
-    plant = MujocoPlant(None, material=material, deformable=True, settle_s=2.0)
-    rigid = MujocoPlant(None, material=material, deformable=False, settle_s=2.0)
+    plant = MujocoPlant(None, SOFT, options=MujocoPlantOptions(plane_material=material, settle_s=2.0))
+    rigid = MujocoPlant(None, options=MujocoPlantOptions(plane_material=material, settle_s=2.0))
     soil = plant.terrain_layer.soil
     z0, _ = _closed_forms(plant, material, soil.load_n)
     assert soil.sinkage_m.mean() == pytest.approx(z0, rel=0.10)
@@ -57,7 +61,8 @@ def test_static_sinkage_and_compaction_resistance_meet_bekker(material: str) -> 
 
 
 def test_second_pass_meets_less_resistance_and_firm_ground_stays_rigid() -> None:
-    plant = MujocoPlant(None, material="dry-sand", deformable=True, keep_ruts=True)
+    plant = MujocoPlant(None, MujocoPlantConfig(deformable=True, ruts="shared"),
+                        options=MujocoPlantOptions(plane_material="dry-sand"))
 
     def pass_resistance() -> float:
         plant.reset(np.array([0.0, 0.0, 0.0]))
@@ -72,12 +77,12 @@ def test_second_pass_meets_less_resistance_and_firm_ground_stays_rigid() -> None
     first = pass_resistance()
     second = pass_resistance()
     assert second < 0.5 * first
-    concrete = MujocoPlant(None, material="concrete", deformable=True)
+    concrete = MujocoPlant(None, SOFT, options=MujocoPlantOptions(plane_material="concrete"))
     assert concrete.deformation is None and concrete.terrain is None
 
 
 def test_spinning_tracks_dig_in_while_the_vehicle_stalls() -> None:
-    plant = MujocoPlant(None, material="loose-sand", deformable=True, settle_s=2.0)
+    plant = MujocoPlant(None, SOFT, options=MujocoPlantOptions(plane_material="loose-sand", settle_s=2.0))
     static = plant.terrain_layer.soil.sinkage_m.mean()
     state = plant.state()
     sinkage, xs = [], []
@@ -98,7 +103,7 @@ def test_run_result_carries_the_ruts_for_the_recording() -> None:
     from tracksim_controllers import make
 
     terrain = T.flat(half_size_m=(10.0, 5.0), resolution=(51, 26), material="dry-sand")
-    plant = MujocoPlant(terrain, deformable=True)
+    plant = MujocoPlant(terrain, SOFT)
     course = Course.from_waypoints([(-4.0, 0.0), (2.0, 0.0)], smooth=False)
     result = run_closed_loop(plant, make("hbz", "paper-real"), course, NavSensor(Sensors(),
                                                                                  np.random.default_rng(0)),
@@ -119,7 +124,7 @@ def test_at_half_slip_loose_sand_sinks_as_lyasko_predicts_and_deep_ruts_carry_no
     assert row.inputs["slip"] == pytest.approx(0.5, abs=0.05) and row.inputs["slip_factor"] > 1.8
     assert row.measured == pytest.approx(row.theory, rel=0.2) and row.measured > 1.8 * float(
         S.static_sinkage_m(row.inputs["pressure_pa"], MATERIALS["loose-sand"].bekker, row.inputs["width_m"]))
-    snow = MujocoPlant(T.flat(half_size_m=(6.0, 4.0), resolution=(13, 9), material="snow"), deformable=True)
+    snow = MujocoPlant(T.flat(half_size_m=(6.0, 4.0), resolution=(13, 9), material="snow"), SOFT)
     soil = snow.terrain_layer.soil
     weight = snow.params.total_mass_kg * 9.81
     z0 = float(S.static_sinkage_m(soil.load_n.sum() / (2 * snow.params.track_width_m * snow.params.contact_length_m),

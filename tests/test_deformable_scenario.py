@@ -11,7 +11,8 @@ import pytest
 from rerun.chunk import RrdReader
 from test_scenario import MUJOCO, mutated, write
 
-from tracksim.execution.runner import run_scenario
+from tracksim.execution.runner import RunSpec, run_scenario
+from tracksim.output.sinks import standard_sinks
 from tracksim.physics.vehicle import GRAVITY_MPS2
 from tracksim.scenario import ScenarioError, load_scenario
 
@@ -66,8 +67,8 @@ def test_plant_keys_reach_the_plant_and_ranges_are_on_the_fields(tmp_path: Path)
 def test_shared_ruts_carry_over_in_run_order_for_any_number_of_workers(tmp_path: Path) -> None:
     shared = load_scenario(write(tmp_path, SOFT, "shared.toml"))
     fresh = load_scenario(write(tmp_path, mutated(SOFT, "plant.ruts", "fresh"), "fresh.toml"))
-    runs = {name: run_scenario(scenario, tmp_path / name, "off", progress=False, max_time_s=3.0, plots=False,
-                               workers=workers)
+    runs = {name: run_scenario(RunSpec(scenario, tmp_path / name, outputs=standard_sinks("off", plots=False),
+                                       max_time_s=3.0, workers=workers, progress=False))
             for name, scenario, workers in (("shared", shared, 1), ("pooled", shared, 2), ("fresh", fresh, 1))}
     assert [(r.controller, r.run_index) for r in runs["shared"]] == [("adrc", 0), ("hbz", 0), ("adrc", 1),
                                                                      ("hbz", 1)]
@@ -94,9 +95,10 @@ def test_recording_has_the_deformed_terrain_over_time_and_contact_arrows(tmp_pat
     one_run = mutated(mutated(SOFT, "runs", 1), "controllers", {"adrc": {"preset": "paper-real"}})
     soft = load_scenario(write(tmp_path, one_run, "soft.toml"))
     rigid = load_scenario(write(tmp_path, mutated(one_run, "plant.deformable", False), "rigid.toml"))
-    run_scenario(soft, tmp_path / "soft", "save", progress=False, max_time_s=2.5, plots=False,
-                 record_contacts=True)
-    run_scenario(rigid, tmp_path / "rigid", "save", progress=False, max_time_s=2.5, plots=False)
+    run_scenario(RunSpec(soft, tmp_path / "soft", outputs=standard_sinks("save", plots=False), max_time_s=2.5,
+                         record_contacts=True, progress=False))
+    run_scenario(RunSpec(rigid, tmp_path / "rigid", outputs=standard_sinks("save", plots=False), max_time_s=2.5,
+                         progress=False))
     soft_rrd, rigid_rrd = tmp_path / "soft" / "recording.rrd", tmp_path / "rigid" / "recording.rrd"
     terrain = _times_s(soft_rrd, "/runs/adrc/run0/terrain")
     assert len(terrain) >= 3 and terrain[0] == 0.0 and terrain[-1] >= 2.0

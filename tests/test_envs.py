@@ -20,7 +20,8 @@ from test_scenario import KINEMATIC, mutated, write
 
 import tracksim.envs
 from tracksim.core.seeding import run_seeds
-from tracksim.execution.runner import run_scenario, summary_rows
+from tracksim.execution.runner import RunSpec, run_scenario, summary_rows
+from tracksim.output.sinks import standard_sinks
 from tracksim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -119,8 +120,8 @@ def _example() -> Any:
 def test_example_through_the_env_matches_tracksim_run(tmp_path: Path) -> None:
     file = _noisy_curved(tmp_path)
     scenario = load_scenario(file)
-    expected = run_scenario(scenario, tmp_path / "run", "off", runs=2, seed=11, progress=False, max_time_s=6.0,
-                            plots=False)
+    expected = run_scenario(RunSpec(scenario, tmp_path / "run", outputs=standard_sinks("off", plots=False), runs=2,
+                                    seed=11, max_time_s=6.0, progress=False))
     got, rows = _example().run_through_env(str(file), runs=2, seed=11, max_time_s=6.0)
     assert [(r.controller, r.run_index, r.seed, r.status) for r in got] == [
         (r.controller, r.run_index, r.seed, r.status) for r in expected]

@@ -65,7 +65,8 @@ def test_without_switches_each_source_off_in_the_built_scenario():
 
 @pytest.mark.slow
 def test_a_replication_is_a_pure_function_of_its_seed_and_equals_tracksim_run(tmp_path):
-    from tracksim.execution.runner import run_scenario
+    from tracksim.execution.runner import RunSpec, run_scenario
+    from tracksim.output.sinks import standard_sinks
 
     a = fc.replicate("straight-2m", 11, max_time_s=2.0, metrics_from="truth")
     b = fc.replicate("straight-2m", 11, max_time_s=2.0, metrics_from="truth")
@@ -75,8 +76,8 @@ def test_a_replication_is_a_pure_function_of_its_seed_and_equals_tracksim_run(tm
     assert [r["y_e_mrms_m"] for r in a] != [r["y_e_mrms_m"] for r in c]
     assert [r["controller"] for r in a] == ["morin", "adrc", "hbz"]
     # the replication is `tracksim run SCENARIO --seed 11`: same runs, same metrics
-    results = run_scenario(fc.experiment_scenario("straight-2m"), tmp_path, "off", seed=11, max_time_s=2.0,
-                           progress=False, plots=False)
+    results = run_scenario(RunSpec(fc.experiment_scenario("straight-2m"), tmp_path,
+                                   outputs=standard_sinks("off", plots=False), seed=11, max_time_s=2.0, progress=False))
     from tracksim.execution.runner import summary_rows
 
     rows = summary_rows(results, results and fc.experiment_scenario("straight-2m").build_course(),

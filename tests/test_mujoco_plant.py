@@ -13,8 +13,11 @@ from tracksim.core.plant import PlantDiverged, PlantState
 from tracksim.physics import terrain as T
 from tracksim.physics.drive import TrackDrive
 from tracksim.physics.materials import material
-from tracksim.physics.mujoco_plant import MujocoPlant
+from tracksim.physics.mujoco_plant import MujocoPlant, MujocoPlantConfig, MujocoPlantOptions
 from tracksim.physics.vehicle import THEMIS
+
+DRY_SAND = MujocoPlantOptions(plane_material="dry-sand")
+
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +63,7 @@ def test_material_map_sets_each_station_from_the_material_under_it():
     ter = T.with_material_regions(T.flat(half_size_m=10.0, resolution=21, material="concrete"),
                                   [T.HalfPlane(material="loose-sand", point_xy_m=(0.0, 0.0), direction_rad=math.pi)],
                                   material_resolution=80)
-    plant = MujocoPlant(ter, janosi=False)
+    plant = MujocoPlant(ter, options=MujocoPlantOptions(janosi=False))
     plant.reset((0.0, 0.0, 0.0))                 # rear half on loose sand (x < 0), front half on concrete
     fr = plant.pad_motion_resistance
     rear = np.tile(THEMIS.station_x_m < 0, 2)
@@ -70,8 +73,8 @@ def test_material_map_sets_each_station_from_the_material_under_it():
 
 
 def test_friction_and_resistance_overrides():
-    plant = MujocoPlant(None, material="dry-sand", friction_override=0.4, motion_resistance_override=0.0,
-                        janosi=False)
+    plant = MujocoPlant(None, MujocoPlantConfig(friction_override=0.4, motion_resistance_override=0.0),
+                        options=MujocoPlantOptions(plane_material="dry-sand", janosi=False))
     plant.step(1.0, 1.0, 0.1)
     assert np.allclose(plant.pad_friction, 0.4) and np.allclose(plant.pad_motion_resistance, 0.0)
     with pytest.raises(ValueError, match="mud"):
@@ -161,7 +164,7 @@ def test_time_is_exact_for_any_call_duration():
         state = plant.step(1.0, 1.0, 1.0 / 30.0)
     assert abs(state.time_s - 10.0) <= 0.5 * plant.timestep_s + 1e-9
     # dt = 4 ms and a 50 Hz loop: 50 calls are 1 s (the 10 ms layer period is not a multiple of 4 ms).
-    coarse = MujocoPlant(None, timestep_s=0.004)
+    coarse = MujocoPlant(None, MujocoPlantConfig(timestep_s=0.004))
     times = [coarse.step(1.0, 1.0, 0.02).time_s for _ in range(50)]
     assert np.allclose(np.diff(times), 0.02, atol=1e-9) and times[-1] == pytest.approx(1.0, abs=1e-9)
 
@@ -216,7 +219,7 @@ def test_a_step_well_above_the_idler_stops_the_vehicle_at_its_hull_and_a_low_ste
 def test_belt_traction_balances_the_motion_resistance_and_a_drawbar_pull():
     # Steady 1 m/s on flat dry sand: what the belts deliver is what the motion resistance takes (Σ F_resist), and
     # with a 3 kN drawbar pull that plus 3 kN; a wrong sign, direction or friction row breaks the balance.
-    plant = MujocoPlant(None, material="dry-sand")
+    plant = MujocoPlant(None, options=DRY_SAND)
     plant.reset((0.0, 0.0, 0.0))
     plant.step(1.0, 1.0, 3.0)
     layer = plant.terrain_layer
@@ -237,7 +240,7 @@ def test_belt_traction_balances_the_motion_resistance_and_a_drawbar_pull():
 def test_below_the_drive_force_limit_the_plant_is_exactly_that_of_an_unlimited_drive():
     # Accelerating, turning and braking on flat dry sand stays below 6.4 kN per belt: the limit only watches.
     unlimited = dataclasses.replace(THEMIS, drive=dataclasses.replace(THEMIS.drive, max_force_n=math.inf))
-    plants = [MujocoPlant(None, material="dry-sand"), MujocoPlant(None, material="dry-sand", vehicle=unlimited)]
+    plants = [MujocoPlant(None, options=DRY_SAND), MujocoPlant(None, options=DRY_SAND, vehicle=unlimited)]
     states = [[], []]
     for plant, log in zip(plants, states, strict=True):
         plant.reset((0.0, 0.0, 0.0))

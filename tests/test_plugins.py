@@ -230,12 +230,14 @@ def test_a_plugin_run_follows_its_law_with_its_arguments_and_the_plants_gauge(pl
     """ω = −k·y at v = 1 m/s from y = 0.3 m on the exact kinematic plant: ẏ = sin ψ, ψ̇ = −k y, so for small angles
     y(t) = 0.3 cos(√k t) (k = 2 from the file, not the constructor's default 1); the gauge it was given is the
     plant's (diagnostics recorded as diag_* columns); a class without gauge_m or diagnostics() runs too."""
-    from tracksim.execution.runner import run_scenario
+    from tracksim.execution.runner import RunSpec, run_scenario
+    from tracksim.output.sinks import standard_sinks
 
     scenario = load_scenario(_scenario(plugin_dir, 'class = "plugs:Probe"\nk = 2.0'))
     scenario, names = with_controllers(scenario, ["pp", "plugs:Plain"], "test")
     scenario = with_overrides(scenario, {"controllers.Plain.speed_mps": 0.5})
-    probe, plain = run_scenario(scenario, plugin_dir / "out", "off", controllers=names, progress=False, plots=False)
+    probe, plain = run_scenario(RunSpec(scenario, plugin_dir / "out", outputs=standard_sinks("off", plots=False),
+                                        controllers=tuple(names), progress=False))
     assert (probe.controller, probe.status, plain.controller, plain.status) == ("pp", "finished", "Plain",
                                                                                 "finished")
     t, y = probe.trajectory["time_s"], probe.trajectory["y_m"]

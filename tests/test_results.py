@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from conftest import SampledPath, mesh_terrain, synthetic_trajectory
 
+from tracksim.core.analysis import icr_fit
 from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
 from tracksim.output import files as results
 from tracksim.output import plots
@@ -202,7 +203,7 @@ def _turning_run(omega: np.ndarray, y_left: float, y_right: float, x_c: float, n
 def test_icr_fit_from_truth_recovers_the_icrs_where_turning_and_is_blank_on_straights() -> None:
     # 10 s straight, 10 s turn at 0.3 rad/s, 10 s straight; eq. 1–2 with (y_L, y_R, x_c) = (1.2, −1.3, 0.1) m
     omega = np.concatenate([np.zeros(500), np.full(500, 0.3), np.zeros(500)])
-    fit = plots.windowed_icr_fit(_turning_run(omega, 1.2, -1.3, 0.1, noise=0.01).trajectory)
+    fit = icr_fit(_turning_run(omega, 1.2, -1.3, 0.1, noise=0.01).trajectory)
     turning = slice(600, 900)
     np.testing.assert_allclose(fit["icr_y_left_m"][turning], 1.2, atol=0.02)
     np.testing.assert_allclose(fit["icr_y_right_m"][turning], -1.3, atol=0.02)
@@ -211,7 +212,7 @@ def test_icr_fit_from_truth_recovers_the_icrs_where_turning_and_is_blank_on_stra
         assert np.all(np.isnan(values[:400])) and np.all(np.isnan(values[1100:]))  # not observable
     # the per-sample quotient (the icr_fit_* columns) is noise where ω is small; the window is not
     wiggle = np.concatenate([np.zeros(500), 0.3 * np.sin(np.arange(1000) * 0.02)])
-    smooth = plots.windowed_icr_fit(_turning_run(wiggle, 1.2, -1.3, 0.1, noise=0.01).trajectory)["icr_y_left_m"]
+    smooth = icr_fit(_turning_run(wiggle, 1.2, -1.3, 0.1, noise=0.01).trajectory)["icr_y_left_m"]
     shown = np.isfinite(smooth)
     assert shown.sum() > 300 and np.nanmax(np.abs(smooth - 1.2)) < 0.1
 

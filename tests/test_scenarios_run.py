@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from test_scenario import KINEMATIC, mutated, write
 
-from tracksim.execution.runner import run_scenario, summary_rows
+from tracksim.execution.runner import RunSpec, run_scenario, summary_rows
+from tracksim.output.sinks import standard_sinks
 from tracksim.scenario import ControllerSpec, load_scenario, shipped_scenarios
 
 #: Simulated seconds per run in the rot test: enough to start, settle and drive a few metres.
@@ -22,8 +23,8 @@ ROT_TEST_TIME_S = 3.0
 @pytest.mark.slow
 def test_every_shipped_scenario_runs_shortened(file: Path, tmp_path: Path) -> None:
     scenario = load_scenario(file)
-    results = run_scenario(scenario, tmp_path, "off", runs=1, progress=False, max_time_s=ROT_TEST_TIME_S,
-                           plots=False)
+    results = run_scenario(RunSpec(scenario, tmp_path, outputs=standard_sinks("off", plots=False), runs=1,
+                                   max_time_s=ROT_TEST_TIME_S, progress=False))
     assert [r.controller for r in results] == list(scenario.controller_names)
     for result in results:
         assert result.status in ("timeout", "finished"), f"{result.controller}: {result.status} {result.reason}"
@@ -49,7 +50,8 @@ def test_same_seed_gives_identical_results_and_another_seed_differs(tmp_path: Pa
     summaries = []
     for i, seed in enumerate((5, 5, 6)):
         out = tmp_path / f"out{i}"
-        run_scenario(scenario, out, "off", seed=seed, runs=2, progress=False, max_time_s=4.0, plots=False)
+        run_scenario(RunSpec(scenario, out, outputs=standard_sinks("off", plots=False), seed=seed, runs=2,
+                             max_time_s=4.0, progress=False))
         summaries.append((out / "summary.csv").read_text(encoding="utf-8"))
         meta = json.loads((out / "meta.json").read_text(encoding="utf-8"))
         assert meta["seed"] == seed and len(set(meta["run_seeds"])) == 2
@@ -60,7 +62,8 @@ def test_same_seed_gives_identical_results_and_another_seed_differs(tmp_path: Pa
 def test_runs_of_one_seed_differ_but_controllers_share_the_noise(tmp_path: Path) -> None:
     """Run i has its own seed; every controller of run i sees the same start pose (common random numbers)."""
     scenario = _noisy_scenario(tmp_path, "noisy.toml")
-    results = run_scenario(scenario, tmp_path / "o", "off", runs=2, progress=False, max_time_s=1.0, plots=False)
+    results = run_scenario(RunSpec(scenario, tmp_path / "o", outputs=standard_sinks("off", plots=False), runs=2,
+                                   max_time_s=1.0, progress=False))
     start = {(r.controller, r.run_index): r.trajectory["x_m"][0] for r in results}
     assert start[("morin", 0)] == start[("hbz", 0)]
     assert start[("morin", 0)] != start[("morin", 1)]
@@ -80,7 +83,8 @@ def test_a_failing_run_stops_only_itself(tmp_path: Path, monkeypatch: pytest.Mon
         return original(self, gauge_m)
 
     monkeypatch.setattr(ControllerSpec, "build", flaky)
-    results = run_scenario(scenario, tmp_path / "o", "save", runs=2, progress=False, plots=False)
+    results = run_scenario(RunSpec(scenario, tmp_path / "o", outputs=standard_sinks("save", plots=False), runs=2,
+                                   progress=False))
     status = {(r.controller, r.run_index): r.status for r in results}
     assert status == {("morin", 0): "finished", ("hbz", 0): "error", ("morin", 1): "finished",
                       ("hbz", 1): "finished"}
@@ -101,7 +105,8 @@ def test_a_diverging_run_is_reported_and_the_others_finish(tmp_path: Path) -> No
     data = mutated(data, "controllers.morin.max_yaw_rate_radps", 0.05)
     data = mutated(data, "stop", {"timeout_s": 20.0, "max_cross_track_m": 2.0})
     scenario = load_scenario(write(tmp_path, data))
-    results = run_scenario(scenario, tmp_path / "o", "off", runs=1, progress=False, plots=False)
+    results = run_scenario(RunSpec(scenario, tmp_path / "o", outputs=standard_sinks("off", plots=False), runs=1,
+                                   progress=False))
     status = {r.controller: r.status for r in results}
     assert status == {"morin": "diverged", "hbz": "finished"}
     assert "lost the path" in next(r for r in results if r.controller == "morin").reason
@@ -121,7 +126,8 @@ def test_ctrl_c_writes_what_finished_and_a_readable_rrd(tmp_path: Path) -> None:
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_scenario(scenario, out, "save", runs=3, progress=False, on_run=stop_after_two)
+        run_scenario(RunSpec(scenario, out, outputs=standard_sinks("save"), runs=3,
+                             progress=False), on_run=stop_after_two)
     summary = (out / "summary.csv").read_text(encoding="utf-8").splitlines()
     assert len(summary) == 1 + 2  # header + morin + hbz of run 0
     meta = json.loads((out / "meta.json").read_text(encoding="utf-8"))
@@ -139,7 +145,8 @@ def test_table3_scenario_matches_the_reproduction(tmp_path: Path, controller: st
     from tracksim.studies import reproduce
 
     scenario = load_scenario(shipped_scenarios()[0].parent / "table3-outward.toml")
-    ours = run_scenario(scenario, tmp_path, "off", controllers=[controller], runs=1, progress=False, plots=False)
+    ours = run_scenario(RunSpec(scenario, tmp_path, outputs=standard_sinks("off", plots=False),
+                                controllers=tuple([controller]), runs=1, progress=False))
     rec = reproduce.RECONSTRUCTIONS[reproduce.DEFAULT_RECONSTRUCTION]
     theirs = reproduce.run_cell(controller, "outward", rec, runs=1)
     path = scenario.build_course()
@@ -157,7 +164,8 @@ def test_a_failing_plot_or_log_step_costs_no_results(tmp_path: Path, monkeypatch
     monkeypatch.setattr(tracksim.output.plots, "plot_all", broken)
     monkeypatch.setattr(RerunLog, "log_run", broken)
     scenario = load_scenario(shipped_scenarios()[0].parent / "table3-ideal.toml")
-    results = run_scenario(scenario, tmp_path, "save", runs=2, progress=False, max_time_s=1.0)
+    results = run_scenario(RunSpec(scenario, tmp_path, outputs=standard_sinks("save"), runs=2, max_time_s=1.0,
+                                   progress=False))
     assert len(results) == 6
     assert len((tmp_path / "summary.csv").read_text(encoding="utf-8").splitlines()) == 1 + 3
     err = capsys.readouterr().err

@@ -316,7 +316,7 @@ def test_a_dem_of_a_20_degree_plane_climbs_and_parks_as_the_analytic_slope(tmp_p
     np.testing.assert_allclose(dem.heights_m, analytic.heights_m, atol=1e-4)
     results = {}
     for name, terrain in (("dem", dem), ("analytic", analytic)):
-        plant = MujocoPlant(terrain, material="concrete")
+        plant = MujocoPlant(terrain)
         results[name] = (ch.uphill_speed(plant, 0.0, 1.0), ch.parked_creep_mps(plant, 0.0))
     (climb_dem, creep_dem), (climb_ref, creep_ref) = results["dem"], results["analytic"]
     print(f"20° plane: uphill speed at 1 m/s DEM {climb_dem:.4f} vs slope feature {climb_ref:.4f} m/s; parked creep "

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tracksim.physics.mujoco_plant import MujocoPlant
+from tracksim.physics.mujoco_plant import MujocoPlant, MujocoPlantOptions
 from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS
 from tracksim.studies.characterize import (
     characterize,
@@ -47,7 +47,7 @@ def test_pivot_icrs_match_coulomb_theory_on_own_contacts_and_loads():
 
 @pytest.mark.slow
 def test_turn_icrs_match_steady_coulomb_theory_with_resistance():
-    plant = MujocoPlant(None, material="dry-sand")
+    plant = MujocoPlant(None, options=MujocoPlantOptions(plane_material="dry-sand"))
     r = run_manoeuvre(plant, 0.0, 2.0)
     t = r["theory"]
     assert _rel(r["y_left"], t["y_left"]) < 0.03
@@ -71,7 +71,7 @@ def test_pivot_icrs_converge_in_timestep():
 
 @pytest.mark.slow
 def test_pivot_is_mirror_symmetric():
-    plant = MujocoPlant(None, material="dry-sand")
+    plant = MujocoPlant(None, options=MujocoPlantOptions(plane_material="dry-sand"))
     left, right = run_manoeuvre(plant, -1.0, 1.0), run_manoeuvre(plant, 1.0, -1.0)
     assert right["omega"] == pytest.approx(-left["omega"], rel=0.01)
     assert right["y_left"] == pytest.approx(-left["y_right"], rel=0.01)
@@ -88,7 +88,7 @@ def test_terrain_moves_icrs_outward_and_dry_sand_matches_field_estimate():
 
 @pytest.mark.slow
 def test_drawbar_slip_grows_with_load_as_janosi_predicts():
-    plant = MujocoPlant(None, material="dry-sand")
+    plant = MujocoPlant(None, options=MujocoPlantOptions(plane_material="dry-sand"))
     weight = THEMIS.total_mass_kg * GRAVITY_MPS2
     runs = [run_drawbar(plant, 2.0, fraction * weight) for fraction in (0.1, 0.2, 0.3)]
     slips = [r["slip"] for r in runs]
@@ -137,7 +137,7 @@ def test_static_resistance_stalls_beyond_the_traction_limit_and_a_parked_vehicle
     # Dry sand: the traction limit is tan θ = μ − f_r (27.9°). Below it the vehicle climbs at about the belt speed;
     # above it the tracks spin and the resistance, which does not fade at zero speed, holds it (the smooth tanh
     # resistance let it crawl up at 2.2 cm/s). Parked at 20°, MuJoCo's soft friction cone must not let it creep.
-    plant = MujocoPlant(None, material="dry-sand")
+    plant = MujocoPlant(None, options=MujocoPlantOptions(plane_material="dry-sand"))
     coeff = plant.material_coefficients
     limit = math.atan(coeff["friction"][0] - coeff["motion_resistance"][0])
     assert uphill_speed(plant, limit - math.radians(2.0), 1.0) > 0.8

@@ -215,7 +215,7 @@ def test_start_pose_spread_has_the_configured_sigma():
 
 @pytest.mark.slow
 def test_mujoco_plant_applies_the_soil_factors_under_each_pad_and_the_drive_errors():
-    from tracksim.physics.mujoco_plant import MujocoPlant
+    from tracksim.physics.mujoco_plant import MujocoPlant, MujocoPlantConfig, MujocoPlantOptions
     from tracksim.physics.vehicle import THEMIS
 
     ground = flat(10.0, 21, "dry-sand")
@@ -224,8 +224,9 @@ def test_mujoco_plant_applies_the_soil_factors_under_each_pad_and_the_drive_erro
     x_grid = np.linspace(-10.0, 10.0, soil.friction_factor.shape[1])[None, :]
     soil.friction_factor = np.where(x_grid < -0.25, 1.3, 1.0) * np.ones_like(soil.friction_factor)
     soil.resistance_factor = np.where(x_grid < -0.25, 0.5, 1.0) * np.ones_like(soil.resistance_factor)
-    plain = MujocoPlant(ground, janosi=False)
-    varied = MujocoPlant(ground, janosi=False, soil=soil, drive_errors=DriveErrors(dead_band_mps=0.3))
+    plain = MujocoPlant(ground, options=MujocoPlantOptions(janosi=False))
+    varied = MujocoPlant(ground, MujocoPlantConfig(drive_errors=DriveErrors(dead_band_mps=0.3)), soil=soil,
+                         options=MujocoPlantOptions(janosi=False))
     for plant in (plain, varied):
         plant.reset((0.0, 0.0, 0.0))  # three rear stations per side at x < −0.25 m (nearest soil grid point)
     rear = np.tile(THEMIS.station_x_m < -0.25, 2)

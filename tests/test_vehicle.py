@@ -67,7 +67,7 @@ def test_rests_on_a_slope_without_sliding():
     from tracksim.physics import terrain as T
 
     ter = T.Slope(angle_rad=math.radians(10.0), start_x_m=-10.0).apply(T.flat(half_size_m=10.0, resolution=41))
-    plant = MujocoPlant(ter, material="concrete")
+    plant = MujocoPlant(ter)
     start = plant.reset((0.0, 0.0, 0.0))
     state = plant.step(0.0, 0.0, 2.0)
     assert np.linalg.norm(state.pose[:2] - start.pose[:2]) < 0.02

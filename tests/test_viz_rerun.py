@@ -418,7 +418,7 @@ def test_measurements_arrive_as_points_with_dropouts_as_gaps_and_estimates_as_po
 
 
 def test_track_slip_is_belt_minus_ground_speed_over_belt_speed() -> None:
-    from tracksim.output.recording import track_slip
+    from tracksim.core.analysis import track_slip
 
     trajectory = synthetic_trajectory(3, v_x_mps=[1.0, 1.0, 0.0], omega_radps=[0.0, 0.5, 0.0],
                                       belt_v_left_mps=[1.25, 1.0, 0.01], belt_v_right_mps=[1.0, 2.0, 0.0])
@@ -509,7 +509,8 @@ def test_a_scenario_recording_has_truth_measurement_estimate_and_a_tab_per_run(t
     """Acceptance (issue 14): read back a real session and find each run's entities and its 3D tab."""
     from test_scenario import KINEMATIC, mutated, write
 
-    from tracksim.execution.runner import run_scenario
+    from tracksim.execution.runner import RunSpec, run_scenario
+    from tracksim.output.sinks import standard_sinks
     from tracksim.scenario import load_scenario
 
     data = mutated(KINEMATIC, "controllers", {"morin": {"preset": "paper-sim"}, "adrc": {"preset": "paper-sim"},
@@ -517,8 +518,8 @@ def test_a_scenario_recording_has_truth_measurement_estimate_and_a_tab_per_run(t
     data = mutated(data, "sensors", {"rate_hz": 10.0, "dropout_probability": 0.3, "noise": True})
     data = mutated(data, "path", {"shape": "straight", "length_m": 40.0})
     scenario = load_scenario(write(tmp_path, data))
-    results = run_scenario(scenario, tmp_path / "out", "save", runs=2, progress=False, max_time_s=2.0,
-                           plots=False)
+    results = run_scenario(RunSpec(scenario, tmp_path / "out", outputs=standard_sinks("save", plots=False), runs=2,
+                                   max_time_s=2.0, progress=False))
     rrd = tmp_path / "out" / "recording.rrd"
     entities = {c.entity_path for c in RrdReader(rrd).stream().to_chunks()}
     spatial = {name: query for cls, name, query in _blueprint_views(rrd).values() if cls == "3D"}

@@ -87,7 +87,9 @@ def parameter_class(name: str, key: str) -> type:
     """The parameter dataclass that holds flat key ``key`` of controller ``name`` (its EKF's for ``ekf_*``)."""
     params_cls = _builtin(name).params
     if key.startswith("ekf_") and key not in {f.name for f in dataclasses.fields(params_cls)}:
-        return next(f.default_factory for f in dataclasses.fields(params_cls) if f.name == "ekf")
+        factory = next(f.default_factory for f in dataclasses.fields(params_cls) if f.name == "ekf")
+        assert isinstance(factory, type), "an EKF's parameters are a dataclass"
+        return factory
     return params_cls
 
 

@@ -109,8 +109,9 @@ class AdrcController:
                 raise ValueError("adrc: ekf_input='measured' needs observation.track_speeds_mps (sensor has none)")
             u = tracks_to_unicycle(*observation.track_speeds_mps, gauge_m=self.gauge_m)
         else:
-            u = self._last_command
-            assert u is not None  # every compute after the first has set it
+            last = self._last_command
+            assert last is not None  # every compute after the first has set it
+            u = last
         self.ekf.advance(u, dt_s, observation.pose, observation.pose_is_new)
 
     def compute(self, observation: Observation, path: PathLike, dt_s: float) -> Command:
@@ -126,9 +127,10 @@ class AdrcController:
         nominal = self.inner.compute(observation, path, dt_s)
         alpha_raw = self.ekf.alpha
         beta = self.ekf.beta
-        alpha = tuple(min(max(a, p.alpha_min), p.alpha_max) for a in alpha_raw)
+        a1, a2, a3 = (min(max(a, p.alpha_min), p.alpha_max) for a in alpha_raw)
+        alpha = (a1, a2, a3)
         v_prime, omega_prime = compensate(nominal.speed_mps, nominal.yaw_rate_radps, float(observation.pose[2]),
-                                          alpha, beta)  # type: ignore[arg-type]
+                                          alpha, beta)
         v_prime = min(max(v_prime, -p.max_speed_mps), p.max_speed_mps)
         omega_prime = min(max(omega_prime, -p.max_yaw_rate_radps), p.max_yaw_rate_radps)
         self._last_command = (v_prime, omega_prime)

@@ -33,7 +33,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Annotated, Literal
+from typing import Annotated, Literal, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -246,7 +246,8 @@ class DisturbanceEkf(PoseMeasuredEkf):
         if self._observed_s < p.excitation_window_s:
             return NONE_HELD  # less than one window of motion seen: no evidence of a lack of excitation yet
         limits = (p.min_excitation_speed_mps, p.min_excitation_speed_mps, p.min_excitation_yaw_rate_radps)
-        return tuple(var < limit * limit for var, limit in zip(self._regressor_var, limits, strict=True))
+        return cast("tuple[bool, bool, bool]",
+                    tuple(var < limit * limit for var, limit in zip(self._regressor_var, limits, strict=True)))
 
     def predict_step(self, command: tuple[float, float], dt_s: float) -> None:
         """Propagate over ``dt_s`` [s] with the applied (v′ [m/s], ω′ [rad/s]) of that interval."""
@@ -267,9 +268,9 @@ class DisturbanceEkf(PoseMeasuredEkf):
     @property
     def alpha(self) -> tuple[float, float, float]:
         """Estimates (α̂1, α̂2, α̂3) [-], unclamped."""
-        return tuple(self.x.ravel()[ALPHA].tolist())  # type: ignore[return-value]
+        return cast("tuple[float, float, float]", tuple(self.x.ravel()[ALPHA].tolist()))
 
     @property
     def beta(self) -> tuple[float, float, float]:
         """Estimates (β̂1 [m/s], β̂2 [m/s], β̂3 [rad/s])."""
-        return tuple(self.x.ravel()[BETA].tolist())  # type: ignore[return-value]
+        return cast("tuple[float, float, float]", tuple(self.x.ravel()[BETA].tolist()))

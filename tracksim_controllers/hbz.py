@@ -132,8 +132,9 @@ class HbzController:
                 raise ValueError("hbz: ekf_input='measured' needs observation.track_speeds_mps (sensor has none)")
             u = observation.track_speeds_mps
         else:
-            u = self._last_track_speeds_mps
-            assert u is not None  # every compute after the first has set it
+            last = self._last_track_speeds_mps
+            assert last is not None  # every compute after the first has set it
+            u = last
         self.ekf.advance(u, dt_s, observation.pose, observation.pose_is_new)
 
     def compute(self, observation: Observation, path: PathLike, dt_s: float) -> Command:

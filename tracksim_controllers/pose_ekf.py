@@ -14,7 +14,8 @@ specialised to H = [I₃ 0]. Both give bit-identical results to the generic path
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -31,7 +32,10 @@ ModelAndJacobian = Callable[[np.ndarray, tuple[float, float], float], tuple[np.n
 
 def as_input_pair(u: npt.ArrayLike) -> tuple[float, float]:
     """A two-component input (tuple, list or array of any shape with 2 elements) as two Python floats."""
-    first, second = np.ravel(u).tolist() if isinstance(u, np.ndarray) else u  # type: ignore[misc]
+    if isinstance(u, np.ndarray):
+        first, second = np.ravel(u).tolist()
+    else:
+        first, second = cast("Sequence[float]", u)
     return float(first), float(second)
 
 
@@ -53,6 +57,11 @@ class PoseMeasuredEkf(ExtendedKalmanFilter):
             (dim_x, 1) prediction and the (dim_x, dim_x) Φ at the prior state.
     """
 
+    #: filterpy's state estimate, covariance and state-transition Jacobian (typed here: filterpy has no types).
+    x: npt.NDArray[np.float64]
+    P: npt.NDArray[np.float64]
+    F: npt.NDArray[np.float64]
+
     def __init__(self, dim_x: int, r_position_std_m: float, r_yaw_std_rad: float,
                  model_and_jacobian: ModelAndJacobian) -> None:
         super().__init__(dim_x=dim_x, dim_z=DIM_Z)
@@ -64,7 +73,8 @@ class PoseMeasuredEkf(ExtendedKalmanFilter):
 
     def predict_x(self, u: npt.ArrayLike) -> None:
         """filterpy hook: Φ at (x̂_{k−1}, u_{k−1}) into ``self.F`` and x̂ ← f(x̂, u), from one evaluation."""
-        self.x, self.F = self._model_and_jacobian(self.x, u, self._dt_s)  # type: ignore[arg-type]
+        # filterpy hands on the input given to predict: _propagate's (v_L, v_R) or (v, ω) pair
+        self.x, self.F = self._model_and_jacobian(self.x, cast("tuple[float, float]", u), self._dt_s)
 
     def predict_step(self, u: tuple[float, float], dt_s: float) -> None:
         """Propagate over ``dt_s`` [s] with the input ``u`` applied during that interval (per subclass)."""
@@ -76,7 +86,7 @@ class PoseMeasuredEkf(ExtendedKalmanFilter):
         if pose_is_new:
             self.update_pose(pose)
 
-    def _propagate(self, u: npt.NDArray[np.float64], dt_s: float, q_increment: npt.NDArray[np.float64]) -> None:
+    def _propagate(self, u: tuple[float, float], dt_s: float, q_increment: npt.NDArray[np.float64]) -> None:
         """One prediction over ``dt_s`` [s] with input ``u`` and covariance increment Q = ``q_increment``."""
         self._dt_s = float(dt_s)
         self.Q = q_increment

@@ -91,7 +91,7 @@ def check_choice(name: str, value: object, choices: Iterable[str]) -> None:
 def _ekf_class(params_cls: type) -> type | None:
     for f in dataclasses.fields(params_cls):
         if f.name == "ekf":
-            return f.default_factory  # type: ignore[return-value]
+            return f.default_factory if isinstance(f.default_factory, type) else None
     return None
 
 
@@ -161,7 +161,15 @@ def preset_values(params_cls: type, changes: Mapping[str, Mapping[str, Any]], pr
         InvalidParameter: for an unknown preset.
     """
     check_choice("preset", preset, PRESET_NAMES)
-    flat = {key: f.default if f.default is not dataclasses.MISSING else f.default_factory()
-            for key, f in flat_parameter_fields(params_cls)}
+    flat = {key: _default(f) for key, f in flat_parameter_fields(params_cls)}
     flat.update(changes.get(preset, {}))
     return flat
+
+
+def _default(f: dataclasses.Field[Any]) -> Any:
+    """A parameter field's default value (its default, or a new one from its factory)."""
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    raise TypeError(f"parameter {f.name} has no default")

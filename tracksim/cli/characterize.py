@@ -16,11 +16,12 @@ def add_arguments(char: argparse.ArgumentParser) -> None:
                       help=f"terrain material: {', '.join(MATERIALS)}")
     char.add_argument("--vehicle", metavar="FILE", help="a vehicle parameter file (default: THEMIS)")
     char.add_argument("--json", metavar="FILE", help="also write the report as JSON")
-    char.add_argument("--friction", type=schema_option(float, "MujocoPlant", "friction_override"), metavar="MU",
+    char.add_argument("--friction", type=schema_option(float, "MujocoPlantConfig", "friction_override"), metavar="MU",
                       help="override the friction coefficient")
-    char.add_argument("--motion-resistance", type=schema_option(float, "MujocoPlant", "motion_resistance_override"),
+    char.add_argument("--motion-resistance",
+                      type=schema_option(float, "MujocoPlantConfig", "motion_resistance_override"),
                       metavar="F", help="override the motion resistance coefficient")
-    char.add_argument("--timestep", type=schema_option(float, "MujocoPlant", "timestep_s"), metavar="S",
+    char.add_argument("--timestep", type=schema_option(float, "MujocoPlantConfig", "timestep_s"), metavar="S",
                       help="physics time step [s]")
 
 

@@ -46,7 +46,7 @@ def option_type(convert: type, violated: Callable[[Any], str | None], ruled: boo
 
 def schema_option(convert: type, table: str, key: str) -> Callable[[str], Any]:
     """An argparse ``type`` whose rule is the scenario schema's field ``key`` of ``table`` (``"ScenarioFile"``,
-    ``"MujocoPlant"``), so an option and the file key it stands for accept the same values."""
+    ``"MujocoPlantConfig"``), so an option and the file key it stands for accept the same values."""
 
     def violated(value: Any) -> str | None:
         # imported when parsing, not at import: `tracksim --help` stays fast

@@ -14,6 +14,7 @@ import time
 from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path as FsPath
+from typing import TYPE_CHECKING, cast
 
 from tracksim.cli.common import (
     EXIT_FAILED,
@@ -28,6 +29,10 @@ from tracksim.cli.common import (
     seed_option,
     workers_option,
 )
+
+if TYPE_CHECKING:
+    from tracksim.output.recording import RerunMode
+    from tracksim.output.sinks import OutputSink
 
 HELP = "run a scenario file: its controllers × k runs"
 RERUN_MODES = ("save", "spawn", "connect", "off")
@@ -56,14 +61,18 @@ def add_arguments(run: argparse.ArgumentParser) -> None:
                           "the value is read as TOML, else as a string)")
     run.add_argument("--workers", type=workers_option, default=1, metavar="N",
                      help="processes to run the runs in (default 1: in this process); same results for any N")
+    run.add_argument("--output", action="append", default=[], metavar="NAME",
+                     help="also write this output (repeatable; tracksim.output.sinks.OUTPUT_SINKS: csv, rerun, "
+                          "plots and any added there)")
     run.add_argument("--contacts", action="store_true",
                      help="record the pad contact forces of a mujoco plant as arrows (<run>/contacts, 10 Hz)")
 
 
-def _parse_rerun(values: Sequence[str]) -> tuple[str, str | None]:
-    mode, rest = values[0], list(values[1:])
-    if mode not in RERUN_MODES:
-        raise UsageError(f"tracksim run: --rerun: {mode!r} must be one of {', '.join(RERUN_MODES)}")
+def _parse_rerun(values: Sequence[str]) -> tuple[RerunMode, str | None]:
+    given, rest = values[0], list(values[1:])
+    if given not in RERUN_MODES:
+        raise UsageError(f"tracksim run: --rerun: {given!r} must be one of {', '.join(RERUN_MODES)}")
+    mode = cast("RerunMode", given)
     if mode == "connect":
         if len(rest) > 1:
             raise UsageError(f"tracksim run: --rerun connect takes at most one URL, got {' '.join(rest)}")
@@ -83,7 +92,7 @@ def _split_names(values: Sequence[str] | None) -> list[str] | None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from tracksim.execution.runner import run_scenario, select_controllers, summary_rows
+    from tracksim.execution.runner import RunSpec, run_scenario, select_controllers, summary_rows
     from tracksim.output.files import format_summary_table
     from tracksim.scenario import load_scenario, with_controllers, with_overrides
 
@@ -104,9 +113,10 @@ def main(args: argparse.Namespace) -> int:
     _make_out_dir(out_dir, args.overwrite)
     err(f"tracksim: {scenario.name}: {len(specs)} controller(s) × {args.runs or scenario.runs} run(s) → {out_dir}")
     try:
-        results = run_scenario(scenario, out_dir, rerun_mode, controllers=names, runs=args.runs, seed=args.seed,
-                               progress=True, max_time_s=args.max_time, rerun_url=rerun_url,
-                               plots=not args.no_plots, workers=args.workers, record_contacts=args.contacts)
+        spec = RunSpec(scenario, out_dir, outputs=_outputs(rerun_mode, rerun_url, args.no_plots, args.output),
+                       controllers=tuple(names) if names else None, runs=args.runs, seed=args.seed,
+                       max_time_s=args.max_time, workers=args.workers, record_contacts=args.contacts)
+        results = run_scenario(spec)
     except KeyboardInterrupt:
         err(f"tracksim: interrupted; the finished runs are in {out_dir} ({', '.join(_written(out_dir))})")
         return EXIT_INTERRUPTED
@@ -129,6 +139,23 @@ def main(args: argparse.Namespace) -> int:
             f"and in {out_dir / 'runs' / 'index.csv'}")
         return EXIT_FAILED
     return EXIT_OK
+
+
+def _outputs(rerun_mode: RerunMode, rerun_url: str | None, no_plots: bool,
+             extra: Sequence[str]) -> tuple[OutputSink, ...]:
+    """The sinks of ``--rerun``, ``--no-plots`` and ``--output``: the CSV tables always, the recording unless
+    ``--rerun off``, the plots unless ``--no-plots``, then each extra sink by its name."""
+    from tracksim.output.sinks import OUTPUT_SINKS, standard_sinks
+
+    sinks = list(standard_sinks(rerun_mode, rerun_url, plots=not no_plots))
+    chosen = {type(sink) for sink in sinks}
+    for name in extra:
+        if name not in OUTPUT_SINKS:
+            raise UsageError(f"tracksim run: --output: {name!r} must be one of {', '.join(OUTPUT_SINKS)}")
+        if OUTPUT_SINKS[name] not in chosen:
+            sinks.append(OUTPUT_SINKS[name]())
+            chosen.add(OUTPUT_SINKS[name])
+    return tuple(sinks)
 
 
 def _written(out_dir: FsPath) -> list[str]:

@@ -13,10 +13,13 @@ ones (no drive lag): the paper's kinematic simulation has none.
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
+from pydantic import model_validator
 
+from tracksim.core.config import Table, real, rule_error
 from tracksim.core.plant import PlantDiverged, PlantState
 from tracksim_controllers.conventions import MIN_ICR_SPREAD_M, PAPER_GAUGE_M, icr_body_twist, wrap_angle
 
@@ -27,6 +30,29 @@ TABLE2_CONDITIONS: dict[str, tuple[float, float, float]] = {
     "forward": (1.0, -1.0, 0.3),
     "combined": (5.0, -3.0, -0.35),
 }
+
+
+class KinematicPlantConfig(Table):
+    """The ICR kinematic model (paper §2.1, eq. 1–2) with fixed track ICRs (Table 2)."""
+
+    kind: Literal["kinematic"] = "kinematic"
+    """Plant kind: the ICR kinematic model."""
+    y_left_m: real("[-100, 100] m") = 1.0
+    """Left track ICR, body y [m] (paper eq. 1); must exceed y_right_m."""
+    y_right_m: real("[-100, 100] m") = -1.0
+    """Right track ICR, body y [m]."""
+    x_c_m: real("[-100, 100] m") = 0.0
+    """Longitudinal ICR position, body x [m]."""
+    gauge_m: real("(0, 10] m") = 2.0
+    """Track gauge the controllers split (v, ω) with [m]."""
+
+    @model_validator(mode="after")
+    def _icrs_ordered(self) -> KinematicPlantConfig:
+        if self.y_left_m - self.y_right_m < MIN_ICR_SPREAD_M:
+            raise rule_error("y_left_m", self.y_left_m,
+                             f"must be ≥ y_right_m + {MIN_ICR_SPREAD_M} = {self.y_right_m + MIN_ICR_SPREAD_M} "
+                             "(left track ICR left of the right one)")
+        return self
 
 
 def integrate_constant_twist(
@@ -71,6 +97,11 @@ class KinematicPlant:
         self._twist = np.zeros(3)
         self._belts = (0.0, 0.0)
         self._time_s = 0.0
+
+    @classmethod
+    def from_config(cls, config: KinematicPlantConfig) -> KinematicPlant:
+        """The plant of a ``[plant]`` table with ``kind = "kinematic"``."""
+        return cls(config.y_left_m, config.y_right_m, config.x_c_m, config.gauge_m)
 
     @classmethod
     def for_condition(cls, condition: str, gauge_m: float = PAPER_GAUGE_M) -> KinematicPlant:

@@ -203,9 +203,9 @@ class Course:
             th_parts.append(np.full(len(u), heading))
             s0 += length
             if i + 1 < len(lengths):  # pivot end: same point, outgoing heading
-                s_parts.append([s0 + PIVOT_LENGTH_M])
+                s_parts.append(np.array([s0 + PIVOT_LENGTH_M]))
                 xy_parts.append(pts[i + 1][None, :])
-                th_parts.append([headings[i + 1]])
+                th_parts.append(np.array([headings[i + 1]]))
         s_all = np.concatenate(s_parts)
         return cls(s_all, np.concatenate(xy_parts), np.concatenate(th_parts), np.zeros(len(s_all)))
 

@@ -22,11 +22,11 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from tracksim.core.analysis import icr_per_sample
 from tracksim.core.paths import Course
 from tracksim.core.plant import Plant, PlantDiverged, PlantState
 from tracksim.core.sensors import NavSensor
 from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
-from tracksim_controllers.conventions import icr_from_twist
 from tracksim_controllers.types import Command, Controller, Observation
 
 
@@ -82,7 +82,7 @@ class _Recorder:
         self.rows: list[tuple[float, ...]] = []
         self.diag_rows: list[dict[str, float]] = []
 
-    def record(self, state: PlantState, measured_pose: tuple[float, float, float],
+    def record(self, state: PlantState, measured_pose: npt.NDArray[np.float64],
                command: tuple[float, float, float, float], errors: tuple[float, float, float],
                diagnostics: dict[str, float] | None) -> None:
         """One row: the true state, the measured pose, the command (v [m/s], ω [rad/s], v_L, v_R [m/s]) and the
@@ -96,26 +96,11 @@ class _Recorder:
     def trajectory(self) -> Trajectory:
         data = np.array(self.rows, dtype=float).reshape(len(self.rows), len(self.ROW_COLUMNS))
         cols = {name: data[:, j].copy() for j, name in enumerate(self.ROW_COLUMNS)}
-        cols["icr_fit_y_left_m"], cols["icr_fit_y_right_m"], cols["icr_fit_x_c_m"] = _fit_icr_columns(cols)
+        cols["icr_fit_y_left_m"], cols["icr_fit_y_right_m"], cols["icr_fit_x_c_m"] = icr_per_sample(cols)
         keys = sorted(set().union(*self.diag_rows))
         cols |= {f"diag_{key}": column for key, column in zip(keys, _diag_columns(self.diag_rows, keys), strict=True)}
         return Trajectory({name: cols[name] for name in STANDARD_COLUMNS} | {
             k: v for k, v in cols.items() if k.startswith("diag_")})
-
-
-#: |ω| [rad/s] below which the fitted ICRs are undefined (NaN).
-_FIT_MIN_OMEGA_RADPS = 0.05
-
-
-def _fit_icr_columns(cols: dict[str, npt.NDArray[np.float64]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Track ICRs (y_L, y_R, x_c) [m] fitted from the true twist and belt speeds of every recorded row:
-    :func:`tracksim_controllers.conventions.icr_from_twist` per row, NaN where |ω| < 0.05 rad/s."""
-    rows = zip(cols["v_x_mps"].tolist(), cols["v_y_mps"].tolist(), cols["omega_radps"].tolist(),
-               cols["belt_v_left_mps"].tolist(), cols["belt_v_right_mps"].tolist(), strict=True)
-    fitted = np.array([[math.nan if value is None else value
-                        for value in icr_from_twist(*row, min_omega_radps=_FIT_MIN_OMEGA_RADPS)] for row in rows],
-                      dtype=float).reshape(-1, 3)
-    return fitted[:, 0].copy(), fitted[:, 1].copy(), fitted[:, 2].copy()
 
 
 def _diag_columns(rows: list[dict[str, float]], keys: list[str]) -> list[np.ndarray]:
@@ -184,7 +169,8 @@ class ClosedLoop:
         sensor.reset()
         self.state: PlantState = plant.reset(np.asarray(initial_pose, dtype=float))
         self._log_plant()
-        self._s_hint = path.project_start(*self.state.pose[:2], config.projection_window_m)
+        x_m, y_m = self.state.pose[:2]
+        self._s_hint = path.project_start(float(x_m), float(y_m), config.projection_window_m)
         self._observe()
 
     def _observe(self) -> None:

@@ -152,7 +152,8 @@ class PathFollowEnv(gym.Env[npt.NDArray[np.float64], npt.NDArray[np.float64]]):
         self.course, self.terrain = self.world.course, self.world.terrain
         self.loop_config = loop_config(self.scenario, max_time_s)
         limits = [max_speed_mps, max_yaw_rate_radps if action_type == "unicycle" else max_speed_mps]
-        self.action_space = spaces.Box(-np.array(limits), np.array(limits), dtype=np.float64)
+        self._action_low, self._action_high = -np.array(limits), np.array(limits)
+        self.action_space = spaces.Box(self._action_low, self._action_high, dtype=np.float64)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(len(OBSERVATION_NAMES),), dtype=np.float64)
         self.loop: ClosedLoop | None = None
         self.run_seed: int | None = None
@@ -176,7 +177,7 @@ class PathFollowEnv(gym.Env[npt.NDArray[np.float64], npt.NDArray[np.float64]]):
         loop = self.loop
         if loop is None:
             raise RuntimeError("call reset() before step()")
-        a = np.clip(np.asarray(action, dtype=float).reshape(2), self.action_space.low, self.action_space.high)
+        a = np.clip(np.asarray(action, dtype=float).reshape(2), self._action_low, self._action_high)
         if self.action_type == "unicycle":
             command = Command(float(a[0]), float(a[1]))
         else:  # the inverse of the ideal split, so that the loop's split gives back (v_L, v_R)
@@ -206,7 +207,10 @@ class PathFollowEnv(gym.Env[npt.NDArray[np.float64], npt.NDArray[np.float64]]):
             return None
         import mujoco
 
+        from tracksim.physics.mujoco_plant import MujocoPlant
+
         plant = self.loop.plant
+        assert isinstance(plant, MujocoPlant), "render_mode needs a MuJoCo plant (checked in __init__)"
         if self._renderer is None:
             backend = os.environ.get("MUJOCO_GL", "")
             if backend not in ("egl", "osmesa"):

@@ -55,7 +55,7 @@ def progress_bar(**options: Any) -> Any:
     after it fall back from ``fork`` (the bar refreshes on every update anyway)."""
     from tqdm import tqdm
 
-    class _Bar(tqdm):  # type: ignore[misc, type-arg]
+    class _Bar(tqdm):
         monitor_interval = 0
 
     return _Bar(**options)

@@ -35,24 +35,27 @@ from pathlib import Path as FsPath
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
 from tracksim.core import seeding
 from tracksim.core.seeding import run_seeds
 from tracksim.core.trajectory import STANDARD_COLUMNS, RunResult, Trajectory
-from tracksim.output.files import (
-    write_json,
-    write_run_csv,
-    write_runs_index,
-    write_summary,
-    write_trajectories_geojson,
-)
+from tracksim.output.files import write_json
+from tracksim.output.sinks import OutputSink, RerunRecording, RunContext, RunStatus, standard_sinks, summary_rows
 from tracksim.scenario import Scenario, ScenarioError, schema
+from tracksim.scenario.build import ControllerSpec
 from tracksim.scenario.load import check_option
 
 if TYPE_CHECKING:
+    from tracksim.core.geo import SiteFrame
+    from tracksim.core.paths import Course
+    from tracksim.core.plant import Plant
+    from tracksim.core.sim import LoopConfig
     from tracksim.output.recording import VehicleGeometry
+    from tracksim.physics.soil_variation import SoilField
+    from tracksim.physics.terrain import Terrain
 
-__all__ = ["RunChain", "RunTask", "run_chain", "run_task", "shares_ruts", "World", "scenario_world",
+__all__ = ["RunChain", "RunSpec", "RunTask", "run_chain", "run_task", "shares_ruts", "World", "scenario_world",
            "run_scenario", "summary_rows", "select_controllers", "TERRAIN_SPAWN_KEY", "loop_config",
            "build_terrain", "build_plant", "initial_pose", "clear_caches"]
 
@@ -61,7 +64,7 @@ TERRAIN_SPAWN_KEY = 2**20
 _INITIAL_SPAWN_KEY = 1
 
 
-def select_controllers(scenario: Scenario, names: Sequence[str] | None) -> list[Any]:
+def select_controllers(scenario: Scenario, names: Sequence[str] | None) -> list[ControllerSpec]:
     """The scenario's controller specs, restricted to ``names`` (in the scenario's order) if given.
 
     Raises:
@@ -75,27 +78,6 @@ def select_controllers(scenario: Scenario, names: Sequence[str] | None) -> list[
             raise ScenarioError(scenario.file, "controllers", name,
                                 f"not configured in this scenario; it has {', '.join(configured)}")
     return [c for c in scenario.controllers if c.name in names]
-
-
-def summary_rows(results: Sequence[RunResult], path: Any, window: Any = None) -> list[dict[str, Any]]:
-    """One :func:`tracksim.core.metrics.summarize` row per controller, in order of first appearance."""
-    from tracksim.core.metrics import summarize
-
-    by_controller: dict[str, list[RunResult]] = {}
-    for result in results:
-        by_controller.setdefault(result.controller, []).append(result)
-    rows = []
-    for group in by_controller.values():
-        with_data = [r for r in group if len(r.trajectory) >= 2]
-        if with_data:
-            row = summarize(with_data, path, window)
-            row["runs"] = len(group)
-            row["status"] = ", ".join(sorted({r.status for r in group}))
-        else:
-            row = {"controller": group[0].controller, "runs": len(group), "finished": 0,
-                   "status": ", ".join(sorted({r.status for r in group}))}
-        rows.append(row)
-    return rows
 
 
 def _empty_trajectory() -> Trajectory:
@@ -129,14 +111,14 @@ def _versions() -> dict[str, str]:
     return versions
 
 
-def _progress_bar(total: int, enabled: bool) -> Any:
+def _progress_bar(total: int, enabled: bool) -> Any:   # a tqdm bar (tqdm has no type information)
     from tracksim.execution.pool import progress_bar
 
     return progress_bar(total=total, unit="run", file=sys.stderr, disable=not (enabled and sys.stderr.isatty()),
                 dynamic_ncols=True, leave=False)
 
 
-def loop_config(scenario: Scenario, max_time_s: float | None = None) -> Any:
+def loop_config(scenario: Scenario, max_time_s: float | None = None) -> LoopConfig:
     """The scenario's :class:`tracksim.core.sim.LoopConfig`, its timeout capped at ``max_time_s`` [s] if given."""
     from tracksim.core.sim import LoopConfig
 
@@ -146,7 +128,7 @@ def loop_config(scenario: Scenario, max_time_s: float | None = None) -> Any:
                       max_cross_track_m=scenario.stop.max_cross_track_m)
 
 
-def build_terrain(scenario: Scenario, root_seed: int) -> Any:
+def build_terrain(scenario: Scenario, root_seed: int) -> Terrain | None:
     """The scenario's terrain (the same for every run): heights from the root seed's own SeedSequence child, ISO 8608
     roughness from the ``roughness`` source stream."""
     return scenario.build_terrain(
@@ -164,17 +146,17 @@ class World(NamedTuple):
             (``tracksim.physics.soil_variation.SoilField``), else None.
     """
 
-    course: Any
-    terrain: Any
-    soil: Any
+    course: Course
+    terrain: Terrain | None
+    soil: SoilField | None
 
 
-def build_plant(scenario: Scenario, world: World, run_seed: int) -> Any:
+def build_plant(scenario: Scenario, world: World, run_seed: int) -> Plant:
     """A fresh plant for the run with seed ``run_seed`` in ``world`` (drive errors from the run's own stream)."""
     return scenario.build_plant(world.terrain, soil=world.soil, rng=seeding.source_rng(run_seed, "drive-errors"))
 
 
-def initial_pose(scenario: Scenario, path: Any, run_seed: int) -> np.ndarray:
+def initial_pose(scenario: Scenario, path: Course, run_seed: int) -> npt.NDArray[np.float64]:
     """Start pose (x [m], y [m], yaw [rad]) of the run with seed ``run_seed`` (its own SeedSequence child)."""
     return scenario.initial_pose(
         path, np.random.default_rng(np.random.SeedSequence(run_seed, spawn_key=(_INITIAL_SPAWN_KEY,))))
@@ -197,135 +179,124 @@ def vehicle_geometry(scenario: Scenario) -> VehicleGeometry:
         gauge_m=p.gauge_m, parts=tuple(visual_geoms(p)))
 
 
-def run_scenario(
-    scenario: Scenario,
-    out_dir: str | FsPath,
-    rerun_mode: str = "save",
-    controllers: Sequence[str] | None = None,
-    runs: int | None = None,
-    seed: int | None = None,
-    progress: bool = True,
-    max_time_s: float | None = None,
-    *,
-    rerun_url: str | None = None,
-    plots: bool = True,
-    on_run: Callable[[RunResult], None] | None = None,
-    workers: int = 1,
-    record_contacts: bool = False,
-) -> list[RunResult]:
-    """Run every selected controller ``runs`` times on the scenario and write the results to ``out_dir``.
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    """What to run of a scenario, and where the results go.
 
-    Args:
+    Attributes:
         scenario: A loaded scenario.
         out_dir: Output directory (created).
-        rerun_mode: ``"save"``, ``"spawn"``, ``"connect"`` or ``"off"`` (see ``tracksim.output.recording.RerunLog``).
+        outputs: Where the results go (:mod:`tracksim.output.sinks`; default: the CSV tables, the Rerun
+            recording saved to ``out_dir/recording.rrd`` and the plots). ``meta.json`` and ``scenario.toml`` are
+            always written.
         controllers: Subset of the scenario's controllers to run (default: all).
         runs: Number of runs k (default: the scenario's).
         seed: Root seed (default: the scenario's).
-        progress: Show a progress bar on stderr (only if it is a terminal).
         max_time_s: Cap on the simulated time of each run [s] (shortens a scenario for tests).
-        rerun_url: gRPC URL for ``rerun_mode="connect"``.
-        plots: Write the PNG plots at the end.
-        on_run: Called with each result, in task order.
         workers: Processes to run the runs in (``tracksim.execution.pool``); 1 runs them in this process.
             Results and files are the same for any number (with shared ruts, one controller's runs are one task).
         record_contacts: Keep the pad contact forces of each run for the recording (arrows under
             ``<run>/contacts``; :data:`tracksim.core.sim.CONTACT_LOG_PERIOD_S`).
+        progress: Show a progress bar on stderr (only if it is a terminal).
+    """
+
+    scenario: Scenario
+    out_dir: FsPath
+    outputs: tuple[OutputSink, ...] | None = None
+    controllers: tuple[str, ...] | None = None
+    runs: int | None = None
+    seed: int | None = None
+    max_time_s: float | None = None
+    workers: int = 1
+    record_contacts: bool = False
+    progress: bool = True
+
+    def sinks(self) -> tuple[OutputSink, ...]:
+        """:attr:`outputs`, or the default sinks (new ones for each call)."""
+        if self.outputs is not None:
+            return self.outputs
+        return standard_sinks()
+
+
+def run_scenario(spec: RunSpec, on_run: Callable[[RunResult], None] | None = None) -> list[RunResult]:
+    """Run every selected controller ``spec.runs`` times on the scenario; the results go to ``spec``'s outputs
+    as each run finishes (in task order) and at the end.
+
+    Args:
+        spec: What to run and where the results go.
+        on_run: Called with each result, in task order.
 
     Returns:
         The results in the order run (run-major: run 0 of every controller, then run 1, ...).
 
     Raises:
         ScenarioError: ``controllers`` names one the scenario does not configure, or ``runs``/``seed`` invalid.
-        KeyboardInterrupt: after writing what finished.
+        KeyboardInterrupt: after every output has written what finished.
     """
     from tracksim.execution.pool import run_parallel
-    from tracksim.output.recording import RerunLog
 
-    specs = select_controllers(scenario, controllers)
-    n_runs = scenario.runs if runs is None else runs
-    root_seed = scenario.seed if seed is None else seed
+    scenario = spec.scenario
+    specs = select_controllers(scenario, spec.controllers)
+    n_runs = scenario.runs if spec.runs is None else spec.runs
+    root_seed = scenario.seed if spec.seed is None else spec.seed
     for key, value in (("runs", n_runs), ("seed", root_seed)):
         problem = check_option(schema.ScenarioFile, key, value)
         if problem:
             raise ScenarioError(scenario.file, key, value, problem)
-    if max_time_s is not None and not max_time_s > 0:
-        raise ValueError(f"max_time_s: {max_time_s!r} must be > 0")
-    out = FsPath(out_dir)
+    if spec.max_time_s is not None and not spec.max_time_s > 0:
+        raise ValueError(f"max_time_s: {spec.max_time_s!r} must be > 0")
+    out = FsPath(spec.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    loop = loop_config(scenario, max_time_s)
-
+    sinks = spec.sinks()
     path, terrain, _ = scenario_world(scenario, root_seed)
-    seeds = run_seeds(root_seed, n_runs)
-
-    if scenario.file.is_file():
-        shutil.copyfile(scenario.file, out / "scenario.toml")
-    vehicle_record = _copy_vehicle_file(scenario, out)
-    meta: dict[str, Any] = {
-        "scenario": scenario.name, "scenario_file": str(scenario.file), "description": scenario.description,
-        "seed": root_seed, "run_seeds": seeds, "runs": n_runs, "controllers": [s.name for s in specs],
-        "max_time_s": max_time_s, "rerun": rerun_mode, "git": git_hash(), "versions": _versions(),
-        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "command": sys.argv, "status": "running",
-        **{table: getattr(scenario.spec, table).model_dump(by_alias=True)
-           for table in ("plant", "terrain", "path", "initial", "sensors") if getattr(scenario.spec, table)},
-        "loop": loop, "metrics": scenario.metrics,
-        **({"site": scenario.site.to_json()} if scenario.site is not None else {}),
-        **({"vehicle": vehicle_record} if vehicle_record is not None else {}),
-        "overrides": {s.name: {"preset": s.preset, **s.overrides} if s.class_ref is None else
-                      {"class": s.class_ref, **s.overrides} for s in specs},
-    }
+    meta = _meta(spec, specs, n_runs, root_seed, sinks)
     write_json(out / "meta.json", meta, fallback=repr)
 
-    results: list[RunResult] = []
-    wall_start = time.perf_counter()
-    recording_name = f"{scenario.name} (seed {root_seed})"
-    tasks = [RunTask(scenario, spec.name, run_index, root_seed, max_time_s, record_contacts)
-             for run_index in range(n_runs) for spec in specs]
+    tasks = [RunTask(scenario, s.name, run_index, root_seed, spec.max_time_s, spec.record_contacts)
+             for run_index in range(n_runs) for s in specs]
     # Shared ruts: each controller's runs are one chain, in run order (see ``RunChain``).
-    chains = ([RunChain(tuple(t for t in tasks if t.controller == spec.name)) for spec in specs]
+    chains = ([RunChain(tuple(t for t in tasks if t.controller == s.name)) for s in specs]
               if shares_ruts(scenario) else [RunChain((t,)) for t in tasks])
     position = {(t.controller, t.run_index): i for i, t in enumerate(tasks)}
-    with RerunLog(rerun_mode, out, rerun_url, recording_name=recording_name) as log:  # type: ignore[arg-type]
-        bar = _progress_bar(len(tasks), progress)
-        # Results arrive in any order from a pool; they are logged and returned in task order, so the recording
-        # and the summary do not depend on the number of workers.
-        arrived: dict[int, RunResult] = {}
-        try:
-            log.log_scene(path, terrain, vehicle_geometry(scenario))
-            # An open Rerun recording (native threads, sockets) must not be inherited by forked workers.
-            for _, chain_results in run_parallel(run_chain, chains, workers=workers, fork_ok=rerun_mode == "off"):
-                for result in chain_results:
-                    write_run_csv(out, result, site=_site_frame(scenario))
-                    arrived[position[result.controller, result.run_index]] = result
-                    bar.set_description(f"{result.controller} run {result.run_index + 1}/{n_runs}")
-                    bar.update(1)
-                while len(results) in arrived:
-                    ordered = arrived.pop(len(results))
-                    results.append(ordered)
-                    _best_effort(f"rerun: logging {ordered.controller} run {ordered.run_index}", log.log_run,
-                                 ordered)
-                    if on_run is not None:
-                        on_run(ordered)
-        except KeyboardInterrupt:
-            bar.close()
-            results.extend(arrived[i] for i in sorted(arrived))
-            _finish(out, meta, results, path, scenario, "interrupted", wall_start, expected=(specs, n_runs))
-            if plots and results:
-                from tracksim.output.plots import plot_all
-
-                _best_effort("plots", plot_all, out, results, path, terrain=terrain, window=scenario.metrics)
-            raise
+    context = RunContext(out_dir=out, title=f"{scenario.name} (seed {root_seed})", course=path, terrain=terrain,
+                         vehicle=vehicle_geometry(scenario), window=scenario.metrics,
+                         controllers=tuple(s.name for s in specs), runs=n_runs, site=_site_frame(scenario))
+    results: list[RunResult] = []
+    # Results arrive in any order from a pool; they go to the outputs and are returned in task order, so the
+    # recording and the summary do not depend on the number of workers.
+    arrived: dict[int, RunResult] = {}
+    wall_start = time.perf_counter()
+    bar = _progress_bar(len(tasks), spec.progress)
+    status: RunStatus = "failed"
+    try:
+        for sink in sinks:
+            sink.begin(context)
+        # An open Rerun recording (native threads, sockets) must not be inherited by forked workers.
+        fork_ok = all(sink.fork_safe for sink in sinks)
+        for _, chain_results in run_parallel(run_chain, chains, workers=spec.workers, fork_ok=fork_ok):
+            for result in chain_results:
+                arrived[position[result.controller, result.run_index]] = result
+                bar.set_description(f"{result.controller} run {result.run_index + 1}/{n_runs}")
+                bar.update(1)
+            while len(results) in arrived:
+                ordered = arrived.pop(len(results))
+                results.append(ordered)
+                for sink in sinks:
+                    sink.add_run(ordered)
+                if on_run is not None:
+                    on_run(ordered)
+        status = "done"
+    except KeyboardInterrupt:
+        status = "interrupted"
+        raise
+    finally:
         bar.close()
-    _finish(out, meta, results, path, scenario, "done", wall_start)
-    if plots and results:
-        from tracksim.output.plots import plot_all
-
-        _best_effort("plots", plot_all, out, results, path, terrain=terrain, window=scenario.metrics)
+        _finish(sinks, results, arrived, status, meta, out, wall_start)
     return results
 
 
-def _site_frame(scenario: Scenario) -> Any:
-    """The ``tracksim.core.geo.SiteFrame`` of a geo-referenced scenario, else None."""
+def _site_frame(scenario: Scenario) -> SiteFrame | None:
+    """The site frame of a geo-referenced scenario, else None."""
     return scenario.site.frame if scenario.site is not None else None
 
 
@@ -341,15 +312,45 @@ def _copy_vehicle_file(scenario: Scenario, out: FsPath) -> dict[str, Any] | None
     return {"name": params.name, "file": str(source), "sha256": file_sha256(source), "copy": "vehicle.toml"}
 
 
-def _best_effort(what: str, function: Callable[..., Any], *args: Any, **kwargs: Any) -> None:
-    """Run an output step whose failure must not cost the runs: report it in one line on stderr and go on."""
-    try:
-        function(*args, **kwargs)
-    except KeyboardInterrupt:
-        raise
-    except Exception as exc:
-        print(f"tracksim: {what} failed ({type(exc).__name__}: {exc}); the runs' CSV and summary are kept",
-              file=sys.stderr)
+def _meta(spec: RunSpec, specs: Sequence[ControllerSpec], n_runs: int, root_seed: int,
+          sinks: Sequence[OutputSink]) -> dict[str, Any]:
+    """The run's ``meta.json`` at its start (status ``running``); copies the scenario file beside it."""
+    scenario = spec.scenario
+    if scenario.file.is_file():
+        shutil.copyfile(scenario.file, FsPath(spec.out_dir) / "scenario.toml")
+    rerun = next((sink.mode for sink in sinks if isinstance(sink, RerunRecording)), "off")
+    vehicle_record = _copy_vehicle_file(scenario, FsPath(spec.out_dir))
+    return {
+        "scenario": scenario.name, "scenario_file": str(scenario.file), "description": scenario.description,
+        "seed": root_seed, "run_seeds": run_seeds(root_seed, n_runs), "runs": n_runs,
+        "controllers": [s.name for s in specs], "max_time_s": spec.max_time_s, "rerun": rerun,
+        "outputs": [type(sink).__name__ for sink in sinks], "git": git_hash(), "versions": _versions(),
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "command": sys.argv, "status": "running",
+        **{table: getattr(scenario.spec, table).model_dump(by_alias=True)
+           for table in ("plant", "terrain", "path", "initial", "sensors") if getattr(scenario.spec, table)},
+        "loop": loop_config(scenario, spec.max_time_s), "metrics": scenario.metrics,
+        **({"site": scenario.site.to_json()} if scenario.site is not None else {}),
+        **({"vehicle": vehicle_record} if vehicle_record is not None else {}),
+        "overrides": {s.name: {"preset": s.preset, **s.overrides} if s.class_ref is None else
+                      {"class": s.class_ref, **s.overrides} for s in specs},
+    }
+
+
+def _finish(sinks: Sequence[OutputSink], results: list[RunResult], arrived: dict[int, RunResult],
+            status: RunStatus, meta: dict[str, Any], out: FsPath, wall_start: float) -> None:
+    """The end of a run however it ended: the runs that arrived out of order go to the outputs too, every output
+    finishes, and ``meta.json`` records the status and every result."""
+    for index in sorted(arrived):
+        results.append(arrived.pop(index))
+        for sink in sinks:
+            sink.add_run(results[-1])
+    for sink in sinks:
+        sink.finish(results, status)
+    meta.update(status=status, wall_time_s=round(time.perf_counter() - wall_start, 3),
+                results=[{"controller": r.controller, "run_index": r.run_index, "seed": r.seed, "status": r.status,
+                          "reason": r.reason, "time_to_finish_s": r.time_to_finish_s, "samples": len(r.trajectory)}
+                         for r in results])
+    write_json(out / "meta.json", meta, fallback=repr)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -391,7 +392,7 @@ class RunChain:
 def shares_ruts(scenario: Scenario) -> bool:
     """Whether the runs of one controller share a rutted terrain (a MuJoCo plant with deformable, shared ruts)."""
     plant = scenario.spec.plant
-    return plant.kind == "mujoco" and plant.deformable and plant.ruts == "shared"
+    return plant.kind == "mujoco" and plant.keep_ruts
 
 
 # The world of the last scenario built in this process: a worker runs many tasks of one scenario.
@@ -429,14 +430,15 @@ def run_task(task: RunTask) -> RunResult:
 def run_chain(chain: RunChain) -> list[RunResult]:
     """Run the tasks of a chain in order; with shared ruts each run's plant takes over the soil the previous run's
     plant left (``MujocoPlant.carry_ruts``), everything else of the run is its own (drive errors, sensor)."""
-    plant, results = None, []
+    plant: Plant | None = None
+    results = []
     for task in chain.tasks:
         result, plant = _run_on(task, plant)
         results.append(result)
     return results
 
 
-def _run_on(task: RunTask, plant: Any) -> tuple[RunResult, Any]:
+def _run_on(task: RunTask, plant: Plant | None) -> tuple[RunResult, Plant | None]:
     """One run on a new plant, which takes over the ruts of ``plant`` (the previous run's, None for the first) if
     the scenario shares them; returns the result and the plant whose soil the next run starts from."""
     from tracksim.core.sim import run_closed_loop
@@ -450,6 +452,9 @@ def _run_on(task: RunTask, plant: Any) -> tuple[RunResult, Any]:
         start_pose = initial_pose(scenario, path, run_seed)
         fresh = build_plant(scenario, world, run_seed)
         if plant is not None and shares_ruts(scenario):
+            from tracksim.physics.mujoco_plant import MujocoPlant
+
+            assert isinstance(fresh, MujocoPlant) and isinstance(plant, MujocoPlant), "ruts need MuJoCo plants"
             fresh.carry_ruts(plant)
         plant = fresh
         controller = spec.build(plant.gauge_m)
@@ -463,28 +468,3 @@ def _run_on(task: RunTask, plant: Any) -> tuple[RunResult, Any]:
         reason = " ".join(f"{type(exc).__name__}: {exc}".split())
         return RunResult(controller=task.controller, run_index=task.run_index, seed=run_seed, status="error",
                          reason=reason, trajectory=_empty_trajectory()), plant
-
-
-def _finish(out: FsPath, meta: dict[str, Any], results: list[RunResult], path: Any, scenario: Scenario,
-            status: str, wall_start: float, expected: tuple[Sequence[Any], int] | None = None) -> None:
-    """Write the summary, the run index and the metadata; ``expected`` = (controller specs, runs each) marks the
-    rows of the controllers whose runs an interrupt cut short as ``interrupted``."""
-    rows = summary_rows(results, path, scenario.metrics) if results else []
-    if expected is not None:
-        specs, n_runs = expected
-        by_name = {row["controller"]: row for row in rows}
-        for spec in specs:
-            row = by_name.get(spec.name)
-            if row is None:
-                rows.append({"controller": spec.name, "runs": 0, "finished": 0, "status": "interrupted"})
-            elif row["runs"] < n_runs:
-                row["status"] = f"{row['status']}, interrupted"
-    write_summary(out, rows)
-    write_runs_index(out, results)
-    if _site_frame(scenario) is not None:
-        write_trajectories_geojson(out, results, _site_frame(scenario), path.points_xy)
-    meta.update(status=status, wall_time_s=round(time.perf_counter() - wall_start, 3),
-                results=[{"controller": r.controller, "run_index": r.run_index, "seed": r.seed, "status": r.status,
-                          "reason": r.reason, "time_to_finish_s": r.time_to_finish_s, "samples": len(r.trajectory)}
-                         for r in results])
-    write_json(out / "meta.json", meta, fallback=repr)

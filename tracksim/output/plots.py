@@ -6,7 +6,7 @@
   axes, framed around the course (Fig. 9).
 - :func:`plot_estimates`: EKF estimates over time for every run: HBZ's track ICRs (y_ICRl, y_ICRr, x_ICR, paper
   eq. 1–2) beside the ICRs fitted from ground truth (Fig. 8; smoothed, and only where the motion makes them
-  observable: :func:`observable_icr_fit`), ADRC's disturbance states α_i, β_i (eq. 45–47, Fig. 7).
+  observable: :func:`tracksim.core.analysis.icr_fit`), ADRC's disturbance states α_i, β_i (eq. 45–47, Fig. 7).
 
 Every figure marks the metrics window (the part of the path that ``summary.csv`` covers: grey outside it) and the
 material boundaries the course crosses. Figures are sized for print: 3.5 in (one journal column) wide at 8 pt,
@@ -31,11 +31,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from tracksim.core.analysis import icr_fit
 from tracksim.core.trajectory import RunResult
 from tracksim.output.files import atomic_output
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
+
+    from tracksim.core.metrics import MetricWindow
+    from tracksim.core.paths import Course
+    from tracksim.physics.terrain import Terrain
 
 # matplotlib's tab10, as 8-bit RGB; the paper's three controllers get fixed entries.
 _TAB10: tuple[tuple[int, int, int], ...] = (
@@ -59,14 +64,7 @@ BOUNDARY_LABEL = "material boundary"
 _OUTSIDE_COLOR = "0.88"
 # The path outside the window in the XY figure: a colour no controller has, visible on grey terrain.
 _OUTSIDE_PATH_COLOR = "tab:purple"
-_BOUNDARY_STYLE = {"color": "0.15", "lw": 0.8, "ls": (0, (4, 1, 1, 1))}
-
-#: RMS ω [rad/s] over the fit window below which the track ICRs fitted from the true motion are not shown: the
-#: fit divides speed differences by ω (at 0.1 rad/s, 1 cm/s becomes 0.1 m).
-ICR_FIT_MIN_OMEGA_RADPS = 0.1
-#: Window of the least-squares ICR fit from ground truth [s].
-ICR_FIT_WINDOW_S = 3.0
-
+_BOUNDARY_STYLE: dict[str, Any] = {"color": "0.15", "lw": 0.8, "ls": (0, (4, 1, 1, 1))}
 
 def controller_color(controller: str) -> tuple[int, int, int]:
     """RGB colour (0–255) of a controller: fixed for morin/hbz/adrc, a stable hash for any other name."""
@@ -115,6 +113,13 @@ def _save(fig: Figure | None, out_png: FsPath | str) -> FsPath | None:
     return out
 
 
+def _saved(fig: Figure, out_png: FsPath | str) -> FsPath:
+    """:func:`_save` of a figure that exists."""
+    saved = _save(fig, out_png)
+    assert saved is not None
+    return saved
+
+
 def _by_controller(results: Sequence[RunResult]) -> dict[str, list[RunResult]]:
     groups: dict[str, list[RunResult]] = defaultdict(list)
     for r in results:
@@ -132,6 +137,13 @@ def _column(result: RunResult, name: str) -> np.ndarray | None:
     return values if np.any(np.isfinite(values)) else None
 
 
+def _drawn(result: RunResult, name: str) -> np.ndarray:
+    """:func:`_column` of a run known to have it."""
+    values = _column(result, name)
+    assert values is not None, f"{name} is drawn only where it has data"
+    return values
+
+
 def _status_suffix(result: RunResult) -> str:
     return "" if result.status == "finished" else f" ({result.status})"
 
@@ -139,7 +151,7 @@ def _status_suffix(result: RunResult) -> str:
 # ---------------------------------------------------------------------------------------------- path markers
 
 
-def window_intervals(path: Any, window: Any) -> list[tuple[float, float]]:
+def window_intervals(path: Course | None, window: MetricWindow | None) -> list[tuple[float, float]]:
     """Arc-length intervals [m] of the path *outside* the metrics window (``tracksim.core.metrics.MetricWindow``:
     path points with x in [x_min_m, x_max_m] and s in [s_min_m, s_max_m]); [] without a window."""
     if path is None or window is None or not hasattr(path, "s_m"):
@@ -163,7 +175,7 @@ def _runs_of(mask: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
     return list(zip(starts.tolist(), stops.tolist(), strict=True))
 
 
-def material_boundaries(path: Any, terrain: Any) -> list[tuple[float, str, str]]:
+def material_boundaries(path: Course | None, terrain: Terrain | None) -> list[tuple[float, str, str]]:
     """(s [m], material before, material after) where the path crosses from one terrain material to another."""
     if path is None or terrain is None or not hasattr(terrain, "material_index_at") or not hasattr(path, "s_m"):
         return []
@@ -191,7 +203,7 @@ def _mark_s_axis(ax: Any, outside: list[tuple[float, float]], boundaries: list[t
 # ---------------------------------------------------------------------------------------------- cross-track
 
 
-def figure_cross_track(results: Sequence[RunResult], path_length_m: float | None, path: Any = None,
+def figure_cross_track(results: Sequence[RunResult], path_length_m: float | None, path: Course | None = None,
                        window: Any = None, terrain: Any = None) -> Figure | None:
     """Cross-track error y_e [m] along the arc length s [m], one panel per controller, every run (Fig. 5/10);
     the metrics window and material boundaries marked. Falls back to time [s] for runs without ``s_m``."""
@@ -231,7 +243,8 @@ def figure_cross_track(results: Sequence[RunResult], path_length_m: float | None
 
 
 def plot_cross_track(results: Sequence[RunResult], path_length_m: float | None, out_png: FsPath | str,
-                     path: Any = None, window: Any = None, terrain: Any = None) -> FsPath | None:
+                     path: Course | None = None, window: MetricWindow | None = None,
+                     terrain: Terrain | None = None) -> FsPath | None:
     """Write :func:`figure_cross_track`; returns the PNG path, or None if no run has a cross-track error."""
     return _save(figure_cross_track(results, path_length_m, path, window, terrain), out_png)
 
@@ -239,7 +252,7 @@ def plot_cross_track(results: Sequence[RunResult], path_length_m: float | None, 
 # ---------------------------------------------------------------------------------------------- XY
 
 
-def _height_grid(terrain: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def _height_grid(terrain: Terrain | None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """(xs, ys, z (len(ys), len(xs))) of a Terrain or a regular-grid (V, T[, C]) tuple, at most ~512 per side."""
     if terrain is None:
         return None
@@ -256,7 +269,7 @@ def _height_grid(terrain: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | No
     return np.asarray(xs)[::stride], np.asarray(ys)[::stride], heights[::stride, ::stride]
 
 
-def _draw_terrain(fig: Any, ax: Any, terrain: Any) -> list[Any]:
+def _draw_terrain(fig: Any, ax: Any, terrain: Terrain | None) -> list[Any]:
     """Heights as an image with a colour bar; materials (a Terrain's) as hatched regions; returns the material
     legend entries."""
     grid = _height_grid(terrain)
@@ -281,6 +294,7 @@ def _draw_terrain(fig: Any, ax: Any, terrain: Any) -> list[Any]:
     if len(names) == 1:
         handles.append(Patch(facecolor=colors[0], edgecolor="0.3", label=f"{names[0]} (everywhere)"))
     else:
+        assert terrain is not None   # it has several materials
         gx, gy = np.meshgrid(xs, ys)
         index = np.asarray(terrain.material_index_at(gx, gy))
         hatches = ("", "////", "....", "\\\\\\\\", "xx", "oo")
@@ -298,7 +312,8 @@ def _draw_terrain(fig: Any, ax: Any, terrain: Any) -> list[Any]:
     return handles
 
 
-def figure_xy(results: Sequence[RunResult], path: Any, terrain: Any = None, window: Any = None) -> Figure | None:
+def figure_xy(results: Sequence[RunResult], path: Course | None, terrain: Terrain | None = None,
+              window: MetricWindow | None = None) -> Figure | None:
     """Driven XY paths of every run over the reference path and the terrain (Fig. 9), equal axes, framed around
     the course; the path outside the metrics window is grey."""
     drawable = [r for r in results if _column(r, "x_m") is not None and _column(r, "y_m") is not None]
@@ -311,7 +326,7 @@ def figure_xy(results: Sequence[RunResult], path: Any, terrain: Any = None, wind
         if len(path_xy) >= 2:
             ax.plot(path_xy[:, 0], path_xy[:, 1], color="k", lw=0.9, ls="--", label="reference path", zorder=2)
             ax.plot(*path_xy[0], marker="o", color="k", ms=3, zorder=4)
-            s = np.asarray(path.s_m, dtype=np.float64) if hasattr(path, "s_m") else None
+            s = np.asarray(path.s_m, dtype=np.float64) if path is not None and hasattr(path, "s_m") else None
             for k, (a, b) in enumerate(window_intervals(path, window)):
                 assert s is not None
                 seg = path_xy[(s >= a) & (s <= b)]
@@ -336,7 +351,7 @@ def figure_xy(results: Sequence[RunResult], path: Any, terrain: Any = None, wind
                 if len(finite):
                     ax.plot(x[finite[-1]], y[finite[-1]], marker="x", color=color, ms=5, mew=1.2, zorder=5)
         # Frame the path and the runs, not the whole terrain (a course is often much smaller than its field).
-        shown = [path_xy] + [np.column_stack([_column(r, "x_m"), _column(r, "y_m")]) for r in drawable]
+        shown = [path_xy] + [np.column_stack([_drawn(r, "x_m"), _drawn(r, "y_m")]) for r in drawable]
         pts = np.concatenate([p for p in shown if len(p)])
         pts = pts[np.all(np.isfinite(pts), axis=1)]
         if len(pts):
@@ -371,56 +386,13 @@ def _xy_handles(drawable: Sequence[RunResult], has_path: bool, outside: list[tup
     return handles + [h for h in materials]
 
 
-def plot_xy(results: Sequence[RunResult], path: Any, out_png: FsPath | str, terrain: Any = None,
-            window: Any = None) -> FsPath | None:
+def plot_xy(results: Sequence[RunResult], path: Course | None, out_png: FsPath | str, terrain: Terrain | None = None,
+            window: MetricWindow | None = None) -> FsPath | None:
     """Write :func:`figure_xy`; returns the PNG path, or None if there is neither a path nor a run with positions."""
     return _save(figure_xy(results, path, terrain, window), out_png)
 
 
 # ---------------------------------------------------------------------------------------------- estimates
-
-
-def windowed_icr_fit(traj: Any, window_s: float = ICR_FIT_WINDOW_S,
-                     min_rms_omega_radps: float = ICR_FIT_MIN_OMEGA_RADPS) -> dict[str, npt.NDArray[np.float64]]:
-    """Track ICRs fitted from ground truth by least squares over a centred window, NaN where not observable.
-
-    Paper eq. 1–2 per sample: v_x − v_L = y_L ω, v_x − v_R = y_R ω, v_y = −x_c ω (true body twist, actual belt
-    speeds). Over the samples j of a window of ``window_s`` around each sample, y_L = Σ ω_j (v_x − v_L)_j / Σ ω_j²
-    (likewise y_R, and x_c = −Σ ω_j v_y,j / Σ ω_j²): the samples weigh by ω², so a moment of near-zero ω does not
-    blow the fit up as the per-sample quotient (the ``icr_fit_*`` columns) does. Not observable (NaN): the window's
-    RMS ω is below ``min_rms_omega_radps`` (on a straight the ICRs do not show in the motion) or the window reaches
-    past the run's ends.
-
-    Returns:
-        ``{"icr_y_left_m", "icr_y_right_m", "icr_x_c_m"}`` arrays, or {} if the columns are missing.
-    """
-    needed = ("time_s", "v_x_mps", "v_y_mps", "omega_radps", "belt_v_left_mps", "belt_v_right_mps")
-    if not all(c in traj for c in needed) or len(traj["time_s"]) < 3:
-        return {}
-    t = np.asarray(traj["time_s"], dtype=np.float64)
-    omega = np.asarray(traj["omega_radps"], dtype=np.float64)
-    v_x, v_y = np.asarray(traj["v_x_mps"], dtype=np.float64), np.asarray(traj["v_y_mps"], dtype=np.float64)
-    dt = float(np.median(np.diff(t)))
-    half = max(1, int(round(0.5 * window_s / dt))) if dt > 0 else 1
-    kernel = np.ones(2 * half + 1)
-
-    def window_sum(values: np.ndarray) -> np.ndarray:
-        out = np.full(len(values), np.nan)
-        if len(values) >= len(kernel):  # else no window fits in the run
-            out[half:len(values) - half] = np.convolve(np.nan_to_num(values), kernel, mode="valid")
-        return out
-
-    w = window_sum(omega**2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        observable = w / (2 * half + 1) >= min_rms_omega_radps**2
-        fits = {
-            "icr_y_left_m": window_sum(omega * (v_x - np.asarray(traj["belt_v_left_mps"], dtype=np.float64))) / w,
-            "icr_y_right_m": window_sum(omega * (v_x - np.asarray(traj["belt_v_right_mps"], dtype=np.float64))) / w,
-            "icr_x_c_m": -window_sum(omega * v_y) / w,
-        }
-    for values in fits.values():
-        values[~observable] = np.nan
-    return fits
 
 
 _ICR_SERIES = (("icr_y_left_m", "y_ICRl [m]"), ("icr_y_right_m", "y_ICRr [m]"), ("icr_x_c_m", "x_ICR [m]"))
@@ -432,7 +404,8 @@ def _estimate_panels(runs: list[RunResult]) -> list[tuple[str, str, list[tuple[R
     controller's runs."""
     panels = []
     for key, label in _ICR_SERIES:
-        series = [(r, f"diag_{key}", key, 0) for r in runs if _column(r, f"diag_{key}") is not None]
+        series: list[tuple[RunResult, str, str | None, int]] = [
+            (r, f"diag_{key}", key, 0) for r in runs if _column(r, f"diag_{key}") is not None]
         if series:
             panels.append((f"ICR EKF: {label.split()[0]}", label, series))
     for name, label, names in _ADRC_SERIES:
@@ -443,11 +416,11 @@ def _estimate_panels(runs: list[RunResult]) -> list[tuple[str, str, list[tuple[R
     return panels
 
 
-def figure_estimates(results: Sequence[RunResult], terrain: Any = None) -> Figure | None:
+def figure_estimates(results: Sequence[RunResult], terrain: Terrain | None = None) -> Figure | None:
     """EKF estimates over time of every run (Fig. 7 for ADRC α/β, Fig. 8 for HBZ ICRs): one panel per estimated
     quantity and controller, one line style per run; HBZ's ICRs beside the fit from ground truth where it is
-    observable (:func:`windowed_icr_fit`, thin black, in the run's style); the times at which a run crosses a
-    material boundary marked."""
+    observable (:func:`tracksim.core.analysis.icr_fit`, thin black, in the run's style); the times at which a run
+    crosses a material boundary marked."""
     chosen = []
     for controller, runs in _by_controller(results).items():
         runs = [r for r in runs if _column(r, "time_s") is not None]
@@ -459,7 +432,7 @@ def figure_estimates(results: Sequence[RunResult], terrain: Any = None) -> Figur
         fig, axes = plt.subplots(len(chosen), 1, squeeze=False, sharex=True, layout="constrained",
                                  figsize=(COLUMN_WIDTH_IN, 0.7 + 1.25 * len(chosen)))
         palette = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-        fits = {id(r): windowed_icr_fit(r.trajectory) for r in results}
+        fits = {id(r): icr_fit(r.trajectory) for r in results}
         run_indices: set[int] = set()
         any_fit = any_boundary = False
         for ax, (controller, (title, ylabel, series)) in zip(axes[:, 0], chosen, strict=True):
@@ -514,7 +487,7 @@ _ADRC_NAME = {f"diag_{name}_{i}": f"{symbol}{i}" for name, symbol in (("alpha", 
               for i in (1, 2, 3)}
 
 
-def _boundary_times(r: RunResult, terrain: Any) -> list[float]:
+def _boundary_times(r: RunResult, terrain: Terrain | None) -> list[float]:
     """Times [s] at which run ``r``'s true position passes from one terrain material to another."""
     if terrain is None or not hasattr(terrain, "material_index_at") or len(terrain.material_names) < 2:
         return []
@@ -525,7 +498,8 @@ def _boundary_times(r: RunResult, terrain: Any) -> list[float]:
     return [float(t[i + 1]) for i in np.flatnonzero(index[1:] != index[:-1])]
 
 
-def plot_estimates(results: Sequence[RunResult], out_png: FsPath | str, terrain: Any = None) -> FsPath | None:
+def plot_estimates(results: Sequence[RunResult], out_png: FsPath | str,
+                   terrain: Terrain | None = None) -> FsPath | None:
     """Write :func:`figure_estimates`; returns the PNG path, or None if no run has estimator diagnostics."""
     return _save(figure_estimates(results, terrain), out_png)
 
@@ -565,11 +539,11 @@ def plot_field_check(summary: Any, out_png: FsPath | str) -> FsPath:
     fig.suptitle("Field check: simulated 5–95 % band (bar), median (tick), paper's field value (◆, red: outside)",
                  fontsize=10)
     fig.tight_layout()
-    return _save(fig, out_png)
+    return _saved(fig, out_png)
 
 
-def plot_all(out_dir: FsPath | str, results: Sequence[RunResult], path: Any, terrain: Any = None,
-             window: Any = None) -> list[FsPath]:
+def plot_all(out_dir: FsPath | str, results: Sequence[RunResult], path: Course | None, terrain: Terrain | None = None,
+             window: MetricWindow | None = None) -> list[FsPath]:
     """Write every figure that has data into ``out_dir``; return the written files.
 
     Files: ``cross_track.png``, ``xy.png``, ``estimates.png``. ``window`` is the scenario's metrics window
@@ -605,4 +579,4 @@ def plot_series(series: dict[str, Any], out_png: FsPath | str) -> FsPath:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    return _save(fig, out_png)
+    return _saved(fig, out_png)

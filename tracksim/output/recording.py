@@ -40,6 +40,7 @@ why the vehicles and reference points are transforms with static geometry while 
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 import shutil
@@ -53,12 +54,19 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from tracksim.core.analysis import icr_fit, track_slip
 from tracksim.core.trajectory import RunResult, Trajectory
 from tracksim.output.files import safe_name
-from tracksim.output.plots import controller_color, windowed_icr_fit
+from tracksim.output.plots import controller_color
 
 if TYPE_CHECKING:
     import rerun as rr
+
+    from tracksim.core.paths import Course
+    from tracksim.physics.terrain import Terrain
+
+#: A terrain given as a mesh: (vertices (V, 3) [m], triangles (T, 3)[, vertex colours (V, 3) 8-bit RGB]).
+MeshArrays = tuple[npt.ArrayLike, ...]
 
 logger = logging.getLogger(__name__)
 
@@ -185,24 +193,6 @@ def belt_outline(parts: Sequence[Any], side_y_sign: float, samples: int = 16) ->
     return np.column_stack([loop[:, 0], np.full(len(loop), y), loop[:, 1]])
 
 
-def track_slip(traj: Trajectory, gauge_m: float, min_belt_speed_mps: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
-    """Longitudinal slip of each track, s = (v_belt − v_ground) / v_belt [-] (NaN where |v_belt| < the minimum).
-
-    v_ground = v_x ∓ ω·gauge/2 is the true ground speed at the track's centreline (left −, right +); s > 0 when
-    the belt runs faster than the ground passes (traction), s < 0 when slower (braking, or dragged along).
-    """
-    v_x, omega = np.asarray(traj["v_x_mps"], float), np.asarray(traj["omega_radps"], float)
-    out = []
-    for belt, sign in ((np.asarray(traj["belt_v_left_mps"], float), -1.0),
-                       (np.asarray(traj["belt_v_right_mps"], float), 1.0)):
-        ground = v_x + sign * omega * 0.5 * gauge_m
-        with np.errstate(divide="ignore", invalid="ignore"):
-            slip = (belt - ground) / belt
-        slip[~(np.abs(belt) >= min_belt_speed_mps)] = np.nan
-        out.append(slip)
-    return out[0], out[1]
-
-
 def new_fix_rows(traj: Trajectory) -> npt.NDArray[np.bool_]:
     """Rows at which a new navigation pose arrived (the held measurement changed; row 0 always)."""
     meas = np.column_stack([traj["meas_x_m"], traj["meas_y_m"], traj["meas_yaw_rad"]])
@@ -263,6 +253,7 @@ class GroundHeight:
         y = np.asarray(y_m, dtype=np.float64)
         if self._grid is not None:
             return np.asarray(self._grid(np.stack([y, x], axis=-1)), dtype=np.float64)
+        assert self._tree is not None   # the mesh case
         _, idx = self._tree.query(np.stack([x, y], axis=-1))
         return self._z[idx]
 
@@ -325,7 +316,7 @@ def _packed(rgb: Sequence[int]) -> int:
     return (r << 24) | (g << 16) | (b << 8) | 0xFF
 
 
-def _duration_index(t_s: np.ndarray) -> np.ndarray:
+def _duration_index(t_s: npt.ArrayLike) -> np.ndarray:
     """Times [s] as ``timedelta64[ns]``, rounded (Rerun's float path truncates: 4.1 s -> 4 099 999 999 ns)."""
     return np.rint(np.asarray(t_s, dtype=np.float64) * 1e9).astype(np.int64).astype("timedelta64[ns]")
 
@@ -554,8 +545,8 @@ class RerunLog:
 
     def log_scene(
         self,
-        path: Any,
-        terrain: Any = None,
+        path: Course,
+        terrain: Terrain | MeshArrays | None = None,
         vehicle: VehicleGeometry | None = None,
         *,
         terrain_stride: int | None = None,
@@ -657,10 +648,10 @@ class RerunLog:
 
     def _derived_columns(self, traj: Trajectory) -> Trajectory:
         """``traj`` plus the series computed for the log: per-track slip, EKF pose error, time since the last fix,
-        and the windowed ICR fit from truth (:func:`tracksim.output.plots.windowed_icr_fit`)."""
+        and the windowed ICR fit from truth (:func:`tracksim.core.analysis.icr_fit`)."""
         cols = dict(traj.columns)
         # The ICRs fitted from truth over a window, where observable, instead of the per-sample quotient.
-        cols |= {f"icr_fit_{key[4:]}": values for key, values in windowed_icr_fit(traj).items()}
+        cols |= {f"icr_fit_{key[4:]}": values for key, values in icr_fit(traj).items()}
         if all(c in traj for c in ("v_x_mps", "omega_radps", "belt_v_left_mps", "belt_v_right_mps")):
             cols["slip_left"], cols["slip_right"] = track_slip(traj, self._vehicle.gauge_m)
         if all(c in traj for c in ("diag_ekf_x_m", "diag_ekf_y_m", "diag_ekf_yaw_rad", "x_m", "y_m", "yaw_rad")):
@@ -766,6 +757,7 @@ class RerunLog:
         if previous is None:
             self._deformed.add(key)
             base, _, colors = _terrain_arrays(self._terrain, stride)
+            assert colors is not None   # a Terrain's vertices have colours
             base, colors = base.reshape(*shape, 3), colors.reshape(*shape, 3)
             for name, rows, cols in tiles:
                 tile = base[rows, cols]
@@ -839,9 +831,9 @@ class RerunLog:
             fill_mode=solid)), static=True)
         half = [g.track_half_length_m, g.track_half_width_m, g.track_half_height_m]
         for side, sign in (("left", 1.0), ("right", -1.0)):
-            rec.log(f"{base}/track_{side}", self._static(("track", g, side), lambda sign=sign: rr_module.Boxes3D(
-                half_sizes=[half], centers=[[0.0, sign * g.gauge_m / 2, g.track_center_z_m]], colors=[_TRACK_COLOR],
-                fill_mode=solid)), static=True)
+            rec.log(f"{base}/track_{side}", self._static(("track", g, side), functools.partial(
+                rr_module.Boxes3D, half_sizes=[half], centers=[[0.0, sign * g.gauge_m / 2, g.track_center_z_m]],
+                colors=[_TRACK_COLOR], fill_mode=solid)), static=True)
 
     @staticmethod
     def _part_archetypes(rr_module: Any, g: VehicleGeometry, color: tuple[int, int, int]) -> dict[str, Any]:
@@ -929,7 +921,8 @@ class RerunLog:
         for entity, present in groups:
             k = len(present)
             # Colours and widths depend only on the controller and the series count: converted once per process.
-            style = self._static(("series", color, k), lambda k=k: rr_module.SeriesLines.from_fields(
+            style = self._static(("series", color, k), functools.partial(
+                rr_module.SeriesLines.from_fields,
                 colors=np.array([_packed(_shade(color, i, k)) for i in range(k)], np.uint32),
                 widths=np.full(k, 1.5, np.float32)))
             labels = [f"{label} {lab}" for _, lab in present]

@@ -136,7 +136,8 @@ class TrackDrive:
         self._speeds = [min(max(float(v), -limit), limit) for v in (v_left_mps, v_right_mps)]
         self.force_limited = False
         if self.errors is not None and self.errors.gain_error_sigma > 0.0:
-            self._gain_error = self._rng.standard_normal(2) * self.errors.gain_error_sigma  # type: ignore[union-attr]
+            assert self._rng is not None   # checked in __init__
+            self._gain_error = self._rng.standard_normal(2) * self.errors.gain_error_sigma
 
     @property
     def gain_error(self) -> tuple[float, float]:
@@ -162,9 +163,10 @@ class TrackDrive:
         errors = self.errors
         limited = False
         if errors is not None and errors.gain_error_sigma > 0.0 and dt_s > 0.0:
+            assert self._rng is not None   # checked in __init__
             phi = math.exp(-dt_s / errors.gain_error_correlation_s)
             self._gain_error = (phi * self._gain_error + errors.gain_error_sigma * math.sqrt(1.0 - phi * phi)
-                                * self._rng.standard_normal(2))  # type: ignore[union-attr]
+                                * self._rng.standard_normal(2))
         speeds = self._speeds
         for i, cmd in enumerate((cmd_left_mps, cmd_right_mps)):
             if not math.isfinite(cmd):

@@ -70,7 +70,7 @@ class Material:
         """True for a soft soil (one with Bekker parameters)."""
         return self.bekker is not None
 
-    def replace(self, **changes: object) -> Material:
+    def replace(self, **changes: Any) -> Material:
         """A copy with some fields changed, e.g. ``m.replace(friction=0.4)`` (a scenario's changes are checked by
         its ``[materials.<name>]`` table, :data:`MaterialChanges`)."""
         return dataclasses.replace(self, **changes)

@@ -32,25 +32,28 @@ import math
 import pickle
 from collections import OrderedDict
 from collections.abc import Mapping
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import mujoco
 import numpy as np
 import numpy.typing as npt
 from dm_control import mjcf
 
+from tracksim.core.config import Boolean, Table, Text, real
 from tracksim.core.plant import PlantDiverged, PlantState
 from tracksim.physics.drive import DriveErrors, TrackDrive
 from tracksim.physics.materials import MATERIALS, Material
-from tracksim.physics.terrain_layer import JANOSI_FLOOR_FRACTION, TerrainLayer
-from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS, VEHICLE_NAMESCOPE, BuiltModel, VehicleParams, build_physics
+from tracksim.physics.terrain_layer import JANOSI_FLOOR_FRACTION, FloatArray, TerrainLayer, TerrainLayerConfig
+from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS, BuiltModel, VehicleParams, build_physics
+from tracksim.physics.vehicle_ids import VehicleIds
 
 if TYPE_CHECKING:
     from tracksim.physics.soil_variation import SoilField
     from tracksim.physics.terrain import Terrain
     from tracksim.physics.terramechanics import DeformableTerrain
 
-__all__ = ["JANOSI_FLOOR_FRACTION", "MAX_TILT_RAD", "MujocoPlant", "clear_compiled_models", "compiled_model"]
+__all__ = ["JANOSI_FLOOR_FRACTION", "MAX_TILT_RAD", "MujocoPlant", "MujocoPlantConfig", "MujocoPlantOptions",
+           "clear_compiled_models", "compiled_model"]
 
 #: Roll or pitch beyond this is a rollover [rad].
 MAX_TILT_RAD = math.radians(60.0)
@@ -71,11 +74,6 @@ _MAX_SPEED_MPS = 20.0
 _SETTLED_SINKAGE_M = 2e-5
 _SETTLE_CHECK_S = 0.1
 _MAX_SINK_SETTLE_S = 5.0
-#: Sinkage lag [s] and largest sinkage rate [m/s] while settling on deformable soil (quasi-static sinking,
-#: ``MujocoPlant.reset``).
-_SETTLE_LAG_S = 0.2
-_SETTLE_MAX_RATE_MPS = 0.1
-
 
 #: Compiled models kept per process (a sweep worker builds the same vehicle on the same terrain for every
 #: controller and seed of a cell): least recently used first.
@@ -111,183 +109,143 @@ def clear_compiled_models() -> None:
     _COMPILED.clear()
 
 
+class MujocoPlantConfig(Table):
+    """The MuJoCo tracked vehicle on the scenario's [terrain] (``tracksim.physics.mujoco_plant``)."""
+
+    kind: Literal["mujoco"] = "mujoco"
+    """Plant kind: the 3D MuJoCo tracked vehicle (needs a [terrain] table)."""
+    vehicle: Text = "themis"
+    """Vehicle: "themis", or a parameter file (layout of models/themis/params.toml), relative to the scenario."""
+    timestep_s: real("(0, 0.01] s") = 0.002
+    """MuJoCo physics time step [s]."""
+    layer_period_s: real("(0, 0.1] s") = 0.01
+    """Period of the terrain layer (drive, material under each pad, Janosi shear, motion resistance) [s]; rounded
+    to whole physics steps."""
+    friction_override: real("(0, 3]") | None = None
+    """Replaces the material friction coefficient μ everywhere [-] (cohesion term dropped); unset = the materials'."""
+    motion_resistance_override: real("[0, 1]") | None = None
+    """Replaces the material motion resistance coefficient f_r everywhere [-]; unset = the materials'."""
+    drive_errors: DriveErrors | None = None
+    """Drive imperfections ([plant.drive_errors]); unset = an ideal drive. Drawn per run from the run seed."""
+    deformable: Boolean = False
+    """true: the soft materials (those with Bekker parameters: dry-sand, loose-sand, sandy-loam, snow) deform under
+    the pads (Bekker–Wong sinkage, ruts, compaction and slip-sinkage, ``tracksim.physics.terramechanics``), with
+    the vehicle's own track resistance instead of their f_r; firm materials stay rigid. false (default): rigid
+    ground everywhere."""
+    soil_cell_m: real("[0.01, 0.5] m") = 0.1
+    """Vertex spacing of a deformable terrain [m] (the terrain is resampled to it; ``tracksim validate`` checks that
+    sinkage and resistance have converged at 0.1 m). Used only with deformable = true."""
+    ruts: Literal["fresh", "shared"] = "fresh"
+    """With deformable = true: "fresh" (default): every run starts on undisturbed soil. "shared": the runs of one
+    controller drive in run order over the ruts of its earlier runs (run i starts on the soil left by runs 0 … i−1
+    of the same controller, as repeated field trials do); each controller has its own rutted terrain, so the
+    controllers of run i still meet the same conditions, and those runs execute one after another in one worker,
+    so the results do not depend on the number of workers. Ignored by ``tracksim sweep`` (each run fresh)."""
+
+    @property
+    def keep_ruts(self) -> bool:
+        """Whether the deformed soil is kept over :meth:`MujocoPlant.reset` (``deformable`` and ``ruts = "shared"``)."""
+        return self.deformable and self.ruts == "shared"
+
+
+class MujocoPlantOptions(Table):
+    """Settings of the MuJoCo plant that no scenario file sets: numerical and study knobs (``tracksim validate``,
+    ``tracksim characterize``, benchmarks and tests). Their defaults are the calibrated ones every scenario runs
+    with; a scenario that could change them would run a different, unvalidated model."""
+
+    plane_material: Text = "concrete"
+    """Material of the infinite flat plane the vehicle drives on when the plant is given no terrain (a name in the
+    plant's material registry)."""
+    settle_s: real("[0, 60] s") = 0.6
+    """Settling time at zero belt speed in :meth:`MujocoPlant.reset` [s] (on deformable soil longer, until the
+    sinkage stops growing)."""
+    janosi: Boolean = True
+    """Janosi–Hanamoto shear modulation of the pads' friction (false: plain Coulomb μ on every pad, for tests that
+    compare against a closed form in μ)."""
+    sink_room_m: real("(0, 5] m") = 0.5
+    """Deepest possible sinkage below the terrain's lowest point [m] (room below a deformable heightfield)."""
+    soil_period_s: real("(0, 1] s") = 0.01
+    """Period of the deformable soil's update [s], rounded to whole layer periods (at least one). 20 ms halves the
+    soil's cost (``bench/realtime.py --deformable``) and keeps static sinkage and compaction resistance on 0.1 m
+    cells within 2 % (``tracksim validate`` soil-convergence), but not the slip-sinkage test (+23 % against Lyasko
+    instead of +19 %) nor the compaction resistance on 0.05 m cells (+42 %: the update should resolve a
+    footprint's crossing of a cell), so the default is 10 ms."""
+
+
+def _material_coefficients(mats: tuple[Material, ...], config: MujocoPlantConfig, vehicle: VehicleParams
+                           ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Per material index: μ (incl. the cohesion term at the nominal pad load), f_r and Janosi K [m], after the
+    configuration's overrides."""
+    pad_area = vehicle.station_pitch_m * vehicle.track_width_m
+    nominal_load = vehicle.total_mass_kg * GRAVITY_MPS2 / vehicle.n_pads
+    if config.friction_override is not None:
+        mu = np.full(len(mats), float(config.friction_override))
+    else:
+        mu = np.array([mt.friction + mt.cohesion_pa * pad_area / nominal_load for mt in mats])
+    if config.motion_resistance_override is not None:
+        fr = np.full(len(mats), float(config.motion_resistance_override))
+    else:
+        fr = np.array([mt.motion_resistance for mt in mats])
+    return mu, fr, np.array([mt.janosi_k_m for mt in mats])
+
+
 class MujocoPlant:
     """The 3D tracked vehicle (see module docstring).
 
     Args:
-        terrain: Heightfield terrain with a material map; None = an infinite flat plane of ``material``.
+        terrain: Heightfield terrain with a material map; None = an infinite flat plane of
+            ``options.plane_material``. With ``config.deformable`` and a soft material, the terrain is resampled
+            to ``config.soil_cell_m`` (a flat 60 m × 60 m field of the plane material if ``terrain`` is None) and
+            its heightfield gets ``options.sink_room_m`` of room below: sinkage, ruts and their compaction
+            resistance come from the terrain state (:mod:`tracksim.physics.terramechanics`), plus the vehicle's
+            ``track_resistance``; firm materials stay rigid with their f_r (minus the track's share).
+        config: The scenario's ``[plant]`` table (``kind = "mujoco"``; default: its defaults); its ``vehicle`` key
+            is resolved by the caller into ``vehicle``.
         vehicle: Vehicle parameter set.
-        timestep_s: Physics step [s].
-        friction_override: If given, the Coulomb μ of every material (cohesion term dropped) [-].
-        motion_resistance_override: If given, f_r of every material [-] (0 turns the resistance off).
-        material: Material (name or object) of the plane when ``terrain`` is None.
         materials: Name -> Material registry used to resolve the terrain's material names (default
             :data:`tracksim.physics.materials.MATERIALS`); use it to tune materials per scenario.
-        layer_period_s: Period of the numpy terrain layer [s], rounded to whole physics steps.
-        settle_s: Settling time at zero belt speed in :meth:`reset` [s].
-        janosi: Enable the Janosi–Hanamoto shear modulation (False: plain Coulomb μ on every pad).
         soil: Spatially varying soil: factors on μ and f_r at each point (None: uniform materials).
-        drive_errors: Drive imperfections (belt-speed gain error, dead band; None: an ideal drive).
-        rng: Generator of the drive's gain errors (required if ``drive_errors`` has a gain error).
-        deformable: Let soft materials (those with Bekker parameters) deform under the pads
-            (:mod:`tracksim.physics.terramechanics`): sinkage, ruts and their compaction resistance come from the
-            terrain state, plus the vehicle's ``track_resistance``; firm materials stay rigid with their f_r
-            (minus the track's share). The terrain is resampled to ``soil_cell_m`` (a flat 60 m × 60 m field of
-            ``material`` if ``terrain`` is None) and its heightfield gets ``sink_room_m`` of room below.
-        soil_cell_m: Vertex spacing of a deformable terrain [m] (converged at 0.1 m: ``tracksim validate``).
-        sink_room_m: Deepest possible sinkage below the terrain's lowest point [m].
-        keep_ruts: Keep the deformed soil over :meth:`reset` (runs share a rutted terrain) instead of fresh soil
-            (the first reset after construction still starts on fresh soil).
-        soil_period_s: Period of the deformable soil's update [s], rounded to whole layer periods (at least one).
-            20 ms halves the soil's cost (``bench/realtime.py --deformable``) and keeps static sinkage and
-            compaction resistance on 0.1 m cells within 2 % (``tracksim validate`` soil-convergence), but not the
-            slip-sinkage test (+23 % against Lyasko instead of +19 %) nor the compaction resistance on 0.05 m cells
-            (+42 %: the update should resolve a footprint's crossing of a cell), so the default is 10 ms.
+        rng: Generator of the drive's gain errors (required if ``config.drive_errors`` has a gain error).
+        options: The settings no scenario sets (:class:`MujocoPlantOptions`).
     """
 
-    def __init__(
-        self,
-        terrain: Terrain | None = None,
-        *,
-        vehicle: VehicleParams = THEMIS,
-        timestep_s: float = 0.002,
-        friction_override: float | None = None,
-        motion_resistance_override: float | None = None,
-        material: str | Material = "concrete",
-        materials: Mapping[str, Material] | None = None,
-        layer_period_s: float = 0.01,
-        settle_s: float = 0.6,
-        janosi: bool = True,
-        soil: SoilField | None = None,
-        drive_errors: DriveErrors | None = None,
-        rng: np.random.Generator | None = None,
-        deformable: bool = False,
-        soil_cell_m: float = 0.1,
-        sink_room_m: float = 0.5,
-        keep_ruts: bool = False,
-        soil_period_s: float = 0.01,
-    ) -> None:
-        # The scenario schema (tracksim.scenario.schema.MujocoPlant) declares and checks the ranges of
-        # timestep_s, layer_period_s and the overrides. Rounded to whole physics steps (at least one).
-        self._layer_steps = max(1, round(layer_period_s / timestep_s))
-        if not settle_s >= 0.0:
-            raise ValueError(f"settle_s must be >= 0, got {settle_s!r}")
-        self.params = vehicle
-        self.terrain = terrain
-        self.timestep_s = float(timestep_s)
+    def __init__(self, terrain: Terrain | None = None, config: MujocoPlantConfig | None = None, *,
+                 vehicle: VehicleParams = THEMIS, materials: Mapping[str, Material] | None = None,
+                 soil: SoilField | None = None, rng: np.random.Generator | None = None,
+                 options: MujocoPlantOptions | None = None) -> None:
+        config = MujocoPlantConfig() if config is None else config
+        options = MujocoPlantOptions() if options is None else options
+        self.config, self.options, self.params, self.soil = config, options, vehicle, soil
+        self.timestep_s = float(config.timestep_s)
+        # Rounded to whole physics steps (at least one).
+        self._layer_steps = max(1, round(config.layer_period_s / self.timestep_s))
         self.layer_period_s = self._layer_steps * self.timestep_s
-        self.settle_s = float(settle_s)
-        self.janosi = bool(janosi)
+        self.settle_s = float(options.settle_s)
+        self.keep_ruts = config.keep_ruts
         self._scene_shape = None if terrain is None else terrain.heights_m.shape
         registry = dict(MATERIALS if materials is None else materials)
-        plane = material if isinstance(material, Material) else _lookup(registry, material)
+        plane = _lookup(registry, options.plane_material)
         names = (plane.name,) if terrain is None else terrain.material_names
-        soft = deformable and any((plane if terrain is None else _lookup(registry, nm)).deformable for nm in names)
+        soft = config.deformable and any(_lookup(registry, name).deformable for name in names)
         if soft:
-            if not (0.01 <= soil_cell_m <= 0.5 and 0.0 < sink_room_m <= 5.0):
-                raise ValueError(f"soil_cell_m must be in [0.01, 0.5] m and sink_room_m in (0, 5] m, got "
-                                 f"{soil_cell_m!r}, {sink_room_m!r}")
-            from tracksim.physics import terrain as terrain_mod
-            from tracksim.physics.terramechanics import refined
-
-            if terrain is None:
-                registry[plane.name] = plane
-                terrain = terrain_mod.flat(half_size_m=30.0, resolution=round(60.0 / soil_cell_m) + 1,
-                                           material=plane.name)
-            terrain = refined(terrain, soil_cell_m)
-            self.terrain = terrain
-        self.keep_ruts = bool(keep_ruts)
-        self._built: BuiltModel = compiled_model(vehicle, terrain, timestep_s=timestep_s,
-                                                 sink_room_m=sink_room_m if soft else 0.0)
-        self._m = self._built.physics.model.ptr
-        self._d = self._built.physics.data.ptr
-        m = self._m
-        ns = VEHICLE_NAMESCOPE
-        n = vehicle.stations_per_track
-        self._pad_ids = np.array([m.geom(f"{ns}/pad_{s}{i}").id for s in "LR" for i in range(n)])
-        self._roller_ids = {s: np.array([m.geom(f"{ns}/roller_{e}{s}").id for e in "fr"]) for s in "LR"}
-        self._chassis_id = m.body(f"{ns}/chassis").id
-        # The free joint sits on the attachment-frame body that carries the chassis (same origin).
-        root_joint = m.body_jntadr[m.body_rootid[self._chassis_id]]
-        if m.jnt_type[root_joint] != mujoco.mjtJoint.mjJNT_FREE:
-            raise RuntimeError("vehicle root body has no free joint")
-        self._root_qpos = m.jnt_qposadr[root_joint]
-        self._root_dof = m.jnt_dofadr[root_joint]
-        # Views into mjData read every control step (its arrays do not move for the life of the data): cheaper
-        # than MjData's attribute look-ups each time.
-        d = self._d
-        self._qpos, self._qvel = d.qpos, d.qvel
-        self._root_pose = d.qpos[self._root_qpos:self._root_qpos + 7]
-        self._root_twist = d.qvel[self._root_dof:self._root_dof + 6]
-        self._chassis_xmat = d.xmat[self._chassis_id]
-        self._warning_counts = d.warning.number[_WARNING_SLICE]
-        self._susp_qpos = np.array([m.jnt_qposadr[m.joint(f"{ns}/susp_{s}{i}").id] for s in "LR" for i in range(n)])
-        self._ground_id = m.geom("ground").id
-        # geom id -> pad index (-1: not a pad), for vectorised contact bookkeeping.
-        self._pad_of_geom = np.full(m.ngeom, -1, dtype=np.int64)
-        self._pad_of_geom[self._pad_ids] = np.arange(len(self._pad_ids))
-        self._pad_body_xy = np.column_stack([np.tile(vehicle.station_x_m, 2),
-                                             np.repeat([0.5 * vehicle.gauge_m, -0.5 * vehicle.gauge_m], n)])
-
-        # Materials resolved once: per-material arrays indexed by the terrain's material index.
-        if terrain is None:
-            mats = [material if isinstance(material, Material) else _lookup(registry, material)]
-        else:
-            mats = [_lookup(registry, name) for name in terrain.material_names]
-        self.materials: tuple[Material, ...] = tuple(mats)
-        pad_area = vehicle.station_pitch_m * vehicle.track_width_m
-        nominal_load = vehicle.total_mass_kg * GRAVITY_MPS2 / vehicle.n_pads
-        if friction_override is not None:
-            mu = np.full(len(mats), float(friction_override))
-        else:
-            mu = np.array([mt.friction + mt.cohesion_pa * pad_area / nominal_load for mt in mats])
-        if motion_resistance_override is not None:
-            fr = np.full(len(mats), float(motion_resistance_override))
-        else:
-            fr = np.array([mt.motion_resistance for mt in mats])
-        self._mat_mu = mu
-        self._mat_fr = fr
-        self._mat_k = np.array([mt.janosi_k_m for mt in mats])
-
-        self.soil = soil
-        self.deformation: DeformableTerrain | None = None
-        track_resistance = 0.0
-        layer_fr = fr
-        if soft:
-            from tracksim.physics.terrain import hfield_arrays
-            from tracksim.physics.terramechanics import DeformableTerrain
-
-            m_hf = self._built.hfield_id
-            adr = m.hfield_adr[m_hf]
-            count = m.hfield_nrow[m_hf] * m.hfield_ncol[m_hf]
-            _, size4, low = hfield_arrays(terrain, z_range_m=(float(terrain.heights_m.min()) - sink_room_m,
-                                                              float(terrain.heights_m.max())))
-            self.deformation = DeformableTerrain(terrain, tuple(mt.bekker for mt in mats),
-                                                 m.hfield_data[adr:adr + count], low_m=low, elevation_m=size4[2],
-                                                 width_m=vehicle.track_width_m)
-            # The track's own resistance is a vehicle parameter here; rigid materials keep the rest of their f_r.
-            track_resistance = vehicle.track_resistance
-            layer_fr = np.array([0.0 if mt.deformable else max(f - track_resistance, 0.0)
-                                 for mt, f in zip(mats, fr, strict=True)])
-        self._drive = TrackDrive(vehicle.drive, drive_errors, rng)
+            terrain = _soil_terrain(terrain, plane, config.soil_cell_m)
+        self.terrain = terrain
+        sink_room_m = options.sink_room_m if soft else 0.0
+        self._built: BuiltModel = compiled_model(vehicle, terrain, timestep_s=self.timestep_s,
+                                                 sink_room_m=sink_room_m)
+        self._m, self._d = self._built.physics.model.ptr, self._built.physics.data.ptr
+        self.ids = ids = VehicleIds.lookup(self._m, vehicle.stations_per_track)
+        self._bind_views()
+        self.materials: tuple[Material, ...] = tuple(_lookup(registry, name) for name in names)
+        self._mat_mu, self._mat_fr, self._mat_k = _material_coefficients(self.materials, config, vehicle)
+        self.deformation = self._deformable_terrain(sink_room_m) if soft else None
+        self._drive = TrackDrive(vehicle.drive, config.drive_errors, rng)
         self._drawbar_n = 0.0
         if terrain is not None:
             self._inside_x_m = terrain.half_size_x_m - self._edge_margin_m
             self._inside_y_m = terrain.half_size_y_m - self._edge_margin_m
-        resist_ids = np.array([m.actuator(f"{ns}/resist_{s}{i}").id for s in "LR" for i in range(n)])
-        load_adr = np.array([m.sensor_adr[m.sensor(f"{ns}/load_{s}{i}").id] for s in "LR" for i in range(n)])
-        self._layer = TerrainLayer(m, self._d, params=vehicle, pad_ids=self._pad_ids,
-                                   roller_ids=np.concatenate([self._roller_ids["L"], self._roller_ids["R"]]),
-                                   hull_id=m.geom(f"{ns}/hull_collision").id,
-                                   chassis_id=self._chassis_id, root_dof=self._root_dof, load_sensor_adr=load_adr,
-                                   roller_load_sensor_adr=np.array([m.sensor_adr[m.sensor(f"{ns}/load_roller_{e}{s}").id]
-                                                                    for s in "LR" for e in "fr"]),
-                                   resistance_actuator_ids=resist_ids, terrain=terrain, material_friction=mu,
-                                   material_resistance=layer_fr, material_janosi_k_m=self._mat_k,
-                                   janosi=self.janosi, soil=soil, track_resistance=track_resistance,
-                                   deformation=self.deformation,
-                                   soil_every=max(1, round(soil_period_s / self.layer_period_s)),
-                                   belt_force_limit_n=vehicle.drive.max_force_n)
+        self._layer = TerrainLayer(self._m, self._d, ids, vehicle, self._layer_config(), terrain=terrain, soil=soil,
+                                   deformation=self.deformation)
         self._time0 = 0.0
         self._steps = 0              # physics steps since reset
         self._requested_s = 0.0      # simulated time requested since reset (sum of step durations) [s]
@@ -298,6 +256,51 @@ class MujocoPlant:
         self.reset(np.zeros(3))
         # The vehicle settled at the origin here; with kept ruts the first reset still starts on fresh soil.
         self._fresh_soil_pending = True
+
+    def _bind_views(self) -> None:
+        """Views into mjData read every control step (its arrays do not move for the life of the data): cheaper
+        than MjData's attribute look-ups each time."""
+        d, ids, vehicle = self._d, self.ids, self.params
+        self._qpos, self._qvel = d.qpos, d.qvel
+        self._root_pose = d.qpos[ids.root_qpos:ids.root_qpos + 7]
+        self._root_twist = d.qvel[ids.root_dof:ids.root_dof + 6]
+        self._chassis_xmat = d.xmat[ids.chassis_body]
+        self._warning_counts = d.warning.number[_WARNING_SLICE]
+        # geom id -> pad index (-1: not a pad), for vectorised contact bookkeeping.
+        self._pad_of_geom = np.full(self._m.ngeom, -1, dtype=np.int64)
+        self._pad_of_geom[ids.pad_geoms] = np.arange(len(ids.pad_geoms))
+        n = vehicle.stations_per_track
+        self._pad_body_xy = np.column_stack([np.tile(vehicle.station_x_m, 2),
+                                             np.repeat([0.5 * vehicle.gauge_m, -0.5 * vehicle.gauge_m], n)])
+
+    def _deformable_terrain(self, sink_room_m: float) -> DeformableTerrain:
+        """The Bekker soil on this plant's (resampled) terrain, writing the compiled heightfield."""
+        from tracksim.physics.terrain import hfield_arrays
+        from tracksim.physics.terramechanics import DeformableTerrain
+
+        terrain, m = self.terrain, self._m
+        assert terrain is not None and self._built.hfield_id is not None   # a deformable plant makes its terrain
+        m_hf = self._built.hfield_id
+        adr = m.hfield_adr[m_hf]
+        count = m.hfield_nrow[m_hf] * m.hfield_ncol[m_hf]
+        _, size4, low = hfield_arrays(terrain, z_range_m=(float(terrain.heights_m.min()) - sink_room_m,
+                                                          float(terrain.heights_m.max())))
+        return DeformableTerrain(terrain, tuple(mt.bekker for mt in self.materials), m.hfield_data[adr:adr + count],
+                                 low_m=low, elevation_m=size4[2], width_m=self.params.track_width_m)
+
+    def _layer_config(self) -> TerrainLayerConfig:
+        """What the terrain layer applies. On deformable soil the track's own resistance is a vehicle parameter;
+        rigid materials keep the rest of their f_r and soft ones get their resistance from the soil's state."""
+        track_resistance, layer_fr = 0.0, self._mat_fr
+        if self.deformation is not None:
+            track_resistance = self.params.track_resistance
+            layer_fr = np.array([0.0 if mt.deformable else max(f - track_resistance, 0.0)
+                                 for mt, f in zip(self.materials, self._mat_fr, strict=True)])
+        return TerrainLayerConfig(material_friction=self._mat_mu, material_resistance=layer_fr,
+                                  material_janosi_k_m=self._mat_k, janosi=self.options.janosi,
+                                  track_resistance=track_resistance,
+                                  soil_every=max(1, round(self.options.soil_period_s / self.layer_period_s)),
+                                  belt_force_limit_n=self.params.drive.max_force_n)
 
     # ------------------------------------------------------------------ accessors
     @property
@@ -323,7 +326,7 @@ class MujocoPlant:
     @property
     def chassis_body_id(self) -> int:
         """MuJoCo body id of the chassis (its ``xipos`` is the vehicle CoM, ``xmat`` its orientation)."""
-        return int(self._chassis_id)
+        return self.ids.chassis_body
 
     @property
     def material_coefficients(self) -> dict[str, npt.NDArray[np.float64]]:
@@ -335,7 +338,7 @@ class MujocoPlant:
     @property
     def pad_geom_ids(self) -> npt.NDArray[np.int64]:
         """Pad geom ids, left track rear to front, then right."""
-        return self._pad_ids.copy()
+        return self.ids.pad_geoms.copy()
 
     @property
     def pad_friction(self) -> npt.NDArray[np.float64]:
@@ -387,33 +390,38 @@ class MujocoPlant:
                                                                               margin_m=self._edge_margin_m))):
             raise ValueError(f"reset pose ({x:.2f}, {y:.2f}) is not on the terrain (margin {self._edge_margin_m} m)")
         quat, z = self._ground_pose(x, y, yaw)
-        d.qpos[self._root_qpos:self._root_qpos + 3] = (x, y, z)
-        d.qpos[self._root_qpos + 3:self._root_qpos + 7] = quat
+        self._root_pose[:3] = (x, y, z)
+        self._root_pose[3:] = quat
         mujoco.mj_forward(m, d)
-        self._layer.update(0.0, 0.0, 0.0)
-        n_settle = round(self.settle_s / self.layer_period_s)
-        # On deformable soil the first half settles rigidly: the drop onto the ground overloads the pads for a
-        # moment, and plastic soil would keep that overload's sinkage; the second half sinks at the static load,
-        # slowly (_SETTLE_LAG_S, _SETTLE_MAX_RATE_MPS): soil dropping away faster lets the vehicle fall and
-        # overload the pads when it lands, which plastic soil would keep (8–10 % too deep on sand).
-        grid = self.deformation.grid if self.deformation is not None else None
-        lag_s, rate_mps = (grid.lag_s, grid.max_rate_mps) if grid is not None else (0.0, 0.0)
-        for i in range(n_settle):
-            self._layer.deforming = i >= n_settle // 2
-            if grid is not None and i == n_settle // 2:
-                grid.lag_s, grid.max_rate_mps = max(lag_s, _SETTLE_LAG_S), min(rate_mps, _SETTLE_MAX_RATE_MPS)
-            mujoco.mj_step(m, d, nstep=self._layer_steps)
-            self._layer.update(0.0, 0.0, self.layer_period_s)
-        self._layer.deforming = True
-        n_settle += self._settle_sinkage() if n_settle else 0
-        if grid is not None:
-            grid.lag_s, grid.max_rate_mps = lag_s, rate_mps
+        n_settle = self._settle()
         self._time0, self._steps = 0.0, n_settle * self._layer_steps
         self._check_divergence()
         self._drawbar_n = self._drawbar_n_saved
         self._time0 = d.time
         self._steps, self._requested_s, self._phase = 0, 0.0, 0
         return self.state()
+
+    def _settle(self) -> int:
+        """Settle the vehicle at zero belt speed for ``settle_s``; returns the layer periods taken.
+
+        On deformable soil the first half settles rigidly (the layer's rigid settle phase): the drop onto the
+        ground overloads the pads for a moment, and plastic soil would keep that overload's sinkage; the second
+        half sinks at the static load, slowly (the soil's quasi-static phase): soil dropping away faster lets the
+        vehicle fall and overload the pads when it lands, which plastic soil would keep (8–10 % too deep on sand).
+        Then :meth:`_settle_sinkage` waits for the sinkage to stop growing.
+        """
+        m, d, layer = self._m, self._d, self._layer
+        layer.begin_settle()
+        layer.update(0.0, 0.0, 0.0)
+        n_settle = round(self.settle_s / self.layer_period_s)
+        for i in range(n_settle):
+            if i == n_settle // 2:
+                layer.begin_sinking()
+            mujoco.mj_step(m, d, nstep=self._layer_steps)
+            layer.update(0.0, 0.0, self.layer_period_s)
+        n_settle += self._settle_sinkage() if n_settle else 0
+        layer.end_settle()
+        return n_settle
 
     def _settle_sinkage(self) -> int:
         """On deformable soil, keep settling at zero belt speed until the pads' sinkage stops growing (a deep
@@ -508,7 +516,7 @@ class MujocoPlant:
     # ------------------------------------------------------------------ diagnostics
     def station_loads_n(self) -> npt.NDArray[np.float64]:
         """Normal contact load per pad [N] (left rear to front, then right), from the last constraint solve."""
-        return self._d.sensordata[self._layer.load_sensor_adr].copy()
+        return self._d.sensordata[self.ids.pad_load_sensors].copy()
 
     def contact_points(self) -> npt.NDArray[np.float64]:
         """Load-weighted contact position per pad in world coordinates (n_pads, 3) [m]; NaN where unloaded."""
@@ -525,7 +533,7 @@ class MujocoPlant:
         """Per pad: load-weighted contact position (NaN where unloaded) and summed normal force vector on the pad,
         world frame ((n_pads, 3) [m], (n_pads, 3) [N])."""
         d = self._d
-        n_pads = len(self._pad_ids)
+        n_pads = len(self.ids.pad_geoms)
         points, forces = np.full((n_pads, 3), np.nan), np.zeros((n_pads, 3))
         if d.ncon == 0:
             return points, forces
@@ -631,6 +639,17 @@ class MujocoPlant:
     def _root_xyz_v(self) -> list[float]:
         """(x, y, z) [m] and world velocity (v_x, v_y, v_z) [m/s] of the chassis origin."""
         return self._root_pose[:3].tolist() + self._root_twist[:3].tolist()
+
+
+def _soil_terrain(terrain: Terrain | None, plane: Material, soil_cell_m: float) -> Terrain:
+    """The terrain of a deformable plant: ``terrain`` resampled to ``soil_cell_m`` [m], or a flat 60 m × 60 m
+    field of ``plane``."""
+    from tracksim.physics import terrain as terrain_mod
+    from tracksim.physics.terramechanics import refined
+
+    if terrain is None:
+        terrain = terrain_mod.flat(half_size_m=30.0, resolution=round(60.0 / soil_cell_m) + 1, material=plane.name)
+    return refined(terrain, soil_cell_m)
 
 
 def _lookup(registry: Mapping[str, Material], name: str) -> Material:

@@ -45,6 +45,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tracksim.physics.vehicle import VehicleParams
+from tracksim.physics.vehicle_ids import VehicleIds
 
 if TYPE_CHECKING:
     from tracksim.physics.soil_variation import SoilField
@@ -108,27 +109,48 @@ class PadContactState:
         return self.resistance_internal_n + self.resistance_soil_n
 
 
-class TerrainLayer:
-    """Per-period numpy layer between MuJoCo steps (see module docstring).
+@dataclass(frozen=True)
+class TerrainLayerConfig:
+    """What the terrain layer applies, resolved by the plant from its configuration and materials (arrays, so a
+    plain dataclass rather than a validated table: nothing here comes from a file).
 
-    Args:
-        model, data: The compiled plant model and its data.
-        params: Vehicle parameters.
-        pad_ids: Pad geom ids (left rear to front, then right).
-        roller_ids: Roller geom ids of the left track, then of the right track (two each).
-        hull_id: Hull geom id. Rollers and hull get the Coulomb μ_eff of the material under them (no Janosi
-            modulation: they touch only steps and obstacles).
-        chassis_id: Chassis body id (its origin is the CoM).
-        root_dof: First dof of the vehicle's free joint.
-        load_sensor_adr: sensordata address of each station's touch sensor (pad order).
-        roller_load_sensor_adr: sensordata address of each roller's touch sensor (``roller_ids`` order).
-        resistance_actuator_ids: Each station's resistance actuator (pad order).
-        terrain: Terrain with a material map (None: one material everywhere).
+    Attributes:
         material_friction, material_resistance, material_janosi_k_m: Per material index: μ_eff (incl. cohesion),
             soil resistance coefficient f_r and Janosi K [m].
         janosi: Apply the Janosi–Hanamoto shear modulation (False: μ_eff on every pad).
         track_resistance: The track's internal/rolling resistance coefficient [-] (resistance / load; 0: the
             calibrated material f_r carries all of the motion resistance).
+        soil_every: Press the deformable soil every this many layer periods (over their summed duration) and hold
+            its sinkage and compaction resistance in between (the soil update costs a fixed ≈ 0.5 ms of numpy
+            calls; :attr:`MujocoPlantOptions.soil_period_s <tracksim.physics.mujoco_plant.MujocoPlantOptions>`).
+        belt_force_limit_n: The drive's force limit per belt [N] (inf: none; :meth:`TerrainLayer.update` bounds
+            each belt's traction by its friction capacity only if finite).
+    """
+
+    material_friction: FloatArray
+    material_resistance: FloatArray
+    material_janosi_k_m: FloatArray
+    janosi: bool = True
+    track_resistance: float = 0.0
+    soil_every: int = 1
+    belt_force_limit_n: float = math.inf
+
+
+class TerrainLayer:
+    """Per-period numpy layer between MuJoCo steps (see module docstring).
+
+    Its hooks, in the order the plant calls them: :meth:`reset` (new run); the settle phase :meth:`begin_settle`
+    (rigid: the deformable soil is not pressed), :meth:`begin_sinking` (pressed quasi-statically) and
+    :meth:`end_settle`; then per layer period :meth:`update` after the physics steps of the period, and
+    :meth:`set_belt_speeds` before each physics step while the drive-force limit acts.
+
+    Args:
+        model, data: The compiled plant model and its data.
+        ids: The vehicle's ids in ``model``. Rollers and hull get the Coulomb μ_eff of the material under them
+            (no Janosi modulation: they touch only steps and obstacles).
+        params: Vehicle parameters.
+        config: Coefficients and switches (:class:`TerrainLayerConfig`).
+        terrain: Terrain with a material map (None: one material everywhere).
         soil: Spatially varying soil: factors on μ and f_r at each point (None: uniform materials).
         deformation: Deformable soil under the pads (``tracksim/physics/terramechanics.py``): each period every
             pad's footprint (station pitch × track width, centred at its contact point, along the chassis x axis)
@@ -137,58 +159,59 @@ class TerrainLayer:
             Lyasko's slip-sinkage is the steady state of a track that has slipped along its length, not of a belt
             just starting to move); its compaction resistance is added to the soil resistance limit, like f_r N.
             The materials it covers should then have f_r = 0 here.
-        soil_every: Press the deformable soil every this many layer periods (over their summed duration) and hold
-            its sinkage and compaction resistance in between (the soil update costs a fixed ≈ 0.5 ms of numpy
-            calls; ``MujocoPlant`` ``soil_period_s``).
     """
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, *, params: VehicleParams,
-                 pad_ids: npt.NDArray[np.int64], roller_ids: npt.NDArray[np.int64], hull_id: int, chassis_id: int,
-                 root_dof: int,
-                 load_sensor_adr: npt.NDArray[np.int64], roller_load_sensor_adr: npt.NDArray[np.int64],
-                 resistance_actuator_ids: npt.NDArray[np.int64], terrain: Terrain | None,
-                 material_friction: FloatArray, material_resistance: FloatArray, material_janosi_k_m: FloatArray,
-                 janosi: bool = True, track_resistance: float = 0.0, soil: SoilField | None = None,
-                 deformation: DeformableTerrain | None = None, soil_every: int = 1,
-                 belt_force_limit_n: float = math.inf) -> None:
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, ids: VehicleIds, params: VehicleParams,
+                 config: TerrainLayerConfig, *, terrain: Terrain | None = None, soil: SoilField | None = None,
+                 deformation: DeformableTerrain | None = None) -> None:
         self._m, self._d = model, data
-        n = len(pad_ids)
-        per_track = n // 2
+        n = len(ids.pad_geoms)
         self.n_pads = n
-        self._pad_ids = np.asarray(pad_ids)
-        self._chassis_id = int(chassis_id)
-        self._resist = np.asarray(resistance_actuator_ids)
-        self.load_sensor_adr = np.asarray(load_sensor_adr)
+        self._pad_ids = ids.pad_geoms
+        self._chassis_id = ids.chassis_body
+        self._resist = ids.resistance_actuators
+        self.load_sensor_adr = ids.pad_load_sensors
         self._terrain = terrain
-        self._mu = np.asarray(material_friction, dtype=float)
-        self._fr = np.asarray(material_resistance, dtype=float)
-        self._k = np.asarray(material_janosi_k_m, dtype=float)
-        self.janosi = bool(janosi)
-        self.track_resistance = float(track_resistance)
+        self._mu = np.asarray(config.material_friction, dtype=float)
+        self._fr = np.asarray(config.material_resistance, dtype=float)
+        self._k = np.asarray(config.material_janosi_k_m, dtype=float)
+        self.janosi = bool(config.janosi)
+        self.track_resistance = float(config.track_resistance)
         self._soil_field = soil
         one_material = terrain is None or (len(self._mu) == 1 and not np.any(terrain.material_index))
         # One material and no soil field: the same coefficients under every pad (no look-up of the material map).
         self._one_soil = soil is None and one_material
         self._uniform = self._one_soil and deformation is None
         self._deform = deformation
-        #: Whether the deformable soil is pressed (the plant settles the vehicle on it rigidly first).
-        self.deforming = True
+        # Whether the deformable soil is pressed (not during the rigid settle phase: begin_settle).
+        self._deforming = True
         self._pitch_m = params.station_pitch_m
         self._inv_footprint_m2 = 1.0 / (params.station_pitch_m * params.track_width_m)
         self._heading, self._pad_xy = np.zeros((n, 2)), np.zeros((n, 2))     # the soil's footprints
         self._slip_eff = np.zeros(n)
         #: The deformable soil is pressed every this many layer periods, over their summed duration.
-        self.soil_every = max(1, int(soil_every))
+        self.soil_every = max(1, int(config.soil_every))
         self._soil_phase, self._soil_dt_s = 0, 0.0
         self._inv_contact_length = 1.0 / params.contact_length_m
         # The end stations' footprints reach under the idler and sprocket (DeformableTerrain.press, extend_m).
         reach = params.roller_x_m + params.roller_radius_m - 0.5 * params.contact_length_m
         self._extend = np.zeros((n, 2))
-        for first in (0, per_track):
+        for first in (0, n // 2):
             self._extend[first + int(np.argmin(params.station_x_m)), 0] = reach
             self._extend[first + int(np.argmax(params.station_x_m)), 1] = reach
+        self._bind_views(ids.root_dof)
+        self._index_belts(ids, params, config.belt_force_limit_n)
+        self._pad_kinematics(params)
+        self._no_resistance = np.zeros(n)
+        # One material everywhere: its f_r at every pad, built once (np.broadcast_to costs more than the maths).
+        self._uniform_resistance = np.full(n, self._fr[0])
+        self._uniform_resistance.setflags(write=False)
+        self._drawbar_on = False
+        self.soil = PadContactState.zeros(n)
 
-        # Views into mjModel/mjData (their memory does not move for the life of the model and data).
+    def _bind_views(self, root_dof: int) -> None:
+        """Views into mjModel/mjData (their memory does not move for the life of the model and data)."""
+        model, data = self._m, self._d
         self._qvel_lin = data.qvel[root_dof:root_dof + 3]
         self._qvel_ang = data.qvel[root_dof + 3:root_dof + 6]
         self._forcerange = model.actuator_forcerange
@@ -201,12 +224,15 @@ class TerrainLayer:
         self._surfacevel_flat = model.geom_surfacevel.reshape(-1)
         self._pad_friction_flat = self._pad_ids * 3
 
+    def _index_belts(self, ids: VehicleIds, params: VehicleParams, belt_force_limit_n: float) -> None:
+        """Flat indices of the belts' surfacevel writes and of the belt-traction bookkeeping."""
+        n = self.n_pads
         # Belts: one flat write per period into geom_surfacevel (pads x, rollers angular z).
-        self.side = np.repeat([0, 1], per_track)                       # 0 = left, 1 = right
-        roller_ids = np.asarray(roller_ids)
+        self.side = np.repeat([0, 1], n // 2)                       # 0 = left, 1 = right
+        roller_ids = ids.roller_geoms
         n_roll = len(roller_ids) // 2
         self._sv_flat = np.concatenate([self._pad_ids * 6, roller_ids * 6 + 5])
-        self._other_ids = np.concatenate([roller_ids, [hull_id]])
+        self._other_ids = np.concatenate([roller_ids, [ids.hull_geom]])
         self._other_friction_flat = self._other_ids * 3
         self._sv_side = np.concatenate([self.side, np.repeat([0, 1], n_roll)])
         self._sv_scale = np.concatenate([np.full(n, -1.0), np.full(2 * n_roll, -1.0 / params.roller_radius_m)])
@@ -214,10 +240,10 @@ class TerrainLayer:
         # Belt traction (the drive-force limit): geom id -> index into the belt geoms (pads, then rollers; -1: not
         # part of a belt), each belt geom's side, and which are rollers.
         self._belt_ids = np.concatenate([self._pad_ids, roller_ids])
-        self._belt_of_geom = np.full(model.ngeom, -1, dtype=np.intp)
+        self._belt_of_geom = np.full(self._m.ngeom, -1, dtype=np.intp)
         self._belt_of_geom[self._belt_ids] = np.arange(len(self._belt_ids))
         self._belt_is_roller = np.arange(len(self._belt_ids)) >= n
-        self._capacity_adr = np.concatenate([self.load_sensor_adr, np.asarray(roller_load_sensor_adr)])
+        self._capacity_adr = np.concatenate([self.load_sensor_adr, ids.roller_load_sensors])
         self._belt_limit_n = float(belt_force_limit_n)
         #: Whether a belt's friction capacity exceeded ``belt_force_limit_n`` at the last update (the traction
         #: itself is then worth measuring: :meth:`belt_traction_n`).
@@ -228,8 +254,10 @@ class TerrainLayer:
         self._roller_friction_flat = roller_ids * 3
         self._inv_roller_radius = 1.0 / params.roller_radius_m
 
-        # Contact points in the chassis frame r_i = (x_i, y_i, −h). One matrix product of the state vector
-        # (v_b, ω_b, V_L, V_R) gives every pad's ground velocity v_x and slip velocity (u_x, u_y) = (v_x − V, v_y).
+    def _pad_kinematics(self, params: VehicleParams) -> None:
+        """Contact points in the chassis frame r_i = (x_i, y_i, −h). One matrix product of the state vector
+        (v_b, ω_b, V_L, V_R) gives every pad's ground velocity v_x and slip velocity (u_x, u_y) = (v_x − V, v_y)."""
+        n, per_track = self.n_pads, self.n_pads // 2
         self.pad_x_m = np.tile(params.station_x_m, 2)
         self.pad_y_m = np.repeat([0.5 * params.gauge_m, -0.5 * params.gauge_m], per_track)
         self.pad_z_m = np.full(n, -params.com_height_m)
@@ -251,12 +279,6 @@ class TerrainLayer:
         self._inv_behind = {(fwd_l, fwd_r): self._sides * np.column_stack([inv_behind[0 if fwd_l else 1],
                                                                            inv_behind[0 if fwd_r else 1]])
                             for fwd_l in (True, False) for fwd_r in (True, False)}
-        self._no_resistance = np.zeros(n)
-        # One material everywhere: its f_r at every pad, built once (np.broadcast_to costs more than the maths).
-        self._uniform_resistance = np.full(n, self._fr[0])
-        self._uniform_resistance.setflags(write=False)
-        self._drawbar_on = False
-        self.soil = PadContactState.zeros(n)
 
     # ------------------------------------------------------------------ public
     def reset(self) -> None:
@@ -268,6 +290,24 @@ class TerrainLayer:
         self._soil_phase, self._soil_dt_s = 0, 0.0
         self._xfrc[:] = 0.0
         self._forcerange[self._resist] = 0.0
+
+    def begin_settle(self) -> None:
+        """Settle phase, rigid part: the deformable soil is not pressed (the drop onto the ground overloads the pads
+        for a moment, and plastic soil would keep that overload's sinkage)."""
+        self._deforming = False
+
+    def begin_sinking(self) -> None:
+        """Settle phase, sinking part: the soil is pressed again, quasi-statically
+        (:meth:`DeformableTerrain.begin_settle <tracksim.physics.terramechanics.DeformableTerrain.begin_settle>`)."""
+        self._deforming = True
+        if self._deform is not None:
+            self._deform.begin_settle()
+
+    def end_settle(self) -> None:
+        """End of the settle phase: the soil pressed at its own sinkage lag and rate."""
+        self._deforming = True
+        if self._deform is not None:
+            self._deform.end_settle()
 
     def set_belt_speeds(self, v_left_mps: float, v_right_mps: float) -> None:
         """Write the belt speeds [m/s] to the pads' and rollers' surfacevel."""
@@ -423,7 +463,7 @@ class TerrainLayer:
             friction = mu - (mu * (1.0 - JANOSI_FLOOR_FRACTION)) * np.exp(shear / -k)
         else:
             friction = np.broadcast_to(mu, (n,))
-        if self._deform is not None and dt_s > 0.0 and self.deforming:
+        if self._deform is not None and dt_s > 0.0 and self._deforming:
             self._soil_dt_s += dt_s
             self._soil_phase += 1
         if self._deform is not None and self._soil_phase >= self.soil_every:

@@ -65,7 +65,7 @@ from tracksim_controllers.params import Within, check_parameters
 try:
     from tracksim.physics import _terramechanics_kernel
 except ImportError:          # not built (an install without a C compiler): the numpy reference runs
-    _terramechanics_kernel = None
+    _terramechanics_kernel = None  # type: ignore[assignment]
 
 if TYPE_CHECKING:
     from tracksim.physics.terrain.grid import Terrain
@@ -82,6 +82,12 @@ DEFAULT_KERNEL = os.environ.get("TRACKSIM_SOIL_KERNEL") or (
     "compiled" if _terramechanics_kernel is not None else "numpy")
 #: Sets of footprints in contact whose candidate vertices a grid keeps (:meth:`SoilGrid._candidates`).
 _CANDIDATE_CACHE_SIZE = 64
+#: Sinkage lag [s] (at least) and sinkage rate [m/s] (at most) of the settle phase
+#: (:meth:`DeformableTerrain.begin_settle`): a vehicle put down on the soil sinks quasi-statically at its static
+#: load; soil dropping away faster lets it fall and overload the pads when it lands, which plastic soil would keep
+#: (8–10 % too deep on sand).
+SETTLE_LAG_S = 0.2
+SETTLE_MAX_RATE_MPS = 0.1
 
 
 @dataclass(frozen=True)
@@ -228,6 +234,7 @@ class SoilGrid:
         self.lag_s = float(lag_s)
         self.max_rate_mps = float(max_rate_mps)
         self.max_depth_m = float(max_depth_m)
+        self._running: tuple[float, float] | None = None     # (lag_s, max_rate_mps) outside a quasi-static phase
         self._index = index.ravel()
         n = nrow * ncol
         #: Current surface depth below the undisturbed terrain [m], flat (row-major).
@@ -247,12 +254,27 @@ class SoilGrid:
         self._au = np.array([s.unload_au for s in self.soils] + [0.0])[self._index]
         self._soft = self._index >= 0
         self._owner = np.zeros(n, dtype=np.intp)
-        self._candidate_cache: dict[tuple[bytes, bytes, float], tuple[npt.NDArray[np.intp], ...]] = {}
+        self._candidate_cache: dict[tuple[bytes, bytes, float], tuple[npt.NDArray[np.intp], npt.NDArray[np.intp],
+                                                                       npt.NDArray[np.intp]]] = {}
         self._stencils: dict[tuple[float, float], tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]] = {}
         # The compiled kernel's state: the update count that marks the vertices an update loaded (in _owner), and
         # two buffers it writes the loaded vertices into in turn (the previous list is read meanwhile).
         self._updates = 0
         self._loaded_buffers = [np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)]
+
+    def begin_quasi_static(self, lag_s: float, max_rate_mps: float) -> None:
+        """Sink at least as slowly as ``lag_s`` [s] and ``max_rate_mps`` [m/s] until :meth:`end_quasi_static`
+        (a settle phase); the running constants are kept."""
+        if self._running is None:
+            self._running = (self.lag_s, self.max_rate_mps)
+        running_lag_s, running_rate_mps = self._running
+        self.lag_s, self.max_rate_mps = max(running_lag_s, lag_s), min(running_rate_mps, max_rate_mps)
+
+    def end_quasi_static(self) -> None:
+        """The running lag and rate again (no-op outside a quasi-static phase)."""
+        if self._running is not None:
+            self.lag_s, self.max_rate_mps = self._running
+            self._running = None
 
     def clear(self) -> None:
         """Undisturbed soil everywhere, no work done."""
@@ -296,13 +318,13 @@ class SoilGrid:
             dr, dc = self._offsets(float(r), half_width_m)
             groups.append((np.repeat(members, len(dr)), np.tile(dr, len(members)), np.tile(dc, len(members))))
         if groups:
-            out = tuple(np.concatenate(parts) for parts in zip(*groups, strict=True))
+            pads, drows, dcols = (np.concatenate(parts) for parts in zip(*groups, strict=True))
         else:
-            out = tuple(np.zeros(0, dtype=np.intp) for _ in range(3))
+            pads, drows, dcols = (np.zeros(0, dtype=np.intp) for _ in range(3))
         if len(self._candidate_cache) >= _CANDIDATE_CACHE_SIZE:
             self._candidate_cache.clear()
-        self._candidate_cache[key] = out  # type: ignore[assignment]
-        return out  # type: ignore[return-value]
+        self._candidate_cache[key] = out = (pads, drows, dcols)
+        return out
 
     def press(self, center_xy_m: FloatArray, heading_xy: FloatArray, pressure_pa: FloatArray,
               slip: FloatArray, direction: FloatArray, dt_s: float, *, length_m: float,
@@ -356,12 +378,57 @@ class SoilGrid:
                      extend_m: FloatArray | None) -> PressResult:
         """:meth:`press` in numpy, the reference of the compiled kernel."""
         k = len(pressure_pa)
+        pad_index, flat, under, ahead, rear = self._footprint_vertices(center_xy_m, heading_xy, pressure_pa,
+                                                                       direction, length_m, extend_m)
+        # Vertices under a footprint: target depth, lagged lowering, plastic state. A vertex in two footprints is
+        # loaded by the first of them (the last of the reversed writes wins).
+        pad_of = pad_index[under]
+        idx = flat[under]
+        order = np.arange(len(idx))
+        self._owner[idx[::-1]] = order[::-1]
+        first = self._owner[idx] == order
+        idx, pad_of = idx[first], pad_of[first]
+        ks = slip_sinkage_factor(np.asarray(slip, dtype=float))
+        d_new, work = self._load_vertices(idx, ks[pad_of], np.asarray(pressure_pa, dtype=float)[pad_of], dt_s)
+        left = self._spring_back(idx)
+        changed = np.concatenate([idx, left])
+
+        # Per footprint: mean depth, and resistance = width × work per area of bringing the strip just ahead of it
+        # down to the depth of its own rear strip. The strip ahead of a footprint is the rear strip of the one in
+        # front of it, so along a track the terms telescope to the work from the undisturbed soil to the final rut.
+        count = np.bincount(pad_of, minlength=k)
+        depth = np.bincount(pad_of, weights=d_new, minlength=k) / np.maximum(count, 1)
+        r_pad = pad_index[rear]
+        rear_depth = (np.bincount(r_pad, weights=self.depth_m[flat[rear]], minlength=k)
+                      / np.maximum(np.bincount(r_pad, minlength=k), 1))
+        a_pad = pad_index[ahead]
+        a_idx = flat[ahead]
+        za, pa = self.z_u_m[a_idx], self.p_u_pa[a_idx]
+        a_work = _work_per_area(self.depth_m[a_idx], rear_depth[a_pad], za, pa,
+                                _unload_k(za, pa, self._k0[a_idx], self._au[a_idx]), self._k[a_idx],
+                                self._n[a_idx], ks[a_pad])
+        a_count = np.bincount(a_pad, minlength=k)
+        resistance = self.width_m * np.bincount(a_pad, weights=a_work, minlength=k) / np.maximum(a_count, 1)
+        box = None
+        if changed.size:
+            ncol = self.shape[1]
+            cols = changed % ncol
+            box = (int(changed.min()) // ncol, int(changed.max()) // ncol, int(cols.min()), int(cols.max()))
+        return PressResult(depth_m=depth, resistance_n=resistance, work_j=work, changed_box=box)
+
+    def _footprint_vertices(self, center_xy_m: FloatArray, heading_xy: FloatArray, pressure_pa: FloatArray,
+                            direction: FloatArray, length_m: float, extend_m: FloatArray | None
+                            ) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], npt.NDArray[np.bool_],
+                                       npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+        """The candidate vertices of the footprints in contact, as flat arrays: whose footprint (pad index), the
+        vertex (flat index), and whether it is under the footprint, in the strip just ahead of it or in its rear
+        strip (soft vertices inside the grid only)."""
+        k = len(pressure_pa)
         nrow, ncol = self.shape
         half_l, half_w = 0.5 * length_m, 0.5 * self.width_m
         extend = np.zeros((k, 2)) if extend_m is None else np.asarray(extend_m, dtype=float)
         s_lo, s_hi = -half_l - extend[:, 0], half_l + extend[:, 1]
-        # Candidate vertices of each footprint in contact (flat arrays, pad_index says whose): a stencil around its
-        # centre as large as its own extent (footprints of one extent share one stencil).
+        # A stencil around each centre as large as its own extent (footprints of one extent share one stencil).
         reach = np.maximum(-s_lo, s_hi)
         in_contact = np.asarray(pressure_pa) > 0.0
         pad_index, dr, dc = self._candidates(in_contact, reach, half_w)
@@ -390,18 +457,14 @@ class SoilGrid:
         sd = np.where(forward, s, -s)
         strip = max(self.cell_m)
         ahead = across & (sd >= front) & (sd < front + strip) & soft
+        rear = under & (sd < -back + strip)
+        return pad_index, flat, under, ahead, rear
 
-        # Vertices under a footprint: target depth, lagged lowering, plastic state. A vertex in two footprints is
-        # loaded by the first of them (the last of the reversed writes wins).
-        pad_of = pad_index[under]
-        idx = flat[under]
-        order = np.arange(len(idx))
-        self._owner[idx[::-1]] = order[::-1]
-        first = self._owner[idx] == order
-        idx, pad_of = idx[first], pad_of[first]
-        ks = slip_sinkage_factor(np.asarray(slip, dtype=float))
-        ks_v = ks[pad_of]
-        p = np.asarray(pressure_pa, dtype=float)[pad_of]
+    def _load_vertices(self, idx: npt.NDArray[np.intp], ks_v: FloatArray, p: FloatArray,
+                       dt_s: float) -> tuple[FloatArray, float]:
+        """Load vertices ``idx`` at pressures ``p`` [Pa] with slip-sinkage factors ``ks_v`` over ``dt_s`` [s]:
+        the lagged, rate-limited lowering towards the target depth and the plastic state; returns the new depths
+        [m] and the compaction work done [J]."""
         kv, nv = self._k[idx], self._n[idx]
         z_u, p_u = self.z_u_m[idx], self.p_u_pa[idx]
         k_u = _unload_k(z_u, p_u, self._k0[idx], self._au[idx])
@@ -421,42 +484,21 @@ class SoilGrid:
         self.p_u_pa[idx] = np.where(grown, kv * (d_new / ks_v) ** nv, p_u)
         self.depth_m[idx] = d_new
         self.work_j += work
+        return d_new, work
 
-        # Vertices no longer under any footprint spring back.
-        self._mark[idx] = True
+    def _spring_back(self, loaded: npt.NDArray[np.intp]) -> npt.NDArray[np.intp]:
+        """The vertices loaded by the last update but not by this one (``loaded``) spring back; returns them."""
+        self._mark[loaded] = True
         left = self._loaded[~self._mark[self._loaded]]
-        self._mark[idx] = False
+        self._mark[loaded] = False
         if left.size:
             zl, pl = self.z_u_m[left], self.p_u_pa[left]
             self.depth_m[left] = _rebound(zl, pl, _unload_k(zl, pl, self._k0[left], self._au[left]))
-        self._loaded = idx
-        changed = np.concatenate([idx, left])
-
-        # Per footprint: mean depth, and resistance = width × work per area of bringing the strip just ahead of it
-        # down to the depth of its own rear strip. The strip ahead of a footprint is the rear strip of the one in
-        # front of it, so along a track the terms telescope to the work from the undisturbed soil to the final rut.
-        count = np.bincount(pad_of, minlength=k)
-        depth = np.bincount(pad_of, weights=d_new, minlength=k) / np.maximum(count, 1)
-        rear = under & (sd < -back + strip)
-        r_pad = pad_index[rear]
-        rear_depth = (np.bincount(r_pad, weights=self.depth_m[flat[rear]], minlength=k)
-                      / np.maximum(np.bincount(r_pad, minlength=k), 1))
-        a_pad = pad_index[ahead]
-        a_idx = flat[ahead]
-        za, pa = self.z_u_m[a_idx], self.p_u_pa[a_idx]
-        a_work = _work_per_area(self.depth_m[a_idx], rear_depth[a_pad], za, pa,
-                                _unload_k(za, pa, self._k0[a_idx], self._au[a_idx]), self._k[a_idx],
-                                self._n[a_idx], ks[a_pad])
-        a_count = np.bincount(a_pad, minlength=k)
-        resistance = self.width_m * np.bincount(a_pad, weights=a_work, minlength=k) / np.maximum(a_count, 1)
-        box = None
-        if changed.size:
-            cols = changed % ncol
-            box = (int(changed.min()) // ncol, int(changed.max()) // ncol, int(cols.min()), int(cols.max()))
-        return PressResult(depth_m=depth, resistance_n=resistance, work_j=work, changed_box=box)
+        self._loaded = loaded
+        return left
 
 
-def _unload_k(z_u: FloatArray, p_u: FloatArray, k0: npt.ArrayLike, au: npt.ArrayLike) -> FloatArray:
+def _unload_k(z_u: FloatArray, p_u: FloatArray, k0: FloatArray | float, au: FloatArray | float) -> FloatArray:
     """k_u = max(k₀ + A_u z_u, p_u/z_u, 1 Pa/m) [Pa/m] (the floor only keeps untouched soil, z_u = p_u = 0, finite)."""
     return np.maximum(np.maximum(k0 + au * z_u, p_u / np.maximum(z_u, 1e-12)), 1.0)
 
@@ -559,6 +601,15 @@ class DeformableTerrain:
         """Undisturbed soil again (every rut removed); the whole heightfield rewritten."""
         self.grid.clear()
         self._write_all()
+
+    def begin_settle(self) -> None:
+        """Settle phase: sink quasi-statically (:data:`SETTLE_LAG_S`, :data:`SETTLE_MAX_RATE_MPS`) until
+        :meth:`end_settle`."""
+        self.grid.begin_quasi_static(SETTLE_LAG_S, SETTLE_MAX_RATE_MPS)
+
+    def end_settle(self) -> None:
+        """End of the settle phase: the soil's own sinkage lag and rate again."""
+        self.grid.end_quasi_static()
 
     def _write_all(self) -> None:
         """The whole heightfield from the soil state."""

@@ -17,10 +17,11 @@ the ground geom is ``ground`` (a plane, or a heightfield ``terrain``).
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 from dm_control import mjcf
@@ -37,7 +38,7 @@ GRAVITY_MPS2 = 9.81
 RESISTANCE_SATURATION_MPS = 0.01
 #: The vehicle model's files: ``models/themis`` of the repository, installed as package data of ``tracksim.models``
 #: (a directory on disk in an editable and in a wheel install alike).
-MODEL_DIR = Path(resources.files("tracksim.models")) / "themis"
+MODEL_DIR = Path(cast("os.PathLike[str]", resources.files("tracksim.models"))) / "themis"
 DEFAULT_PARAMS_FILE = MODEL_DIR / "params.toml"
 VEHICLE_NAMESCOPE = "themis"
 

@@ -16,8 +16,10 @@ names are the entry points the rest of tracksim imports.
 
 from __future__ import annotations
 
+import os
 from importlib import resources
 from pathlib import Path as FsPath
+from typing import cast
 
 from tracksim.scenario.build import ControllerSpec, Scenario
 from tracksim.scenario.load import (
@@ -49,7 +51,7 @@ __all__ = [
 
 #: The shipped scenarios: ``scenarios/`` of the repository, installed as package data of ``tracksim.scenarios`` (a
 #: directory on disk in an editable and in a wheel install alike).
-SCENARIOS_DIR = FsPath(resources.files("tracksim.scenarios"))
+SCENARIOS_DIR = FsPath(cast("os.PathLike[str]", resources.files("tracksim.scenarios")))
 
 
 def shipped_scenarios() -> list[FsPath]:

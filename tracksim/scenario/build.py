@@ -12,12 +12,23 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path as FsPath
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from tracksim.core.metrics import MetricWindow
 from tracksim.scenario import schema
+
+if TYPE_CHECKING:
+    from tracksim.core.paths import Course
+    from tracksim.core.plant import Plant
+    from tracksim.core.sensors import NavSensor
+    from tracksim.physics.materials import Material
+    from tracksim.physics.soil_variation import SoilField
+    from tracksim.physics.terrain import Terrain
+    from tracksim.physics.vehicle import VehicleParams
+    from tracksim_controllers.types import Controller
 
 __all__ = ["ControllerSpec", "Scenario"]
 
@@ -41,7 +52,7 @@ class ControllerSpec:
     class_ref: str | None = None
     search_path: str | None = None
 
-    def build(self, gauge_m: float) -> Any:
+    def build(self, gauge_m: float) -> Controller:
         """A fresh controller splitting (v, ω) with track gauge ``gauge_m`` [m]: ``tracksim_controllers.make``, or
         the plug-in's class (given ``gauge_m`` if its constructor has that parameter)."""
         if self.class_ref is not None:
@@ -50,6 +61,7 @@ class ControllerSpec:
             return plugins.construct(self.class_ref, self.overrides, gauge_m, self.search_path)
         import tracksim_controllers as controllers
 
+        assert self.preset is not None, "a built-in controller has a preset"
         return controllers.make(self.name, self.preset, dict(self.overrides), gauge_m)
 
 
@@ -75,8 +87,8 @@ class Scenario:
     data: Mapping[str, Any]
     controllers: tuple[ControllerSpec, ...]
     waypoints: tuple[tuple[float, float], ...] | None = None
-    vehicle_params: Any = None
-    materials: Mapping[str, Any] | None = None
+    vehicle_params: VehicleParams | None = None
+    materials: Mapping[str, Material] | None = None
     site: Any = None
 
     def __getattr__(self, name: str) -> Any:
@@ -97,13 +109,17 @@ class Scenario:
     @property
     def track_gauge_m(self) -> float:
         """Gauge the controllers split (v, ω) with [m]: the vehicle's for MuJoCo, ``plant.gauge_m`` for kinematic."""
-        return float(self.vehicle_params.gauge_m) if self.vehicle_params is not None else self.spec.plant.gauge_m
+        if self.vehicle_params is not None:
+            return float(self.vehicle_params.gauge_m)
+        assert self.spec.plant.kind == "kinematic", "a MuJoCo scenario has its vehicle's parameters"
+        return self.spec.plant.gauge_m
 
-    def build_course(self) -> Any:
+    def build_course(self) -> Course:
         """The reference path (``tracksim.core.paths.Course``)."""
         return self.spec.path.course(self.waypoints)
 
-    def build_terrain(self, rng: np.random.Generator, roughness_rng: np.random.Generator | None = None) -> Any:
+    def build_terrain(self, rng: np.random.Generator,
+                      roughness_rng: np.random.Generator | None = None) -> Terrain | None:
         """The terrain of a MuJoCo plant (``tracksim.physics.terrain.Terrain``), else None: fractal heights from
         ``rng``; ``[terrain.roughness]`` (if set) from ``roughness_rng``, added to the base surface before the
         features (which stay as designed)."""
@@ -114,7 +130,7 @@ class Scenario:
             return terrain.build_on_site(self.site, rng, roughness_rng)
         return terrain.build(rng, roughness_rng)
 
-    def build_soil_field(self, terrain: Any, rng: np.random.Generator) -> Any:
+    def build_soil_field(self, terrain: Terrain, rng: np.random.Generator) -> SoilField | None:
         """The ``tracksim.physics.soil_variation.SoilField`` of ``[terrain.soil_variation]`` over ``terrain``
         (drawn from ``rng``), or None if the soil is uniform."""
         variation = self.spec.terrain.soil_variation if self.spec.terrain is not None else None
@@ -124,7 +140,8 @@ class Scenario:
 
         return SoilField(variation, (terrain.half_size_x_m, terrain.half_size_y_m), rng)
 
-    def build_plant(self, terrain: Any = None, soil: Any = None, rng: np.random.Generator | None = None) -> Any:
+    def build_plant(self, terrain: Terrain | None = None, soil: SoilField | None = None,
+                    rng: np.random.Generator | None = None) -> Plant:
         """A fresh plant (``tracksim.core.plant.Plant``): for MuJoCo on the built ``terrain``, with the soil field
         ``soil`` (:meth:`build_soil_field`) and the drive errors of ``[plant.drive_errors]`` drawn from ``rng``
         (required if they have a gain error). With ``ruts = "shared"`` the plant keeps its deformed soil over ``reset``
@@ -134,23 +151,19 @@ class Scenario:
         if plant.kind == "kinematic":
             from tracksim.core.kinematic import KinematicPlant
 
-            return KinematicPlant(y_left_m=plant.y_left_m, y_right_m=plant.y_right_m, x_c_m=plant.x_c_m,
-                                  gauge_m=plant.gauge_m)
+            return KinematicPlant.from_config(plant)
         from tracksim.physics.mujoco_plant import MujocoPlant
 
-        return MujocoPlant(terrain, vehicle=self.vehicle_params, timestep_s=plant.timestep_s,
-                           layer_period_s=plant.layer_period_s, friction_override=plant.friction_override,
-                           motion_resistance_override=plant.motion_resistance_override, materials=self.materials,
-                           soil=soil, drive_errors=plant.drive_errors, rng=rng, deformable=plant.deformable,
-                           soil_cell_m=plant.soil_cell_m, keep_ruts=plant.deformable and plant.ruts == "shared")
+        assert self.vehicle_params is not None, "a MuJoCo scenario has its vehicle's parameters"
+        return MujocoPlant(terrain, plant, vehicle=self.vehicle_params, materials=self.materials, soil=soil, rng=rng)
 
-    def build_sensor(self, rng: np.random.Generator) -> Any:
+    def build_sensor(self, rng: np.random.Generator) -> NavSensor:
         """A fresh ``tracksim.core.sensors.NavSensor`` drawing its noise from ``rng``."""
         from tracksim.core.sensors import NavSensor
 
         return NavSensor(self.spec.sensors, rng)
 
-    def initial_pose(self, course: Any, rng: np.random.Generator | None = None) -> np.ndarray:
+    def initial_pose(self, course: Course, rng: np.random.Generator | None = None) -> npt.NDArray[np.float64]:
         """Start pose (x [m], y [m], yaw [rad]) on ``course``, perturbed with ``rng`` if jitter is set."""
         initial = self.spec.initial
         if initial.pose is not None:

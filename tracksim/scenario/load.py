@@ -17,7 +17,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path as FsPath
 from typing import Any
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from tracksim.core.path_shapes import WaypointsPath, check_waypoints
 from tracksim.scenario import schema
@@ -170,12 +170,13 @@ def validate_data(data: Any, file: str | FsPath) -> schema.ScenarioFile:
         raise validation_error(file, data, error) from None
 
 
-def check_option(model: type, key: str, value: Any) -> str | None:
+def check_option(model: type[BaseModel], key: str, value: Any) -> str | None:
     """What is wrong with ``value`` for field ``key`` of a schema model (for command-line options), or None."""
     from pydantic import TypeAdapter
 
     field = model.model_fields[key]
-    adapter = TypeAdapter(field.annotation if not field.metadata else _annotated(field))
+    annotation: Any = field.annotation if not field.metadata else _annotated(field)
+    adapter = TypeAdapter(annotation)
     try:
         adapter.validate_python(value)
     except ValidationError as error:
@@ -216,7 +217,7 @@ def read_scenario_header(path: str | FsPath) -> dict[str, Any]:
         ScenarioError: if the file is missing or is not valid TOML.
     """
     data = read_toml(str(path))
-    plant = data.get("plant") if isinstance(data.get("plant"), dict) else {}
+    plant = data["plant"] if isinstance(data.get("plant"), dict) else {}
     return {"name": data.get("name", FsPath(path).stem), "description": data.get("description", ""),
             "plant": plant.get("kind", "?"), "runs": data.get("runs", 1),
             "controllers": list(data["controllers"]) if isinstance(data.get("controllers"), dict) else []}
@@ -325,7 +326,8 @@ def _materials(spec: schema.ScenarioFile) -> dict[str, Any]:
     from tracksim.physics.materials import MATERIALS
 
     registry = dict(MATERIALS)
-    changes = spec.materials.model_dump(by_alias=True, exclude_none=True) if spec.materials else {}
+    changes: dict[str, dict[str, Any]] = (spec.materials.model_dump(by_alias=True, exclude_none=True)
+                                          if spec.materials else {})
     for name, values in changes.items():
         registry[name] = MATERIALS[name].replace(**{k: v for k, v in values.items() if v is not None})
     return registry
@@ -337,9 +339,13 @@ def load_scenario_data(data: dict[str, Any], file: str | FsPath) -> Scenario:
     spec = validate_data(data, file)
     base_dir = FsPath(file).parent
     waypoints, site = _waypoints_and_site(file, spec, base_dir)
-    mujoco = spec.plant.kind == "mujoco"
-    vehicle_params = _load_vehicle(file, spec.plant.vehicle, base_dir) if mujoco else None
-    gauge_m = float(vehicle_params.gauge_m) if vehicle_params is not None else spec.plant.gauge_m
+    plant = spec.plant
+    mujoco = plant.kind == "mujoco"
+    if plant.kind == "mujoco":
+        vehicle_params = _load_vehicle(file, plant.vehicle, base_dir)
+        gauge_m = float(vehicle_params.gauge_m)
+    else:
+        vehicle_params, gauge_m = None, plant.gauge_m
     controller_specs = tuple(_controller_spec(file, name, spec.controllers, gauge_m) for name in data["controllers"])
     if vehicle_params is not None:
         _check_reachable_speeds(file, controller_specs, vehicle_params)

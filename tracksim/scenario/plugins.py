@@ -87,7 +87,7 @@ def _import(ref: str, search_path: str | None) -> Any:
     return target
 
 
-def _protocol_problem(cls: type) -> str | None:
+def _protocol_problem(cls: type[Any]) -> str | None:
     """What keeps ``cls`` from being a controller (``tracksim_controllers.types.Controller``), or None."""
     for method in ("reset", "compute"):
         if not callable(getattr(cls, method, None)):

@@ -193,7 +193,9 @@ def _literal(value: Any) -> str:
 
 def _default(info: FieldInfo) -> str:
     if info.default_factory is not None:
-        return "(table defaults)" if _is_table(info.annotation) else _literal(info.default_factory())
+        if _is_table(info.annotation):
+            return "(table defaults)"
+        return _literal(info.get_default(call_default_factory=True))
     if info.default is PydanticUndefined:
         return "required"
     if info.default is None:

@@ -15,6 +15,8 @@ files into these models and formats errors; :mod:`.build` hands the tables to th
 A table is declared once, beside the code that takes it, and is that code's configuration object:
 
 ==============================  ==========================================================================
+``[plant]`` kind = "mujoco"     ``tracksim.physics.mujoco_plant.MujocoPlantConfig`` (taken by ``MujocoPlant``)
+``[plant]`` kind = "kinematic"  ``tracksim.core.kinematic.KinematicPlantConfig`` (``KinematicPlant.from_config``)
 ``[plant.drive_errors]``        ``tracksim.physics.drive.DriveErrors`` (taken by ``TrackDrive``)
 ``[terrain]`` kinds             ``tracksim.physics.terrain.kinds`` (one class per kind: flat, fractal)
 ``[[terrain.features]]``        ``tracksim.physics.terrain.features`` (one class per feature, ``apply``)
@@ -34,7 +36,7 @@ and on the controllers' parameter dataclasses alike.
 """
 
 import re
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal, TypeAlias
 
 from pydantic import (
     AfterValidator,
@@ -48,7 +50,6 @@ from pydantic_core import PydanticCustomError
 import tracksim_controllers as controllers
 from tracksim.core.config import (
     NO_VALUE,
-    Boolean,
     Coordinate,
     Pose,
     Table,
@@ -61,13 +62,13 @@ from tracksim.core.config import (
     tagged,
 )
 from tracksim.core.geo import Site
+from tracksim.core.kinematic import KinematicPlantConfig
 from tracksim.core.path_shapes import Path
 from tracksim.core.sensors import Sensors
-from tracksim.physics.drive import DriveErrors
 from tracksim.physics.materials import Materials
+from tracksim.physics.mujoco_plant import MujocoPlantConfig
 from tracksim.physics.terrain.kinds import TerrainTable
 from tracksim.scenario.plugins import CLASS_REF
-from tracksim_controllers.conventions import MIN_ICR_SPREAD_M
 from tracksim_controllers.params import declared_types
 
 __all__ = ["ScenarioFile", "Within", "real", "integer", "rule_error"]
@@ -77,64 +78,10 @@ __all__ = ["ScenarioFile", "Within", "real", "integer", "rule_error"]
 # ---------------------------------------------------------------------------------------------------------------
 
 
-class KinematicPlant(Table):
-    """The ICR kinematic model (paper §2.1, eq. 1–2) with fixed track ICRs (Table 2)."""
-
-    kind: Literal["kinematic"] = "kinematic"
-    """Plant kind: the ICR kinematic model."""
-    y_left_m: real("[-100, 100] m") = 1.0
-    """Left track ICR, body y [m] (paper eq. 1); must exceed y_right_m."""
-    y_right_m: real("[-100, 100] m") = -1.0
-    """Right track ICR, body y [m]."""
-    x_c_m: real("[-100, 100] m") = 0.0
-    """Longitudinal ICR position, body x [m]."""
-    gauge_m: real("(0, 10] m") = 2.0
-    """Track gauge the controllers split (v, ω) with [m]."""
-
-    @model_validator(mode="after")
-    def _icrs_ordered(self) -> "KinematicPlant":
-        if self.y_left_m - self.y_right_m < MIN_ICR_SPREAD_M:
-            raise rule_error("y_left_m", self.y_left_m,
-                             f"must be ≥ y_right_m + {MIN_ICR_SPREAD_M} = {self.y_right_m + MIN_ICR_SPREAD_M} "
-                             "(left track ICR left of the right one)")
-        return self
-
-
-class MujocoPlant(Table):
-    """The MuJoCo tracked vehicle on the scenario's [terrain] (``tracksim.physics.mujoco_plant``)."""
-
-    kind: Literal["mujoco"] = "mujoco"
-    """Plant kind: the 3D MuJoCo tracked vehicle (needs a [terrain] table)."""
-    vehicle: Text = "themis"
-    """Vehicle: "themis", or a parameter file (layout of models/themis/params.toml), relative to the scenario."""
-    timestep_s: real("(0, 0.01] s") = 0.002
-    """MuJoCo physics time step [s]."""
-    layer_period_s: real("(0, 0.1] s") = 0.01
-    """Period of the terrain layer (drive, material under each pad, Janosi shear, motion resistance) [s]; rounded
-    to whole physics steps."""
-    friction_override: real("(0, 3]") | None = None
-    """Replaces the material friction coefficient μ everywhere [-] (cohesion term dropped); unset = the materials'."""
-    motion_resistance_override: real("[0, 1]") | None = None
-    """Replaces the material motion resistance coefficient f_r everywhere [-]; unset = the materials'."""
-    drive_errors: DriveErrors | None = None
-    """Drive imperfections ([plant.drive_errors]); unset = an ideal drive. Drawn per run from the run seed."""
-    deformable: Boolean = False
-    """true: the soft materials (those with Bekker parameters: dry-sand, loose-sand, sandy-loam, snow) deform under
-    the pads (Bekker–Wong sinkage, ruts, compaction and slip-sinkage, ``tracksim.physics.terramechanics``), with
-    the vehicle's own track resistance instead of their f_r; firm materials stay rigid. false (default): rigid
-    ground everywhere."""
-    soil_cell_m: real("[0.01, 0.5] m") = 0.1
-    """Vertex spacing of a deformable terrain [m] (the terrain is resampled to it; ``tracksim validate`` checks that
-    sinkage and resistance have converged at 0.1 m). Used only with deformable = true."""
-    ruts: Literal["fresh", "shared"] = "fresh"
-    """With deformable = true: "fresh" (default): every run starts on undisturbed soil. "shared": the runs of one
-    controller drive in run order over the ruts of its earlier runs (run i starts on the soil left by runs 0 … i−1
-    of the same controller, as repeated field trials do); each controller has its own rutted terrain, so the
-    controllers of run i still meet the same conditions, and those runs execute one after another in one worker,
-    so the results do not depend on the number of workers. Ignored by ``tracksim sweep`` (each run fresh)."""
-
-
-Plant = tagged(KinematicPlant, MujocoPlant, selector="kind")
+if TYPE_CHECKING:   # what a validated [plant] is; pydantic's view is the tagged union below
+    Plant: TypeAlias = KinematicPlantConfig | MujocoPlantConfig
+else:
+    Plant = tagged(KinematicPlantConfig, MujocoPlantConfig, selector="kind")
 
 # ---------------------------------------------------------------------------------------------------------------
 # [initial], [control], [stop], [metrics]

@@ -32,8 +32,8 @@ from scipy.optimize import brentq, least_squares
 
 from tracksim.core.plant import PlantDiverged
 from tracksim.physics.materials import Material, material
-from tracksim.physics.mujoco_plant import JANOSI_FLOOR_FRACTION, MujocoPlant
-from tracksim.physics.vehicle import GRAVITY_MPS2, RESISTANCE_SATURATION_MPS
+from tracksim.physics.mujoco_plant import JANOSI_FLOOR_FRACTION, MujocoPlant, MujocoPlantConfig, MujocoPlantOptions
+from tracksim.physics.vehicle import GRAVITY_MPS2, RESISTANCE_SATURATION_MPS, THEMIS, VehicleParams
 from tracksim_controllers.conventions import icr_from_twist
 
 #: Default manoeuvres (v_L, v_R) [m/s]: pivot, inner track stopped, gentle turn, straight.
@@ -118,7 +118,8 @@ def run_manoeuvre(plant: MujocoPlant, v_left: float, v_right: float, *, spin_up_
     theory = coulomb_twist(pts_mean[loaded], plant.pad_belt_speeds_mps()[loaded], loads_mean[loaded],
                            np.mean(mus, axis=0)[loaded], np.mean(frs, axis=0)[loaded],
                            mass_kg=plant.params.total_mass_kg)
-    t_yl, t_yr, t_xc = icr_from_twist(*theory, belt[0], belt[1], min_omega_radps=MIN_OMEGA_RADPS)
+    t_yl, t_yr, t_xc = icr_from_twist(float(theory[0]), float(theory[1]), float(theory[2]), belt[0], belt[1],
+                                      min_omega_radps=MIN_OMEGA_RADPS)
     half = 0.5 * plant.gauge_m
 
     def slip(v_track: float, y_track: float) -> float | None:
@@ -252,7 +253,7 @@ def characterize(material: str, friction: float | None = None, motion_resistance
                  timestep_s: float | None = None,
                  manoeuvres: Sequence[tuple[float, float]] = DEFAULT_MANOEUVRES,
                  drawbar_fractions: Sequence[float] = DEFAULT_DRAWBAR_FRACTIONS, drawbar_speed_mps: float = 2.0,
-                 **plant_kwargs: Any) -> dict:
+                 options: MujocoPlantOptions | None = None, vehicle: VehicleParams = THEMIS) -> dict:
     """Slip characterisation on flat ground of ``material`` (structure: module docstring and README).
 
     Args:
@@ -263,7 +264,8 @@ def characterize(material: str, friction: float | None = None, motion_resistance
         manoeuvres: (v_L, v_R) pairs [m/s].
         drawbar_fractions: Drawbar pulls D/W [-] for straight-line slip runs at ``drawbar_speed_mps`` [m/s]
             (Janosi–Hanamoto prediction beside each; empty to skip).
-        **plant_kwargs: Passed to :class:`MujocoPlant` (e.g. ``janosi=False``).
+        options: The plant's settings no scenario sets (e.g. ``janosi=False``); its plane material is ``material``.
+        vehicle: The vehicle's parameters (default THEMIS).
 
     Returns:
         ``{"material", "friction", "motion_resistance", "timestep_s", "gauge_m", "contact_length_m",
@@ -273,8 +275,9 @@ def characterize(material: str, friction: float | None = None, motion_resistance
     """
     mat = _material(material)
     dt = 0.002 if timestep_s is None else float(timestep_s)
-    plant = MujocoPlant(None, material=mat, friction_override=friction, motion_resistance_override=motion_resistance,
-                        timestep_s=dt, **plant_kwargs)
+    config = MujocoPlantConfig(timestep_s=dt, friction_override=friction, motion_resistance_override=motion_resistance)
+    options = (options or MujocoPlantOptions()).model_copy(update={"plane_material": mat.name})
+    plant = MujocoPlant(None, config, options=options, vehicle=vehicle)
     results = [run_manoeuvre(plant, vl, vr) for vl, vr in manoeuvres]
     weight = plant.params.total_mass_kg * GRAVITY_MPS2
     drawbar = []

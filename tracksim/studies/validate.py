@@ -31,7 +31,7 @@ Tests (SI units; angles of slopes in degrees, as quoted):
 * ``timestep-convergence`` (dry sand): the pivot ICR and the drawbar slip at D/W = 0.2 at dt = 1 ms against
   dt = 2 ms; 1 % for the ICR, 5 % for the slip (a small number, 1.2 %, so 5 % is 0.06 percentage points).
 
-Soil tests, on deformable soil (``MujocoPlant(deformable=True)``, :mod:`tracksim.physics.terramechanics`), a flat
+Soil tests, on deformable soil (``MujocoPlantConfig(deformable=True)``, :mod:`tracksim.physics.terramechanics`), a flat
 24 m × 8 m field of the material at the plant's 0.1 m soil cells; ``pressure_pa`` is the mean track ground pressure
 from the measured pad loads, load / (2 × track width × contact length):
 
@@ -54,7 +54,7 @@ from the measured pad loads, load / (2 × track width × contact length):
   compaction resistance plus the vehicle's track resistance instead of the calibrated f_r) against the paper's field
   estimate 1.3 m; ± 0.15 m.
 * ``soil-convergence`` (dry and loose sand): static sinkage and compaction resistance at dt = 1 ms against 2 ms,
-  at 0.05 m soil cells against 0.1 m, and with the soil updated every 20 ms (``MujocoPlant(soil_period_s=0.02)``,
+  at 0.05 m soil cells against 0.1 m, and with the soil updated every 20 ms (``MujocoPlantOptions(soil_period_s=0.02)``,
   half the soil's cost) against every 10 ms; 10 %.
 """
 
@@ -74,7 +74,7 @@ from scipy.optimize import least_squares
 from tracksim.physics import terrain as T
 from tracksim.physics import terramechanics as S
 from tracksim.physics.materials import MATERIALS
-from tracksim.physics.mujoco_plant import JANOSI_FLOOR_FRACTION, MujocoPlant
+from tracksim.physics.mujoco_plant import JANOSI_FLOOR_FRACTION, MujocoPlant, MujocoPlantConfig, MujocoPlantOptions
 from tracksim.physics.vehicle import GRAVITY_MPS2
 from tracksim.studies import characterize as ch
 
@@ -137,8 +137,9 @@ def _within(measured: float, theory: float, tolerance: float) -> bool:
 _SUITE_VEHICLE: dict[str, Any] = {}
 
 
-def _plant(material: str, **kwargs: Any) -> MujocoPlant:
-    return MujocoPlant(None, material=material, **_SUITE_VEHICLE, **kwargs)
+def _plant(material: str, timestep_s: float = 0.002) -> MujocoPlant:
+    return MujocoPlant(None, MujocoPlantConfig(timestep_s=timestep_s),
+                       options=MujocoPlantOptions(plane_material=material), **_SUITE_VEHICLE)
 
 
 def _mu_fr(plant: MujocoPlant) -> tuple[float, float]:
@@ -347,14 +348,23 @@ SOIL_RUN_S = 7.0
 SOIL_AVERAGE_FROM_S = 4.5
 
 
-def _soil_plant(material: str, **kwargs: Any) -> MujocoPlant:
+def _soil_plant(material: str, config: MujocoPlantConfig | None = None,
+                options: MujocoPlantOptions | None = None) -> MujocoPlant:
     terrain = T.flat(half_size_m=SOIL_FIELD_HALF_M, resolution=(25, 9), material=material)
-    return MujocoPlant(terrain, deformable=True, **_SUITE_VEHICLE, **kwargs)
+    deformable = (config or MujocoPlantConfig()).model_copy(update={"deformable": True})
+    return MujocoPlant(terrain, deformable, options=options, **_SUITE_VEHICLE)
+
+
+def _bekker(material: str) -> S.BekkerSoil:
+    """The Bekker parameters of a soft material (the soil tests run on soft materials only)."""
+    soil = MATERIALS[material].bekker
+    assert soil is not None, f"{material} is not a soft material"
+    return soil
 
 
 def _bekker_inputs(plant: MujocoPlant, material: str, loads_n: np.ndarray) -> dict[str, float]:
     p = plant.params
-    soil = MATERIALS[material].bekker
+    soil = _bekker(material)
     return {"pressure_pa": float(np.sum(loads_n)) / (2.0 * p.track_width_m * p.contact_length_m),
             "bekker_n": soil.n, "bekker_kc": soil.k_c, "bekker_kphi": soil.k_phi, "width_m": p.track_width_m,
             "contact_length_m": p.contact_length_m}
@@ -365,7 +375,7 @@ def _static(plant: MujocoPlant, material: str) -> tuple[float, float, dict[str, 
     plant.reset(np.array([SOIL_START_X_M, 0.0, 0.0]))
     soil = plant.terrain_layer.soil
     inputs = _bekker_inputs(plant, material, soil.load_n)
-    theory = float(S.static_sinkage_m(inputs["pressure_pa"], MATERIALS[material].bekker, inputs["width_m"]))
+    theory = float(S.static_sinkage_m(inputs["pressure_pa"], _bekker(material), inputs["width_m"]))
     return float(soil.sinkage_m.mean()), theory, inputs
 
 
@@ -385,7 +395,7 @@ def _straight_resistance(plant: MujocoPlant, material: str, start_x_m: float = S
     mean_loads = np.mean(loads, axis=0)
     inputs = _bekker_inputs(plant, material, mean_loads)
     p = plant.params
-    theory = 2.0 * float(S.compaction_resistance_n(0.5 * float(mean_loads.sum()), MATERIALS[material].bekker,
+    theory = 2.0 * float(S.compaction_resistance_n(0.5 * float(mean_loads.sum()), _bekker(material),
                                                    p.track_width_m, p.contact_length_m))
     return float(np.mean(resistance)), theory, {**inputs, "speed_mps": SOIL_SPEED_MPS}
 
@@ -412,10 +422,10 @@ def compaction_resistance(material: str) -> list[TestResult]:
 
 
 def multipass_resistance(material: str) -> list[TestResult]:
-    plant = _soil_plant(material, keep_ruts=True)
+    plant = _soil_plant(material, MujocoPlantConfig(ruts="shared"))
     first, _, inputs = _straight_resistance(plant, material)
     second, _, _ = _straight_resistance(plant, material)
-    soil = MATERIALS[material].bekker
+    soil = _bekker(material)
     z0 = float(S.static_sinkage_m(inputs["pressure_pa"], soil, inputs["width_m"]))
     # Closed form of the model: a second pass at the same pressure re-compresses the elastic rebound p_u/k_u,
     # ∫ along the reload line = p_u²/(2 k_u), against the virgin work k z₀^(n+1)/(n + 1) of the first pass.
@@ -449,7 +459,7 @@ def slip_sinkage(material: str, target_slip: float = 0.5, belt_mps: float = 1.0,
     plant.drawbar_force_n = 0.0
     slip = 1.0 - float(np.mean(speeds)) / belt_mps
     inputs = _bekker_inputs(plant, material, np.mean(loads, axis=0))
-    bekker = MATERIALS[material].bekker
+    bekker = _bekker(material)
     theory = float(S.static_sinkage_m(inputs["pressure_pa"], bekker, inputs["width_m"], slip=slip))
     measured = float(np.mean(sinkage))
     tol = 0.2 * theory
@@ -482,10 +492,11 @@ def soil_convergence(material: str) -> list[TestResult]:
     base = _soil_plant(material)
     reference = (_static(base, material)[0], _straight_resistance(base, material)[0])
     rows = []
-    for what, kwargs, inputs in (("dt", {"timestep_s": 0.001}, {"timesteps_s": [0.001, 0.002]}),
-                                 ("cell", {"soil_cell_m": 0.05}, {"soil_cells_m": [0.05, 0.1]}),
-                                 ("soil period", {"soil_period_s": 0.02}, {"soil_periods_s": [0.02, 0.01]})):
-        plant = _soil_plant(material, **kwargs)
+    variants = (("dt", MujocoPlantConfig(timestep_s=0.001), None, {"timesteps_s": [0.001, 0.002]}),
+                ("cell", MujocoPlantConfig(soil_cell_m=0.05), None, {"soil_cells_m": [0.05, 0.1]}),
+                ("soil period", None, MujocoPlantOptions(soil_period_s=0.02), {"soil_periods_s": [0.02, 0.01]}))
+    for what, config, options, inputs in variants:
+        plant = _soil_plant(material, config, options)
         values = (_static(plant, material)[0], _straight_resistance(plant, material)[0])
         for quantity, units, value, ref in zip(("static sinkage", "compaction resistance"), ("m", "N"), values,
                                                reference, strict=True):

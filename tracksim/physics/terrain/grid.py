@@ -110,7 +110,7 @@ class Terrain:
     @property
     def shape(self) -> tuple[int, int]:
         """(nrow, ncol) of the height grid."""
-        return self.heights_m.shape  # type: ignore[return-value]
+        return self.heights_m.shape
 
     @property
     def cell_size_m(self) -> tuple[float, float]:

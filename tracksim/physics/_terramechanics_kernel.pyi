@@ -1,0 +1,6 @@
+# Types of the compiled soil kernel (_terramechanics_kernel.c; the arguments as tracksim.physics.terramechanics
+# passes them: numpy arrays, shapes and floats).
+from typing import Any
+
+def press(*args: Any) -> tuple[float, int, int, int, int, int]: ...
+def write_surface(*args: Any) -> tuple[int, int, int, int]: ...
