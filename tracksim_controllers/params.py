@@ -114,7 +114,7 @@ class Within:
             schema["strict"] = True
         if schema.get("type") == "float":
             schema["allow_inf_nan"] = self.interval.allows_infinity()
-        return core_schema.no_info_after_validator_function(self._check, schema)  # type: ignore[arg-type]
+        return core_schema.no_info_after_validator_function(self._check, schema)
 
     def __get_pydantic_json_schema__(self, schema: Any, handler: Any) -> dict[str, Any]:
         json_schema = handler(schema)
@@ -173,7 +173,7 @@ def check_parameters(params: Any, prefix: str = "") -> None:
 
     Nested dataclasses (the ``ekf`` field) are checked with their flat-key prefix (``ekf_``).
     """
-    cls = type(params)
+    cls: type = type(params)
     values = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
     for name, annotation in declared_types(cls).items():
         value, key = values[name], prefix + name

@@ -16,7 +16,7 @@ from __future__ import annotations
 import inspect
 import re
 import typing
-from typing import Annotated, Any, ClassVar, Union
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, TypeAlias, Union
 
 from pydantic import AllowInfNan, BaseModel, ConfigDict, Discriminator, Strict, Tag, model_validator
 from pydantic_core import PydanticCustomError
@@ -46,7 +46,10 @@ Text = Annotated[str, Strict()]
 #: Coordinates beyond this [m] are rejected (UTM northings are < 1e7 m); larger ones overflow the path maths.
 MAX_COORDINATE_M = 1e7
 #: A world coordinate x or y [m].
-Coordinate = real("[-1e7, 1e7] m")
+if TYPE_CHECKING:   # mypy cannot evaluate real(); a coordinate is a float
+    Coordinate: TypeAlias = float
+else:
+    Coordinate = real("[-1e7, 1e7] m")
 #: A point (x, y) [m].
 XY = tuple[Coordinate, Coordinate]
 #: An angle in the plane, a yaw or a direction [rad]; beyond ±2π it is almost certainly degrees written as radians.

@@ -118,7 +118,7 @@ class Figure3Path(PathShape):
 
     shape: Literal["figure3"] = "figure3"
     """Path shape: the Fig. 3 course."""
-    variant: Literal[tuple(FIGURE3_PATHS)] | None = None  # type: ignore[valid-type]
+    variant: Literal[tuple(FIGURE3_PATHS)] | None = None
     """Which reconstruction of the Fig. 3 course; unset = the one of the default Table 3 reconstruction."""
 
     def course(self, waypoints: Any = None) -> Course:

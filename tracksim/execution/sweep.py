@@ -138,7 +138,7 @@ DottedKey = Annotated[str, Field(min_length=1)]
 class Sample(Table):
     """The ``[sample]`` axis: n points over the ranges of some keys, a Latin hypercube (McKay 1979) or uniform."""
 
-    kind: Literal[SAMPLE_KINDS] = "lhs"  # type: ignore[valid-type]
+    kind: Literal[SAMPLE_KINDS] = "lhs"
     """"lhs": one point in each of n equal strata per key, strata paired at random; "random": uniform points."""
     n: integer(f"[1, {MAX_CELLS}]")
     """Number of points [-]."""
@@ -152,7 +152,7 @@ class Report(Table):
     """The ``[report]`` table: what the sweep's plots show, ``metric`` over one or two ``axes``, the other
     controllers against ``baseline``."""
 
-    metric: Literal[metric_names()] = "cross_track_mrms_m"  # type: ignore[valid-type]
+    metric: Literal[metric_names()] = "cross_track_mrms_m"
     """Metric of the plots and the paired comparison."""
     axes: Annotated[tuple[Text, ...], Field(max_length=2)] | None = None
     """One or two of the sweep's axes; unset = its first two."""

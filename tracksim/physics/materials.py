@@ -162,7 +162,7 @@ def material(name: str) -> Material:
 
 
 #: A material's name, as a scenario file writes it.
-MaterialName = Literal[tuple(MATERIALS)]  # type: ignore[valid-type]
+MaterialName = Literal[tuple(MATERIALS)]
 
 
 def _changes_table() -> type[Table]:
@@ -179,9 +179,9 @@ def _changes_table() -> type[Table]:
 MaterialChanges = _changes_table()
 
 #: The ``[materials]`` table: one optional :data:`MaterialChanges` per registry material, keyed by its name.
-Materials = create_model(
-    "Materials", __base__=Table, __module__=__name__,
-    __doc__="Changes to the materials of tracksim.physics.materials, by name.",
-    **{re.sub(r"\W", "_", name): (MaterialChanges | None, Field(None, alias=name, description=m.source or name))
-       for name, m in MATERIALS.items()})
+_material_fields: dict[str, Any] = {
+    re.sub(r"\W", "_", name): (MaterialChanges | None, Field(None, alias=name, description=m.source or name))
+    for name, m in MATERIALS.items()}
+Materials = create_model("Materials", __base__=Table, __module__=__name__,
+                         __doc__="Changes to the materials of tracksim.physics.materials, by name.", **_material_fields)
 Materials.unknown_key = "unknown material"

@@ -36,6 +36,7 @@ and on the controllers' parameter dataclasses alike.
 """
 
 import re
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Annotated, Any, Literal, TypeAlias
 
 from pydantic import (
@@ -162,7 +163,7 @@ def _controller_table(name: str) -> type[Table]:
         description = attribute_docs(owner).get(f.name, "") + " Unset = the preset's value."
         fields[key] = (declared_types(owner)[f.name] | None, Field(None, description=description.strip()))
 
-    def _checked(self: Table) -> Table:
+    def _checked(self: Any) -> Any:
         # rules across parameters (a bound naming another field), with the preset's values filled in
         try:
             controllers.make_params(name, self.preset, self.overrides())
@@ -176,7 +177,7 @@ def _controller_table(name: str) -> type[Table]:
 
     model = create_model(f"{name.capitalize()}Controller", __base__=Table, __module__=__name__,
                          __doc__=f"Controller {name!r}: a preset plus parameter overrides.",
-                         __validators__={"_checked": model_validator(mode="after")(_checked)}, **fields)
+                         __validators__=_validators(_checked=_checked), **fields)
     model.overrides = overrides  # type: ignore[attr-defined]
     globals()[model.__name__] = model  # importable by name, so that loaded scenarios pickle (process pools)
     return model
@@ -229,7 +230,16 @@ class _ControllersTable(Table):
         return data
 
 
+def _validators(**rules: Callable[[Any], Any]) -> dict[str, Any]:
+    """``create_model``'s ``__validators__``: each rule an after-validator of the whole table."""
+    return {name: model_validator(mode="after")(rule) for name, rule in rules.items()}
+
+
 def _controllers_table() -> type[Table]:
+    _controller_fields: dict[str, Any] = {
+        name: (_controller_table(name) | None, Field(None, description=f"Controller {name!r}."))
+        for name in controllers.CONTROLLER_NAMES}
+
     def _at_least_one(self: Table) -> Table:
         if not self.model_fields_set:
             raise rule_error("", NO_VALUE, "at least one [controllers.<name>] table is needed")
@@ -240,9 +250,7 @@ def _controllers_table() -> type[Table]:
         __doc__="The controllers to run, one [controllers.<name>] table each, run in the order written: a built-in "
                 "(a preset plus parameter overrides) or any other name (a plug-in controller: class = \"module:Class\" "
                 "and its constructor's keyword arguments).",
-        __validators__={"_at_least_one": model_validator(mode="after")(_at_least_one)},
-        **{name: (_controller_table(name) | None, Field(None, description=f"Controller {name!r}."))
-           for name in controllers.CONTROLLER_NAMES})
+        __validators__=_validators(_at_least_one=_at_least_one), **_controller_fields)
 
 
 Controllers = _controllers_table()
