@@ -303,11 +303,12 @@ def _site_frame(scenario: Scenario) -> SiteFrame | None:
 def _copy_vehicle_file(scenario: Scenario, out: FsPath) -> dict[str, Any] | None:
     """Copy a MuJoCo plant's vehicle parameter file to ``out/vehicle.toml``; its record for ``meta.json``."""
     params = scenario.vehicle_params
-    if params is None or getattr(params, "source_file", None) is None:
+    source_file = getattr(params, "source_file", None) if params is not None else None
+    if params is None or source_file is None:
         return None
     from tracksim.physics.terrain.dem import file_sha256
 
-    source = FsPath(params.source_file)
+    source = FsPath(source_file)
     shutil.copyfile(source, out / "vehicle.toml")
     return {"name": params.name, "file": str(source), "sha256": file_sha256(source), "copy": "vehicle.toml"}
 

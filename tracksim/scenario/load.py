@@ -302,6 +302,7 @@ def _check_reachable_speeds(file: str, specs: Sequence[ControllerSpec], vehicle:
     for spec in specs:
         if spec.class_ref is not None:
             continue
+        assert spec.preset is not None   # a built-in controller has a preset
         params = controllers.make_params(spec.name, spec.preset, dict(spec.overrides))
         for key in ("reference_speed_mps", "max_track_speed_mps"):
             value = next((getattr(p, key) for p in _dataclasses_in(params) if hasattr(p, key)), None)
@@ -420,7 +421,7 @@ def _check_start_on_terrain(file: str, scenario: Scenario) -> None:
         key, value = "path", None
     if scenario.site is not None and scenario.site.grid is not None:
         half_x, half_y = scenario.site.grid[:2]
-    elif terrain.kind != "dem":
+    elif terrain is not None and terrain.kind != "dem":
         half_x, half_y = (terrain.half_size_m if isinstance(terrain.half_size_m, tuple)
                           else (terrain.half_size_m, terrain.half_size_m))
     else:

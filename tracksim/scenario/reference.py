@@ -376,7 +376,7 @@ def vehicle_reference() -> str:
 
     return ("#### The vehicle parameter file\n\n`[plant] vehicle = \"FILE\"` (layout of `models/themis/params.toml`; "
             "also `tracksim validate --vehicle FILE`, `tracksim characterize --vehicle FILE`):\n\n"
-            + scenario_reference(VehicleFile).replace("#### ", "#### vehicle file: "))  # type: ignore[arg-type]
+            + scenario_reference(VehicleFile).replace("#### ", "#### vehicle file: "))
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -57,6 +57,7 @@ def read_route(path: Path, crs: str | None, key: str = "file") -> Route:
         raise GeoInputError(key, name, "waypoint file not found" if not path.exists()
                             else "waypoint path is not a file")
     suffix = path.suffix.lower()
+    default_crs: str | None
     try:
         if suffix in (".geojson", ".json"):
             points, default_crs = _geojson_points(path, key), GEOGRAPHIC_CRS

@@ -49,7 +49,7 @@ class SiteInfo:
     material_map: dict[str, Any] | None = None
     grid: tuple[float, float, int, int] | None = None
     _dem_args: tuple[Any, ...] | None = field(default=None, repr=False)
-    _map_args: tuple[Any, ...] | None = field(default=None, repr=False)
+    _map_args: tuple[str, Any] | None = field(default=None, repr=False)
 
     def to_json(self) -> dict[str, Any]:
         """The ``"site"`` record of ``meta.json``."""
@@ -127,11 +127,13 @@ def resolve_site(spec: Any, base_dir: Path, route: Any) -> tuple[SiteInfo | None
     terrain = spec.terrain if spec.terrain is not None and spec.terrain.kind == "dem" else None
     raster = None
     if terrain is not None:
+        dem_keys = terrain
         raster = _prefixed("terrain", lambda: dem_module.open_raster(
-            _resolve_path(terrain.file, base_dir), file_cell_m=terrain.file_cell_m,
-            height_scale_m=terrain.height_scale_m))
+            _resolve_path(dem_keys.file, base_dir), file_cell_m=dem_keys.file_cell_m,
+            height_scale_m=dem_keys.height_scale_m))
     frame = _geo_frame(spec.site, route, raster)
-    if route is not None and route.crs is not None and raster is not None and raster.crs is None and spec.site is None:
+    if (route is not None and route.crs is not None and terrain is not None and raster is not None
+            and raster.crs is None and spec.site is None):
         raise GeoInputError("site", None, f"the DEM {terrain.file} is a plain grid without georeference: a route in "
                                           "geographic coordinates needs [site] origin_lat_deg/origin_lon_deg (the "
                                           "grid's centre)")
@@ -140,7 +142,9 @@ def resolve_site(spec: Any, base_dir: Path, route: Any) -> tuple[SiteInfo | None
         if route.crs is None:
             waypoints = route.points
         else:
-            x, y = frame.to_local(*np.array(route.points).T, crs=route.crs)
+            assert frame is not None   # a route with a CRS has a site frame (_geo_frame)
+            points = np.array(route.points)
+            x, y = frame.to_local(points[:, 0], points[:, 1], crs=route.crs)
             waypoints = tuple(zip(x.tolist(), y.tolist(), strict=True))
         from tracksim.core.path_shapes import check_waypoints
 
@@ -227,7 +231,7 @@ def _with_map(info: SiteInfo, terrain: Any, frame: SiteFrame | None, base_dir: P
     polygons = path.suffix.lower() in (".geojson", ".json")
     if polygons:
         features = _prefixed("terrain.material_map", lambda: _polygons(path, table, frame))
-        args: tuple[Any, ...] = ("polygons", features)
+        args: tuple[str, Any] = ("polygons", features)
     else:
         from tracksim.physics.terrain import dem as dem_module
 
@@ -241,6 +245,7 @@ def _with_map(info: SiteInfo, terrain: Any, frame: SiteFrame | None, base_dir: P
     # the cell counts of the material grid the terrain will have (the height grid's unless material_resolution)
     from tracksim.physics.terrain.grid import _counts
 
+    assert info.grid is not None   # the terrain's extent is known before its material map
     mcol, mrow = _counts(terrain.material_resolution) if terrain.material_resolution is not None else info.grid[2:]
     xx, yy = np.meshgrid(-half_x + (np.arange(mcol) + 0.5) * 2 * half_x / mcol,
                          -half_y + (np.arange(mrow) + 0.5) * 2 * half_y / mrow)

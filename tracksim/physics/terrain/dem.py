@@ -24,7 +24,7 @@ import hashlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
@@ -296,7 +296,10 @@ def polygon_classes(features: list[tuple[str, list[npt.NDArray[np.float64]]]], x
 # The scenario keys ([terrain] kind = "dem" and [terrain.material_map]); the schema joins them to the terrain union
 
 
-_Coordinate = real("[-1e7, 1e7] m")
+if TYPE_CHECKING:   # mypy cannot evaluate real(); a coordinate is a float
+    _Coordinate: TypeAlias = float
+else:
+    _Coordinate = real("[-1e7, 1e7] m")
 
 
 class MaterialMap(Table):
