@@ -2,6 +2,7 @@
 #                   job headless: the paper's Table 3 reproduced, then the 3D demo (curved sand course, three
 #                   controllers)
 # make test       : the same venv plus the dev tools and the optional ray extra (its backend is tested), the suite
+# make lint       : ruff, then the type check (mypy over tracksim/ and tracksim_controllers/, [tool.mypy])
 # make docs       : the documentation site (mkdocs build --strict into site/); make docs-serve to view it
 # make docs-check : build, serve on localhost, load every page in headless Chromium (screenshots in
 #                   docs/screenshots/), and the demo recording's first view in the Rerun viewer
@@ -71,6 +72,7 @@ test: $(DEV_STAMP)
 
 lint: $(DEV_STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/mypy
 
 readme-reference: $(STAMP)
 	$(BIN)/tracksim schema --markdown --readme docs/reference/scenario.md

@@ -153,8 +153,8 @@ def test_drive_params_reject_a_non_positive_force_limit_or_belt_mass() -> None:
 def test_a_kinematic_plant_through_the_drive_errors_moves_as_the_erroneous_commands_say() -> None:
     """WithDriveErrors (the kinematic plant's drive errors): the plant receives exactly (1 + g_i)·u_i, or 0 inside
     the dead band, with the gain errors of the same Gauss–Markov process as TrackDrive's (same generator draws)."""
+    from tracksim.core.drive_errors import WithDriveErrors
     from tracksim.core.kinematic import KinematicPlant, integrate_constant_twist
-    from tracksim.physics.drive import WithDriveErrors
     from tracksim_controllers.conventions import icr_body_twist
 
     errors = DriveErrors(gain_error_sigma=0.02, gain_error_correlation_s=5.0, dead_band_mps=0.05)

@@ -152,6 +152,9 @@ def _render_run(scenario: Any, seed: int, controller: str, run_index: int, write
         run_seed = seeding.run_seed(seed, k)
         plant = build_plant(scenario, world, run_seed)
         if previous is not None:
+            from tracksim.physics.mujoco_plant import MujocoPlant
+
+            assert isinstance(plant, MujocoPlant) and isinstance(previous, MujocoPlant)
             plant.carry_ruts(previous)
         pictured = k == run_index
         loop_plant: Any = plant

@@ -18,12 +18,16 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
 from tracksim.core.trajectory import RunResult, Trajectory
 from tracksim_controllers.types import PathLike
+
+if TYPE_CHECKING:
+    from tracksim.core.paths import Course
 
 
 def mrms_mstd(errors: npt.ArrayLike) -> tuple[float, float]:
@@ -130,7 +134,7 @@ def summarize(
     return row
 
 
-def as_navigated(result: RunResult, path: PathLike) -> RunResult:
+def as_navigated(result: RunResult, path: Course) -> RunResult:
     """``result`` with its path errors (``s_m``, ``cross_track_error_m``, ``heading_error_rad``) recomputed from the
     measured pose columns, i.e. as the vehicle's navigation log shows them."""
     trajectory = result.trajectory

@@ -177,25 +177,7 @@ class RunRenderer:
             raise RuntimeError(f"render model has nq = {self._m.nq}, the plant's {src.nq}")
         self._hfield_id = None
         if terrain is not None:
-            hid = src.hfield("terrain").id
-            self._hfield_id = self._m.hfield("terrain").id
-            # the plant's heightfield scaling (its sink room) and ground offset, then its current heights
-            self._m.hfield_size[self._hfield_id] = src.hfield_size[hid]
-            ground = self._m.geom("ground").id
-            self._m.geom_pos[ground] = src.geom_pos[src.geom("ground").id]
-            adr, n = src.hfield_adr[hid], src.hfield_nrow[hid] * src.hfield_ncol[hid]
-            self._src_hfield = src.hfield_data[adr:adr + n]
-            dst = self._m.hfield_adr[self._hfield_id]
-            self._dst_hfield = self._m.hfield_data[dst:dst + n]
-            self._shape = (int(src.hfield_nrow[hid]), int(src.hfield_ncol[hid]))
-            self._undisturbed = np.array(self._src_hfield, dtype=np.float64)  # before any run deforms it
-            self._elevation_m = float(src.hfield_size[hid][2])
-            self._tex_id = self._m.texture("terrain_material").id
-            tex_adr = self._m.tex_adr[self._tex_id]
-            self._tex_data = self._m.tex_data[tex_adr:tex_adr + self._base_texture.size].reshape(
-                (*self._tex_shape, 3))
-            self._tex_data[:] = self._base_texture
-            self._ground_z = float(src.geom_pos[src.geom("ground").id][2])
+            self._bind_heightfield(src)
         self._renderer = mujoco.Renderer(self._m, height=settings.height, width=settings.width)
         if self._hfield_id is not None:
             mujoco.mjr_uploadTexture(self._m, self._renderer._mjr_context, self._tex_id)
@@ -212,6 +194,30 @@ class RunRenderer:
         self._trail: list[npt.NDArray[np.float64]] = []
         self._src_xpos = plant.data.xpos[self._src_chassis]
         self._trail_rgba = np.array([*np.asarray(trail_rgb, float) / 255.0, 1.0], dtype=np.float32)
+
+    def _bind_heightfield(self, src: Any) -> None:
+        """Point the render model's heightfield and terrain texture at the plant's (its sink room, ground offset and
+        current heights), so that each frame copies what the plant's soil did."""
+        assert self._tex_shape is not None
+        hid = src.hfield("terrain").id
+        self._hfield_id = self._m.hfield("terrain").id
+        # the plant's heightfield scaling (its sink room) and ground offset, then its current heights
+        self._m.hfield_size[self._hfield_id] = src.hfield_size[hid]
+        ground = self._m.geom("ground").id
+        self._m.geom_pos[ground] = src.geom_pos[src.geom("ground").id]
+        adr, n = src.hfield_adr[hid], src.hfield_nrow[hid] * src.hfield_ncol[hid]
+        self._src_hfield = src.hfield_data[adr:adr + n]
+        dst = self._m.hfield_adr[self._hfield_id]
+        self._dst_hfield = self._m.hfield_data[dst:dst + n]
+        self._shape = (int(src.hfield_nrow[hid]), int(src.hfield_ncol[hid]))
+        self._undisturbed = np.array(self._src_hfield, dtype=np.float64)  # before any run deforms it
+        self._elevation_m = float(src.hfield_size[hid][2])
+        self._tex_id = self._m.texture("terrain_material").id
+        tex_adr = self._m.tex_adr[self._tex_id]
+        self._tex_data = self._m.tex_data[tex_adr:tex_adr + self._base_texture.size].reshape(
+            (*self._tex_shape, 3))
+        self._tex_data[:] = self._base_texture
+        self._ground_z = float(src.geom_pos[src.geom("ground").id][2])
 
     @staticmethod
     def _chassis_name(model: Any) -> str:
@@ -251,6 +257,7 @@ class RunRenderer:
             mujoco.mjr_uploadHField(self._m, self._renderer._mjr_context, self._hfield_id)
             depth_m = np.maximum(self._undisturbed - self._dst_hfield, 0.0).reshape(self._shape) * self._elevation_m
             # hfield row 0 is at −y, texture row 0 at +y: flip, then nearest-neighbour onto the texture grid
+            assert self._tex_shape is not None
             rows = np.linspace(self._shape[0] - 1, 0, self._tex_shape[0]).round().astype(int)
             cols = np.linspace(0, self._shape[1] - 1, self._tex_shape[1]).round().astype(int)
             shade = 1.0 - (1.0 - _RUT_DARKEST) * np.clip(depth_m[np.ix_(rows, cols)] / _RUT_FULL_DEPTH_M, 0, 1)

@@ -193,7 +193,9 @@ def _literal(value: Any) -> str:
 
 def _default(info: FieldInfo) -> str:
     if info.default_factory is not None:
-        return "(table defaults)" if _is_table(info.annotation) else _literal(info.default_factory())
+        if _is_table(info.annotation):
+            return "(table defaults)"
+        return _literal(info.get_default(call_default_factory=True))
     if info.default is PydanticUndefined:
         return "required"
     if info.default is None:
@@ -374,7 +376,7 @@ def vehicle_reference() -> str:
 
     return ("#### The vehicle parameter file\n\n`[plant] vehicle = \"FILE\"` (layout of `models/themis/params.toml`; "
             "also `tracksim validate --vehicle FILE`, `tracksim characterize --vehicle FILE`):\n\n"
-            + scenario_reference(VehicleFile).replace("#### ", "#### vehicle file: "))  # type: ignore[arg-type]
+            + scenario_reference(VehicleFile).replace("#### ", "#### vehicle file: "))
 
 
 # ---------------------------------------------------------------------------------------------------------------

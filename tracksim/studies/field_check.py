@@ -421,6 +421,7 @@ def run_field_check(out_dir: str | FsPath, replications: int, first_replication:
         raise
     finally:
         warning = band_warning(replications)
+        summary = cell_summary(rows)
         document = {
             "meta": {"plant": plant, "root_seed": root_seed, "first_replication": first_replication,
                      "replications": replications, "experiments": list(experiments), "metrics_from": metrics_from,
@@ -431,10 +432,10 @@ def run_field_check(out_dir: str | FsPath, replications: int, first_replication:
                      "cpu_s_per_replication": _cpu_per_replication(rows), **provenance()},
             "warnings": [warning] if warning else [],
             "variability": {"overrides": variability, "effective": effective},
-            "summary": cell_summary(rows),
+            "summary": summary,
         }
         write_json(out / "field_check.json", document)
-        write_table_csv(out / "scores.csv", SCORE_COLUMNS, score_rows(document["summary"], plant))
+        write_table_csv(out / "scores.csv", SCORE_COLUMNS, score_rows(summary, plant))
         if plots and rows:
             from tracksim.output.plots import plot_field_check
 
