@@ -12,7 +12,7 @@ STAMP  := $(VENV)/.installed
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
-$(STAMP): pyproject.toml setup.py Makefile tracksim/physics/_terramechanics_kernel.c | $(BIN)/python
+$(STAMP): pyproject.toml setup.py Makefile tracksim/physics/_terramechanics_kernel.c tracksim/physics/_terrain_layer_kernel.c | $(BIN)/python
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[dev,ray]"
 	touch $(STAMP)
@@ -34,4 +34,4 @@ bench: $(STAMP)
 	$(BIN)/python bench/realtime.py
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache build tracksim/physics/_terramechanics_kernel.*.so
+	rm -rf $(VENV) runs .pytest_cache build tracksim/physics/_terramechanics_kernel.*.so tracksim/physics/_terrain_layer_kernel.*.so

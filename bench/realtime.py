@@ -17,6 +17,10 @@
   also gives its ``mj_step``'s CPU time per physics step and solver iterations (``closed_loop_mj_step_us_per_step``,
   ``closed_loop_solver_iterations``), next to the bare model's (``bare_mujoco_us_per_step``,
   ``bare_solver_iterations``): how much dearer the closed loop's own physics is than the bare model's.
+  Those iteration counts sample the last physics step of each call (a layer period's last step in the closed loop);
+  ``plant_iterations_per_step`` and ``bare_iterations_per_step`` count every physics step instead (untimed replays
+  of the same commands, with and without the terrain layer): whether the layer's rewrites of friction and force
+  ranges every period spoil the solver's warm start shows in their ratio (``iterations_ratio``).
 * bare_mujoco_rtf_by_solver: bare_mujoco_rtf with each of MuJoCo's CG and Newton solvers, for the solver choice.
 
 With ``--deformable`` the sand deforms (``MujocoPlant(deformable=True)``: the 256² terrain resampled to 0.1 m soil
@@ -174,12 +178,7 @@ def bare_mujoco_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, 
     plant.reset(pose)
     m, d, belts = plant.model, plant.data, plant.terrain_layer.set_belt_speeds
     if nominal_contacts:
-        layer = plant.terrain_layer
-        coefficients = plant.material_coefficients
-        mu, f_r = float(coefficients["friction"][0]), float(coefficients["motion_resistance"][0])
-        m.geom_friction[plant.pad_geom_ids, 0] = mu
-        share_n = (layer.track_resistance + f_r) * plant.params.total_mass_kg * GRAVITY_MPS2 / layer.n_pads
-        m.actuator_forcerange[layer.resistance_actuator_ids] = (-share_n, share_n)
+        _nominal_contacts(plant)
     nstep = round(dt_s / plant.timestep_s)
     start_xy = plant.state().pose[:2]
     iterations = 0
@@ -190,6 +189,51 @@ def bare_mujoco_rtf(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, 
         iterations += d.solver_niter[0]
     rtf = len(commands) * dt_s / (time.process_time() - start_cpu)
     return rtf, float(np.hypot(*(plant.state().pose[:2] - start_xy))), float(iterations) / len(commands)
+
+
+def iterations_per_step(terrain: T.Terrain, pose: np.ndarray, commands: np.ndarray, *, layer: bool,
+                        deformable: bool = False, dt_s: float = 0.02) -> float:
+    """Mean solver iterations over every physics step of a replay of ``commands`` (untimed): through the plant
+    (``layer``: the terrain layer and the drive every period) or on the bare model with nominal contacts."""
+    step = mujoco.mj_step
+    count = [0, 0]
+
+    def every(m: mujoco.MjModel, d: mujoco.MjData, nstep: int = 1) -> None:
+        for _ in range(nstep):
+            step(m, d)
+            count[0] += int(d.solver_niter[0])
+            count[1] += 1
+
+    mujoco.mj_step = every
+    try:
+        if layer:
+            plant = MujocoPlant(terrain, deformable=deformable)
+            plant.reset(pose)
+            count[:] = [0, 0]
+            for v_left, v_right in commands:
+                plant.step(float(v_left), float(v_right), dt_s)
+        else:
+            plant = MujocoPlant(terrain, deformable=deformable)
+            plant.reset(pose)
+            _nominal_contacts(plant)
+            count[:] = [0, 0]
+            nstep = round(dt_s / plant.timestep_s)
+            for v_left, v_right in commands:
+                plant.terrain_layer.set_belt_speeds(float(v_left), float(v_right))
+                every(plant.model, plant.data, nstep)
+    finally:
+        mujoco.mj_step = step
+    return count[0] / count[1]
+
+
+def _nominal_contacts(plant: MujocoPlant) -> None:
+    """Every pad at the material's μ_eff, every resistance actuator at its static share (bare_mujoco_rtf)."""
+    m, layer = plant.model, plant.terrain_layer
+    coefficients = plant.material_coefficients
+    mu, f_r = float(coefficients["friction"][0]), float(coefficients["motion_resistance"][0])
+    m.geom_friction[plant.pad_geom_ids, 0] = mu
+    share_n = (layer.track_resistance + f_r) * plant.params.total_mass_kg * GRAVITY_MPS2 / layer.n_pads
+    m.actuator_forcerange[layer.resistance_actuator_ids] = (-share_n, share_n)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -206,6 +250,7 @@ def main(argv: list[str] | None = None) -> int:
     mj_step_shares: list[tuple[float, float, float]] = []
     bare_distance, floor_distance, bare_iterations = [], [], []
     by_solver: dict[str, list[float]] = {"CG": [], "Newton": []}
+    every_step: list[tuple[float, float]] = []
     for _ in range(max(1, args.repeats)):
         loop_runs.append(closed_loop_run(terrain, deformable))
         mj_step_shares.append(closed_loop_mj_step_share(terrain, deformable))
@@ -219,6 +264,8 @@ def main(argv: list[str] | None = None) -> int:
         rtf, distance, _ = bare_mujoco_rtf(terrain, pose, commands, deformable=deformable, nominal_contacts=False)
         floor_runs.append(rtf)
         floor_distance.append(distance)
+        every_step.append((iterations_per_step(terrain, pose, commands, layer=True, deformable=deformable),
+                           iterations_per_step(terrain, pose, commands, layer=False, deformable=deformable)))
         if deformable:
             rigid_runs.append(physics_rtf(terrain, pose, commands)[0])
         for solver, runs in by_solver.items():
@@ -246,6 +293,9 @@ def main(argv: list[str] | None = None) -> int:
               "bare_mujoco_us_per_step": 1e6 * timestep_s / bare,
               "closed_loop_solver_iterations": float(np.median([s[2] for s in mj_step_shares])),
               "bare_solver_iterations": float(np.median(bare_iterations)),
+              "plant_iterations_per_step": float(np.median([e[0] for e in every_step])),
+              "bare_iterations_per_step": float(np.median([e[1] for e in every_step])),
+              "iterations_ratio": float(np.median([e[0] / e[1] for e in every_step])),
               "closed_loop_over_bare_floor_friction": float(np.median(
                   [r[0] / b for r, b in zip(loop_runs, floor_runs, strict=True)])),
               "bare_mujoco_rtf_by_solver": {k: float(np.median(v)) for k, v in by_solver.items()},
@@ -280,6 +330,8 @@ def main(argv: list[str] | None = None) -> int:
           f"instrumented run); per physics step its mj_step {result['closed_loop_mj_step_us_per_step']:.0f} us "
           f"({result['closed_loop_solver_iterations']:.2f} solver iterations), bare "
           f"{result['bare_mujoco_us_per_step']:.0f} us ({result['bare_solver_iterations']:.2f})")
+    print(f"  solver iterations over every physics step: through the plant {result['plant_iterations_per_step']:.2f}, "
+          f"bare {result['bare_iterations_per_step']:.2f} (ratio {result['iterations_ratio']:.2f})")
     print(f"drive-force limit: acted in {loop_runs[0][6]} physics steps; closed loop with an unlimited drive "
           f"{result['unlimited_closed_loop_rtf']:.1f}x, so the limit costs {100 * result['drive_limit_cost']:.1f} %")
     by_solver_text = ", ".join(f"{k} {v:.1f}x" for k, v in result["bare_mujoco_rtf_by_solver"].items())

@@ -41,6 +41,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"switch a source off (repeatable; ablation): {', '.join(SOURCES)}")
     parser.add_argument("--seed", type=seed_option, default=0, metavar="S", help="root seed (default 0)")
     parser.add_argument("--jobs", type=_count, default=None, metavar="J", help="processes (default: all cores)")
+    parser.add_argument("--threads", type=_count, default=1, metavar="T",
+                        help="replications each process runs at once on threads (default 1; same results)")
     parser.add_argument("--metrics-from", choices=["navigation", "truth"], default="navigation",
                         help="errors of the measured pose, as a field log has them (default), or of the true pose")
     parser.add_argument("--backend", choices=["local", "ray"], default="local",
@@ -67,7 +69,7 @@ def main(args: argparse.Namespace) -> int:
                                                experiments=args.experiments, variability=variability,
                                                root_seed=args.seed, jobs=args.jobs, max_time_s=args.max_time,
                                                metrics_from=args.metrics_from, backend=args.backend,
-                                               progress=progress_callback())
+                                               progress=progress_callback(), threads=args.threads)
     except BackendError as exc:
         raise UsageError(f"tracksim field-check: --backend {args.backend}: {exc}") from None
     print()

@@ -56,6 +56,8 @@ def add_arguments(run: argparse.ArgumentParser) -> None:
                           "the value is read as TOML, else as a string)")
     run.add_argument("--workers", type=workers_option, default=1, metavar="N",
                      help="processes to run the runs in (default 1: in this process); same results for any N")
+    run.add_argument("--threads", type=workers_option, default=1, metavar="T",
+                     help="runs each process runs at once on threads (default 1); same results for any T")
     run.add_argument("--contacts", action="store_true",
                      help="record the pad contact forces of a mujoco plant as arrows (<run>/contacts, 10 Hz)")
 
@@ -106,7 +108,8 @@ def main(args: argparse.Namespace) -> int:
     try:
         results = run_scenario(scenario, out_dir, rerun_mode, controllers=names, runs=args.runs, seed=args.seed,
                                progress=True, max_time_s=args.max_time, rerun_url=rerun_url,
-                               plots=not args.no_plots, workers=args.workers, record_contacts=args.contacts)
+                               plots=not args.no_plots, workers=args.workers, record_contacts=args.contacts,
+                               threads=args.threads)
     except KeyboardInterrupt:
         err(f"tracksim: interrupted; the finished runs are in {out_dir} ({', '.join(_written(out_dir))})")
         return EXIT_INTERRUPTED

@@ -26,6 +26,8 @@ def add_arguments(sweep: argparse.ArgumentParser) -> None:
                        help="sweep file, e.g. scenarios/sweeps/roughness.toml, or a shipped one's name (roughness)")
     sweep.add_argument("--workers", type=workers_option, metavar="N",
                        help="processes (local) or CPUs (local Ray); default: every core of this machine")
+    sweep.add_argument("--threads", type=workers_option, default=1, metavar="T",
+                       help="runs each local process runs at once on threads (default 1; same results)")
     sweep.add_argument("--backend", choices=BACKENDS, default="local", help="local process pool (default) or ray")
     sweep.add_argument("--address", metavar="ADDR", help="address of an existing Ray cluster (with --backend ray)")
     sweep.add_argument("--out", metavar="DIR",
@@ -57,8 +59,8 @@ def main(args: argparse.Namespace) -> int:
     err(f"tracksim: sweep {sweep.file.name}: {len(sweep.cells)} cell(s) × {len(sweep.controllers)} controller(s) × "
         f"{sweep.seeds} seed(s) = {total} run(s), {args.backend} backend, {workers} worker(s) → {out}")
     try:
-        records = run_sweep(sweep, out, workers=workers, backend=args.backend, address=args.address,
-                            run_missing=not args.report_only)
+        records = run_sweep(sweep, out, workers=workers, threads=args.threads, backend=args.backend,
+                            address=args.address, run_missing=not args.report_only)
     except SweepOutputError as exc:
         raise UsageError(f"tracksim sweep: --out: {exc}") from None
     except BackendError as exc:

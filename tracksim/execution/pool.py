@@ -16,6 +16,10 @@ Backends:
         ``spawn`` where there is no forkserver). The native thread pools present after the imports (OpenBLAS,
         Arrow) re-initialise themselves in a forked child (``pthread_atfork``). Workers ignore SIGINT; Ctrl-C in
         the parent stops them and cancels what has not started.
+    ``threads`` > 1 (``local``): each process runs that many tasks at once on threads (``mujoco.mj_step`` releases
+        the GIL, so their MuJoCo work runs in parallel while their Python parts take turns;
+        ``tracksim/physics/batch_plant.py``): with 1 worker in this process, with N workers each pool job is a
+        batch of ``threads`` tasks. Results are those of the tasks run alone (nothing is shared between runs).
     ``ray``: each task is a Ray task (``ray.init(num_cpus=N)`` on this machine, or ``ray.init(address=ADDR)`` for an
         existing cluster). Ray is the optional extra ``tracksim[ray]``.
 """
@@ -67,7 +71,7 @@ def _ignore_sigint() -> None:
 
 def run_parallel(function: Callable[[Any], Any], tasks: Sequence[Any], *, workers: int = 1,
                  backend: str = "local", address: str | None = None,
-                 fork_ok: bool = True) -> Iterator[tuple[int, Any]]:
+                 fork_ok: bool = True, threads: int = 1) -> Iterator[tuple[int, Any]]:
     """Yield ``(i, function(tasks[i]))`` for every task, each as soon as it finishes (in any order).
 
     Args:
@@ -78,6 +82,7 @@ def run_parallel(function: Callable[[Any], Any], tasks: Sequence[Any], *, worker
         address: Address of an existing Ray cluster (``ray`` only); None starts a local one.
         fork_ok: False if this process holds state a forked worker must not inherit (an open Rerun recording and
             its native threads): the local pool then uses a forkserver.
+        threads: Tasks each local process runs at once on threads (module docstring); 1: one at a time.
 
     Raises:
         BackendError: ``ray`` is not installed or cannot start or connect.
@@ -86,13 +91,54 @@ def run_parallel(function: Callable[[Any], Any], tasks: Sequence[Any], *, worker
         raise ValueError(f"backend: {backend!r} must be one of {', '.join(BACKENDS)}")
     if workers < 1:
         raise ValueError(f"workers: {workers!r} must be ≥ 1")
+    if threads < 1:
+        raise ValueError(f"threads: {threads!r} must be ≥ 1")
     if backend == "ray":
         yield from _run_ray(function, tasks, workers, address)
+    elif threads > 1 and len(tasks) > 1:
+        yield from _run_batched(function, tasks, workers, threads, fork_ok)
     elif workers == 1 or len(tasks) <= 1:
         for i, task in enumerate(tasks):
             yield i, function(task)
     else:
         yield from _run_pool(function, tasks, workers, fork_ok)
+
+
+def _run_threads(function: Callable[[Any], Any], tasks: Sequence[Any], threads: int) -> Iterator[tuple[int, Any]]:
+    """``(i, function(tasks[i]))`` from a pool of ``threads`` threads in this process, as each finishes."""
+    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+
+    executor = ThreadPoolExecutor(max_workers=min(threads, len(tasks)), thread_name_prefix="tracksim-run")
+    try:
+        pending = {executor.submit(function, task): i for i, task in enumerate(tasks)}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield pending.pop(future), future.result()
+    finally:
+        # Whatever has not started is cancelled; a run under way finishes (a thread cannot be stopped).
+        executor.shutdown(wait=True, cancel_futures=True)
+
+
+def _run_batch(job: tuple[Callable[[Any], Any], Sequence[Any], int]) -> list[Any]:
+    """A pool job: the batch's tasks on threads in one worker, results in task order."""
+    function, tasks, threads = job
+    results: list[Any] = [None] * len(tasks)
+    for i, result in _run_threads(function, tasks, threads):
+        results[i] = result
+    return results
+
+
+def _run_batched(function: Callable[[Any], Any], tasks: Sequence[Any], workers: int, threads: int,
+                 fork_ok: bool) -> Iterator[tuple[int, Any]]:
+    if workers == 1:
+        yield from _run_threads(function, tasks, threads)
+        return
+    starts = range(0, len(tasks), threads)
+    jobs = [(function, tasks[i:i + threads], threads) for i in starts]
+    for j, results in _run_pool(_run_batch, jobs, workers, fork_ok):
+        for k, result in enumerate(results):
+            yield starts[j] + k, result
 
 
 def start_method(fork_ok: bool = True) -> str:

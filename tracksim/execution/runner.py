@@ -212,6 +212,7 @@ def run_scenario(
     on_run: Callable[[RunResult], None] | None = None,
     workers: int = 1,
     record_contacts: bool = False,
+    threads: int = 1,
 ) -> list[RunResult]:
     """Run every selected controller ``runs`` times on the scenario and write the results to ``out_dir``.
 
@@ -231,6 +232,7 @@ def run_scenario(
             Results and files are the same for any number (with shared ruts, one controller's runs are one task).
         record_contacts: Keep the pad contact forces of each run for the recording (arrows under
             ``<run>/contacts``; :data:`tracksim.core.sim.CONTACT_LOG_PERIOD_S`).
+        threads: Runs (chains) each process runs at once on threads (``tracksim.execution.pool``); same results.
 
     Returns:
         The results in the order run (run-major: run 0 of every controller, then run 1, ...).
@@ -293,7 +295,8 @@ def run_scenario(
         try:
             log.log_scene(path, terrain, vehicle_geometry(scenario))
             # An open Rerun recording (native threads, sockets) must not be inherited by forked workers.
-            for _, chain_results in run_parallel(run_chain, chains, workers=workers, fork_ok=rerun_mode == "off"):
+            for _, chain_results in run_parallel(run_chain, chains, workers=workers, fork_ok=rerun_mode == "off",
+                                                 threads=threads):
                 for result in chain_results:
                     write_run_csv(out, result, site=_site_frame(scenario))
                     arrived[position[result.controller, result.run_index]] = result
@@ -403,13 +406,16 @@ def scenario_world(scenario: Scenario, root_seed: int) -> World:
     from the seed's own child (spawn key :data:`TERRAIN_SPAWN_KEY`), roughness and soil field from their source
     streams (``tracksim.core.seeding.source_rng``). Cached for the last (scenario, seed) of this process."""
     key = pickle.dumps((scenario, root_seed))
-    if key not in _WORLD_CACHE:
+    world = _WORLD_CACHE.get(key)
+    if world is None:
         terrain = build_terrain(scenario, root_seed)
         soil = (scenario.build_soil_field(terrain, seeding.source_rng(root_seed, "soil-field"))
                 if terrain is not None else None)
+        world = World(scenario.build_course(), terrain, soil)
+        # Runs on threads (pool ``threads``) may build other worlds meanwhile: this one is returned, not re-read.
         _WORLD_CACHE.clear()
-        _WORLD_CACHE[key] = World(scenario.build_course(), terrain, soil)
-    return _WORLD_CACHE[key]
+        _WORLD_CACHE[key] = world
+    return world
 
 
 def clear_caches() -> None:

@@ -499,7 +499,7 @@ def _json_default(value: Any) -> Any:
 def run_sweep(sweep: Sweep, out: str | FsPath, *, workers: int = 1, backend: str = "local",
               address: str | None = None, progress: bool = True,
               on_record: Callable[[dict[str, Any]], None] | None = None,
-              run_missing: bool = True) -> list[dict[str, Any]]:
+              run_missing: bool = True, threads: int = 1) -> list[dict[str, Any]]:
     """Run what is missing of ``sweep`` into ``out`` and return every record, in table order.
 
     Each record also names the commit it was computed at (``git``), so that a sweep continued after the code
@@ -514,6 +514,7 @@ def run_sweep(sweep: Sweep, out: str | FsPath, *, workers: int = 1, backend: str
         progress: A progress bar on stderr when it is a terminal (runs done / total, ETA).
         on_record: Called with each newly written record.
         run_missing: False: run nothing, return the records already written (a look at an unfinished sweep).
+        threads: Runs each local process runs at once on threads (``tracksim.execution.pool``; same results).
 
     Raises:
         SweepOutputError: ``out`` holds another sweep.
@@ -537,7 +538,7 @@ def run_sweep(sweep: Sweep, out: str | FsPath, *, workers: int = 1, backend: str
                        dynamic_ncols=True, disable=not (progress and sys.stderr.isatty()), smoothing=0.1)
     try:
         for i, record in run_parallel(run_sweep_task, [tasks[i] for i in missing], workers=workers,
-                                      backend=backend, address=address):
+                                      backend=backend, address=address, threads=threads):
             task = tasks[missing[i]]
             record["git"] = commit
             write_json(record_path(out_dir, task.cell, task.run.controller, task.seed), record)

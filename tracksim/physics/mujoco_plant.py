@@ -30,6 +30,7 @@ from __future__ import annotations
 import hashlib
 import math
 import pickle
+import threading
 from collections import OrderedDict
 from collections.abc import Mapping
 from typing import TYPE_CHECKING
@@ -81,6 +82,7 @@ _SETTLE_MAX_RATE_MPS = 0.1
 #: controller and seed of a cell): least recently used first.
 _COMPILED: OrderedDict[bytes, BuiltModel] = OrderedDict()
 _COMPILED_KEPT = 8
+_COMPILED_LOCK = threading.Lock()
 
 
 def compiled_model(vehicle: VehicleParams, terrain: Terrain | None, *, timestep_s: float,
@@ -95,13 +97,14 @@ def compiled_model(vehicle: VehicleParams, terrain: Terrain | None, *, timestep_
         digest.update(pickle.dumps((terrain.half_size_x_m, terrain.half_size_y_m, terrain.heights_m.shape)))
         digest.update(terrain.heights_m.tobytes())
     key = digest.digest()
-    built = _COMPILED.get(key)
-    if built is None:
-        built = build_physics(vehicle, terrain, timestep_s=timestep_s, sink_room_m=sink_room_m)
-        _COMPILED[key] = built
-        while len(_COMPILED) > _COMPILED_KEPT:
-            _COMPILED.popitem(last=False)
-    _COMPILED.move_to_end(key)
+    with _COMPILED_LOCK:        # plants built on several threads (tracksim/physics/batch_plant.py)
+        built = _COMPILED.get(key)
+        if built is None:
+            built = build_physics(vehicle, terrain, timestep_s=timestep_s, sink_room_m=sink_room_m)
+            _COMPILED[key] = built
+            while len(_COMPILED) > _COMPILED_KEPT:
+                _COMPILED.popitem(last=False)
+        _COMPILED.move_to_end(key)
     return BuiltModel(physics=built.physics.copy(share_model=False), mjcf_model=built.mjcf_model,
                       params=built.params, hfield_id=built.hfield_id)
 

@@ -27,6 +27,12 @@ outputs over the period (``tracksim/physics/mujoco_plant.py`` calls it):
    that exceeds the limit does :meth:`TerrainLayer.belt_traction_n` measure the traction itself from the
    contacts' friction forces (:meth:`TerrainLayer.belt_traction_slope` adds ∂F/∂V by two ``mj_forward`` calls).
 
+**Implementation.** One period is one call of the compiled kernel ``_terrain_layer_kernel.c`` (the same arithmetic
+on buffers bound once: views of mjModel/mjData and of the per-pad record :attr:`TerrainLayer.soil`, whose arrays it
+overwrites in place each period: copy what you keep), or of the numpy code below, the reference it is tested
+against (``tests/test_terrain_layer_kernel.py``); they agree to rounding (:meth:`TerrainLayer.use_kernel`,
+``TRACKSIM_LAYER_KERNEL``). The deformable soil's press runs between the kernel's two halves.
+
 The pad kinematics use the free joint's velocity directly: with v_b = Rᵀ v_world and ω_b the body-frame angular
 velocity, the contact point r_i = (x_i, y_i, −h) (h: CoM height) moves at v_b + ω_b × r_i; one constant matrix
 maps (v_b, ω_b, V_L, V_R) to every pad's ground and slip velocity. The station deflection q_i (a few cm, zero at
@@ -37,6 +43,7 @@ constants and output buffers are built once in the constructor.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -45,6 +52,11 @@ import numpy as np
 import numpy.typing as npt
 
 from tracksim.physics.vehicle import VehicleParams
+
+try:
+    from tracksim.physics import _terrain_layer_kernel
+except ImportError:  # built without a C compiler: the numpy reference runs
+    _terrain_layer_kernel = None
 
 if TYPE_CHECKING:
     from tracksim.physics.soil_variation import SoilField
@@ -57,6 +69,19 @@ JANOSI_FLOOR_FRACTION = 0.1
 _MAX_SHEAR_OVER_K = 50.0
 
 FloatArray = npt.NDArray[np.float64]
+
+#: Implementations of the layer's period: the compiled kernel (``_terrain_layer_kernel.c``) and the numpy reference.
+KERNELS = ("compiled", "numpy")
+#: The one a new layer on rigid ground uses: ``TRACKSIM_LAYER_KERNEL`` if set, else the compiled kernel where it is
+#: built.
+DEFAULT_KERNEL = os.environ.get("TRACKSIM_LAYER_KERNEL") or ("compiled" if _terrain_layer_kernel is not None
+                                                             else "numpy")
+#: The one a new layer on deformable soil uses: ``TRACKSIM_LAYER_KERNEL`` if set, else numpy. The two agree to
+#: rounding in every period, but ``tracksim validate``'s slip-sinkage row (a drawbar pull held by an integrating
+#: controller on sinking soil) moves across its 20 % tolerance under rounding-level changes with either layer
+#: (``bench/soil_sensitivity.py``); the soil's update, not the layer, is most of the deformable plant's cost, so
+#: there the validated reference stays the default.
+DEFAULT_DEFORMABLE_KERNEL = os.environ.get("TRACKSIM_LAYER_KERNEL") or "numpy"
 
 
 @dataclass
@@ -257,6 +282,12 @@ class TerrainLayer:
         self._uniform_resistance.setflags(write=False)
         self._drawbar_on = False
         self.soil = PadContactState.zeros(n)
+        # The deformable soil's compaction resistance, held between its updates (read by the compiled kernel).
+        self._compaction = np.zeros(n)
+        #: Which implementation runs the period (:meth:`use_kernel`).
+        self.kernel = DEFAULT_KERNEL if deformation is None else DEFAULT_DEFORMABLE_KERNEL
+        self._compiled: object | None = None
+        self.use_kernel(self.kernel)
 
     # ------------------------------------------------------------------ public
     def reset(self) -> None:
@@ -268,6 +299,9 @@ class TerrainLayer:
         self._soil_phase, self._soil_dt_s = 0, 0.0
         self._xfrc[:] = 0.0
         self._forcerange[self._resist] = 0.0
+        self._compaction[:] = 0.0
+        if self._compiled is not None:
+            self._bind()
 
     def set_belt_speeds(self, v_left_mps: float, v_right_mps: float) -> None:
         """Write the belt speeds [m/s] to the pads' and rollers' surfacevel."""
@@ -279,6 +313,16 @@ class TerrainLayer:
 
     def update(self, v_left_mps: float, v_right_mps: float, dt_s: float, drawbar_n: float = 0.0) -> None:
         """One layer period: belts, soil quantities over the past ``dt_s`` [s], friction and resistance limits."""
+        if self._compiled is not None:
+            self._update_compiled(v_left_mps, v_right_mps, dt_s)
+        else:
+            self._update_numpy(v_left_mps, v_right_mps, dt_s)
+        if drawbar_n or self._drawbar_on:
+            self._xfrc[:3] = -drawbar_n * self._rot[:, 0]
+            self._drawbar_on = bool(drawbar_n)
+
+    def _update_numpy(self, v_left_mps: float, v_right_mps: float, dt_s: float) -> None:
+        """The reference of :meth:`update` (without the drawbar pull)."""
         self.set_belt_speeds(v_left_mps, v_right_mps)
         soil = self._pad_soil(dt_s)
         self._friction_flat[self._pad_friction_flat] = soil.friction
@@ -295,9 +339,6 @@ class TerrainLayer:
             np.multiply(loads[n:], self._friction_flat[self._roller_friction_flat], out=weighted[n:])
             left, right = self._belt_sides @ weighted
             self.traction_may_exceed_limit = bool(left > self._belt_limit_n or right > self._belt_limit_n)
-        if drawbar_n or self._drawbar_on:
-            self._xfrc[:3] = -drawbar_n * self._rot[:, 0]
-            self._drawbar_on = bool(drawbar_n)
 
     def _set_other_friction(self) -> None:
         if self._one_soil:
@@ -324,6 +365,9 @@ class TerrainLayer:
         if ncon == 0:
             return 0.0, 0.0
         contact = d.contact
+        if self._compiled is not None:
+            return _terrain_layer_kernel.traction(self._compiled, ncon, contact.geom, contact.efc_address,  # type: ignore[union-attr]
+                                                  contact.frame, contact.pos, d.efc_force, d.geom_xmat, d.geom_xpos)
         geom = contact.geom[:ncon]
         first, second = self._belt_of_geom[geom[:, 0]], self._belt_of_geom[geom[:, 1]]
         on_second = second >= 0
@@ -423,24 +467,8 @@ class TerrainLayer:
             friction = mu - (mu * (1.0 - JANOSI_FLOOR_FRACTION)) * np.exp(shear / -k)
         else:
             friction = np.broadcast_to(mu, (n,))
-        if self._deform is not None and dt_s > 0.0 and self.deforming:
-            self._soil_dt_s += dt_s
-            self._soil_phase += 1
-        if self._deform is not None and self._soil_phase >= self.soil_every:
-            dt_s, self._soil_dt_s, self._soil_phase = self._soil_dt_s, 0.0, 0
-            heading, xy = self._heading, self._pad_xy
-            norm = 1.0 / max(float(np.hypot(self._rot[0, 0], self._rot[1, 0])), 1e-9)
-            heading[:, 0], heading[:, 1] = self._rot[0, 0] * norm, self._rot[1, 0] * norm
-            belt = state[6:][self.side]
-            speed = np.abs(belt)
-            # Slip in [0, 1] (np.maximum/np.minimum: np.clip's values at a fraction of its call overhead).
-            slip = np.minimum(np.maximum((belt - v_x) * np.sign(belt) / np.maximum(speed, 0.05), 0.0), 1.0)
-            relax = 1.0 - np.exp(speed * (-dt_s * self._inv_contact_length))
-            self._slip_eff += (slip - self._slip_eff) * relax
-            xy[:, 0], xy[:, 1] = px, py
-            pressed = self._deform.press(xy, heading, load * self._inv_footprint_m2, self._slip_eff, v_x, dt_s,
-                                         length_m=self._pitch_m, extend_m=self._extend)
-            soil.sinkage_m, soil.compaction_n = pressed.depth_m, pressed.resistance_n
+        if self._deform is not None:
+            self._press_soil(dt_s, v_x, load, px, py)
         soil.material_index, soil.load_n, soil.ground_speed_mps = idx, load, v_x
         # fr is one number when a single material covers the ground (with or without a deformable soil).
         soil.resistance_coefficient = fr if isinstance(fr, np.ndarray) else self._uniform_resistance
@@ -450,3 +478,111 @@ class TerrainLayer:
             soil.resistance_soil_n = soil.resistance_soil_n + soil.compaction_n
         soil.resistance_internal_n = self.track_resistance * load if self.track_resistance else self._no_resistance
         return soil
+
+    def _press_soil(self, dt_s: float, v_x: FloatArray, load: FloatArray, px: FloatArray, py: FloatArray) -> None:
+        """The deformable soil's part of a period (``deformation`` in the class docstring): every ``soil_every``
+        periods, press each pad's footprint at its ground pressure and relaxed slip over their summed duration."""
+        soil = self.soil
+        if dt_s > 0.0 and self.deforming:
+            self._soil_dt_s += dt_s
+            self._soil_phase += 1
+        if self._soil_phase < self.soil_every:
+            return
+        dt_s, self._soil_dt_s, self._soil_phase = self._soil_dt_s, 0.0, 0
+        heading, xy = self._heading, self._pad_xy
+        norm = 1.0 / max(float(np.hypot(self._rot[0, 0], self._rot[1, 0])), 1e-9)
+        heading[:, 0], heading[:, 1] = self._rot[0, 0] * norm, self._rot[1, 0] * norm
+        belt = self._belts[self.side]
+        speed = np.abs(belt)
+        # Slip in [0, 1] (np.maximum/np.minimum: np.clip's values at a fraction of its call overhead).
+        slip = np.minimum(np.maximum((belt - v_x) * np.sign(belt) / np.maximum(speed, 0.05), 0.0), 1.0)
+        relax = 1.0 - np.exp(speed * (-dt_s * self._inv_contact_length))
+        self._slip_eff += (slip - self._slip_eff) * relax
+        xy[:, 0], xy[:, 1] = px, py
+        pressed = self._deform.press(xy, heading, load * self._inv_footprint_m2, self._slip_eff, v_x,  # type: ignore[union-attr]
+                                     dt_s, length_m=self._pitch_m, extend_m=self._extend)
+        soil.sinkage_m, soil.compaction_n = pressed.depth_m, pressed.resistance_n
+        self._compaction[:] = pressed.resistance_n
+
+    # ------------------------------------------------------------------ the compiled period
+    def use_kernel(self, kernel: str) -> None:
+        """Run the layer's period with ``kernel``: ``"compiled"`` (``_terrain_layer_kernel.c``, the default where
+        it is built) or ``"numpy"`` (the reference it is tested against); the same results to rounding.
+
+        Raises:
+            ValueError: an unknown kernel, or the compiled one where it is not built.
+        """
+        if kernel not in KERNELS or (kernel == "compiled" and _terrain_layer_kernel is None):
+            why = "the compiled one is not built" if kernel == "compiled" else f"expected one of {KERNELS}"
+            raise ValueError(f"terrain layer kernel {kernel!r} (TRACKSIM_LAYER_KERNEL or use_kernel): {why}")
+        self.kernel = kernel
+        self._compiled = None
+        if kernel == "compiled":
+            self._bind()
+
+    def _bind(self) -> None:
+        """Hand the compiled kernel this layer's arrays: views of mjModel/mjData (fixed for their lifetime) and
+        the buffers of :attr:`soil` (a new record after each :meth:`reset`, bound again there)."""
+        n, soil, terrain, field = self.n_pads, self.soil, self._terrain, self._soil_field
+        # The kernel writes every per-pad quantity in place: the record's arrays must be its own, writable.
+        soil.slip_mps = (np.zeros(n), np.zeros(n))
+        soil.friction = np.zeros(n)
+        soil.resistance_coefficient = np.zeros(n)
+        soil.resistance_internal_n, soil.resistance_soil_n = np.zeros(n), np.zeros(n)
+        self._kernel_xy = np.zeros((2, n))
+
+        def ints(values: npt.ArrayLike) -> npt.NDArray[np.int64]:
+            return np.ascontiguousarray(values, dtype=np.int64).reshape(-1)
+
+        has_map = terrain is not None and not self._one_soil
+        has_field = field is not None and not self._one_soil
+        mat_map = ints(terrain.material_index) if has_map else np.zeros(1, dtype=np.int64)  # type: ignore[union-attr]
+        if has_field:
+            fmu = np.ascontiguousarray(field.friction_factor, dtype=float).reshape(-1)  # type: ignore[union-attr]
+            ffr = np.ascontiguousarray(field.resistance_factor, dtype=float).reshape(-1)  # type: ignore[union-attr]
+            fny, fnx = field.friction_factor.shape  # type: ignore[union-attr]
+            fcell, (fhx, fhy) = field.variation.cell_m, field.half_size_m  # type: ignore[union-attr]
+        else:
+            fmu = ffr = np.ones(1)
+            fny = fnx = 1
+            fcell, fhx, fhy = 1.0, 0.0, 0.0
+        if has_map:
+            mrow, mcol = terrain.material_index.shape  # type: ignore[union-attr]
+            mwx, mwy = terrain.material_cell_size_m  # type: ignore[union-attr]
+            mhx, mhy = terrain.half_size_x_m, terrain.half_size_y_m  # type: ignore[union-attr]
+        else:
+            mrow = mcol = 1
+            mwx = mwy = 1.0
+            mhx = mhy = 0.0
+        behind = self._inv_behind[True, True].sum(axis=1), self._inv_behind[False, False].sum(axis=1)
+        arrays = (
+            self._qvel_lin, self._qvel_ang, self._rot.reshape(-1), self._com, self._sensordata,
+            self._d.geom_xpos.reshape(-1), self._friction_flat, self._surfacevel_flat,
+            self._forcerange.reshape(-1), ints(self._pad_friction_flat), ints(self._other_ids),
+            ints(self._roller_friction_flat), ints(self._sv_flat), ints(self._sv_side), self._sv_scale,
+            ints(self._capacity_adr), ints(self._resist), self.pad_x_m, self.pad_y_m, self.pad_z_m,
+            np.ascontiguousarray(behind[0]), np.ascontiguousarray(behind[1]), self._mu, self._k, self._fr,
+            mat_map, fmu, ffr,
+            soil.material_index, soil.resistance_coefficient, soil.load_n, soil.ground_speed_mps, soil.slip_mps[0],
+            soil.slip_mps[1], soil.slip_speed_mps, soil.shear_m, soil.friction, soil.resistance_internal_n,
+            soil.resistance_soil_n, self._kernel_xy[0], self._kernel_xy[1], self._compaction, self._loads,
+            ints(self._belt_of_geom), ints(self._belt_ids), ints(self._belt_is_roller))
+        scalars = (n, len(self._roller_friction_flat), len(self._other_ids), len(self._mu), mrow, mcol, mhx, mhy,
+                   mwx, mwy, fny, fnx, fcell, fhx, fhy, self.track_resistance, self._belt_limit_n,
+                   JANOSI_FLOOR_FRACTION, _MAX_SHEAR_OVER_K, self._inv_roller_radius, int(self.janosi),
+                   int(self._one_soil), int(has_map), int(has_field), int(not self._uniform))
+        self._compiled = _terrain_layer_kernel.bind(arrays, scalars)  # type: ignore[union-attr]
+
+    def _update_compiled(self, v_left_mps: float, v_right_mps: float, dt_s: float) -> None:
+        """:meth:`update`'s belts, soil quantities, friction and resistance limits in one kernel call (the
+        deformable soil's press between its two halves)."""
+        kernel, capsule = _terrain_layer_kernel, self._compiled
+        self._belts[0], self._belts[1] = v_left_mps, v_right_mps
+        self._m.flg_surfacevel = 1
+        if self._deform is None:
+            self.traction_may_exceed_limit = kernel.update(capsule, v_left_mps, v_right_mps, dt_s, True)  # type: ignore[union-attr]
+            return
+        kernel.update(capsule, v_left_mps, v_right_mps, dt_s, False)  # type: ignore[union-attr]
+        soil = self.soil
+        self._press_soil(dt_s, soil.ground_speed_mps, soil.load_n, self._kernel_xy[0], self._kernel_xy[1])
+        self.traction_may_exceed_limit = kernel.finish(capsule)  # type: ignore[union-attr]

@@ -196,7 +196,7 @@ def replicate(experiment: str, seed: int, variability: Variability = {}, *,  # n
 
     if metrics_from not in ("navigation", "truth"):
         raise ValueError(f"metrics_from: {metrics_from!r} must be 'navigation' or 'truth'")
-    cpu_start = time.process_time()
+    cpu_start = time.thread_time()
     spec = EXPERIMENTS[experiment]
     scenario = experiment_scenario(experiment, variability)
     path = scenario_world(scenario, seed).course
@@ -204,10 +204,10 @@ def replicate(experiment: str, seed: int, variability: Variability = {}, *,  # n
     cpu_by_controller = dict.fromkeys(by_controller, 0.0)
     for run_index in range(spec.runs):
         for controller_spec in scenario.controllers:
-            cpu_run = time.process_time()
+            cpu_run = time.thread_time()
             result = run_task(RunTask(scenario, controller_spec.name, run_index, seed, max_time_s))
             by_controller[controller_spec.name].append(result)
-            cpu_by_controller[controller_spec.name] += time.process_time() - cpu_run
+            cpu_by_controller[controller_spec.name] += time.thread_time() - cpu_run
     rows = []
     for name, results in by_controller.items():
         if metrics_from == "navigation":
@@ -221,7 +221,7 @@ def replicate(experiment: str, seed: int, variability: Variability = {}, *,  # n
                 "status": ", ".join(sorted({r.status for r in results})), "cpu_s": cpu_by_controller[name]}
         row |= _estimates(results)
         rows.append(row)
-    shared_s = (time.process_time() - cpu_start - sum(cpu_by_controller.values())) / len(rows)  # terrain, metrics
+    shared_s = (time.thread_time() - cpu_start - sum(cpu_by_controller.values())) / len(rows)  # terrain, metrics
     for row in rows:
         row["cpu_s"] = round(row["cpu_s"] + shared_s, 3)
     return rows
@@ -281,7 +281,7 @@ def run_field_check(out_dir: str | FsPath, replications: int, first_replication:
                     experiments: Sequence[str] = tuple(EXPERIMENTS), variability: Variability = {},  # noqa: B006
                     root_seed: int = 0, jobs: int | None = None, max_time_s: float | None = None,
                     metrics_from: str = "navigation", backend: str = "local", progress: Any = None,
-                    plots: bool = True) -> dict[str, Any]:
+                    plots: bool = True, threads: int = 1) -> dict[str, Any]:
     """Run replications ``first_replication`` … ``first_replication + replications − 1`` of each experiment on
     ``jobs`` processes (default: all cores) of the sweep engine's pool (``tracksim.execution.pool``,
     ``backend`` ``"local"`` or ``"ray"``) and write ``replications.csv``, ``details.csv``, ``field_check.json``
@@ -289,6 +289,7 @@ def run_field_check(out_dir: str | FsPath, replications: int, first_replication:
 
     The CSVs are rewritten (atomically) after every finished replication, so an interrupted check keeps what
     finished; the JSON and the figure are written at the end (also after an interrupt, from what finished).
+    ``threads``: replications each process runs at once on threads (``tracksim.execution.pool``; same results).
 
     Returns:
         The JSON document (meta, variability, per-cell summary).
@@ -314,7 +315,7 @@ def run_field_check(out_dir: str | FsPath, replications: int, first_replication:
     workers = max(1, min(jobs or default_workers(), len(tasks)))
     try:
         for finished, (i, result) in enumerate(run_parallel(_replicate_task, tasks, workers=workers,
-                                                            backend=backend), start=1):
+                                                            backend=backend, threads=threads), start=1):
             rows.extend(result)
             save()
             if progress is not None:
