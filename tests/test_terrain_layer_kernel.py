@@ -140,7 +140,8 @@ def _traction_each_way(plant: MujocoPlant) -> tuple[tuple[float, float], tuple[f
 
 
 def test_belt_traction_matches_numpy_on_pads_and_on_a_roller_against_a_step() -> None:
-    terrain = T.with_step(T.flat(half_size_m=(15.0, 6.0), resolution=(121, 49), material="dry-sand"), 0.25, 3.0)
+    terrain = T.Step(height_m=0.25, x_m=3.0).apply(T.flat(half_size_m=(15.0, 6.0), resolution=(121, 49),
+                                                        material="dry-sand"))
     plant = MujocoPlant(terrain)
     plant.reset(np.array([1.5, 0.0, 0.0]))
     _drive(plant, 1.0, 1.0, 0.5)
