@@ -78,9 +78,9 @@ DEFAULT_KERNEL = os.environ.get("TRACKSIM_LAYER_KERNEL") or ("compiled" if _terr
                                                              else "numpy")
 #: The one a new layer on deformable soil uses: ``TRACKSIM_LAYER_KERNEL`` if set, else numpy. The two agree to
 #: rounding in every period, but ``tracksim validate``'s slip-sinkage row (a drawbar pull held by an integrating
-#: controller on sinking soil) moves across its 20 % tolerance under rounding-level changes with either layer
-#: (``bench/soil_sensitivity.py``); the soil's update, not the layer, is most of the deformable plant's cost, so
-#: there the validated reference stays the default.
+#: controller on sinking soil) spreads over ±4 % under rounding-level changes and came out above its 20 % tolerance
+#: in 2 of 10 such runs with the compiled layer, none with numpy (``bench/soil_sensitivity.py``); the soil's update,
+#: not the layer, is most of the deformable plant's cost, so there the validated reference stays the default.
 DEFAULT_DEFORMABLE_KERNEL = os.environ.get("TRACKSIM_LAYER_KERNEL") or "numpy"
 
 
