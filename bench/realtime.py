@@ -40,7 +40,8 @@ CPU time (``time.process_time``: everything here is single-threaded and does no 
 wall time, and other processes on the shared 2-core machines do not distort it); wall-clock factors are in the JSON
 too. The ratio is the median over repeats of each closed loop against the physics replay next to it; the reported
 factors are medians; closed_loop_over_bare is the median per-repeat ratio of the closed loop to the bare model.
-Usage: ``python bench/realtime.py [--json FILE] [--repeats N] [--deformable]``.
+The terrain layer runs the compiled kernel (``--layer-kernel numpy``: the numpy reference; ``layer_kernel`` in the
+JSON). Usage: ``python bench/realtime.py [--json FILE] [--repeats N] [--deformable] [--layer-kernel K]``.
 """
 
 from __future__ import annotations
@@ -62,10 +63,13 @@ import tracksim_controllers as controllers  # noqa: E402  (imported here so that
 from tracksim.core.sensors import NavSensor, Sensors  # noqa: E402
 from tracksim.core.sim import LoopConfig, run_closed_loop  # noqa: E402
 from tracksim.physics import terrain as T  # noqa: E402
-from tracksim.physics import terramechanics  # noqa: E402
+from tracksim.physics import terrain_layer, terramechanics  # noqa: E402
 from tracksim.physics.mujoco_plant import MujocoPlant  # noqa: E402
 from tracksim.physics.vehicle import GRAVITY_MPS2, THEMIS, VehicleParams  # noqa: E402
 from tracksim.studies.reproduce import figure3_path  # noqa: E402
+
+#: The terrain layer the bench measures unless told otherwise (``--layer-kernel``).
+COMPILED_IF_BUILT = "compiled" if terrain_layer._terrain_layer_kernel is not None else "numpy"
 
 #: THEMIS with a kinematic drive (no force limit): the reference of the drive-force limit's cost.
 UNLIMITED = dataclasses.replace(THEMIS, drive=dataclasses.replace(THEMIS.drive, max_force_n=math.inf))
@@ -240,9 +244,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--json", metavar="FILE", help="write the result as JSON")
     parser.add_argument("--repeats", type=int, default=5, help="alternate measurements; medians are reported")
+    parser.add_argument("--layer-kernel", choices=terrain_layer.KERNELS, default=COMPILED_IF_BUILT,
+                        help="the terrain layer's implementation (default: compiled where built; numpy: the reference)")
     parser.add_argument("--deformable", action="store_true",
                         help="the sand deforms (0.1 m soil cells); adds the deformation's cost to the JSON")
     args = parser.parse_args(argv)
+    terrain_layer.DEFAULT_KERNEL = args.layer_kernel       # every plant below is built with it
     terrain = rough_sand()
     deformable = bool(args.deformable)
     physics_runs, loop_runs, bare_runs, rigid_runs, unlimited_runs = [], [], [], [], []
@@ -310,7 +317,8 @@ def main(argv: list[str] | None = None) -> int:
                   loop_runs, unlimited_runs, strict=True)])),
               "terrain": repr(terrain), "controller": "hbz paper-real", "timestep_s": timestep_s,
               "solver": mujoco.mjtSolver(reference.model.opt.solver).name,
-              "cpu_count": os.cpu_count(), "load_average": os.getloadavg(), "terrain_deformable": deformable}
+              "layer_kernel": args.layer_kernel, "cpu_count": os.cpu_count(), "load_average": os.getloadavg(),
+              "terrain_deformable": deformable}
     if deformable:
         share = float(np.median([p[2] for p in physics_runs]))
         rigid = float(np.median(rigid_runs))

@@ -53,6 +53,7 @@ import realtime  # noqa: E402  (bench/realtime.py: the terrain, the closed loop 
 
 from tracksim.execution.pool import run_parallel  # noqa: E402
 from tracksim.physics import terrain as T  # noqa: E402
+from tracksim.physics import terrain_layer  # noqa: E402
 from tracksim.physics.batch_plant import BatchPlant  # noqa: E402
 from tracksim.physics.mujoco_plant import MujocoPlant  # noqa: E402
 
@@ -290,6 +291,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--parts", default="layer,batch,field,profile")
     parser.add_argument("--repeats", type=int, default=3, help="alternating closed loops per kernel (layer part)")
     args = parser.parse_args(argv)
+    terrain_layer.DEFAULT_KERNEL = realtime.COMPILED_IF_BUILT    # the batch, field and profile parts
     parts = set(args.parts.split(","))
     result: dict[str, Any] = {"cpu_count": os.cpu_count(), "load_average_start": os.getloadavg()}
     terrain = realtime.rough_sand()

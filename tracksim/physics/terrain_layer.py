@@ -72,16 +72,14 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Implementations of the layer's period: the compiled kernel (``_terrain_layer_kernel.c``) and the numpy reference.
 KERNELS = ("compiled", "numpy")
-#: The one a new layer on rigid ground uses: ``TRACKSIM_LAYER_KERNEL`` if set, else the compiled kernel where it is
-#: built.
-DEFAULT_KERNEL = os.environ.get("TRACKSIM_LAYER_KERNEL") or ("compiled" if _terrain_layer_kernel is not None
-                                                             else "numpy")
-#: The one a new layer on deformable soil uses: ``TRACKSIM_LAYER_KERNEL`` if set, else numpy. The two agree to
-#: rounding in every period, but ``tracksim validate``'s slip-sinkage row (a drawbar pull held by an integrating
-#: controller on sinking soil) spreads over ±4 % under rounding-level changes and came out above its 20 % tolerance
-#: in 2 of 10 such runs with the compiled layer, none with numpy (``bench/soil_sensitivity.py``); the soil's update,
-#: not the layer, is most of the deformable plant's cost, so there the validated reference stays the default.
-DEFAULT_DEFORMABLE_KERNEL = os.environ.get("TRACKSIM_LAYER_KERNEL") or "numpy"
+#: The one a new layer uses: ``TRACKSIM_LAYER_KERNEL`` if set, else the numpy reference. The two agree to rounding
+#: in every period and the compiled one moves closed-loop results no more than a ten-fold tighter solver tolerance
+#: does (``bench/layer_kernel_divergence.py``), but a few tests sit on chaotic outcomes that rounding moves across
+#: their limits: ``tracksim validate``'s slip-sinkage row (above its 20 % in 2 of 10 rounding-level perturbations
+#: with the compiled layer, none with numpy: ``bench/soil_sensitivity.py``) and the step test's speed at one instant
+#: of a vehicle surging at a face. Until those are robust, the compiled kernel is chosen explicitly
+#: (``TRACKSIM_LAYER_KERNEL=compiled``, :meth:`TerrainLayer.use_kernel`; the benches use it).
+DEFAULT_KERNEL = os.environ.get("TRACKSIM_LAYER_KERNEL") or "numpy"
 
 
 @dataclass
@@ -285,7 +283,7 @@ class TerrainLayer:
         # The deformable soil's compaction resistance, held between its updates (read by the compiled kernel).
         self._compaction = np.zeros(n)
         #: Which implementation runs the period (:meth:`use_kernel`).
-        self.kernel = DEFAULT_KERNEL if deformation is None else DEFAULT_DEFORMABLE_KERNEL
+        self.kernel = DEFAULT_KERNEL
         self._compiled: object | None = None
         self.use_kernel(self.kernel)
 
