@@ -39,7 +39,7 @@ PIP := PYTHONWARNINGS="ignore:Editable installation" $(BIN)/python -m pip instal
 # mkdocs-material prints a banner about its successor on every build
 export NO_MKDOCS_2_WARNING := 1
 
-$(STAMP): pyproject.toml setup.py Makefile $(LOCK) tracksim/physics/*.c | $(BIN)/python
+$(STAMP): pyproject.toml setup.py Makefile $(LOCK) $(wildcard tracksim/physics/*.c) | $(BIN)/python
 	$(PIP) --upgrade pip
 	$(PIP) --require-hashes -r $(LOCK)
 	$(PIP) --no-deps -e .
@@ -117,4 +117,5 @@ bench: $(STAMP)
 	$(BIN)/python bench/realtime.py
 
 clean:
-	rm -rf $(VENV) runs site .pytest_cache build tracksim/physics/_terramechanics_kernel.*.so
+	rm -rf $(VENV) runs site .pytest_cache build tracksim/physics/_terramechanics_kernel.*.so \
+		tracksim/physics/_terrain_layer_kernel.*.so

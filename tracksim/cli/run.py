@@ -64,6 +64,8 @@ def add_arguments(run: argparse.ArgumentParser) -> None:
     run.add_argument("--output", action="append", default=[], metavar="NAME",
                      help="also write this output (repeatable; tracksim.output.sinks.OUTPUT_SINKS: csv, rerun, "
                           "plots and any added there)")
+    run.add_argument("--threads", type=workers_option, default=1, metavar="T",
+                     help="runs each process runs at once on threads (default 1); same results for any T")
     run.add_argument("--contacts", action="store_true",
                      help="record the pad contact forces of a mujoco plant as arrows (<run>/contacts, 10 Hz)")
 
@@ -115,7 +117,8 @@ def main(args: argparse.Namespace) -> int:
     try:
         spec = RunSpec(scenario, out_dir, outputs=_outputs(rerun_mode, rerun_url, args.no_plots, args.output),
                        controllers=tuple(names) if names else None, runs=args.runs, seed=args.seed,
-                       max_time_s=args.max_time, workers=args.workers, record_contacts=args.contacts)
+                       max_time_s=args.max_time, workers=args.workers, record_contacts=args.contacts,
+                       threads=args.threads)
         results = run_scenario(spec)
     except KeyboardInterrupt:
         err(f"tracksim: interrupted; the finished runs are in {out_dir} ({', '.join(_written(out_dir))})")

@@ -205,6 +205,7 @@ class RunSpec:
             Results and files are the same for any number (with shared ruts, one controller's runs are one task).
         record_contacts: Keep the pad contact forces of each run for the recording (arrows under
             ``<run>/contacts``; :data:`tracksim.core.sim.CONTACT_LOG_PERIOD_S`).
+        threads: Runs (chains) each process runs at once on threads (``tracksim.execution.pool``); same results.
         progress: Show a progress bar on stderr (only if it is a terminal).
     """
 
@@ -217,6 +218,7 @@ class RunSpec:
     max_time_s: float | None = None
     workers: int = 1
     record_contacts: bool = False
+    threads: int = 1
     progress: bool = True
 
     def sinks(self) -> tuple[OutputSink, ...]:
@@ -281,7 +283,8 @@ def run_scenario(spec: RunSpec, on_run: Callable[[RunResult], None] | None = Non
             sink.begin(context)
         # An open Rerun recording (native threads, sockets) must not be inherited by forked workers.
         fork_ok = all(sink.fork_safe for sink in sinks)
-        for _, chain_results in run_parallel(run_chain, chains, workers=spec.workers, fork_ok=fork_ok):
+        for _, chain_results in run_parallel(run_chain, chains, workers=spec.workers, fork_ok=fork_ok,
+                                             threads=spec.threads):
             for result in chain_results:
                 arrived[position[result.controller, result.run_index]] = result
                 bar.set_description(f"{result.controller} run {result.run_index + 1}/{n_runs}")
@@ -413,13 +416,16 @@ def scenario_world(scenario: Scenario, root_seed: int) -> World:
     from the seed's own child (spawn key :data:`TERRAIN_SPAWN_KEY`), roughness and soil field from their source
     streams (``tracksim.core.seeding.source_rng``). Cached for the last (scenario, seed) of this process."""
     key = pickle.dumps((scenario, root_seed))
-    if key not in _WORLD_CACHE:
+    world = _WORLD_CACHE.get(key)
+    if world is None:
         terrain = build_terrain(scenario, root_seed)
         soil = (scenario.build_soil_field(terrain, seeding.source_rng(root_seed, "soil-field"))
                 if terrain is not None else None)
+        world = World(scenario.build_course(), terrain, soil)
+        # Runs on threads (pool ``threads``) may build other worlds meanwhile: this one is returned, not re-read.
         _WORLD_CACHE.clear()
-        _WORLD_CACHE[key] = World(scenario.build_course(), terrain, soil)
-    return _WORLD_CACHE[key]
+        _WORLD_CACHE[key] = world
+    return world
 
 
 def clear_caches() -> None:
