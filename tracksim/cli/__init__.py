@@ -25,6 +25,9 @@ COMMANDS = {
     "field-check": "field_check",
     "sweep": "sweep",
     "schema": "schema",
+    "export": "export",
+    "metrics": "metrics",
+    "compare": "compare",
 }
 
 

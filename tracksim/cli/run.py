@@ -56,6 +56,8 @@ def add_arguments(run: argparse.ArgumentParser) -> None:
                           "the value is read as TOML, else as a string)")
     run.add_argument("--workers", type=workers_option, default=1, metavar="N",
                      help="processes to run the runs in (default 1: in this process); same results for any N")
+    run.add_argument("--rosbag", action="store_true",
+                     help="also write each run as a rosbag2 bag (DIR/rosbag/; options: tracksim export rosbag)")
     run.add_argument("--contacts", action="store_true",
                      help="record the pad contact forces of a mujoco plant as arrows (<run>/contacts, 10 Hz)")
 
@@ -111,6 +113,7 @@ def main(args: argparse.Namespace) -> int:
         err(f"tracksim: interrupted; the finished runs are in {out_dir} ({', '.join(_written(out_dir))})")
         return EXIT_INTERRUPTED
     print(format_summary_table(summary_rows(results, scenario.build_course(), scenario.metrics)))
+    bags_failed = args.rosbag and not _export_bags(out_dir, scenario, results)
     unfinished = [r for r in results if r.status != "finished"]
     for r in unfinished:
         print(f"  {r.controller} run {r.run_index}: {r.status}: {r.reason}")
@@ -128,7 +131,21 @@ def main(args: argparse.Namespace) -> int:
         err(f"tracksim: {len(unfinished)} of {len(results)} run(s) did not finish ({which}); the reasons are above "
             f"and in {out_dir / 'runs' / 'index.csv'}")
         return EXIT_FAILED
-    return EXIT_OK
+    return EXIT_FAILED if bags_failed else EXIT_OK
+
+
+def _export_bags(out_dir: FsPath, scenario: object, results: Sequence[object]) -> bool:
+    """Export the run directory's runs as bags (after the runs, whose files are kept whatever happens here)."""
+    from tracksim.cli.export import export
+
+    try:
+        bags = export(str(out_dir), None, "jazzy", "mcap", [], "tracksim run --rosbag", scenario=scenario,
+                      results=results)
+    except UsageError as exc:
+        err(f"{exc}; the runs' CSV and summary are kept")
+        return False
+    print(f"rosbag:  {out_dir / 'rosbag'} ({len(bags)} bag(s))")
+    return True
 
 
 def _written(out_dir: FsPath) -> list[str]:

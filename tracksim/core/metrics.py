@@ -92,6 +92,33 @@ def aligned(trajectories: Sequence[Trajectory], column: str, grid: npt.NDArray[n
     return out
 
 
+def window_mask(trajectory: Trajectory, grid: npt.NDArray[np.float64], window: MetricWindow | None) -> np.ndarray:
+    """The samples of a run inside the metric window: every sample without a window (or when the runs share no
+    grid), else those whose closest-point arc length lies within the grid's span."""
+    mask = np.ones(len(trajectory), dtype=bool)
+    if window is not None and len(grid):
+        mask = (trajectory["s_m"] >= grid[0]) & (trajectory["s_m"] <= grid[-1])
+    return mask
+
+
+def run_metrics(trajectory: Trajectory, path: PathLike, window: MetricWindow | None = None) -> dict[str, float | int]:
+    """Per-run metrics over every sample of one run in the metric window (:func:`window_mask` on the run's own
+    :func:`arc_length_grid`): RMS of y_e [m] and θ_e [rad], max |y_e| [m], the samples' time span [s], their number,
+    and the path's length [m]. NaN (0 samples) where no sample lies in the window."""
+    grid = arc_length_grid([trajectory], path, window)
+    mask = window_mask(trajectory, grid, window) if len(trajectory) else np.zeros(0, dtype=bool)
+    y_e, th_e, t = (trajectory[c][mask] for c in ("cross_track_error_m", "heading_error_rad", "time_s"))
+    nan = math.nan
+    return {
+        "cross_track_rms_m": float(np.sqrt(np.mean(y_e**2))) if len(y_e) else nan,
+        "heading_rms_rad": float(np.sqrt(np.mean(th_e**2))) if len(th_e) else nan,
+        "max_abs_cross_track_m": float(np.max(np.abs(y_e))) if len(y_e) else nan,
+        "duration_s": float(t[-1] - t[0]) if len(t) else nan,
+        "samples": int(len(t)),
+        "path_length_m": float(path.length_m),
+    }
+
+
 def summarize(
     results: Sequence[RunResult], path: PathLike, window: MetricWindow | None = None
 ) -> dict[str, float | int | str]:
@@ -118,9 +145,7 @@ def summarize(
     in_window = []
     for r in results:
         t = r.trajectory
-        mask = np.ones(len(t), dtype=bool)
-        if window is not None and len(grid):
-            mask = (t["s_m"] >= grid[0]) & (t["s_m"] <= grid[-1])
+        mask = window_mask(t, grid, window)
         if mask.any():
             in_window.append(float(np.max(np.abs(t["cross_track_error_m"][mask]))))
     row["max_abs_cross_track_m"] = max(in_window) if in_window else nan

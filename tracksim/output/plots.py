@@ -530,9 +530,10 @@ def plot_estimates(results: Sequence[RunResult], out_png: FsPath | str, terrain:
     return _save(figure_estimates(results, terrain), out_png)
 
 
-def plot_field_check(summary: Any, out_png: FsPath | str) -> FsPath:
+def plot_field_check(summary: Any, out_png: FsPath | str, title: str | None = None) -> FsPath:
     """The field check's figure: per experiment (rows) and metric (columns) each controller's simulated 5–95 % band
-    (bar), median (tick) and the paper's field value (diamond: black inside the band, red outside)."""
+    (bar), median (tick) and the paper's field value (diamond: black inside the band, red outside); ``title``
+    replaces the suptitle (``tracksim compare``: the user's trials instead of the paper's values)."""
     plt = _pyplot()
     metrics = ("y_e_mrms_m", "y_e_mstd_m", "theta_e_mrms_rad", "theta_e_mstd_rad")
     titles = ("y_e mRMS [m]", "y_e mSTD [m]", "θ_e mRMS [rad]", "θ_e mSTD [rad]")
@@ -562,8 +563,8 @@ def plot_field_check(summary: Any, out_png: FsPath | str) -> FsPath:
             if col == 0:
                 inside = f", {entry['inside']}/{entry['cells_with_band']} inside" if "inside" in entry else ""
                 ax.set_ylabel(f"{name}\n{entry['table']}, N = {entry['replications']}{inside}", fontsize=9)
-    fig.suptitle("Field check: simulated 5–95 % band (bar), median (tick), paper's field value (◆, red: outside)",
-                 fontsize=10)
+    fig.suptitle(title or "Field check: simulated 5–95 % band (bar), median (tick), paper's field value (◆, red: "
+                          "outside)", fontsize=10)
     fig.tight_layout()
     return _save(fig, out_png)
 

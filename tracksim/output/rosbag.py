@@ -1,0 +1,466 @@
+"""rosbag2 logs of tracksim runs: one bag directory per run (``metadata.yaml`` + MCAP or sqlite3 storage), written
+with the pure-Python ``rosbags`` package and the standard ROS 2 message definitions of Humble, Jazzy or Kilted, so
+that ``ros2 bag``, Foxglove and PlotJuggler open a simulated run like a field log. No ROS installation is used.
+
+Frames follow REP 105 and axes REP 103: the world frame ``odom`` (x east, y north, z up: the scenario's x, y, z)
+and the body frame ``base_link`` (x forward, y left, z up). A simulator knows the truth, so ``odom → base_link`` on
+``/tf`` is the *true* pose (the frame does not drift here); what the controller saw is a separate topic
+(``/odometry/filtered``). Timestamps are simulated time from 0 (header stamps and log times alike).
+
+Topics (names and frames are fields of :class:`BagNames`, the one place they are set):
+
+======================  ===============================  =======================================================
+topic                   type                             content
+======================  ===============================  =======================================================
+/tf                     tf2_msgs/TFMessage               odom → base_link (true pose, 3D), odom → path_reference
+                                                         (the closest path point, z = 0), every control step
+/ground_truth/odom      nav_msgs/Odometry                true pose and body twist (v_x, v_y, ω) in base_link
+/odometry/filtered      nav_msgs/Odometry                the navigation solution the controller saw, one message
+                                                         per new fix (gaps where fixes were lost); covariance
+                                                         from the scenario's [sensors] σ
+/gnss/fix               sensor_msgs/NavSatFix            the same fixes in WGS84, only when the run's meta.json
+                                                         geo-references the site (``site``)
+/imu/data               sensor_msgs/Imu                  yaw rate (the true ω_z; orientation and acceleration
+                                                         marked unavailable, covariance[0] = −1)
+/cmd_vel                geometry_msgs/TwistStamped       commanded (v, ω) in base_link
+/tracks/command         sensor_msgs/JointState           commanded belt speeds of left_track, right_track [m/s]
+/tracks/speed           sensor_msgs/JointState           belt speeds of the tracks [m/s]
+/plan                   nav_msgs/Path                    the course (its dense samples, yaw = tangent), once,
+                                                         transient-local ("latched")
+/tracking_error         geometry_msgs/PoseStamped        base_link's pose in path_reference: position.x = x_e,
+                                                         position.y = y_e (> 0 left), yaw = θ_e
+/estimator/icr_left     geometry_msgs/PointStamped       ICR EKF's left/right ICR (x_c, y_L|y_R, 0) in base_link
+/estimator/icr_right
+/estimator/alpha        geometry_msgs/Vector3Stamped     disturbance EKF's gains (α1, α2, α3) [-]
+/estimator/beta         geometry_msgs/TwistStamped       disturbance EKF's offsets (β1, β2 [m/s] in odom, β3
+                                                         [rad/s])
+/estimator/pose         geometry_msgs/PoseStamped        a controller's pose EKF estimate in odom
+/terrain                sensor_msgs/PointCloud2          the terrain's height-grid vertices (x, y, z float32) in
+                                                         odom, once, transient-local
+======================  ===============================  =======================================================
+
+Why these messages where the issue left the choice:
+
+* Tracking errors as a ``PoseStamped`` of the vehicle in the frame of the closest path point: its position and
+  yaw *are* (x_e, y_e, θ_e) with the signs of REP 103 (y > 0 left, yaw > 0 counter-clockwise), the convention of
+  ``tracksim_controllers.conventions``, and ``/tf`` carries that frame, so a viewer can resolve it. Nav2's FollowPath
+  feedback (Jazzy: ``distance_to_goal``, ``speed``) has no tracking error, and ``nav2_msgs`` is in no standard type
+  store (``ros2 bag play`` would need Nav2 installed).
+* Terrain as a ``PointCloud2`` of the height-grid vertices: RViz and Foxglove draw it without plug-ins, and it keeps
+  every vertex height in float32 (the ``grid_map_msgs/GridMap`` an elevation map would use is not a core message;
+  ``nav_msgs/OccupancyGrid`` holds int8 occupancy, not heights).
+* Track speeds as ``JointState`` (velocity in m/s of the belt, as a prismatic joint's): what ros2_control's
+  controllers publish for drive joints, plotted by joint name.
+* ICRs as points in base_link (they are points), the disturbance offsets as a twist (they are velocities).
+
+Bags are written to a temporary directory beside the target and renamed into place, so an interrupt leaves either
+no bag or a whole one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path as FsPath
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+#: ROS 2 distributions whose message definitions a bag is written or read with -> rosbags type store name.
+DISTROS = {"humble": "ROS2_HUMBLE", "jazzy": "ROS2_JAZZY", "kilted": "ROS2_KILTED"}
+#: Storage plug-ins -> file suffix.
+STORAGES = {"mcap": ".mcap", "sqlite3": ".db3"}
+#: rosbag2 metadata version written (rosbags writes 8, the version of Jazzy, and 9).
+BAG_VERSION = 8
+
+
+@dataclass(frozen=True)
+class BagNames:
+    """Topic names and frame ids of an exported bag (the module docstring says what each carries)."""
+
+    tf: str = "/tf"
+    ground_truth: str = "/ground_truth/odom"
+    navigation: str = "/odometry/filtered"
+    gnss: str = "/gnss/fix"
+    imu: str = "/imu/data"
+    cmd_vel: str = "/cmd_vel"
+    track_command: str = "/tracks/command"
+    track_speed: str = "/tracks/speed"
+    plan: str = "/plan"
+    tracking_error: str = "/tracking_error"
+    icr_left: str = "/estimator/icr_left"
+    icr_right: str = "/estimator/icr_right"
+    disturbance_gain: str = "/estimator/alpha"
+    disturbance_offset: str = "/estimator/beta"
+    estimator_pose: str = "/estimator/pose"
+    terrain: str = "/terrain"
+    world_frame: str = "odom"
+    base_frame: str = "base_link"
+    reference_frame: str = "path_reference"
+    left_track_joint: str = "left_track"
+    right_track_joint: str = "right_track"
+
+    def remapped(self, mapping: Mapping[str, str]) -> BagNames:
+        """These names with every name equal to a key of ``mapping`` replaced by its value (ROS-style remapping:
+        ``{"/cmd_vel": "/cmd_vel_nav", "odom": "world"}``).
+
+        Raises:
+            ValueError: a key that is none of the names.
+        """
+        current = dataclasses.asdict(self)
+        unknown = [k for k in mapping if k not in current.values()]
+        if unknown:
+            raise ValueError(f"{unknown[0]!r} is not a topic or frame of the export (they are "
+                             f"{', '.join(sorted(set(current.values())))})")
+        return BagNames(**{field: mapping.get(value, value) for field, value in current.items()})
+
+
+#: The names of the module docstring.
+DEFAULT_NAMES = BagNames()
+
+
+def typestore(distro: str) -> Any:
+    """The rosbags type store of a ROS 2 distribution (a key of :data:`DISTROS`)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    if distro not in DISTROS:
+        raise ValueError(f"distro: {distro!r} must be one of {', '.join(DISTROS)}")
+    return get_typestore(getattr(Stores, DISTROS[distro]))
+
+
+def yaw_quaternion(yaw_rad: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of a rotation by ``yaw_rad`` about z."""
+    return 0.0, 0.0, math.sin(0.5 * yaw_rad), math.cos(0.5 * yaw_rad)
+
+
+def stamp_ns(time_s: float) -> int:
+    """Simulated time [s] as integer nanoseconds."""
+    return int(round(time_s * 1e9))
+
+
+
+@contextlib.contextmanager
+def atomic_directory(target: FsPath | str) -> Iterator[FsPath]:
+    """Yield a path (not yet existing) in a fresh temporary directory beside ``target``; on success move it to
+    ``target`` (replacing an existing directory there), on any exit by exception remove it and leave ``target`` as it
+    was."""
+    final = FsPath(target)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    scratch = FsPath(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent))
+    try:
+        yield scratch / final.name
+        old = None
+        if final.exists():
+            old = scratch / ".replaced"
+            os.replace(final, old)
+        os.replace(scratch / final.name, final)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def geodetic_converter(site: Mapping[str, Any]) -> Callable[[float, float, float], tuple[float, float, float]]:
+    """(x [m], y [m], z [m]) of the scenario -> (latitude [deg], longitude [deg], altitude [m]) for a site given as
+    ``origin_lat_deg``, ``origin_lon_deg`` (WGS84; optional ``origin_alt_m``) and optional ``crs``.
+
+    With a projected ``crs`` (an EPSG code or PROJ string) and pyproj installed, x and y are metres east and north
+    in that CRS from the origin's projected coordinates; otherwise they are east and north on the local tangent plane
+    at the origin (WGS84 ellipsoid, exact ENU → ECEF → geodetic), whose difference from a UTM grid is its scale factor
+    (≤ 0.1 %) and meridian convergence.
+    """
+    lat0, lon0 = float(site["origin_lat_deg"]), float(site["origin_lon_deg"])
+    alt0 = float(site.get("origin_alt_m", 0.0) or 0.0)
+    crs = site.get("crs")
+    if crs and str(crs).upper() not in ("EPSG:4326", "WGS84", "ENU", "LOCAL"):
+        try:
+            from pyproj import Transformer
+        except ImportError:
+            pass
+        else:
+            forward = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
+            inverse = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
+            e0, n0 = forward.transform(lon0, lat0)
+
+            def projected(x: float, y: float, z: float) -> tuple[float, float, float]:
+                lon, lat = inverse.transform(e0 + x, n0 + y)
+                return float(lat), float(lon), alt0 + z
+
+            return projected
+    a, f = 6378137.0, 1.0 / 298.257223563
+    e2 = f * (2.0 - f)
+    phi, lam = math.radians(lat0), math.radians(lon0)
+    sp, cp, sl, cl = math.sin(phi), math.cos(phi), math.sin(lam), math.cos(lam)
+    n = a / math.sqrt(1.0 - e2 * sp * sp)
+    x0, y0, z0 = (n + alt0) * cp * cl, (n + alt0) * cp * sl, (n * (1.0 - e2) + alt0) * sp
+
+    def tangent_plane(x: float, y: float, z: float) -> tuple[float, float, float]:
+        ex = x0 - sl * x - sp * cl * y + cp * cl * z
+        ey = y0 + cl * x - sp * sl * y + cp * sl * z
+        ez = z0 + cp * y + sp * z
+        lon = math.atan2(ey, ex)
+        p = math.hypot(ex, ey)
+        lat = math.atan2(ez, p * (1.0 - e2))
+        for _ in range(5):  # fixed point of the geodetic latitude; converges to < 1e-12 rad in 3 steps near ground
+            nn = a / math.sqrt(1.0 - e2 * math.sin(lat) ** 2)
+            h = p / math.cos(lat) - nn
+            lat = math.atan2(ez, p * (1.0 - e2 * nn / (nn + h)))
+        nn = a / math.sqrt(1.0 - e2 * math.sin(lat) ** 2)
+        return math.degrees(lat), math.degrees(lon), p / math.cos(lat) - nn
+
+    return tangent_plane
+
+
+@dataclass(frozen=True)
+class BagSource:
+    """What a bag of one run is written from.
+
+    Attributes:
+        columns: The run's trajectory columns (``runs/<controller>_run<k>.csv``; units in the names).
+        course: The reference path (``tracksim.core.paths.Course``), or None (no /plan, /tracking_error).
+        terrain: The terrain (``heights_m`` and ``grid_xy()`` of ``tracksim.physics.terrain.Terrain``), or None.
+        sensors: The run's ``[sensors]`` table (``meta.json``): noise σ for the navigation covariance.
+        site: The run's geo-reference (``meta.json`` ``site``), or None (no /gnss/fix).
+        custom_data: Strings stored in ``metadata.yaml`` (``custom_data``): controller, run, seed, scenario.
+    """
+
+    columns: Mapping[str, npt.NDArray[np.float64]]
+    course: Any = None
+    terrain: Any = None
+    sensors: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    site: Mapping[str, Any] | None = None
+    custom_data: Mapping[str, str] = dataclasses.field(default_factory=dict)
+
+
+class _Messages:
+    """Message constructors of one type store (the hot loop builds one of each per control step)."""
+
+    def __init__(self, store: Any, names: BagNames) -> None:
+        t = store.types
+        self.store, self.names = store, names
+        self.Time, self.Header = t["builtin_interfaces/msg/Time"], t["std_msgs/msg/Header"]
+        self.Point, self.Quaternion, self.Vector3 = (t["geometry_msgs/msg/Point"], t["geometry_msgs/msg/Quaternion"],
+                                                     t["geometry_msgs/msg/Vector3"])
+        self.Pose, self.Twist = t["geometry_msgs/msg/Pose"], t["geometry_msgs/msg/Twist"]
+        self.t = t
+
+    def header(self, time_s: float, frame: str) -> Any:
+        ns = stamp_ns(time_s)
+        return self.Header(stamp=self.Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), frame_id=frame)
+
+    def pose(self, x: float, y: float, z: float, quat_xyzw: Sequence[float]) -> Any:
+        return self.Pose(position=self.Point(x=x, y=y, z=z), orientation=self.Quaternion(
+            x=quat_xyzw[0], y=quat_xyzw[1], z=quat_xyzw[2], w=quat_xyzw[3]))
+
+    def twist(self, vx: float, vy: float, wz: float) -> Any:
+        return self.Twist(linear=self.Vector3(x=vx, y=vy, z=0.0), angular=self.Vector3(x=0.0, y=0.0, z=wz))
+
+
+_COV_UNKNOWN = 1e6  # variance of a pose or twist component the solution does not estimate
+
+
+def _covariance(diagonal: Sequence[float]) -> npt.NDArray[np.float64]:
+    cov = np.zeros(36)
+    cov[::7] = diagonal
+    return cov
+
+
+def write_bag(target: FsPath | str, source: BagSource, *, names: BagNames = DEFAULT_NAMES, distro: str = "jazzy",
+              storage: str = "mcap") -> FsPath:
+    """Write the rosbag2 directory ``target`` of one run (module docstring), atomically.
+
+    Returns:
+        The bag directory.
+    """
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    if storage not in STORAGES:
+        raise ValueError(f"storage: {storage!r} must be one of {', '.join(STORAGES)}")
+    store = typestore(distro)
+    m = _Messages(store, names)
+    c = source.columns
+    n_rows = len(c["time_s"])
+    forever = QosTime(sec=2147483647, nsec=4294967295)
+    latched = [Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL, forever, forever,
+                   QosLiveliness.AUTOMATIC, forever, False)]
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    with atomic_directory(target) as scratch:
+        writer = Writer(scratch, version=BAG_VERSION, storage_plugin=plugin)
+        writer.open()
+        try:
+            for key, value in source.custom_data.items():
+                writer.set_custom_data(key, str(value))
+            connections: dict[str, Any] = {}
+
+            def emit(topic: str, msgtype: str, time_s: float, message: Any, qos: Sequence[Any] = ()) -> None:
+                if topic not in connections:
+                    connections[topic] = writer.add_connection(topic, msgtype, typestore=store,
+                                                               offered_qos_profiles=qos)
+                writer.write(connections[topic], stamp_ns(time_s), store.serialize_cdr(message, msgtype))
+
+            t0 = float(c["time_s"][0]) if n_rows else 0.0
+            if source.course is not None:
+                emit(names.plan, "nav_msgs/msg/Path", t0, _path_message(m, source.course, t0), latched)
+            if source.terrain is not None:
+                emit(names.terrain, "sensor_msgs/msg/PointCloud2", t0, _terrain_message(m, source.terrain, t0),
+                     latched)
+            _write_rows(m, source, emit)
+        except BaseException:
+            writer.close()
+            raise
+        writer.close()
+    return FsPath(target)
+
+
+def _path_message(m: _Messages, course: Any, time_s: float) -> Any:
+    """The course's dense samples as a Path (orientation = the tangent at each sample)."""
+    frame = m.names.world_frame
+    PoseStamped = m.t["geometry_msgs/msg/PoseStamped"]
+    header = m.header(time_s, frame)
+    poses = []
+    for s, (x, y) in zip(course.s_m.tolist(), course.points_xy.tolist(), strict=True):
+        poses.append(PoseStamped(header=header, pose=m.pose(x, y, 0.0, yaw_quaternion(course.pose_at(s)[2]))))
+    return m.t["nav_msgs/msg/Path"](header=header, poses=poses)
+
+
+def _terrain_message(m: _Messages, terrain: Any, time_s: float) -> Any:
+    """The height grid's vertices as an unorganised cloud of (x, y, z) float32 points in the world frame."""
+    PointField = m.t["sensor_msgs/msg/PointField"]
+    xs, ys = terrain.grid_xy()
+    gx, gy = np.meshgrid(xs, ys)  # (nrow, ncol), the heights' layout
+    points = np.column_stack([gx.ravel(), gy.ravel(), np.asarray(terrain.heights_m).ravel()]).astype("<f4")
+    fields = [PointField(name=name, offset=4 * i, datatype=PointField.FLOAT32, count=1)
+              for i, name in enumerate("xyz")]
+    return m.t["sensor_msgs/msg/PointCloud2"](
+        header=m.header(time_s, m.names.world_frame), height=1, width=len(points), fields=fields,
+        is_bigendian=False, point_step=12, row_step=12 * len(points), data=points.view(np.uint8).ravel(),
+        is_dense=True)
+
+
+def fix_rows(c: Mapping[str, npt.NDArray[np.float64]]) -> npt.NDArray[np.intp]:
+    """Rows at which the controller got a new navigation fix: the first, and every row whose measured pose differs
+    from the previous row's (the sensor holds the last fix between fixes and through dropouts)."""
+    meas = np.column_stack([c["meas_x_m"], c["meas_y_m"], c["meas_yaw_rad"]])
+    if len(meas) == 0:
+        return np.zeros(0, dtype=np.intp)
+    changed = np.any(meas[1:] != meas[:-1], axis=1)
+    return np.concatenate([[0], 1 + np.flatnonzero(changed)])
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def _write_rows(m: _Messages, source: BagSource, emit: Callable[..., None]) -> None:
+    """Every per-step message of the run, in time order."""
+    names, t, c = m.names, m.t, source.columns
+    world, base, ref = names.world_frame, names.base_frame, names.reference_frame
+    TFMessage, TransformStamped, Transform = (t["tf2_msgs/msg/TFMessage"], t["geometry_msgs/msg/TransformStamped"],
+                                              t["geometry_msgs/msg/Transform"])
+    Odometry, PoseWithCovariance, TwistWithCovariance = (t["nav_msgs/msg/Odometry"],
+                                                         t["geometry_msgs/msg/PoseWithCovariance"],
+                                                         t["geometry_msgs/msg/TwistWithCovariance"])
+    Imu, JointState, TwistStamped = t["sensor_msgs/msg/Imu"], t["sensor_msgs/msg/JointState"], \
+        t["geometry_msgs/msg/TwistStamped"]
+    PoseStamped, PointStamped = t["geometry_msgs/msg/PoseStamped"], t["geometry_msgs/msg/PointStamped"]
+    Vector3Stamped = t["geometry_msgs/msg/Vector3Stamped"]
+    NavSatFix, NavSatStatus = t["sensor_msgs/msg/NavSatFix"], t["sensor_msgs/msg/NavSatStatus"]
+    sensors = source.sensors or {}
+    noise = bool(sensors.get("noise", True))
+    var_xy = (float(sensors.get("position_noise_m", 0.0)) ** 2 + float(sensors.get("position_error_sigma_m", 0.0)) ** 2
+              if noise else 0.0)
+    var_yaw = (float(sensors.get("yaw_noise_rad", 0.0)) ** 2 + float(sensors.get("heading_bias_sigma_rad", 0.0)) ** 2
+               + float(sensors.get("heading_drift_sigma_rad", 0.0)) ** 2 if noise else 0.0)
+    nav_pose_cov = _covariance([var_xy, var_xy, _COV_UNKNOWN, _COV_UNKNOWN, _COV_UNKNOWN, var_yaw])
+    unknown_twist_cov = _covariance([_COV_UNKNOWN] * 6)
+    zero_cov, zero_cov9 = np.zeros(36), np.zeros(9)
+    unavailable9 = np.zeros(9)
+    unavailable9[0] = -1.0  # sensor_msgs/Imu: covariance[0] = -1 marks the field as not provided
+    geodetic = geodetic_converter(source.site) if source.site else None
+    gnss_cov = np.array([var_xy, 0, 0, 0, var_xy, 0, 0, 0, _COV_UNKNOWN])
+    track_names = [names.left_track_joint, names.right_track_joint]
+    empty = np.zeros(0)
+    fixes = set(fix_rows(c).tolist())
+
+    def col(name: str) -> list[float] | None:
+        return c[name].tolist() if name in c else None
+
+    time_s, x, y, z = col("time_s"), col("x_m"), col("y_m"), col("z_m")
+    qw, qx, qy, qz = col("quat_w"), col("quat_x"), col("quat_y"), col("quat_z")
+    vx, vy, wz = col("v_x_mps"), col("v_y_mps"), col("omega_radps")
+    belt_l, belt_r = col("belt_v_left_mps"), col("belt_v_right_mps")
+    mx, my, myaw = col("meas_x_m"), col("meas_y_m"), col("meas_yaw_rad")
+    cmd_v, cmd_w = col("cmd_speed_mps"), col("cmd_yaw_rate_radps")
+    cmd_l, cmd_r = col("cmd_v_left_mps"), col("cmd_v_right_mps")
+    s_col, ye, the = col("s_m"), col("cross_track_error_m"), col("heading_error_rad")
+    icr_l, icr_r, icr_x = col("diag_icr_y_left_m"), col("diag_icr_y_right_m"), col("diag_icr_x_c_m")
+    alpha = [col(f"diag_alpha_{i}") for i in (1, 2, 3)]
+    beta = [col(f"diag_beta_{i}") for i in (1, 2, 3)]
+    ekf = [col("diag_ekf_x_m"), col("diag_ekf_y_m"), col("diag_ekf_yaw_rad")]
+    course = source.course
+    assert time_s is not None and x is not None and y is not None and z is not None
+    for i, now in enumerate(time_s):
+        quat = (qx[i], qy[i], qz[i], qw[i]) if qw is not None else yaw_quaternion(c["yaw_rad"][i])
+        true_pose = m.pose(x[i], y[i], z[i], quat)
+        transforms = [TransformStamped(header=m.header(now, world), child_frame_id=base, transform=Transform(
+            translation=m.Vector3(x=x[i], y=y[i], z=z[i]), rotation=true_pose.orientation))]
+        if course is not None and s_col is not None:
+            rx, ry, ryaw = course.pose_at(s_col[i])
+            along = math.cos(ryaw) * (x[i] - rx) + math.sin(ryaw) * (y[i] - ry)
+            q = yaw_quaternion(ryaw)
+            transforms.append(TransformStamped(header=m.header(now, world), child_frame_id=ref, transform=Transform(
+                translation=m.Vector3(x=rx, y=ry, z=0.0), rotation=m.Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]))))
+        emit(names.tf, "tf2_msgs/msg/TFMessage", now, TFMessage(transforms=transforms))
+        emit(names.ground_truth, "nav_msgs/msg/Odometry", now, Odometry(
+            header=m.header(now, world), child_frame_id=base,
+            pose=PoseWithCovariance(pose=true_pose, covariance=zero_cov),
+            twist=TwistWithCovariance(twist=m.twist(vx[i], vy[i], wz[i]), covariance=zero_cov)))
+        emit(names.imu, "sensor_msgs/msg/Imu", now, Imu(
+            header=m.header(now, base), orientation=m.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
+            orientation_covariance=unavailable9, angular_velocity=m.Vector3(x=0.0, y=0.0, z=wz[i]),
+            angular_velocity_covariance=zero_cov9, linear_acceleration=m.Vector3(x=0.0, y=0.0, z=0.0),
+            linear_acceleration_covariance=unavailable9))
+        if i in fixes:
+            emit(names.navigation, "nav_msgs/msg/Odometry", now, Odometry(
+                header=m.header(now, world), child_frame_id=base,
+                pose=PoseWithCovariance(pose=m.pose(mx[i], my[i], 0.0, yaw_quaternion(myaw[i])),
+                                        covariance=nav_pose_cov),
+                twist=TwistWithCovariance(twist=m.twist(0.0, 0.0, 0.0), covariance=unknown_twist_cov)))
+            if geodetic is not None:
+                lat, lon, alt = geodetic(mx[i], my[i], z[i])
+                emit(names.gnss, "sensor_msgs/msg/NavSatFix", now, NavSatFix(
+                    header=m.header(now, base), status=NavSatStatus(status=NavSatStatus.STATUS_GBAS_FIX,
+                                                                    service=NavSatStatus.SERVICE_GPS),
+                    latitude=lat, longitude=lon, altitude=alt, position_covariance=gnss_cov,
+                    position_covariance_type=NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN))
+        if cmd_v is not None and _finite(cmd_v[i], cmd_w[i]):
+            emit(names.cmd_vel, "geometry_msgs/msg/TwistStamped", now, TwistStamped(
+                header=m.header(now, base), twist=m.twist(cmd_v[i], 0.0, cmd_w[i])))
+            emit(names.track_command, "sensor_msgs/msg/JointState", now, JointState(
+                header=m.header(now, base), name=track_names, position=empty,
+                velocity=np.array([cmd_l[i], cmd_r[i]]), effort=empty))
+        emit(names.track_speed, "sensor_msgs/msg/JointState", now, JointState(
+            header=m.header(now, base), name=track_names, position=empty,
+            velocity=np.array([belt_l[i], belt_r[i]]), effort=empty))
+        if course is not None and s_col is not None and ye is not None:
+            emit(names.tracking_error, "geometry_msgs/msg/PoseStamped", now, PoseStamped(
+                header=m.header(now, ref), pose=m.pose(along, ye[i], 0.0, yaw_quaternion(the[i]))))
+        if icr_l is not None and _finite(icr_l[i], icr_r[i], icr_x[i]):
+            for topic, y_icr in ((names.icr_left, icr_l[i]), (names.icr_right, icr_r[i])):
+                emit(topic, "geometry_msgs/msg/PointStamped", now, PointStamped(
+                    header=m.header(now, base), point=m.Point(x=icr_x[i], y=y_icr, z=0.0)))
+        if alpha[0] is not None and _finite(*(a[i] for a in alpha)):
+            emit(names.disturbance_gain, "geometry_msgs/msg/Vector3Stamped", now, Vector3Stamped(
+                header=m.header(now, world), vector=m.Vector3(x=alpha[0][i], y=alpha[1][i], z=alpha[2][i])))
+        if beta[0] is not None and _finite(*(b[i] for b in beta)):
+            emit(names.disturbance_offset, "geometry_msgs/msg/TwistStamped", now, TwistStamped(
+                header=m.header(now, world), twist=m.twist(beta[0][i], beta[1][i], beta[2][i])))
+        if ekf[0] is not None and _finite(*(e[i] for e in ekf)):
+            emit(names.estimator_pose, "geometry_msgs/msg/PoseStamped", now, PoseStamped(
+                header=m.header(now, world), pose=m.pose(ekf[0][i], ekf[1][i], 0.0, yaw_quaternion(ekf[2][i]))))
