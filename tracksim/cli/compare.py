@@ -24,7 +24,7 @@ from tracksim.cli.common import (
 )
 from tracksim.cli.metrics import add_log_arguments, parse_window
 
-HELP = "judge your trials (rosbag2 logs) against N replications of a scenario: percentile, 5-95 % band, CRPS"
+HELP = "judge your trials (rosbag2 logs) against N replications of a scenario: percentile, band, CRPS"
 _count = option_type(int, lambda value: None if 2 <= value <= 10_000 else "in [2, 10000]")
 _jobs = option_type(int, lambda value: None if 1 <= value <= 1024 else "in [1, 1024]")
 

@@ -121,7 +121,7 @@ class Bag:
             self._reader = AnyReader([self.path], default_typestore=typestore(distro))
             self._reader.open()
         except Exception as exc:  # rosbags raises its own errors, and struct/yaml/sqlite ones on corrupt files
-            raise BagError(f"{self.path}: not a readable bag ({_reason(exc)})") from None
+            raise BagError(f"{self.path}: not a readable bag, or a truncated or corrupt one ({_reason(exc)})") from None
 
     def __enter__(self) -> Bag:
         return self
