@@ -26,6 +26,7 @@ points.
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path as FsPath
@@ -85,15 +86,6 @@ class PathLog:
     replanned: int
 
 
-def _yaw(q: Any) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def _stamp_s(header: Any, log_time_ns: int) -> float:
-    sec, nanosec = header.stamp.sec, header.stamp.nanosec
-    return (log_time_ns if sec == 0 and nanosec == 0 else sec * 1_000_000_000 + nanosec) * 1e-9
-
-
 class Bag:
     """An open log (a context manager): its topics and typed message streams.
 
@@ -140,11 +132,11 @@ class Bag:
     def _listing(self) -> str:
         return ", ".join(f"{topic} ({msgtype})" for topic, msgtype in sorted(self.topics.items())) or "none"
 
-    def messages(self, topic: str, types: Sequence[str]) -> Iterator[tuple[int, Any]]:
-        """(log time [ns], message) of ``topic`` in log order.
+    def raw_messages(self, topic: str, types: Sequence[str]) -> Iterator[tuple[int, bytes]]:
+        """(log time [ns], CDR bytes) of ``topic`` in log order.
 
         Raises:
-            BagError: no such topic (the message lists the bag's), a type not in ``types``, a corrupt message.
+            BagError: no such topic (the message lists the bag's), a type not in ``types``, a corrupt file.
         """
         connections = [c for c in self._reader.connections if c.topic == topic]
         if not connections:
@@ -152,14 +144,26 @@ class Bag:
         msgtype = connections[0].msgtype
         if msgtype not in types:
             raise BagError(f"{self.path}: topic {topic} is {msgtype}, expected {' or '.join(types)}")
-        deserialize = self._reader.deserialize
         try:
-            for connection, log_time_ns, raw in self._reader.messages(connections=connections):
-                yield log_time_ns, deserialize(raw, connection.msgtype)
+            for _, log_time_ns, raw in self._reader.messages(connections=connections):
+                yield log_time_ns, raw
         except BagError:
             raise
         except Exception as exc:
             raise BagError(f"{self.path}: topic {topic}: the log is truncated or corrupt ({_reason(exc)})") from None
+
+    def deserialize(self, raw: bytes, msgtype: str) -> Any:
+        """A message object from its CDR bytes (:class:`BagError` if they do not decode)."""
+        try:
+            return self._reader.deserialize(raw, msgtype)
+        except Exception as exc:
+            raise BagError(f"{self.path}: a {msgtype} message is corrupt ({_reason(exc)})") from None
+
+    def messages(self, topic: str, types: Sequence[str]) -> Iterator[tuple[int, Any]]:
+        """(log time [ns], message) of ``topic`` in log order (see :meth:`raw_messages`)."""
+        msgtype = self.topics.get(topic, "")
+        for log_time_ns, raw in self.raw_messages(topic, types):
+            yield log_time_ns, self.deserialize(raw, msgtype)
 
 
 def _reason(exc: BaseException) -> str:
@@ -167,8 +171,32 @@ def _reason(exc: BaseException) -> str:
     return text if len(text) <= 160 else text[:157] + "..."
 
 
+def _pose_fields(raw: bytes | memoryview, strings: int) -> tuple[int, int, float, float, float, float, float, float]:
+    """(sec, nanosec, x, y, qx, qy, qz, qw) of a CDR-serialised stamped pose whose header is followed by ``strings``
+    − 1 more strings before the pose (Odometry: its child_frame_id): the fixed CDR layout of these three messages,
+    read without building message objects (a one-hour 50 Hz log has 180 000 of them)."""
+    endian = "<" if raw[1] == 1 else ">"
+    sec, nanosec = struct.unpack_from(endian + "iI", raw, 4)
+    offset = 12
+    for _ in range(strings):
+        offset += ((4 - (offset - 4) % 4) % 4)
+        (length,) = struct.unpack_from(endian + "I", raw, offset)
+        offset += 4 + length
+    offset += (8 - (offset - 4) % 8) % 8  # float64 alignment, counted from the end of the encapsulation header
+    x, y, _, qx, qy, qz, qw = struct.unpack_from(endian + "7d", raw, offset)
+    return sec, nanosec, x, y, qx, qy, qz, qw
+
+
+#: Strings before the pose in each pose type (header.frame_id, and Odometry's child_frame_id).
+_STRINGS_BEFORE_POSE = {"nav_msgs/msg/Odometry": 2, "geometry_msgs/msg/PoseStamped": 1,
+                        "geometry_msgs/msg/PoseWithCovarianceStamped": 1}
+
+
 def read_poses(bag: Bag, topic: str, max_gap_s: float = DEFAULT_MAX_GAP_S) -> PoseLog:
     """The poses of ``topic`` (Odometry, PoseStamped or PoseWithCovarianceStamped).
+
+    The first message is deserialised by rosbags (its frame), every message's pose read from its CDR bytes
+    (:func:`_pose_fields`; tests check both readings agree).
 
     Raises:
         BagError: see :meth:`Bag.messages`; an empty topic; a stamp earlier than the one before; a gap longer than
@@ -177,11 +205,15 @@ def read_poses(bag: Bag, topic: str, max_gap_s: float = DEFAULT_MAX_GAP_S) -> Po
     rows: list[tuple[float, float, float, float]] = []
     msgtype = bag.topics.get(topic, "")
     frame = ""
-    for log_time_ns, msg in bag.messages(topic, POSE_TYPES):
-        pose = msg.pose.pose if msgtype != "geometry_msgs/msg/PoseStamped" else msg.pose
+    for log_time_ns, raw in bag.raw_messages(topic, POSE_TYPES):
         if not rows:
-            frame = msg.header.frame_id
-        rows.append((_stamp_s(msg.header, log_time_ns), pose.position.x, pose.position.y, _yaw(pose.orientation)))
+            frame = bag.deserialize(raw, msgtype).header.frame_id
+        try:
+            sec, nanosec, x, y, qx, qy, qz, qw = _pose_fields(raw, _STRINGS_BEFORE_POSE[msgtype])
+        except struct.error:
+            raise BagError(f"{bag.path}: topic {topic}: message {len(rows)} is truncated or corrupt") from None
+        t_ns = log_time_ns if sec == 0 and nanosec == 0 else sec * 1_000_000_000 + nanosec
+        rows.append((t_ns * 1e-9, x, y, math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))))
     if not rows:
         raise BagError(f"{bag.path}: topic {topic} has no messages")
     data = np.array(rows, dtype=float)
