@@ -24,7 +24,8 @@ SCENARIO: dict[str, Any] = {
     "plant": {"kind": "kinematic", "y_left_m": 1.0, "y_right_m": -1.0, "x_c_m": 0.0, "gauge_m": 2.0},
     "path": {"shape": "curved"},
     "initial": {"offset_m": 0.5, "jitter_position_m": 0.2, "jitter_yaw_rad": 0.05},
-    "controllers": {"morin": {"preset": "paper-real"}, "hbz": {"preset": "paper-real"}},
+    "controllers": {"morin": {"preset": "paper-real"}, "hbz": {"preset": "paper-real"},
+                    "adrc": {"preset": "paper-real"}},
     "sensors": {"rate_hz": 10.0, "dropout_probability": 0.2, "position_noise_m": 0.02},
     "stop": {"timeout_s": 25.0},
     "metrics": {"x_min_m": -35.0},
@@ -463,3 +464,34 @@ def test_compare_places_the_scenarios_own_runs_on_their_replication(tmp_path: Pa
         assert 3 * float(cell["pit"]) - below in (0.0, 0.5, 1.0)
     assert (tmp_path / "cmp" / "compare.png").stat().st_size > 0
     assert code == (0 if all(c["inside"] == "True" for c in cells) else 1)
+
+
+@pytest.mark.parametrize("distro", ["humble", "jazzy", "kilted"])
+def test_packed_messages_are_the_type_stores_cdr(runs: dict[str, Path], tmp_path: Path, distro: str) -> None:
+    """The exporter packs the per-step messages itself: every message of every topic decodes with rosbags' type
+    store of the distro and re-encodes to the same bytes (the layouts are those of the message definitions)."""
+    from rosbags.highlevel import AnyReader
+
+    from tracksim.execution.bags import export_run_dir
+    from tracksim.output.rosbag import typestore
+
+    site = tmp_path / "run"
+    shutil.copytree(runs["k2"], site, ignore=shutil.ignore_patterns("rosbag"))
+    meta = json.loads((site / "meta.json").read_text())
+    meta["site"] = {"origin_lat_deg": -33.9, "origin_lon_deg": 18.4}
+    (site / "meta.json").write_text(json.dumps(meta))
+    bags = export_run_dir(site, distro=distro)
+    store = typestore(distro)
+    seen = set()
+    for bag in bags:
+        with AnyReader([bag], default_typestore=store) as reader:
+            for connection, _, raw in reader.messages():
+                if (connection.topic, len(raw)) in seen and connection.topic != "/tf":
+                    continue
+                seen.add((connection.topic, len(raw)))
+                message = store.deserialize_cdr(raw, connection.msgtype)
+                assert bytes(store.serialize_cdr(message, connection.msgtype)) == bytes(raw), connection.topic
+    topics = {topic for topic, _ in seen}
+    assert {"/tf", "/ground_truth/odom", "/odometry/filtered", "/gnss/fix", "/imu/data", "/cmd_vel",
+            "/tracks/command", "/tracks/speed", "/plan", "/tracking_error", "/estimator/icr_left",
+            "/estimator/icr_right", "/estimator/pose", "/estimator/alpha", "/estimator/beta"} <= topics

@@ -64,6 +64,7 @@ import dataclasses
 import math
 import os
 import shutil
+import struct
 import tempfile
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -299,10 +300,12 @@ def write_bag(target: FsPath | str, source: BagSource, *, names: BagNames = DEFA
             connections: dict[str, Any] = {}
 
             def emit(topic: str, msgtype: str, time_s: float, message: Any, qos: Sequence[Any] = ()) -> None:
+                """Write ``message`` (a message object, or its CDR bytes) on ``topic`` at ``time_s`` [s]."""
                 if topic not in connections:
                     connections[topic] = writer.add_connection(topic, msgtype, typestore=store,
                                                                offered_qos_profiles=qos)
-                writer.write(connections[topic], stamp_ns(time_s), store.serialize_cdr(message, msgtype))
+                data = message if isinstance(message, bytes) else store.serialize_cdr(message, msgtype)
+                writer.write(connections[topic], stamp_ns(time_s), data)
 
             t0 = float(c["time_s"][0]) if n_rows else 0.0
             if source.course is not None:
@@ -357,42 +360,75 @@ def _finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
+class _Cdr:
+    """Little-endian CDR (XCDR1, the encoding of ROS 2's rmw) of one message, built field by field: the per-step
+    messages have fixed layouts, so they are packed directly instead of building message objects for rosbags to
+    serialise (tests check the bytes against rosbags' own serialisation)."""
+
+    __slots__ = ("parts", "size")
+
+    def __init__(self) -> None:
+        self.parts = [b"\x00\x01\x00\x00"]  # encapsulation: CDR_LE
+        self.size = 0  # bytes after the encapsulation header: alignment counts from there
+
+    def pack(self, fmt: str, align: int, *values: float) -> _Cdr:
+        pad = -self.size % align
+        if pad:
+            self.parts.append(b"\x00" * pad)
+        data = struct.pack("<" + fmt, *values)
+        self.parts.append(data)
+        self.size += pad + len(data)
+        return self
+
+    def string(self, text: bytes) -> _Cdr:
+        self.pack("I", 4, len(text) + 1)
+        self.parts.append(text + b"\x00")
+        self.size += len(text) + 1
+        return self
+
+    def header(self, time_s: float, frame: bytes) -> _Cdr:
+        ns = stamp_ns(time_s)
+        return self.pack("iI", 4, ns // 1_000_000_000, ns % 1_000_000_000).string(frame)
+
+    def doubles(self, values: Sequence[float]) -> _Cdr:
+        return self.pack(f"{len(values)}d", 8, *values)
+
+    def bytes(self) -> bytes:
+        return b"".join(self.parts)
+
+
 def _write_rows(m: _Messages, source: BagSource, emit: Callable[..., None]) -> None:
-    """Every per-step message of the run, in time order."""
-    names, t, c = m.names, m.t, source.columns
-    world, base, ref = names.world_frame, names.base_frame, names.reference_frame
-    TFMessage, TransformStamped, Transform = (t["tf2_msgs/msg/TFMessage"], t["geometry_msgs/msg/TransformStamped"],
-                                              t["geometry_msgs/msg/Transform"])
-    Odometry, PoseWithCovariance, TwistWithCovariance = (t["nav_msgs/msg/Odometry"],
-                                                         t["geometry_msgs/msg/PoseWithCovariance"],
-                                                         t["geometry_msgs/msg/TwistWithCovariance"])
-    Imu, JointState, TwistStamped = t["sensor_msgs/msg/Imu"], t["sensor_msgs/msg/JointState"], \
-        t["geometry_msgs/msg/TwistStamped"]
-    PoseStamped, PointStamped = t["geometry_msgs/msg/PoseStamped"], t["geometry_msgs/msg/PointStamped"]
-    Vector3Stamped = t["geometry_msgs/msg/Vector3Stamped"]
-    NavSatFix, NavSatStatus = t["sensor_msgs/msg/NavSatFix"], t["sensor_msgs/msg/NavSatStatus"]
+    """Every per-step message of the run, in time order (CDR bytes, :class:`_Cdr`)."""
+    names, c = m.names, source.columns
+    world, base, ref = (names.world_frame.encode(), names.base_frame.encode(), names.reference_frame.encode())
     sensors = source.sensors or {}
     noise = bool(sensors.get("noise", True))
     var_xy = (float(sensors.get("position_noise_m", 0.0)) ** 2 + float(sensors.get("position_error_sigma_m", 0.0)) ** 2
               if noise else 0.0)
     var_yaw = (float(sensors.get("yaw_noise_rad", 0.0)) ** 2 + float(sensors.get("heading_bias_sigma_rad", 0.0)) ** 2
                + float(sensors.get("heading_drift_sigma_rad", 0.0)) ** 2 if noise else 0.0)
-    nav_pose_cov = _covariance([var_xy, var_xy, _COV_UNKNOWN, _COV_UNKNOWN, _COV_UNKNOWN, var_yaw])
-    unknown_twist_cov = _covariance([_COV_UNKNOWN] * 6)
-    zero_cov, zero_cov9 = np.zeros(36), np.zeros(9)
-    unavailable9 = np.zeros(9)
-    unavailable9[0] = -1.0  # sensor_msgs/Imu: covariance[0] = -1 marks the field as not provided
+    nav_pose_cov = _covariance([var_xy, var_xy, _COV_UNKNOWN, _COV_UNKNOWN, _COV_UNKNOWN, var_yaw]).tolist()
+    unknown_twist_cov = _covariance([_COV_UNKNOWN] * 6).tolist()
+    zero36, zero9 = [0.0] * 36, [0.0] * 9
+    unavailable9 = [-1.0] + [0.0] * 8  # sensor_msgs/Imu: covariance[0] = -1 marks the field as not provided
     geodetic = geodetic_converter(source.site) if source.site else None
-    gnss_cov = np.array([var_xy, 0, 0, 0, var_xy, 0, 0, 0, _COV_UNKNOWN])
-    track_names = [names.left_track_joint, names.right_track_joint]
-    empty = np.zeros(0)
+    gnss_cov = [var_xy, 0, 0, 0, var_xy, 0, 0, 0, _COV_UNKNOWN]
+    track_names = [names.left_track_joint.encode(), names.right_track_joint.encode()]
     fixes = set(fix_rows(c).tolist())
+    status_gbas_fix, service_gps = 2, 1  # sensor_msgs/NavSatStatus constants
 
     def col(name: str) -> list[float] | None:
         return c[name].tolist() if name in c else None
 
+    def joint_state(now: float, velocities: tuple[float, float]) -> bytes:
+        msg = _Cdr().header(now, base).pack("I", 4, len(track_names))
+        for name in track_names:
+            msg.string(name)
+        return msg.pack("I", 4, 0).pack("I", 4, 2).doubles(velocities).pack("I", 4, 0).bytes()
+
     time_s, x, y, z = col("time_s"), col("x_m"), col("y_m"), col("z_m")
     qw, qx, qy, qz = col("quat_w"), col("quat_x"), col("quat_y"), col("quat_z")
+    yaw_col = col("yaw_rad")
     vx, vy, wz = col("v_x_mps"), col("v_y_mps"), col("omega_radps")
     belt_l, belt_r = col("belt_v_left_mps"), col("belt_v_right_mps")
     mx, my, myaw = col("meas_x_m"), col("meas_y_m"), col("meas_yaw_rad")
@@ -406,61 +442,45 @@ def _write_rows(m: _Messages, source: BagSource, emit: Callable[..., None]) -> N
     course = source.course
     assert time_s is not None and x is not None and y is not None and z is not None
     for i, now in enumerate(time_s):
-        quat = (qx[i], qy[i], qz[i], qw[i]) if qw is not None else yaw_quaternion(c["yaw_rad"][i])
-        true_pose = m.pose(x[i], y[i], z[i], quat)
-        transforms = [TransformStamped(header=m.header(now, world), child_frame_id=base, transform=Transform(
-            translation=m.Vector3(x=x[i], y=y[i], z=z[i]), rotation=true_pose.orientation))]
+        quat = (qx[i], qy[i], qz[i], qw[i]) if qw is not None else yaw_quaternion(yaw_col[i])
+        tf = _Cdr().pack("I", 4, 2 if course is not None and s_col is not None else 1)
+        tf.header(now, world).string(base).doubles((x[i], y[i], z[i], *quat))
         if course is not None and s_col is not None:
             rx, ry, ryaw = course.pose_at(s_col[i])
             along = math.cos(ryaw) * (x[i] - rx) + math.sin(ryaw) * (y[i] - ry)
-            q = yaw_quaternion(ryaw)
-            transforms.append(TransformStamped(header=m.header(now, world), child_frame_id=ref, transform=Transform(
-                translation=m.Vector3(x=rx, y=ry, z=0.0), rotation=m.Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]))))
-        emit(names.tf, "tf2_msgs/msg/TFMessage", now, TFMessage(transforms=transforms))
-        emit(names.ground_truth, "nav_msgs/msg/Odometry", now, Odometry(
-            header=m.header(now, world), child_frame_id=base,
-            pose=PoseWithCovariance(pose=true_pose, covariance=zero_cov),
-            twist=TwistWithCovariance(twist=m.twist(vx[i], vy[i], wz[i]), covariance=zero_cov)))
-        emit(names.imu, "sensor_msgs/msg/Imu", now, Imu(
-            header=m.header(now, base), orientation=m.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
-            orientation_covariance=unavailable9, angular_velocity=m.Vector3(x=0.0, y=0.0, z=wz[i]),
-            angular_velocity_covariance=zero_cov9, linear_acceleration=m.Vector3(x=0.0, y=0.0, z=0.0),
-            linear_acceleration_covariance=unavailable9))
+            tf.header(now, world).string(ref).doubles((rx, ry, 0.0, *yaw_quaternion(ryaw)))
+        emit(names.tf, "tf2_msgs/msg/TFMessage", now, tf.bytes())
+        emit(names.ground_truth, "nav_msgs/msg/Odometry", now, _Cdr().header(now, world).string(base).doubles(
+            (x[i], y[i], z[i], *quat, *zero36, vx[i], vy[i], 0.0, 0.0, 0.0, wz[i], *zero36)).bytes())
+        emit(names.imu, "sensor_msgs/msg/Imu", now, _Cdr().header(now, base).doubles(
+            (0.0, 0.0, 0.0, 1.0, *unavailable9, 0.0, 0.0, wz[i], *zero9, 0.0, 0.0, 0.0, *unavailable9)).bytes())
         if i in fixes:
-            emit(names.navigation, "nav_msgs/msg/Odometry", now, Odometry(
-                header=m.header(now, world), child_frame_id=base,
-                pose=PoseWithCovariance(pose=m.pose(mx[i], my[i], 0.0, yaw_quaternion(myaw[i])),
-                                        covariance=nav_pose_cov),
-                twist=TwistWithCovariance(twist=m.twist(0.0, 0.0, 0.0), covariance=unknown_twist_cov)))
+            emit(names.navigation, "nav_msgs/msg/Odometry", now, _Cdr().header(now, world).string(base).doubles(
+                (mx[i], my[i], 0.0, *yaw_quaternion(myaw[i]), *nav_pose_cov, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                 *unknown_twist_cov)).bytes())
             if geodetic is not None:
                 lat, lon, alt = geodetic(mx[i], my[i], z[i])
-                emit(names.gnss, "sensor_msgs/msg/NavSatFix", now, NavSatFix(
-                    header=m.header(now, base), status=NavSatStatus(status=NavSatStatus.STATUS_GBAS_FIX,
-                                                                    service=NavSatStatus.SERVICE_GPS),
-                    latitude=lat, longitude=lon, altitude=alt, position_covariance=gnss_cov,
-                    position_covariance_type=NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN))
+                emit(names.gnss, "sensor_msgs/msg/NavSatFix", now, _Cdr().header(now, base).pack(
+                    "b", 1, status_gbas_fix).pack("H", 2, service_gps).doubles((lat, lon, alt, *gnss_cov)).pack(
+                    "B", 1, 2).bytes())  # position_covariance_type: COVARIANCE_TYPE_DIAGONAL_KNOWN
         if cmd_v is not None and _finite(cmd_v[i], cmd_w[i]):
-            emit(names.cmd_vel, "geometry_msgs/msg/TwistStamped", now, TwistStamped(
-                header=m.header(now, base), twist=m.twist(cmd_v[i], 0.0, cmd_w[i])))
-            emit(names.track_command, "sensor_msgs/msg/JointState", now, JointState(
-                header=m.header(now, base), name=track_names, position=empty,
-                velocity=np.array([cmd_l[i], cmd_r[i]]), effort=empty))
-        emit(names.track_speed, "sensor_msgs/msg/JointState", now, JointState(
-            header=m.header(now, base), name=track_names, position=empty,
-            velocity=np.array([belt_l[i], belt_r[i]]), effort=empty))
+            emit(names.cmd_vel, "geometry_msgs/msg/TwistStamped", now, _Cdr().header(now, base).doubles(
+                (cmd_v[i], 0.0, 0.0, 0.0, 0.0, cmd_w[i])).bytes())
+            emit(names.track_command, "sensor_msgs/msg/JointState", now, joint_state(now, (cmd_l[i], cmd_r[i])))
+        emit(names.track_speed, "sensor_msgs/msg/JointState", now, joint_state(now, (belt_l[i], belt_r[i])))
         if course is not None and s_col is not None and ye is not None:
-            emit(names.tracking_error, "geometry_msgs/msg/PoseStamped", now, PoseStamped(
-                header=m.header(now, ref), pose=m.pose(along, ye[i], 0.0, yaw_quaternion(the[i]))))
+            emit(names.tracking_error, "geometry_msgs/msg/PoseStamped", now, _Cdr().header(now, ref).doubles(
+                (along, ye[i], 0.0, *yaw_quaternion(the[i]))).bytes())
         if icr_l is not None and _finite(icr_l[i], icr_r[i], icr_x[i]):
             for topic, y_icr in ((names.icr_left, icr_l[i]), (names.icr_right, icr_r[i])):
-                emit(topic, "geometry_msgs/msg/PointStamped", now, PointStamped(
-                    header=m.header(now, base), point=m.Point(x=icr_x[i], y=y_icr, z=0.0)))
+                emit(topic, "geometry_msgs/msg/PointStamped", now, _Cdr().header(now, base).doubles(
+                    (icr_x[i], y_icr, 0.0)).bytes())
         if alpha[0] is not None and _finite(*(a[i] for a in alpha)):
-            emit(names.disturbance_gain, "geometry_msgs/msg/Vector3Stamped", now, Vector3Stamped(
-                header=m.header(now, world), vector=m.Vector3(x=alpha[0][i], y=alpha[1][i], z=alpha[2][i])))
+            emit(names.disturbance_gain, "geometry_msgs/msg/Vector3Stamped", now, _Cdr().header(now, world).doubles(
+                (alpha[0][i], alpha[1][i], alpha[2][i])).bytes())
         if beta[0] is not None and _finite(*(b[i] for b in beta)):
-            emit(names.disturbance_offset, "geometry_msgs/msg/TwistStamped", now, TwistStamped(
-                header=m.header(now, world), twist=m.twist(beta[0][i], beta[1][i], beta[2][i])))
+            emit(names.disturbance_offset, "geometry_msgs/msg/TwistStamped", now, _Cdr().header(now, world).doubles(
+                (beta[0][i], beta[1][i], 0.0, 0.0, 0.0, beta[2][i])).bytes())
         if ekf[0] is not None and _finite(*(e[i] for e in ekf)):
-            emit(names.estimator_pose, "geometry_msgs/msg/PoseStamped", now, PoseStamped(
-                header=m.header(now, world), pose=m.pose(ekf[0][i], ekf[1][i], 0.0, yaw_quaternion(ekf[2][i]))))
+            emit(names.estimator_pose, "geometry_msgs/msg/PoseStamped", now, _Cdr().header(now, world).doubles(
+                (ekf[0][i], ekf[1][i], 0.0, *yaw_quaternion(ekf[2][i]))).bytes())
