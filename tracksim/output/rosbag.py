@@ -239,7 +239,7 @@ class BagSource:
 
 
 class _Messages:
-    """Message constructors of one type store (the hot loop builds one of each per control step)."""
+    """Message constructors of one type store (for the messages written once: the path and the terrain)."""
 
     def __init__(self, store: Any, names: BagNames) -> None:
         t = store.types
@@ -247,7 +247,7 @@ class _Messages:
         self.Time, self.Header = t["builtin_interfaces/msg/Time"], t["std_msgs/msg/Header"]
         self.Point, self.Quaternion, self.Vector3 = (t["geometry_msgs/msg/Point"], t["geometry_msgs/msg/Quaternion"],
                                                      t["geometry_msgs/msg/Vector3"])
-        self.Pose, self.Twist = t["geometry_msgs/msg/Pose"], t["geometry_msgs/msg/Twist"]
+        self.Pose = t["geometry_msgs/msg/Pose"]
         self.t = t
 
     def header(self, time_s: float, frame: str) -> Any:
@@ -257,9 +257,6 @@ class _Messages:
     def pose(self, x: float, y: float, z: float, quat_xyzw: Sequence[float]) -> Any:
         return self.Pose(position=self.Point(x=x, y=y, z=z), orientation=self.Quaternion(
             x=quat_xyzw[0], y=quat_xyzw[1], z=quat_xyzw[2], w=quat_xyzw[3]))
-
-    def twist(self, vx: float, vy: float, wz: float) -> Any:
-        return self.Twist(linear=self.Vector3(x=vx, y=vy, z=0.0), angular=self.Vector3(x=0.0, y=0.0, z=wz))
 
 
 _COV_UNKNOWN = 1e6  # variance of a pose or twist component the solution does not estimate
@@ -360,47 +357,86 @@ def _finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
-class _Cdr:
-    """Little-endian CDR (XCDR1, the encoding of ROS 2's rmw) of one message, built field by field: the per-step
-    messages have fixed layouts, so they are packed directly instead of building message objects for rosbags to
-    serialise (tests check the bytes against rosbags' own serialisation)."""
+_ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE: the encoding of ROS 2's rmw (XCDR1)
 
-    __slots__ = ("parts", "size")
+
+class _Layout:
+    """The little-endian CDR layout of one stamped message whose strings are fixed (the frames of one topic): a
+    compiled struct of the header stamp(s), the constant bytes and the doubles, with the alignment padding of the
+    CDR rules (each primitive aligned to its size, counted from the end of the encapsulation header). The per-step
+    messages have such fixed layouts, so they are packed in one call instead of building message objects for
+    rosbags to serialise (tests check the bytes against rosbags' serialisation with each distro's type store)."""
 
     def __init__(self) -> None:
-        self.parts = [b"\x00\x01\x00\x00"]  # encapsulation: CDR_LE
-        self.size = 0  # bytes after the encapsulation header: alignment counts from there
+        self._fmt = ["<"]
+        self._size = 0
+        self._slots: list[tuple[int, Any]] = []  # (0, None) stamp, (1, bytes) constant, (2, n) doubles
+        self._struct: struct.Struct | None = None
 
-    def pack(self, fmt: str, align: int, *values: float) -> _Cdr:
-        pad = -self.size % align
+    def _align(self, size: int) -> None:
+        pad = -self._size % size
         if pad:
-            self.parts.append(b"\x00" * pad)
-        data = struct.pack("<" + fmt, *values)
-        self.parts.append(data)
-        self.size += pad + len(data)
+            self._fmt.append(f"{pad}x")
+            self._size += pad
+
+    def _constant(self, data: bytes) -> None:
+        self._fmt.append(f"{len(data)}s")
+        self._slots.append((1, data))
+        self._size += len(data)
+
+    def stamp(self) -> _Layout:
+        self._align(4)
+        self._fmt.append("iI")
+        self._slots.append((0, None))
+        self._size += 8
         return self
 
-    def string(self, text: bytes) -> _Cdr:
-        self.pack("I", 4, len(text) + 1)
-        self.parts.append(text + b"\x00")
-        self.size += len(text) + 1
+    def header(self, frame: str) -> _Layout:
+        return self.stamp().string(frame)
+
+    def uint32(self, value: int) -> _Layout:
+        self._align(4)
+        self._constant(struct.pack("<I", value))
         return self
 
-    def header(self, time_s: float, frame: bytes) -> _Cdr:
+    def string(self, text: str) -> _Layout:
+        data = text.encode()
+        return self.uint32(len(data) + 1)._add(data + b"\x00")
+
+    def _add(self, data: bytes) -> _Layout:
+        self._constant(data)
+        return self
+
+    def doubles(self, count: int) -> _Layout:
+        self._align(8)
+        self._fmt.append(f"{count}d")
+        self._slots.append((2, count))
+        self._size += 8 * count
+        return self
+
+    def pack(self, time_s: float, values: Sequence[float]) -> bytes:
+        """The message at ``time_s`` [s] (every stamp) with ``values``: all its doubles in order."""
+        if self._struct is None:
+            self._struct = struct.Struct("".join(self._fmt))
         ns = stamp_ns(time_s)
-        return self.pack("iI", 4, ns // 1_000_000_000, ns % 1_000_000_000).string(frame)
-
-    def doubles(self, values: Sequence[float]) -> _Cdr:
-        return self.pack(f"{len(values)}d", 8, *values)
-
-    def bytes(self) -> bytes:
-        return b"".join(self.parts)
+        sec, nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+        args: list[Any] = []
+        used = 0
+        for kind, item in self._slots:
+            if kind == 0:
+                args += (sec, nanosec)
+            elif kind == 1:
+                args.append(item)
+            else:
+                args.extend(values[used:used + item])
+                used += item
+        return _ENCAPSULATION + self._struct.pack(*args)
 
 
 def _write_rows(m: _Messages, source: BagSource, emit: Callable[..., None]) -> None:
-    """Every per-step message of the run, in time order (CDR bytes, :class:`_Cdr`)."""
+    """Every per-step message of the run, in time order (CDR bytes, :class:`_Layout`)."""
     names, c = m.names, source.columns
-    world, base, ref = (names.world_frame.encode(), names.base_frame.encode(), names.reference_frame.encode())
+    world, base, ref = names.world_frame, names.base_frame, names.reference_frame
     sensors = source.sensors or {}
     noise = bool(sensors.get("noise", True))
     var_xy = (float(sensors.get("position_noise_m", 0.0)) ** 2 + float(sensors.get("position_error_sigma_m", 0.0)) ** 2
@@ -413,18 +449,32 @@ def _write_rows(m: _Messages, source: BagSource, emit: Callable[..., None]) -> N
     unavailable9 = [-1.0] + [0.0] * 8  # sensor_msgs/Imu: covariance[0] = -1 marks the field as not provided
     geodetic = geodetic_converter(source.site) if source.site else None
     gnss_cov = [var_xy, 0, 0, 0, var_xy, 0, 0, 0, _COV_UNKNOWN]
-    track_names = [names.left_track_joint.encode(), names.right_track_joint.encode()]
     fixes = set(fix_rows(c).tolist())
-    status_gbas_fix, service_gps = 2, 1  # sensor_msgs/NavSatStatus constants
+    course = source.course
+    with_reference = course is not None and "s_m" in c
+
+    def stamped(frame: str, doubles: int, *strings: str) -> _Layout:
+        layout = _Layout().header(frame)
+        for text in strings:
+            layout.string(text)
+        return layout.doubles(doubles)
+
+    if with_reference:
+        tf_layout = _Layout().uint32(2).header(world).string(base).doubles(7).header(world).string(ref).doubles(7)
+    else:
+        tf_layout = _Layout().uint32(1).header(world).string(base).doubles(7)
+    odometry = stamped(world, 7 + 36 + 6 + 36, base)
+    imu = stamped(base, 4 + 9 + 3 + 9 + 3 + 9)
+    twist_base, twist_world = stamped(base, 6), stamped(world, 6)
+    point_base, vector_world = stamped(base, 3), stamped(world, 3)
+    pose_ref, pose_world = stamped(ref, 7), stamped(world, 7)
+    joint_state = _Layout().header(base).uint32(2).string(names.left_track_joint).string(names.right_track_joint)
+    joint_state = joint_state.uint32(0).uint32(2).doubles(2).uint32(0)  # position [], velocity [v_L, v_R], effort []
+    gnss = _Layout().header(base)._add(struct.pack("<bxH", 2, 1))  # NavSatStatus: STATUS_GBAS_FIX, SERVICE_GPS
+    gnss = gnss.doubles(3 + 9)._add(struct.pack("<B", 2))  # position_covariance_type: COVARIANCE_TYPE_DIAGONAL_KNOWN
 
     def col(name: str) -> list[float] | None:
         return c[name].tolist() if name in c else None
-
-    def joint_state(now: float, velocities: tuple[float, float]) -> bytes:
-        msg = _Cdr().header(now, base).pack("I", 4, len(track_names))
-        for name in track_names:
-            msg.string(name)
-        return msg.pack("I", 4, 0).pack("I", 4, 2).doubles(velocities).pack("I", 4, 0).bytes()
 
     time_s, x, y, z = col("time_s"), col("x_m"), col("y_m"), col("z_m")
     qw, qx, qy, qz = col("quat_w"), col("quat_x"), col("quat_y"), col("quat_z")
@@ -439,48 +489,45 @@ def _write_rows(m: _Messages, source: BagSource, emit: Callable[..., None]) -> N
     alpha = [col(f"diag_alpha_{i}") for i in (1, 2, 3)]
     beta = [col(f"diag_beta_{i}") for i in (1, 2, 3)]
     ekf = [col("diag_ekf_x_m"), col("diag_ekf_y_m"), col("diag_ekf_yaw_rad")]
-    course = source.course
     assert time_s is not None and x is not None and y is not None and z is not None
     for i, now in enumerate(time_s):
         quat = (qx[i], qy[i], qz[i], qw[i]) if qw is not None else yaw_quaternion(yaw_col[i])
-        tf = _Cdr().pack("I", 4, 2 if course is not None and s_col is not None else 1)
-        tf.header(now, world).string(base).doubles((x[i], y[i], z[i], *quat))
-        if course is not None and s_col is not None:
+        true_pose = (x[i], y[i], z[i], *quat)
+        if with_reference:
             rx, ry, ryaw = course.pose_at(s_col[i])
             along = math.cos(ryaw) * (x[i] - rx) + math.sin(ryaw) * (y[i] - ry)
-            tf.header(now, world).string(ref).doubles((rx, ry, 0.0, *yaw_quaternion(ryaw)))
-        emit(names.tf, "tf2_msgs/msg/TFMessage", now, tf.bytes())
-        emit(names.ground_truth, "nav_msgs/msg/Odometry", now, _Cdr().header(now, world).string(base).doubles(
-            (x[i], y[i], z[i], *quat, *zero36, vx[i], vy[i], 0.0, 0.0, 0.0, wz[i], *zero36)).bytes())
-        emit(names.imu, "sensor_msgs/msg/Imu", now, _Cdr().header(now, base).doubles(
-            (0.0, 0.0, 0.0, 1.0, *unavailable9, 0.0, 0.0, wz[i], *zero9, 0.0, 0.0, 0.0, *unavailable9)).bytes())
+            emit(names.tf, "tf2_msgs/msg/TFMessage", now, tf_layout.pack(
+                now, (*true_pose, rx, ry, 0.0, *yaw_quaternion(ryaw))))
+        else:
+            emit(names.tf, "tf2_msgs/msg/TFMessage", now, tf_layout.pack(now, true_pose))
+        emit(names.ground_truth, "nav_msgs/msg/Odometry", now, odometry.pack(
+            now, (*true_pose, *zero36, vx[i], vy[i], 0.0, 0.0, 0.0, wz[i], *zero36)))
+        emit(names.imu, "sensor_msgs/msg/Imu", now, imu.pack(
+            now, (0.0, 0.0, 0.0, 1.0, *unavailable9, 0.0, 0.0, wz[i], *zero9, 0.0, 0.0, 0.0, *unavailable9)))
         if i in fixes:
-            emit(names.navigation, "nav_msgs/msg/Odometry", now, _Cdr().header(now, world).string(base).doubles(
-                (mx[i], my[i], 0.0, *yaw_quaternion(myaw[i]), *nav_pose_cov, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                 *unknown_twist_cov)).bytes())
+            emit(names.navigation, "nav_msgs/msg/Odometry", now, odometry.pack(
+                now, (mx[i], my[i], 0.0, *yaw_quaternion(myaw[i]), *nav_pose_cov, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                      *unknown_twist_cov)))
             if geodetic is not None:
-                lat, lon, alt = geodetic(mx[i], my[i], z[i])
-                emit(names.gnss, "sensor_msgs/msg/NavSatFix", now, _Cdr().header(now, base).pack(
-                    "b", 1, status_gbas_fix).pack("H", 2, service_gps).doubles((lat, lon, alt, *gnss_cov)).pack(
-                    "B", 1, 2).bytes())  # position_covariance_type: COVARIANCE_TYPE_DIAGONAL_KNOWN
+                emit(names.gnss, "sensor_msgs/msg/NavSatFix", now, gnss.pack(
+                    now, (*geodetic(mx[i], my[i], z[i]), *gnss_cov)))
         if cmd_v is not None and _finite(cmd_v[i], cmd_w[i]):
-            emit(names.cmd_vel, "geometry_msgs/msg/TwistStamped", now, _Cdr().header(now, base).doubles(
-                (cmd_v[i], 0.0, 0.0, 0.0, 0.0, cmd_w[i])).bytes())
-            emit(names.track_command, "sensor_msgs/msg/JointState", now, joint_state(now, (cmd_l[i], cmd_r[i])))
-        emit(names.track_speed, "sensor_msgs/msg/JointState", now, joint_state(now, (belt_l[i], belt_r[i])))
-        if course is not None and s_col is not None and ye is not None:
-            emit(names.tracking_error, "geometry_msgs/msg/PoseStamped", now, _Cdr().header(now, ref).doubles(
-                (along, ye[i], 0.0, *yaw_quaternion(the[i]))).bytes())
+            emit(names.cmd_vel, "geometry_msgs/msg/TwistStamped", now, twist_base.pack(
+                now, (cmd_v[i], 0.0, 0.0, 0.0, 0.0, cmd_w[i])))
+            emit(names.track_command, "sensor_msgs/msg/JointState", now, joint_state.pack(now, (cmd_l[i], cmd_r[i])))
+        emit(names.track_speed, "sensor_msgs/msg/JointState", now, joint_state.pack(now, (belt_l[i], belt_r[i])))
+        if with_reference and ye is not None:
+            emit(names.tracking_error, "geometry_msgs/msg/PoseStamped", now, pose_ref.pack(
+                now, (along, ye[i], 0.0, *yaw_quaternion(the[i]))))
         if icr_l is not None and _finite(icr_l[i], icr_r[i], icr_x[i]):
             for topic, y_icr in ((names.icr_left, icr_l[i]), (names.icr_right, icr_r[i])):
-                emit(topic, "geometry_msgs/msg/PointStamped", now, _Cdr().header(now, base).doubles(
-                    (icr_x[i], y_icr, 0.0)).bytes())
+                emit(topic, "geometry_msgs/msg/PointStamped", now, point_base.pack(now, (icr_x[i], y_icr, 0.0)))
         if alpha[0] is not None and _finite(*(a[i] for a in alpha)):
-            emit(names.disturbance_gain, "geometry_msgs/msg/Vector3Stamped", now, _Cdr().header(now, world).doubles(
-                (alpha[0][i], alpha[1][i], alpha[2][i])).bytes())
+            emit(names.disturbance_gain, "geometry_msgs/msg/Vector3Stamped", now, vector_world.pack(
+                now, (alpha[0][i], alpha[1][i], alpha[2][i])))
         if beta[0] is not None and _finite(*(b[i] for b in beta)):
-            emit(names.disturbance_offset, "geometry_msgs/msg/TwistStamped", now, _Cdr().header(now, world).doubles(
-                (beta[0][i], beta[1][i], 0.0, 0.0, 0.0, beta[2][i])).bytes())
+            emit(names.disturbance_offset, "geometry_msgs/msg/TwistStamped", now, twist_world.pack(
+                now, (beta[0][i], beta[1][i], 0.0, 0.0, 0.0, beta[2][i])))
         if ekf[0] is not None and _finite(*(e[i] for e in ekf)):
-            emit(names.estimator_pose, "geometry_msgs/msg/PoseStamped", now, _Cdr().header(now, world).doubles(
-                (ekf[0][i], ekf[1][i], 0.0, *yaw_quaternion(ekf[2][i]))).bytes())
+            emit(names.estimator_pose, "geometry_msgs/msg/PoseStamped", now, pose_world.pack(
+                now, (ekf[0][i], ekf[1][i], 0.0, *yaw_quaternion(ekf[2][i]))))
