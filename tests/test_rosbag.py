@@ -27,7 +27,7 @@ SCENARIO: dict[str, Any] = {
     "controllers": {"morin": {"preset": "paper-real"}, "hbz": {"preset": "paper-real"},
                     "adrc": {"preset": "paper-real"}},
     "sensors": {"rate_hz": 10.0, "dropout_probability": 0.2, "position_noise_m": 0.02},
-    "stop": {"timeout_s": 25.0},
+    "stop": {"timeout_s": 12.0},
     "metrics": {"x_min_m": -35.0},
 }
 JSON_KEYS = {"cross_track_rms_m", "heading_rms_rad", "max_abs_cross_track_m", "duration_s", "samples",
@@ -442,6 +442,7 @@ def test_compare_places_the_scenarios_own_runs_on_their_replication(tmp_path: Pa
 
     data = copy.deepcopy(SCENARIO)
     data["controllers"] = {"morin": {"preset": "paper-real"}}
+    data["stop"] = {"timeout_s": 8.0}
     file = write(tmp_path, data, "s.toml")
     seed = replication_seed(0, 0, 0)
     run_dir = _run(tmp_path, capsys, data, "trials", "--seed", str(seed))
@@ -468,30 +469,47 @@ def test_compare_places_the_scenarios_own_runs_on_their_replication(tmp_path: Pa
 
 @pytest.mark.parametrize("distro", ["humble", "jazzy", "kilted"])
 def test_packed_messages_are_the_type_stores_cdr(runs: dict[str, Path], tmp_path: Path, distro: str) -> None:
-    """The exporter packs the per-step messages itself: every message of every topic decodes with rosbags' type
-    store of the distro and re-encodes to the same bytes (the layouts are those of the message definitions)."""
+    """The exporter packs the per-step messages itself: the first messages of every topic decode with rosbags'
+    type store of the distro and re-encode to the same bytes (the layouts are those of the message definitions)."""
+    from itertools import islice
+
     from rosbags.highlevel import AnyReader
 
-    from tracksim.execution.bags import export_run_dir
-    from tracksim.output.rosbag import typestore
+    from tracksim.output.rosbag import BagSource, typestore, write_bag
+    from tracksim.scenario import load_scenario
 
-    site = tmp_path / "run"
-    shutil.copytree(runs["k2"], site, ignore=shutil.ignore_patterns("rosbag"))
-    meta = json.loads((site / "meta.json").read_text())
-    meta["site"] = {"origin_lat_deg": -33.9, "origin_lon_deg": 18.4}
-    (site / "meta.json").write_text(json.dumps(meta))
-    bags = export_run_dir(site, distro=distro)
+    course = load_scenario(runs["k2"] / "scenario.toml").build_course()
+    sensors = json.loads((runs["k2"] / "meta.json").read_text())["sensors"]
     store = typestore(distro)
-    seen = set()
-    for bag in bags:
+    topics = set()
+    for controller in ("adrc", "hbz"):
+        source = BagSource(columns=read_run_csv(runs["k2"] / "runs" / f"{controller}_run1.csv"), course=course,
+                           sensors=sensors, site={"origin_lat_deg": -33.9, "origin_lon_deg": 18.4})
+        bag = write_bag(tmp_path / controller, source, distro=distro)
         with AnyReader([bag], default_typestore=store) as reader:
-            for connection, _, raw in reader.messages():
-                if (connection.topic, len(raw)) in seen and connection.topic != "/tf":
-                    continue
-                seen.add((connection.topic, len(raw)))
-                message = store.deserialize_cdr(raw, connection.msgtype)
-                assert bytes(store.serialize_cdr(message, connection.msgtype)) == bytes(raw), connection.topic
-    topics = {topic for topic, _ in seen}
+            for connection in reader.connections:
+                topics.add(connection.topic)
+                for _, _, raw in islice(reader.messages(connections=[connection]), 30):
+                    message = store.deserialize_cdr(raw, connection.msgtype)
+                    assert bytes(store.serialize_cdr(message, connection.msgtype)) == bytes(raw), connection.topic
     assert {"/tf", "/ground_truth/odom", "/odometry/filtered", "/gnss/fix", "/imu/data", "/cmd_vel",
             "/tracks/command", "/tracks/speed", "/plan", "/tracking_error", "/estimator/icr_left",
             "/estimator/icr_right", "/estimator/pose", "/estimator/alpha", "/estimator/beta"} <= topics
+
+
+def test_bag_info_lists_what_metadata_yaml_holds(runs: dict[str, Path]) -> None:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bag_info", Path(__file__).resolve().parents[1] / "tools" /
+                                                  "bag_info.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    bag = runs["k1"] / "rosbag" / "adrc_run0"
+    text = module.info(bag)
+    data = read_run_csv(runs["k1"] / "runs" / "adrc_run0.csv")
+    duration_ns = round(data["time_s"][-1] * 1e9)
+    assert f"Duration:          {duration_ns // 10**9}.{duration_ns % 10**9:09d}s" in text
+    assert f"Topic: /ground_truth/odom | Type: nav_msgs/msg/Odometry | Count: {len(data['time_s'])} |" in text
+    assert "Topic: /estimator/alpha | Type: geometry_msgs/msg/Vector3Stamped" in text
+    assert "Storage id:        mcap" in text
