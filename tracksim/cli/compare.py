@@ -84,10 +84,11 @@ def main(args: argparse.Namespace) -> int:
                       for log in logs]
     except BagError as exc:
         raise UsageError(f"{prog}: {exc}") from None
-    window = parse_window(args.window, scenario.metrics, prog)
-    if args.window:
+    if args.window:  # the scenario's [metrics] with these keys set: for the trials and the replications alike
+        parse_window(args.window, None, prog)  # one-line errors for bad keys and values
         scenario = with_overrides(scenario, {f"metrics.{pair.partition('=')[0]}": float(pair.partition("=")[2])
                                              for pair in args.window}, source=f"{prog} --window")
+    window = scenario.metrics
     trial_metrics = compare.metrics_of([log.trajectory for log in logs], course, window)
     out = Path(args.out) if args.out else Path("compare") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     if out.exists() and not out.is_dir():
