@@ -513,3 +513,19 @@ def test_bag_info_lists_what_metadata_yaml_holds(runs: dict[str, Path]) -> None:
     assert f"Topic: /ground_truth/odom | Type: nav_msgs/msg/Odometry | Count: {len(data['time_s'])} |" in text
     assert "Topic: /estimator/alpha | Type: geometry_msgs/msg/Vector3Stamped" in text
     assert "Storage id:        mcap" in text
+
+
+def test_a_window_the_log_never_reaches_is_an_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = make_bag(tmp_path / "b")
+    (tmp_path / "line.csv").write_text("x_m,y_m\n-1,0\n10,0\n30,0\n")
+    target = tmp_path / "m.json"
+    code, _, err = run_cli(capsys, ["metrics", str(bag), "--pose-topic", "/odom", "--path", str(tmp_path / "line.csv"),
+                                    "--window", "x_min_m=50", "--json", str(target)])
+    assert code == 2 and not target.exists()
+    assert_one_line_error(err, "no pose of /odom lies in the metric window")
+    code, _, err = run_cli(capsys, ["metrics", str(bag), "--pose-topic", "/odom", "--path", str(tmp_path / "line.csv"),
+                                    "--window", "x_min_m=5", "--json", str(target)])
+    assert code == 0, err
+    metrics = json.loads(target.read_text())
+    # the poses run along x from 0 to 19.98 m at 0.02 m per sample: x >= 5 m leaves the samples from x = 5 m on
+    assert metrics["samples"] == pytest.approx(1000 - 250, abs=3) and metrics["cross_track_rms_m"] == pytest.approx(0.5)

@@ -106,7 +106,8 @@ def run_metrics(trajectory: Trajectory, path: PathLike, window: MetricWindow | N
     :func:`arc_length_grid`): RMS of y_e [m] and θ_e [rad], max |y_e| [m], the samples' time span [s], their number,
     and the path's length [m]. NaN (0 samples) where no sample lies in the window."""
     grid = arc_length_grid([trajectory], path, window)
-    mask = window_mask(trajectory, grid, window) if len(trajectory) else np.zeros(0, dtype=bool)
+    empty = len(trajectory) == 0 or (window is not None and not len(grid))  # a window the run never reaches
+    mask = np.zeros(len(trajectory), dtype=bool) if empty else window_mask(trajectory, grid, window)
     y_e, th_e, t = (trajectory[c][mask] for c in ("cross_track_error_m", "heading_error_rad", "time_s"))
     nan = math.nan
     return {
