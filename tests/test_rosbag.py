@@ -529,3 +529,31 @@ def test_a_window_the_log_never_reaches_is_an_error(tmp_path: Path, capsys: pyte
     metrics = json.loads(target.read_text())
     # the poses run along x from 0 to 19.98 m at 0.02 m per sample: x >= 5 m leaves the samples from x = 5 m on
     assert metrics["samples"] == pytest.approx(1000 - 250, abs=3) and metrics["cross_track_rms_m"] == pytest.approx(0.5)
+
+
+def test_compare_path_and_starts_from_the_bags(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from tracksim.scenario import load_scenario, with_overrides
+    from tracksim.studies.compare import start_overrides
+
+    data = copy.deepcopy(SCENARIO)
+    data["controllers"] = {"morin": {"preset": "paper-real"}}
+    data["metrics"] = {}
+    file = write(tmp_path, data, "s.toml")
+    bags = [str(make_bag(tmp_path / f"b{i}", times=np.arange(0.0, 6.0, 0.1),
+                         poses=[(float(t), 0.5 - 0.1 * i, 0.1) for t in np.arange(0.0, 6.0, 0.1)]))
+            for i in range(2)]
+    code, out, err = run_cli(capsys, ["compare", str(file), *bags, "--pose-topic", "/odom", "--path-topic", "/plan",
+                                      "--path-from-bag", "--replications", "2", "--max-time", "3", "--jobs", "1",
+                                      "--out", str(tmp_path / "cmp")])
+    assert code in (0, 1) and "Traceback" not in err, err
+    document = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    # the trials against the bags' straight path: y_e = 0.5 and 0.4 throughout -> mRMS = sqrt((0.5² + 0.4²)/2),
+    # mSTD = 0.05 (eq. 72)
+    assert document["trials"]["morin"]["y_e_mrms_m"] == pytest.approx(math.sqrt(0.205), abs=1e-9)
+    assert document["trials"]["morin"]["y_e_mstd_m"] == pytest.approx(0.05, abs=1e-9)
+    scenario = with_overrides(load_scenario(file), start_overrides((0.0, 0.4, 0.1)))
+    assert np.allclose(scenario.initial_pose(scenario.build_course(), np.random.default_rng(0)), (0.0, 0.4, 0.1))
+    code, _, err = run_cli(capsys, ["compare", str(file), *bags, "--pose-topic", "/odom", "--path-from-bag",
+                                    "--replications", "2"])
+    assert code == 2
+    assert_one_line_error(err, "--path-from-bag needs --path-topic")

@@ -46,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "true pose")
     parser.add_argument("--max-time", type=schema_option(float, "Stop", "timeout_s"), default=None,
                         metavar="SECONDS", help="cap on each simulated run's time [s] (smoke tests)")
-    add_log_arguments(parser, path_required=False)
+    add_log_arguments(parser, path_file=False)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -59,9 +59,6 @@ def main(args: argparse.Namespace) -> int:
 
     prog = "tracksim compare"
     scenario = load_scenario(scenario_argument(args.scenario, prog))
-    if args.path:
-        raise UsageError(f"{prog}: --path: the trials are measured against the scenario's path (or, with "
-                         f"--path-from-bag, the bags'); --path is for tracksim metrics")
     if args.path_from_bag and not args.path_topic:
         raise UsageError(f"{prog}: --path-from-bag needs --path-topic (the bags' nav_msgs/Path topic)")
     from tracksim.execution.runner import select_controllers

@@ -25,15 +25,18 @@ _WINDOW_KEYS = ("x_min_m", "x_max_m", "s_min_m", "s_max_m")
 _positive = option_type(float, lambda value: None if value > 0 and math.isfinite(value) else "a finite number > 0")
 
 
-def add_log_arguments(parser: argparse.ArgumentParser, *, path_required: bool = True) -> None:
-    """The options that say how to read a log (shared with ``tracksim compare``)."""
+def add_log_arguments(parser: argparse.ArgumentParser, *, path_file: bool = True) -> None:
+    """The options that say how to read a log (shared with ``tracksim compare``, whose path is the scenario's or,
+    with ``--path-from-bag``, the bags': no ``--path FILE`` there, and no path option required)."""
     from tracksim.output.rosbag import DISTROS
 
     parser.add_argument("--pose-topic", required=True, metavar="TOPIC",
                         help="poses: nav_msgs/Odometry, geometry_msgs/PoseStamped or PoseWithCovarianceStamped")
-    source = parser.add_mutually_exclusive_group(required=path_required)
+    source = parser.add_mutually_exclusive_group(required=path_file)
     source.add_argument("--path-topic", metavar="TOPIC", help="the path: a nav_msgs/Path topic (its first message)")
-    source.add_argument("--path", metavar="FILE", help="the path: a scenario file (.toml) or x_m,y_m points (.csv)")
+    if path_file:
+        source.add_argument("--path", metavar="FILE",
+                            help="the path: a scenario file (.toml) or x_m,y_m points (.csv)")
     parser.add_argument("--window", nargs="+", default=[], metavar="KEY=VALUE",
                         help=f"metric window, keys of [metrics]: {', '.join(_WINDOW_KEYS)} (default: the scenario's "
                              f"[metrics] with --path FILE.toml, else the whole path)")
