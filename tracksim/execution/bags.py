@@ -46,11 +46,19 @@ def run_scenario_of(run_dir: FsPath, meta: dict[str, Any]) -> Any:
     meta.json) with the effective tables of meta.json applied."""
     from tracksim.scenario import ScenarioError, load_scenario, with_overrides
 
-    candidates = [run_dir / "scenario.toml", FsPath(str(meta.get("scenario_file", "")))]
-    file = next((f for f in candidates if f.is_file()), None)
-    if file is None:
+    # The copy first; the original where the copy's relative file references (waypoints, DEM) do not resolve.
+    candidates = [f for f in (run_dir / "scenario.toml", FsPath(str(meta.get("scenario_file", "")))) if f.is_file()]
+    if not candidates:
         raise ExportError(f"{run_dir}: no scenario.toml to rebuild the course and terrain from")
-    scenario = load_scenario(file)
+    scenario, problem = None, None
+    for file in candidates:
+        try:
+            scenario = load_scenario(file)
+            break
+        except ScenarioError as exc:
+            problem = problem or exc
+    if scenario is None:
+        raise ExportError(f"{run_dir}: the run's scenario does not load ({problem})")
     effective = {table: meta[table] for table in _EFFECTIVE_TABLES if isinstance(meta.get(table), dict)}
     try:
         return with_overrides(scenario, effective, source=f"{run_dir / 'meta.json'}")

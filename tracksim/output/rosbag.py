@@ -19,7 +19,8 @@ topic                   type                             content
                                                          per new fix (gaps where fixes were lost); covariance
                                                          from the scenario's [sensors] σ
 /gnss/fix               sensor_msgs/NavSatFix            the same fixes in WGS84, only when the run's meta.json
-                                                         geo-references the site (``site``)
+                                                         geo-references the site (``site`` with an origin; the
+                                                         site's local plane, ``tracksim.core.geo.SiteFrame``)
 /imu/data               sensor_msgs/Imu                  yaw rate (the true ω_z; orientation and acceleration
                                                          marked unavailable, covariance[0] = −1)
 /cmd_vel                geometry_msgs/TwistStamped       commanded (v, ω) in base_link
@@ -166,55 +167,18 @@ def atomic_directory(target: FsPath | str) -> Iterator[FsPath]:
         shutil.rmtree(scratch, ignore_errors=True)
 
 
-def geodetic_converter(site: Mapping[str, Any]) -> Callable[[float, float, float], tuple[float, float, float]]:
-    """(x [m], y [m], z [m]) of the scenario -> (latitude [deg], longitude [deg], altitude [m]) for a site given as
-    ``origin_lat_deg``, ``origin_lon_deg`` (WGS84; optional ``origin_alt_m``) and optional ``crs``.
+def fix_lat_lon_alt(site: Mapping[str, Any] | None, x_m: npt.ArrayLike, y_m: npt.ArrayLike,
+                    z_m: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(latitude [deg], longitude [deg], altitude [m]) on WGS84 of site-frame points, for a run whose ``meta.json``
+    ``site`` record has an origin (``origin_lat_deg``, ``origin_lon_deg``; ``height_offset_m`` the height of z = 0),
+    through the site's own local plane (``tracksim.core.geo.SiteFrame``); None for a site without an origin."""
+    if not site or site.get("origin_lat_deg") is None or site.get("origin_lon_deg") is None:
+        return None
+    from tracksim.core.geo import SiteFrame
 
-    With a projected ``crs`` (an EPSG code or PROJ string) and pyproj installed, x and y are metres east and north
-    in that CRS from the origin's projected coordinates; otherwise they are east and north on the local tangent plane
-    at the origin (WGS84 ellipsoid, exact ENU → ECEF → geodetic), whose difference from a UTM grid is its scale factor
-    (≤ 0.1 %) and meridian convergence.
-    """
-    lat0, lon0 = float(site["origin_lat_deg"]), float(site["origin_lon_deg"])
-    alt0 = float(site.get("origin_alt_m", 0.0) or 0.0)
-    crs = site.get("crs")
-    if crs and str(crs).upper() not in ("EPSG:4326", "WGS84", "ENU", "LOCAL"):
-        try:
-            from pyproj import Transformer
-        except ImportError:
-            pass
-        else:
-            forward = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
-            inverse = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
-            e0, n0 = forward.transform(lon0, lat0)
-
-            def projected(x: float, y: float, z: float) -> tuple[float, float, float]:
-                lon, lat = inverse.transform(e0 + x, n0 + y)
-                return float(lat), float(lon), alt0 + z
-
-            return projected
-    a, f = 6378137.0, 1.0 / 298.257223563
-    e2 = f * (2.0 - f)
-    phi, lam = math.radians(lat0), math.radians(lon0)
-    sp, cp, sl, cl = math.sin(phi), math.cos(phi), math.sin(lam), math.cos(lam)
-    n = a / math.sqrt(1.0 - e2 * sp * sp)
-    x0, y0, z0 = (n + alt0) * cp * cl, (n + alt0) * cp * sl, (n * (1.0 - e2) + alt0) * sp
-
-    def tangent_plane(x: float, y: float, z: float) -> tuple[float, float, float]:
-        ex = x0 - sl * x - sp * cl * y + cp * cl * z
-        ey = y0 + cl * x - sp * sl * y + cp * sl * z
-        ez = z0 + cp * y + sp * z
-        lon = math.atan2(ey, ex)
-        p = math.hypot(ex, ey)
-        lat = math.atan2(ez, p * (1.0 - e2))
-        for _ in range(5):  # fixed point of the geodetic latitude; converges to < 1e-12 rad in 3 steps near ground
-            nn = a / math.sqrt(1.0 - e2 * math.sin(lat) ** 2)
-            h = p / math.cos(lat) - nn
-            lat = math.atan2(ez, p * (1.0 - e2 * nn / (nn + h)))
-        nn = a / math.sqrt(1.0 - e2 * math.sin(lat) ** 2)
-        return math.degrees(lat), math.degrees(lon), p / math.cos(lat) - nn
-
-    return tangent_plane
+    frame = SiteFrame(float(site["origin_lat_deg"]), float(site["origin_lon_deg"]))
+    lat, lon = frame.lat_lon(x_m, y_m)
+    return lat, lon, float(site.get("height_offset_m") or 0.0) + np.asarray(z_m, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -447,9 +411,12 @@ def _write_rows(m: _Messages, source: BagSource, emit: Callable[..., None]) -> N
     unknown_twist_cov = _covariance([_COV_UNKNOWN] * 6).tolist()
     zero36, zero9 = [0.0] * 36, [0.0] * 9
     unavailable9 = [-1.0] + [0.0] * 8  # sensor_msgs/Imu: covariance[0] = -1 marks the field as not provided
-    geodetic = geodetic_converter(source.site) if source.site else None
+    fix_list = fix_rows(c)
+    geodetic = fix_lat_lon_alt(source.site, c["meas_x_m"][fix_list], c["meas_y_m"][fix_list], c["z_m"][fix_list])
+    fix_geodetic = ({int(row): (float(geodetic[0][k]), float(geodetic[1][k]), float(geodetic[2][k]))
+                     for k, row in enumerate(fix_list)} if geodetic is not None else {})
     gnss_cov = [var_xy, 0, 0, 0, var_xy, 0, 0, 0, _COV_UNKNOWN]
-    fixes = set(fix_rows(c).tolist())
+    fixes = set(fix_list.tolist())
     course = source.course
     with_reference = course is not None and "s_m" in c
 
@@ -508,9 +475,8 @@ def _write_rows(m: _Messages, source: BagSource, emit: Callable[..., None]) -> N
             emit(names.navigation, "nav_msgs/msg/Odometry", now, odometry.pack(
                 now, (mx[i], my[i], 0.0, *yaw_quaternion(myaw[i]), *nav_pose_cov, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
                       *unknown_twist_cov)))
-            if geodetic is not None:
-                emit(names.gnss, "sensor_msgs/msg/NavSatFix", now, gnss.pack(
-                    now, (*geodetic(mx[i], my[i], z[i]), *gnss_cov)))
+            if i in fix_geodetic:
+                emit(names.gnss, "sensor_msgs/msg/NavSatFix", now, gnss.pack(now, (*fix_geodetic[i], *gnss_cov)))
         if cmd_v is not None and _finite(cmd_v[i], cmd_w[i]):
             emit(names.cmd_vel, "geometry_msgs/msg/TwistStamped", now, twist_base.pack(
                 now, (cmd_v[i], 0.0, 0.0, 0.0, 0.0, cmd_w[i])))
