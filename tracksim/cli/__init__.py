@@ -26,6 +26,9 @@ COMMANDS = {
     "sweep": "sweep",
     "schema": "schema",
     "render": "render",
+    "export": "export",
+    "metrics": "metrics",
+    "compare": "compare",
 }
 
 
