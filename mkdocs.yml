@@ -64,6 +64,9 @@ nav:
   - Getting started: getting-started.md
   - Tutorials:
       - Your controller: tutorials/your-controller.md
+      - Your site: tutorials/your-site.md
+      - Your vehicle: tutorials/your-vehicle.md
+      - Your logs (rosbag2): tutorials/your-logs.md
       - Sweeps: tutorials/sweeps.md
       - The field check: tutorials/field-check.md
       - Validating the physics: tutorials/validate.md
@@ -75,6 +78,8 @@ nav:
       - Sensors and navigation errors: how-it-works/sensors.md
       - Controllers and EKFs: how-it-works/controllers-and-ekfs.md
       - Metrics: how-it-works/metrics.md
+      - Architecture: how-it-works/architecture.md
+      - Extending tracksim: how-it-works/extending.md
   - Reference:
       - Scenario files: reference/scenario.md
       - Command line: reference/cli.md
@@ -82,9 +87,12 @@ nav:
   - Results:
       - Table 3: results/table3.md
       - Field check: results/field-check.md
+      - Proper scores and the kinematic baseline: results/scores.md
+      - The curve's heading error: results/curve-heading.md
       - Studies: results/studies.md
       - Validation: results/validation.md
       - Performance: results/performance.md
+      - Throughput: results/performance-throughput.md
   - What tracksim does not do (yet): limitations.md
   - Changelog: changelog.md
 
