@@ -106,18 +106,25 @@ def run_parallel(function: Callable[[Any], Any], tasks: Sequence[Any], *, worker
 
 def _run_threads(function: Callable[[Any], Any], tasks: Sequence[Any], threads: int) -> Iterator[tuple[int, Any]]:
     """``(i, function(tasks[i]))`` from a pool of ``threads`` threads in this process, as each finishes."""
-    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+    from concurrent.futures import ThreadPoolExecutor
 
     executor = ThreadPoolExecutor(max_workers=min(threads, len(tasks)), thread_name_prefix="tracksim-run")
     try:
-        pending = {executor.submit(function, task): i for i, task in enumerate(tasks)}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                yield pending.pop(future), future.result()
+        yield from _as_completed(executor, function, tasks)
     finally:
         # Whatever has not started is cancelled; a run under way finishes (a thread cannot be stopped).
         executor.shutdown(wait=True, cancel_futures=True)
+
+
+def _as_completed(executor: Any, function: Callable[[Any], Any], tasks: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+    """``(i, function(tasks[i]))`` from ``executor`` (a thread or process pool), as each finishes."""
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    pending = {executor.submit(function, task): i for i, task in enumerate(tasks)}
+    while pending:
+        done, _ = wait(pending, return_when=FIRST_COMPLETED)
+        for future in done:
+            yield pending.pop(future), future.result()
 
 
 def _run_batch(job: tuple[Callable[[Any], Any], Sequence[Any], int]) -> list[Any]:
@@ -152,7 +159,7 @@ def start_method(fork_ok: bool = True) -> str:
 
 def _run_pool(function: Callable[[Any], Any], tasks: Sequence[Any], workers: int,
               fork_ok: bool) -> Iterator[tuple[int, Any]]:
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import ProcessPoolExecutor
 
     method = start_method(fork_ok)
     context = multiprocessing.get_context(method)
@@ -161,11 +168,7 @@ def _run_pool(function: Callable[[Any], Any], tasks: Sequence[Any], workers: int
     executor = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), initializer=_ignore_sigint,
                                    mp_context=context)
     try:
-        pending = {executor.submit(function, task): i for i, task in enumerate(tasks)}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                yield pending.pop(future), future.result()
+        yield from _as_completed(executor, function, tasks)
     except BaseException:
         # Ctrl-C, an error or the consumer stopping early: the runs under way are abandoned (their results would be
         # thrown away), so the workers are stopped rather than waited for.

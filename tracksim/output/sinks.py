@@ -188,9 +188,8 @@ class RerunRecording:
             self._log = None
 
 
-class Plots:
-    """The PNG figures of every run (:func:`tracksim.output.plots.plot_all`: cross-track error, xy, estimates),
-    written at the end, also after an interrupt, if any run finished."""
+class _WrittenAtEnd:
+    """A sink that writes one file of all runs at the end: it keeps the context and does nothing per run."""
 
     fork_safe = True
 
@@ -201,7 +200,12 @@ class Plots:
         self._context = context
 
     def add_run(self, result: RunResult) -> None:
-        """Nothing per run: the figures compare all runs."""
+        """Nothing per run: the output holds all runs."""
+
+
+class Plots(_WrittenAtEnd):
+    """The PNG figures of every run (:func:`tracksim.output.plots.plot_all`: cross-track error, xy, estimates),
+    written at the end, also after an interrupt, if any run finished."""
 
     def finish(self, results: Sequence[RunResult], status: RunStatus) -> None:
         context = self._context
@@ -213,21 +217,10 @@ class Plots:
                     window=context.window)
 
 
-class TrajectoriesGeoJson:
+class TrajectoriesGeoJson(_WrittenAtEnd):
     """``trajectories.geojson`` of a geo-referenced scenario (one with a ``[site]``), written at the end: every
     run's track and the reference path in WGS 84 (:func:`tracksim.output.files.write_trajectories_geojson`);
     nothing without a site."""
-
-    fork_safe = True
-
-    def __init__(self) -> None:
-        self._context: RunContext | None = None
-
-    def begin(self, context: RunContext) -> None:
-        self._context = context
-
-    def add_run(self, result: RunResult) -> None:
-        """Nothing per run: the file holds all runs."""
 
     def finish(self, results: Sequence[RunResult], status: RunStatus) -> None:
         context = self._context
