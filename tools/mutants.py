@@ -251,7 +251,7 @@ def make_sandbox() -> Path:
     """A copy of the importable packages and the tests, laid out so that ``sys.path[0] = sandbox`` imports them."""
     box = Path(tempfile.mkdtemp(prefix="tracksim-mutants-"))
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
-    shutil.copytree(ROOT / "controllers", box / "tracksim_controllers", ignore=ignore)
+    shutil.copytree(ROOT / "tracksim_controllers", box / "tracksim_controllers", ignore=ignore)
     shutil.copytree(ROOT / "tracksim", box / "tracksim", ignore=ignore)
     shutil.copytree(ROOT / "tests", box / "tests", ignore=ignore)
     for name in ("pyproject.toml", "README.md"):
@@ -262,8 +262,7 @@ def make_sandbox() -> Path:
 
 
 def sandbox_path(box: Path, relpath: str) -> Path:
-    first, _, rest = relpath.partition("/")
-    return box / ("tracksim_controllers" if first == "controllers" else first) / rest
+    return box / relpath
 
 
 def _run_tests_in_child(box: Path, tests: list[str], timeout_s: float) -> str:
