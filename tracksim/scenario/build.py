@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     from tracksim.physics.soil_variation import SoilField
     from tracksim.physics.terrain import Terrain
     from tracksim.physics.vehicle import VehicleParams
+    from tracksim.scenario.site import SiteInfo
     from tracksim_controllers.types import Controller
 
 __all__ = ["ControllerSpec", "Scenario"]
@@ -89,7 +90,7 @@ class Scenario:
     waypoints: tuple[tuple[float, float], ...] | None = None
     vehicle_params: VehicleParams | None = None
     materials: Mapping[str, Material] | None = None
-    site: Any = None
+    site: SiteInfo | None = None
 
     def __getattr__(self, name: str) -> Any:
         if name in schema.ScenarioFile.model_fields and name not in ("controllers", "metrics", "site"):
