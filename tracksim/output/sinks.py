@@ -122,10 +122,9 @@ def summary_rows(results: Sequence[RunResult], path: Course,
     return rows
 
 
-class CsvTables:
-    """``runs/<controller>_run<i>.csv`` as each run arrives; ``summary.csv`` (one row per controller) and
-    ``runs/index.csv`` (status and reason of each run) at the end. After an interrupt, the summary marks the
-    controllers whose runs were cut short ``interrupted``."""
+class _ContextSink:
+    """A sink that keeps the run's context from :meth:`begin`; by default it does nothing per run (its output
+    holds all runs and is written at the end)."""
 
     fork_safe = True
 
@@ -134,6 +133,15 @@ class CsvTables:
 
     def begin(self, context: RunContext) -> None:
         self._context = context
+
+    def add_run(self, result: RunResult) -> None:
+        """Nothing per run: the output holds all runs."""
+
+
+class CsvTables(_ContextSink):
+    """``runs/<controller>_run<i>.csv`` as each run arrives; ``summary.csv`` (one row per controller) and
+    ``runs/index.csv`` (status and reason of each run) at the end. After an interrupt, the summary marks the
+    controllers whose runs were cut short ``interrupted``."""
 
     def add_run(self, result: RunResult) -> None:
         assert self._context is not None, "begin() first"
@@ -188,22 +196,7 @@ class RerunRecording:
             self._log = None
 
 
-class _WrittenAtEnd:
-    """A sink that writes one file of all runs at the end: it keeps the context and does nothing per run."""
-
-    fork_safe = True
-
-    def __init__(self) -> None:
-        self._context: RunContext | None = None
-
-    def begin(self, context: RunContext) -> None:
-        self._context = context
-
-    def add_run(self, result: RunResult) -> None:
-        """Nothing per run: the output holds all runs."""
-
-
-class Plots(_WrittenAtEnd):
+class Plots(_ContextSink):
     """The PNG figures of every run (:func:`tracksim.output.plots.plot_all`: cross-track error, xy, estimates),
     written at the end, also after an interrupt, if any run finished."""
 
@@ -217,7 +210,7 @@ class Plots(_WrittenAtEnd):
                     window=context.window)
 
 
-class TrajectoriesGeoJson(_WrittenAtEnd):
+class TrajectoriesGeoJson(_ContextSink):
     """``trajectories.geojson`` of a geo-referenced scenario (one with a ``[site]``), written at the end: every
     run's track and the reference path in WGS 84 (:func:`tracksim.output.files.write_trajectories_geojson`);
     nothing without a site."""
